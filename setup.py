@@ -1,0 +1,33 @@
+"""ament_python package tether_hil: plant, controller, recorder and the tether-hil tools."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'tether_hil'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=['tether_sim', 'tether_controller', 'tether_hil',
+                                    'tether_sim.*', 'tether_controller.*', 'tether_hil.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='tether_hil developers',
+    maintainer_email='tether_hil@example.com',
+    description='HIL simulator for tethered satellites with a centre-manifold tension law',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'plant = tether_sim.node:main',
+            'controller = tether_controller.node:main',
+            'recorder = tether_hil.recorder:main',
+            'tether-hil = tether_hil.cli:main',
+        ],
+    },
+)
