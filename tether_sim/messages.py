@@ -1,0 +1,197 @@
+"""The one place that converts ROS messages to and from plain arrays (and bytes).
+
+Topics and their types (the wire contract of the rig):
+
+=========================== ================================= ===============================
+topic                       type                              content
+=========================== ================================= ===============================
+``tether/state``            sensor_msgs/msg/JointState        names phi, theta, length;
+                                                              position (phi, theta, l),
+                                                              velocity (omega_phi, omega_theta,
+                                                              v), effort (0, 0, applied T);
+                                                              header.stamp = simulation time
+``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
+                                                              stamp = the answered state's
+``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
+``/clock``                  rosgraph_msgs/msg/Clock
+=========================== ================================= ===============================
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Iterable, Mapping
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from tether_sim.model import STATE_NAMES
+
+STATE_TOPIC = 'tether/state'
+COMMAND_TOPIC = 'tether/tension_command'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+CLOCK_TOPIC = '/clock'
+
+STATE_JOINTS = ('phi', 'theta', 'length')  # position/velocity pairs: (phi, omega_phi), ...
+COMMAND_JOINT = 'length'
+NS_PER_S = 1_000_000_000
+
+MESSAGE_TYPES = {
+    STATE_TOPIC: JointState,
+    COMMAND_TOPIC: JointState,
+    DIAGNOSTICS_TOPIC: DiagnosticArray,
+    CLOCK_TOPIC: Clock,
+}
+LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+          'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
+
+
+def ns_to_stamp(stamp_ns: int) -> Time:
+    if stamp_ns < 0:
+        raise ValueError(f'stamp_ns = {stamp_ns}: negative times are not representable')
+    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def state_to_msg(state: Iterable[float], stamp_ns: int, applied_tension: float) -> JointState:
+    phi, wphi, th, wth, ln, v = (float(s) for s in state)
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.name = list(STATE_JOINTS)
+    msg.position = [phi, th, ln]
+    msg.velocity = [wphi, wth, v]
+    msg.effort = [0.0, 0.0, float(applied_tension)]
+    return msg
+
+
+def _check_joint_state(msg: JointState, names: tuple, fields: tuple, what: str) -> None:
+    if tuple(msg.name) != names:
+        raise ValueError(f'{what}: joint names {list(msg.name)!r}, expected {list(names)!r}')
+    for field in fields:
+        values = getattr(msg, field)
+        if len(values) != len(names):
+            raise ValueError(f'{what}: {field} has {len(values)} values, expected '
+                             f'{len(names)}')
+        bad = [f'{n}={v!r}' for n, v in zip(names, values) if not math.isfinite(v)]
+        if bad:
+            raise ValueError(f'{what}: non-finite {field}: {", ".join(bad)}')
+
+
+def msg_to_state(msg: JointState) -> tuple[int, tuple, float]:
+    """(stamp_ns, state in STATE_NAMES order, applied T [N]); ValueError if malformed."""
+    _check_joint_state(msg, STATE_JOINTS, ('position', 'velocity', 'effort'), 'state')
+    p, v = msg.position, msg.velocity
+    state = (p[0], v[0], p[1], v[1], p[2], v[2])
+    assert len(state) == len(STATE_NAMES)
+    return stamp_to_ns(msg.header.stamp), tuple(float(s) for s in state), float(msg.effort[2])
+
+
+def command_to_msg(tension: float, stamp_ns: int) -> JointState:
+    if not math.isfinite(tension):
+        raise ValueError(f'refusing to build a command with non-finite tension {tension!r}')
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.name = [COMMAND_JOINT]
+    msg.effort = [float(tension)]
+    return msg
+
+
+def msg_to_command(msg: JointState) -> tuple[int, float]:
+    """(stamp_ns of the answered state, T [N]); ValueError if malformed."""
+    _check_joint_state(msg, (COMMAND_JOINT,), ('effort',), 'tension command')
+    return stamp_to_ns(msg.header.stamp), float(msg.effort[0])
+
+
+def clock_msg(stamp_ns: int) -> Clock:
+    return Clock(clock=ns_to_stamp(stamp_ns))
+
+
+def diagnostics_msg(stamp_ns: int, name: str, level: str, message: str,
+                    values: Mapping[str, object], hardware_id: str = 'tether_hil'
+                    ) -> DiagnosticArray:
+    status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
+                              hardware_id=hardware_id,
+                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    out = DiagnosticArray(status=[status])
+    out.header.stamp = ns_to_stamp(stamp_ns)
+    return out
+
+
+def diagnostics_values(msg: DiagnosticArray) -> list[tuple[str, int, str, dict[str, str]]]:
+    """[(name, level, message, {key: value})] of each status."""
+    return [(s.name, int.from_bytes(s.level, 'little') if isinstance(s.level, bytes)
+             else int(s.level), s.message, {kv.key: kv.value for kv in s.values})
+            for s in msg.status]
+
+
+def serialize(msg) -> bytes:
+    """CDR bytes exactly as rclpy puts them on the wire."""
+    return serialize_message(msg)
+
+
+def deserialize(data: bytes, topic: str):
+    return deserialize_message(data, MESSAGE_TYPES[topic])
+
+
+def type_name(msg_type) -> str:
+    """'pkg/msg/Name' of a generated message class."""
+    module = msg_type.__module__.split('.')[0]
+    return f'{module}/msg/{msg_type.__name__}'
+
+
+def message_definition(msg_type) -> str:
+    """ros2msg schema text with nested definitions, as rosbag2 writes it into MCAP."""
+    from ament_index_python.packages import get_package_share_directory
+
+    def msg_file(full_name: str) -> str:
+        pkg, _, name = full_name.split('/')
+        return (Path(get_package_share_directory(pkg)) / 'msg' / f'{name}.msg').read_text()
+
+    root = type_name(msg_type)
+    text = msg_file(root)
+    seen: list[str] = []
+    pending = _nested_types(text, root.split('/')[0])
+    while pending:
+        dep = pending.pop(0)
+        if dep in seen:
+            continue
+        seen.append(dep)
+        pending += _nested_types(msg_file(dep), dep.split('/')[0])
+    parts = [text.rstrip('\n')]
+    for dep in seen:
+        pkg, _, name = dep.split('/')
+        parts.append('=' * 80 + f'\nMSG: {pkg}/{name}\n' + msg_file(dep).rstrip('\n'))
+    return '\n'.join(parts) + '\n'
+
+
+_BUILTINS = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+             'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
+
+
+def _nested_types(text: str, package: str) -> list[str]:
+    """Complex field types of a .msg text, as 'pkg/msg/Name'."""
+    out = []
+    for line in text.splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line or '=' in line.split()[0]:
+            continue
+        words = line.split()
+        if len(words) < 2 or '=' in words[1]:
+            continue
+        base = words[0].split('[')[0].split('<=')[0]
+        if base in _BUILTINS:
+            continue
+        if '/' in base:
+            pkg, name = base.split('/')[0], base.split('/')[-1]
+        else:
+            pkg, name = ('builtin_interfaces', base) if base in ('Time', 'Duration') \
+                else (package, base)
+        if f'{pkg}/msg/{name}' not in out:
+            out.append(f'{pkg}/msg/{name}')
+    return out

@@ -1,0 +1,251 @@
+"""Parameters: one declarative table, self-validating frozen dataclasses, params files.
+
+Every parameter a node declares is listed once here (or in
+``tether_controller.params``) as a :class:`ParamSpec`. The nodes declare them from
+the table with its descriptions; the offline tools read the same ROS params files
+with :func:`load_params_file`, so both see the same values and the same errors.
+
+Params-file layout (ROS 2 format): shared physics under ``/**``, node values under
+the node name (``tether_plant``, ``tether_controller``, ``tether_recorder``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from tether_sim.model import EQUILIBRIA, STATE_NAMES, TetherSystem
+
+SHARED_SECTION = '/**'
+ROS_PARAMETERS = 'ros__parameters'
+PLANT_NODE = 'tether_plant'
+CONTROLLER_NODE = 'tether_controller'
+RECORDER_NODE = 'tether_recorder'
+NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)
+
+MODES = ('lockstep', 'realtime')
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter: name, kind (float, int, str, float_array), default, help."""
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+
+
+# Shared by every node (the ``/**`` section): physics and actuator limits.
+SHARED_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('orbit_radius', 'float', 6_678_137.0,
+              'r0 [m]: radius of the main satellite\'s circular orbit'),
+    ParamSpec('gravitational_parameter', 'float', 3.986004418e14,
+              'mu [m^3/s^2]: gravitational parameter of the central body'),
+    ParamSpec('subsatellite_mass', 'float', 500.0, 'm [kg]: subsatellite mass'),
+    ParamSpec('nominal_length', 'float', 20_000.0, 'l* [m]: station-keeping tether length'),
+    ParamSpec('equilibrium', 'str', 'outward',
+              'outward (x0, theta = 0, subsatellite above) or inward (x~0, theta = pi)'),
+    ParamSpec('tension_min', 'float', 5.0, 'smallest tether tension magnitude -T [N], >= 0'),
+    ParamSpec('tension_max', 'float', 100.0, 'largest tether tension magnitude -T [N]'),
+    ParamSpec('control_period', 'float', 5.0,
+              'simulation time between states / commands [s]; T is held over it'),
+)
+
+PLANT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('initial_offset', 'float_array', [0.0] * 6,
+              'added to the equilibrium state, order ' + ', '.join(STATE_NAMES)
+              + ' [rad, rad/s, rad, rad/s, m, m/s]'),
+    ParamSpec('mode', 'str', 'lockstep',
+              'lockstep (wait for each command) or realtime (wall clock x time_scale)'),
+    ParamSpec('time_scale', 'float', 1.0,
+              'realtime mode: simulated seconds per wall-clock second'),
+    ParamSpec('command_timeout', 'float', 30.0,
+              'realtime mode: a command older than this (simulation time) [s] triggers the '
+              'fail-safe nominal tension'),
+)
+
+
+@dataclass(frozen=True)
+class TensionLimits:
+    """Physical tension magnitude bounds; the tether can only pull (T <= 0)."""
+
+    tension_min: float  # min of -T [N]
+    tension_max: float  # max of -T [N]
+
+    def __post_init__(self) -> None:
+        require_finite('tension_min', self.tension_min)
+        require_finite('tension_max', self.tension_max)
+        if self.tension_min < 0.0:
+            raise ValueError(f'tension_min = {self.tension_min!r}: must be >= 0 '
+                             '(a tether cannot push)')
+        if self.tension_max <= self.tension_min:
+            raise ValueError(f'tension_max = {self.tension_max!r}: must be > tension_min '
+                             f'= {self.tension_min!r}')
+
+    def clamp(self, tension: float) -> tuple[float, bool]:
+        """Clamp a command T [N] (negative = pulling) to the band; return (T, clamped)."""
+        if not math.isfinite(tension):
+            raise ValueError(f'tension command {tension!r} is not finite')
+        lo, hi = -self.tension_max, -self.tension_min
+        if tension < lo:
+            return lo, True
+        if tension > hi:
+            return hi, True
+        return tension, False
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant node needs, validated as a whole."""
+
+    system: TetherSystem
+    limits: TensionLimits
+    control_period: float  # [s]
+    initial_offset: tuple[float, ...] = field(default=(0.0,) * 6)  # SI, STATE_NAMES order
+    mode: str = 'lockstep'
+    time_scale: float = 1.0  # simulated s per wall-clock s
+    command_timeout: float = 30.0  # [s] of simulation time
+
+    def __post_init__(self) -> None:
+        require_positive('control_period', self.control_period)
+        if len(self.initial_offset) != len(STATE_NAMES):
+            raise ValueError(f'initial_offset = {list(self.initial_offset)!r}: needs '
+                             f'{len(STATE_NAMES)} numbers ({", ".join(STATE_NAMES)})')
+        for name, value in zip(STATE_NAMES, self.initial_offset):
+            require_finite(f'initial_offset[{name}]', value)
+        if self.mode not in MODES:
+            raise ValueError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
+        require_positive('time_scale', self.time_scale)
+        require_positive('command_timeout', self.command_timeout)
+        require_holds_nominal(self.system, self.limits)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'PlantConfig':
+        return cls(system=system_from_values(values), limits=limits_from_values(values),
+                   control_period=values['control_period'],
+                   initial_offset=tuple(values['initial_offset']), mode=values['mode'],
+                   time_scale=values['time_scale'],
+                   command_timeout=values['command_timeout'])
+
+
+def require_finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ValueError(f'{name} = {value!r}: must be a finite number')
+
+
+def require_positive(name: str, value: float) -> None:
+    require_finite(name, value)
+    if value <= 0.0:
+        raise ValueError(f'{name} = {value!r}: must be > 0')
+
+
+def require_holds_nominal(system: TetherSystem, limits: TensionLimits) -> None:
+    """The band must contain the equilibrium tension, or no law can hold station."""
+    nominal = system.nominal_tension_magnitude()
+    if not limits.tension_min <= nominal <= limits.tension_max:
+        raise ValueError(
+            f'tension limits [{limits.tension_min!r}, {limits.tension_max!r}] N cannot hold '
+            f'the nominal tension {nominal:.6g} N of the {system.equilibrium} equilibrium')
+
+
+def system_from_values(values: Mapping[str, Any]) -> TetherSystem:
+    return TetherSystem(orbit_radius=values['orbit_radius'],
+                        gravitational_parameter=values['gravitational_parameter'],
+                        subsatellite_mass=values['subsatellite_mass'],
+                        nominal_length=values['nominal_length'],
+                        equilibrium=values['equilibrium'])
+
+
+def limits_from_values(values: Mapping[str, Any]) -> TensionLimits:
+    return TensionLimits(tension_min=values['tension_min'], tension_max=values['tension_max'])
+
+
+# --- values: coercion shared by nodes and the file loader ---------------------------------
+
+def coerce(spec: ParamSpec, value: Any) -> Any:
+    """Check a raw value against its spec; integers are accepted where floats are meant."""
+    def number(v: Any, what: str) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f'{what} = {v!r}: must be a number')
+        return float(v)
+
+    if spec.kind == 'float':
+        return number(value, spec.name)
+    if spec.kind == 'int':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f'{spec.name} = {value!r}: must be an integer')
+        return value
+    if spec.kind == 'str':
+        if not isinstance(value, str):
+            raise ValueError(f'{spec.name} = {value!r}: must be a string')
+        return value
+    if spec.kind == 'float_array':
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise ValueError(f'{spec.name} = {value!r}: must be a list of numbers')
+        return [number(v, f'{spec.name}[{i}]') for i, v in enumerate(value)]
+    raise AssertionError(f'unknown parameter kind {spec.kind!r}')
+
+
+def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """Defaults overridden by ``given``; any name in ``given`` not in ``specs`` is an error.
+
+    A default of None means "not set" (an optional alternative, such as n_bar).
+    """
+    known = {s.name: s for s in specs}
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise ValueError(f'{where}: unknown parameter(s) {", ".join(unknown)}; '
+                         f'known: {", ".join(sorted(known))}')
+    return {name: coerce(s, given[name]) if name in given else s.default
+            for name, s in known.items()}
+
+
+def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Parse a ROS 2 params file into ``{section: {name: value}}`` with clear errors."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise ValueError(f'params file {str(p)!r}: cannot read it ({err.strerror})') from err
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ValueError(f'params file {str(p)!r}: YAML syntax error: {err}') from err
+    if not isinstance(doc, dict):
+        raise ValueError(f'params file {str(p)!r}: expected a mapping of node sections, '
+                         f'got {type(doc).__name__}')
+    sections: dict[str, dict[str, Any]] = {}
+    for section, body in doc.items():
+        if section not in (SHARED_SECTION,) + NODE_NAMES:
+            raise ValueError(f'params file {str(p)!r}: unknown section {section!r}; '
+                             f'expected {", ".join((SHARED_SECTION,) + NODE_NAMES)}')
+        if not isinstance(body, dict) or set(body) != {ROS_PARAMETERS}:
+            raise ValueError(f'params file {str(p)!r}: section {section!r} must contain '
+                             f'exactly one key {ROS_PARAMETERS!r}')
+        params = body[ROS_PARAMETERS] or {}
+        if not isinstance(params, dict):
+            raise ValueError(f'params file {str(p)!r}: {section}.{ROS_PARAMETERS} must be a '
+                             'mapping of parameter names to values')
+        sections[section] = params
+    return sections
+
+
+def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
+                specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """What ``node`` sees: ``/**`` merged with its own section, resolved against ``specs``."""
+    given = {**sections.get(SHARED_SECTION, {}), **sections.get(node, {})}
+    return resolve(specs, given, f'node {node}')
+
+
+def load_plant_config(path: str | Path) -> PlantConfig:
+    values = node_values(read_params_file(path), PLANT_NODE, SHARED_PARAMS + PLANT_PARAMS)
+    return PlantConfig.from_values(values)
+
+
+__all__ = ['EQUILIBRIA', 'MODES', 'ParamSpec', 'PlantConfig', 'TensionLimits',
+           'SHARED_PARAMS', 'PLANT_PARAMS', 'read_params_file', 'node_values',
+           'load_plant_config', 'coerce', 'resolve']
