@@ -244,8 +244,7 @@ class TensionLaw:
             'u20': self.quadratic[0], 'u11': self.quadratic[1], 'u02': self.quadratic[2],
             'lambda': self.lam,
             'predicted_decay_per_orbit': self.predicted_decay_per_orbit,
-            'tension_min_N': -self.limits.tension_max,
-            'tension_max_N': -self.limits.tension_min,
+            'tension_band_N': [self.limits.tension_min, self.limits.tension_max],
         }
 
 

@@ -195,3 +195,15 @@ def _nested_types(text: str, package: str) -> list[str]:
         if f'{pkg}/msg/{name}' not in out:
             out.append(f'{pkg}/msg/{name}')
     return out
+
+
+def rig_qos():
+    """QoS of ``tether/state`` and ``tether/tension_command``, the same on both sides.
+
+    Reliable, volatile, keep-last 10: lockstep has one message in flight, and a lost or
+    late one is re-sent by the plant rather than replayed from a durable history.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

@@ -11,6 +11,7 @@ the node name (``tether_plant``, ``tether_controller``, ``tether_recorder``).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -27,6 +28,22 @@ RECORDER_NODE = 'tether_recorder'
 NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)
 
 MODES = ('lockstep', 'realtime')
+
+
+class _RosYamlLoader(yaml.SafeLoader):
+    """SafeLoader that reads floats as rcl's params parser does (``3.986e14`` is a float).
+
+    PyYAML follows YAML 1.1, where an exponent needs a dot and a sign; rcl converts any
+    plain scalar that parses as a number.
+    """
+
+
+_RosYamlLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$'
+               r'|^[-+]?[0-9][0-9_]*\.[0-9_]*$|^[-+]?\.[0-9]+$'
+               r'|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$'),
+    list('-+0123456789.'))
 
 
 @dataclass(frozen=True)
@@ -212,7 +229,7 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     except OSError as err:
         raise ValueError(f'params file {str(p)!r}: cannot read it ({err.strerror})') from err
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_RosYamlLoader)
     except yaml.YAMLError as err:
         raise ValueError(f'params file {str(p)!r}: YAML syntax error: {err}') from err
     if not isinstance(doc, dict):

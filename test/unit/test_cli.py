@@ -1,0 +1,68 @@
+"""tether-hil law / simulate: output keys, exit codes, the default case (no rclpy)."""
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from tether_hil.cli import main
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_law_json_and_state_tension(capsys):
+    code, out, _ = run(capsys, 'law', '--params-file', str(CONFIG / 'default.yaml'), '--json',
+                       '--state', str(math.radians(5)), '0', '0', '0', '20000', '0')
+    assert code == 0
+    result = json.loads(out)
+    assert result['lambda'] < 0.0
+    assert result['predicted_decay_per_orbit'] == pytest.approx(40.0)
+    # at phi = 5 deg the quadratic terms add to the nominal 40.03 N pull
+    assert -100.0 < result['tension_N'] < -40.0
+    assert result['tension_clamped'] is False
+
+
+def test_simulate_default_case_meets_the_issue_targets(capsys):
+    """Default case: 10 deg -> under 1.5 deg in 40 orbits, tension within 5..100 N."""
+    code, out, _ = run(capsys, 'simulate', '--params-file', str(CONFIG / 'default.yaml'),
+                       '--orbits', '40', '--json')
+    assert code == 0
+    s = json.loads(out)
+    for key in ('lambda', 'predicted_decay_per_orbit', 'fitted_decay_per_orbit',
+                'initial_amplitude_deg', 'final_amplitude_deg', 'tension_min_N',
+                'tension_max_N', 'clamped_fraction'):
+        assert key in s
+    assert s['initial_amplitude_deg'] == pytest.approx(10.0, abs=1e-3)
+    assert s['final_amplitude_deg'] < 1.5
+    assert 5.0 <= s['tension_min_N'] and s['tension_max_N'] <= 100.0
+    assert s['clamped_fraction'] == 0.0
+    assert s['fitted_decay_per_orbit'] == pytest.approx(s['predicted_decay_per_orbit'],
+                                                        rel=0.05)
+
+
+def test_linear_baseline_barely_damps(capsys):
+    code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG / 'linear.yaml'),
+                       '--orbits', '40', '--json')
+    assert code == 0, err
+    assert json.loads(out)['final_amplitude_deg'] > 9.0
+
+
+@pytest.mark.parametrize('text, message', [
+    ('/**:\n  ros__parameters:\n    orbit_radius: -1.0\n', 'orbit_radius = -1.0'),
+    ('tether_controller:\n  ros__parameters:\n    n_bar: -1.0e5\n', 'needs n_bar >'),
+    ('tether_controller:\n  ros__parameters:\n    k1: 0.0\n    k2: 0.0\n    k3: 0.0\n'
+     '    k4: 0.0\n', 'not Hurwitz'),
+])
+def test_bad_configurations_exit_2_with_a_message(capsys, tmp_path, text, message):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    code, out, err = run(capsys, 'law', '--params-file', str(path))
+    assert code == 2
+    assert out == ''
+    assert err.startswith('tether-hil: error: ') and message in err

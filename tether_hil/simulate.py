@@ -1,0 +1,116 @@
+"""Offline closed loop: the plant core and the law, stepped exactly as the nodes step them.
+
+The HIL run sends the same float64 values over DDS, so a lockstep run reproduces this
+trajectory bit for bit (tested in ``test/ros``).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from tether_controller.law import TensionLaw
+from tether_sim.model import OMEGA_PHI, PHI, STATE_NAMES
+from tether_sim.plant import NS_PER_S, Plant
+from tether_sim.params import PlantConfig
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A closed-loop run: N steps, N + 1 states."""
+
+    stamps_ns: np.ndarray  # (N + 1,) simulation time of each state [ns]
+    states: np.ndarray  # (N + 1, 6) in STATE_NAMES order
+    commanded: np.ndarray  # (N,) T the controller sent for states[k] [N]
+    applied: np.ndarray  # (N,) T the plant held over step k [N]
+    clamped: np.ndarray  # (N,) the law asked for more than the band
+
+
+def steps_for_orbits(config: PlantConfig, orbits: float) -> int:
+    if not (math.isfinite(orbits) and orbits > 0.0):
+        raise ValueError(f'orbits = {orbits!r}: must be a finite number > 0')
+    return max(1, round(orbits * config.system.orbit_period / config.control_period))
+
+
+def simulate(config: PlantConfig, law: TensionLaw, steps: int,
+             progress: Optional[Progress] = None) -> Trajectory:
+    """Run ``steps`` control periods of plant + law; RuntimeError if the plant fails."""
+    if law.system != config.system:
+        raise ValueError('the law was derived for another system than the plant simulates')
+    plant = Plant(config)
+    states = np.empty((steps + 1, len(STATE_NAMES)))
+    commanded, applied = np.empty(steps), np.empty(steps)
+    clamped = np.zeros(steps, dtype=bool)
+    states[0] = plant.state
+    report_every = max(1, steps // 200)
+    for k in range(steps):
+        tension, clamped[k] = law.command(plant.state)
+        report = plant.step(tension)
+        commanded[k], applied[k] = tension, report.applied_tension
+        states[k + 1] = plant.state
+        if progress is not None and k % report_every == 0:
+            progress(k, steps)
+    if progress is not None:
+        progress(steps, steps)
+    stamps = np.arange(steps + 1, dtype=np.int64) * plant.period_ns
+    return Trajectory(stamps, states, commanded, applied, clamped)
+
+
+def amplitude(states: np.ndarray, a1: float) -> np.ndarray:
+    """Out-of-plane amplitude A = sqrt(phi^2 + (omega_phi / a1)^2) [rad]."""
+    return np.hypot(states[:, PHI], states[:, OMEGA_PHI] / a1)
+
+
+def fitted_decay_per_orbit(stamps_ns: np.ndarray, states: np.ndarray, a1: float,
+                           orbit_period: float) -> float:
+    """Least-squares slope of 1/A^2 [rad^-2] against time in orbits."""
+    orbits = stamps_ns / NS_PER_S / orbit_period
+    if orbits.size < 3 or orbits[-1] <= orbits[0]:
+        raise ValueError('too short a run to fit a decay rate')
+    return float(np.polyfit(orbits, 1.0 / amplitude(states, a1) ** 2, 1)[0])
+
+
+def summarize(traj: Trajectory, law: TensionLaw) -> dict:
+    """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``."""
+    sys_ = law.system
+    amp = amplitude(traj.states, law.a1)
+    return {
+        'law': law.config.law,
+        'equilibrium': sys_.equilibrium,
+        'steps': int(traj.commanded.size),
+        'orbits': float(traj.stamps_ns[-1] / NS_PER_S / sys_.orbit_period),
+        'lambda': law.lam,
+        'initial_amplitude_deg': math.degrees(amp[0]),
+        'final_amplitude_deg': math.degrees(amp[-1]),
+        'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
+        'fitted_decay_per_orbit': fitted_decay_per_orbit(traj.stamps_ns, traj.states, law.a1,
+                                                         sys_.orbit_period),
+        'tension_min_N': float(np.min(-traj.applied)),  # physical tension -T
+        'tension_max_N': float(np.max(-traj.applied)),
+        'clamped_fraction': float(np.mean(traj.clamped)),
+    }
+
+
+def terminal_progress(label: str, stream=None) -> Optional[Progress]:
+    """A progress line on a terminal (None when not a TTY, so logs stay clean)."""
+    stream = sys.stderr if stream is None else stream
+    if not stream.isatty():
+        return None
+    last = [0.0]
+
+    def show(done: int, total: int) -> None:
+        now = time.monotonic()
+        if done < total and now - last[0] < 0.25:
+            return
+        last[0] = now
+        stream.write(f'\r{label}: {100.0 * done / total:5.1f} % ({done}/{total} steps)')
+        if done == total:
+            stream.write('\n')
+        stream.flush()
+    return show
