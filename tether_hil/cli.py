@@ -15,7 +15,7 @@ from typing import Sequence
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import load_controller_config
 from tether_sim.model import STATE_NAMES
-from tether_sim.params import load_plant_config
+from tether_sim.params import CONTROLLER_NODE, MODES, PLANT_NODE, load_plant_config
 
 EXIT_USAGE = 2
 EXIT_FAILURE = 3
@@ -68,7 +68,100 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     steps = steps_for_orbits(plant_config, args.orbits)
     traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
     summary = summarize(traj, law)
+    if args.bag is not None:
+        from tether_hil.simbag import write_trajectory
+
+        summary['bag'] = str(write_trajectory(args.bag, traj, law, run_parameters(
+            args.params_file), overwrite=args.overwrite).parent)
     print_result(summary, args.json, f'closed loop from {args.params_file}')
+    return 0
+
+
+def run_parameters(params_file: Path) -> dict[str, dict]:
+    """Each node's resolved parameters, as a bag records them."""
+    from tether_controller.params import controller_values
+    from tether_sim.params import plant_values
+
+    return {PLANT_NODE: plant_values(params_file),
+            CONTROLLER_NODE: controller_values(params_file)}
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from tether_hil import run
+    from tether_hil.simulate import steps_for_orbits
+
+    plant_config = load_plant_config(args.params_file)
+    overrides = {k: v for k, v in (('mode', args.mode), ('time_scale', args.time_scale))
+                 if v is not None}
+    plant_config = dataclasses.replace(plant_config, **overrides)  # validates them
+    load_law(args.params_file)  # refuse a law that cannot work before anything starts
+    steps = steps_for_orbits(plant_config, args.orbits)
+    bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
+    if bag_dir.exists() and any(bag_dir.iterdir()) and not args.overwrite:
+        raise ValueError(f'bag folder {bag_dir} exists and is not empty; pass --overwrite '
+                         'to replace it')
+    if plant_config.mode == 'lockstep':
+        expected = steps / run.MIN_LOCKSTEP_RATE
+    else:
+        expected = steps * plant_config.control_period / plant_config.time_scale
+    print(f'run: {steps} steps ({args.orbits:g} orbits) in {plant_config.mode} mode, '
+          f'bag {bag_dir}', file=sys.stderr)
+    outcome = run.execute(args.params_file, bag_dir, steps, expected,
+                          log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
+                          mode=args.mode, time_scale=args.time_scale,
+                          overwrite=args.overwrite)
+    print(f'run: {outcome.reason.splitlines()[0]} after {outcome.wall_s:.1f} s; exit '
+          'codes ' + ', '.join(f'{k} {v}' for k, v in outcome.exit_codes.items()),
+          file=sys.stderr)
+    if not outcome.ok:
+        print(outcome.reason, file=sys.stderr)
+    if not (bag_dir / 'metadata.yaml').exists():
+        raise RuntimeError(f'the run left no bag in {bag_dir}; node logs in '
+                           f'{bag_dir.name}.logs')
+    report = run.report(bag_dir, outcome)
+    print_result(report['summary'] | report['loop'], args.json, f'HIL run, bag {bag_dir}')
+    for finding in report['checks']:
+        print(finding.line())
+    passed = all(f.ok for f in report['checks'])
+    return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)
+
+
+def cmd_bag_info(args: argparse.Namespace) -> int:
+    from tether_hil.bag import info
+
+    print_result(info(args.directory), args.json, f'bag {args.directory}')
+    return 0
+
+
+def cmd_bag_check(args: argparse.Namespace) -> int:
+    from tether_hil.replay import check_run, load_run
+
+    run = load_run(args.directory)
+    findings = check_run(run)
+    for finding in findings:
+        print(finding.line())
+    failed = [f for f in findings if not f.ok]
+    print(f'{len(findings) - len(failed)} passed, {len(failed)} failed')
+    return 1 if failed else 0
+
+
+def cmd_bag_recover(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from tether_hil.bag import recover
+
+    report = recover(args.directory)
+    print_result(dataclasses.asdict(report), args.json, f'recovered {args.directory}')
+    return 0
+
+
+def cmd_bag_plot(args: argparse.Namespace) -> int:
+    from tether_hil.plot import plot_bag
+
+    plot_bag(args.directory, args.output)
+    print(f'wrote {args.output}')
     return 0
 
 
@@ -99,7 +192,35 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('simulate', help='run the closed loop offline and summarise it')
     with_params(p)
     p.add_argument('--orbits', type=finite_float, required=True, help='orbits to simulate')
+    p.add_argument('--bag', type=Path, default=None, help='also write the run as a bag here')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing bag folder')
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser('run', help='the HIL run: plant, controller and recorder as processes')
+    with_params(p)
+    p.add_argument('--orbits', type=finite_float, required=True, help='orbits to run')
+    p.add_argument('--mode', choices=MODES, default=None,
+                   help='override the plant\'s mode (default: the params file\'s)')
+    p.add_argument('--time-scale', type=finite_float, default=None,
+                   help='realtime mode: simulated seconds per wall-clock second')
+    p.add_argument('--bag', type=Path, default=None,
+                   help='bag folder (default: bags/runs/run_<UTC time>)')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing bag folder')
+    p.set_defaults(func=cmd_run)
+
+    bag = sub.add_parser('bag', help='inspect, check, recover and plot bags')
+    bag_sub = bag.add_subparsers(dest='bag_command', required=True)
+    for name, func, text in (('info', cmd_bag_info, 'topics, counts, parameters, law'),
+                             ('check', cmd_bag_check, 'replay checks; exit 0 only if all hold'),
+                             ('recover', cmd_bag_recover, 'make a killed recording readable')):
+        p = bag_sub.add_parser(name, help=text)
+        p.add_argument('directory', type=Path)
+        p.add_argument('--json', action='store_true', help='machine-readable output')
+        p.set_defaults(func=func)
+    p = bag_sub.add_parser('plot', help='amplitude, theta, length and tension over orbits')
+    p.add_argument('directory', type=Path)
+    p.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
+    p.set_defaults(func=cmd_bag_plot)
     return parser
 
 

@@ -45,6 +45,17 @@ MESSAGE_TYPES = {
     DIAGNOSTICS_TOPIC: DiagnosticArray,
     CLOCK_TOPIC: Clock,
 }
+
+
+def message_type(topic: str):
+    """The message class of a rig topic, relative (``tether/state``) or fully qualified."""
+    name = topic.lstrip('/')
+    for known, msg_type in MESSAGE_TYPES.items():
+        if known.lstrip('/') == name:
+            return msg_type
+    raise ValueError(f'{topic!r} is not a topic of the rig ({", ".join(MESSAGE_TYPES)})')
+
+
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
 
@@ -136,7 +147,7 @@ def serialize(msg) -> bytes:
 
 
 def deserialize(data: bytes, topic: str):
-    return deserialize_message(data, MESSAGE_TYPES[topic])
+    return deserialize_message(data, message_type(topic))
 
 
 def type_name(msg_type) -> str:
@@ -207,3 +218,28 @@ def rig_qos():
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def bag_qos(qos):
+    """An rclpy QoS profile in rosbag2's vocabulary (a :class:`tether_hil.bag.QosProfile`)."""
+    from tether_hil.bag import QosProfile
+
+    def policy(value) -> str:
+        return value.name.lower()
+
+    return QosProfile(
+        reliability=policy(qos.reliability), durability=policy(qos.durability),
+        history=policy(qos.history), depth=int(qos.depth),
+        deadline_ns=qos.deadline.nanoseconds, lifespan_ns=qos.lifespan.nanoseconds,
+        liveliness=policy(qos.liveliness),
+        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions))
+
+
+def bag_topic(topic: str, qos):
+    """The :class:`tether_hil.bag.TopicSpec` of one rig topic offered with ``qos``."""
+    from tether_hil.bag import TopicSpec, qos_yaml
+
+    msg_type = message_type(topic)
+    return TopicSpec(name='/' + topic.lstrip('/'), type_name=type_name(msg_type),
+                     definition=message_definition(msg_type), qos_yaml=qos_yaml([bag_qos(qos)]))

@@ -83,6 +83,11 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('command_timeout', 'float', 30.0,
               'realtime mode: a command older than this (simulation time) [s] triggers the '
               'fail-safe nominal tension'),
+    ParamSpec('stop_after_steps', 'int', 0,
+              'stop (exit 0) after this many control periods; 0 runs until shut down'),
+    ParamSpec('wait_for_subscribers', 'int', 1,
+              'hold the first state until this many subscribers match tether/state '
+              '(controller, recorder), so no node misses the start'),
 )
 
 
@@ -126,6 +131,8 @@ class PlantConfig:
     mode: str = 'lockstep'
     time_scale: float = 1.0  # simulated s per wall-clock s
     command_timeout: float = 30.0  # [s] of simulation time
+    stop_after_steps: int = 0  # 0: run until shut down
+    wait_for_subscribers: int = 1
 
     def __post_init__(self) -> None:
         require_positive('control_period', self.control_period)
@@ -138,6 +145,10 @@ class PlantConfig:
             raise ValueError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
         require_positive('time_scale', self.time_scale)
         require_positive('command_timeout', self.command_timeout)
+        for name in ('stop_after_steps', 'wait_for_subscribers'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f'{name} = {value!r}: must be an integer >= 0')
         require_holds_nominal(self.system, self.limits)
 
     @classmethod
@@ -146,7 +157,9 @@ class PlantConfig:
                    control_period=values['control_period'],
                    initial_offset=tuple(values['initial_offset']), mode=values['mode'],
                    time_scale=values['time_scale'],
-                   command_timeout=values['command_timeout'])
+                   command_timeout=values['command_timeout'],
+                   stop_after_steps=values['stop_after_steps'],
+                   wait_for_subscribers=values['wait_for_subscribers'])
 
 
 def require_finite(name: str, value: float) -> None:
@@ -258,9 +271,12 @@ def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
     return resolve(specs, given, f'node {node}')
 
 
+def plant_values(path: str | Path) -> dict[str, Any]:
+    return node_values(read_params_file(path), PLANT_NODE, SHARED_PARAMS + PLANT_PARAMS)
+
+
 def load_plant_config(path: str | Path) -> PlantConfig:
-    values = node_values(read_params_file(path), PLANT_NODE, SHARED_PARAMS + PLANT_PARAMS)
-    return PlantConfig.from_values(values)
+    return PlantConfig.from_values(plant_values(path))
 
 
 __all__ = ['EQUILIBRIA', 'MODES', 'ParamSpec', 'PlantConfig', 'TensionLimits',

@@ -1,0 +1,137 @@
+"""The committed reference bags: today's code must reproduce them exactly.
+
+Regenerate (after an intended change of behaviour) with the commands in bags/README.md.
+"""
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from tether_hil import bag
+from tether_hil.cli import main
+from tether_hil.replay import check_run, load_run
+from tether_sim.params import CONTROLLER_NODE, PLANT_NODE
+
+BAGS = Path(__file__).resolve().parents[2] / 'bags'
+REFERENCE = sorted(p.parent for p in BAGS.glob('*/metadata.yaml'))
+
+
+def test_there_are_reference_bags():
+    assert {p.name for p in REFERENCE} >= {'centre_manifold', 'linear'}
+
+
+@pytest.mark.parametrize('directory', REFERENCE, ids=lambda p: p.name)
+def test_reference_bag_replays_bit_for_bit(directory):
+    findings = check_run(load_run(directory))
+    assert [f.line() for f in findings if not f.ok] == []
+    names = {f.check for f in findings}
+    assert {'continuity', 'controller replay', 'plant replay', 'tension limits'} <= names
+
+
+@pytest.mark.parametrize('directory', REFERENCE, ids=lambda p: p.name)
+def test_reference_bag_reads_with_rosbags(directory):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    run = load_run(directory)
+    with Reader(directory) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types['/tether/state'] == 'sensor_msgs/msg/JointState'
+        states = [store.deserialize_cdr(raw, c.msgtype) for c, _, raw in
+                  reader.messages([c for c in reader.connections if c.topic == '/tether/state'])]
+    assert len(states) == run.states.shape[0]
+    last = states[-1]
+    assert list(last.name) == ['phi', 'theta', 'length']
+    assert np.array_equal([last.position[0], last.velocity[0]], run.states[-1, :2])
+    assert last.header.stamp.sec * 10**9 + last.header.stamp.nanosec == run.state_stamps_ns[-1]
+
+
+def rewrite(src: Path, dst: Path, edit_message=None, edit_metadata=None) -> Path:
+    """Copy a bag through our writer, editing messages or metadata on the way."""
+    original = bag.read_bag(src)
+    topics = [bag.TopicSpec(t.name, t.type_name, t.definition, t.qos_yaml, t.type_hash)
+              for t in original.topics.values()]
+    metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
+    if edit_metadata is not None:
+        metadata = edit_metadata(metadata)
+    with bag.BagWriter(dst, topics, metadata=metadata) as writer:
+        for i, m in enumerate(original.messages):
+            m = m if edit_message is None else edit_message(i, m)
+            if m is not None:
+                writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    return dst
+
+
+def check_cli(capsys, directory):
+    code = main(['bag', 'check', str(directory)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_clean_copy_passes(tmp_path, capsys):
+    copy = rewrite(BAGS / 'centre_manifold', tmp_path / 'copy')
+    code, out, _ = check_cli(capsys, copy)
+    assert code == 0 and ' 0 failed' in out
+
+
+def test_changed_command_fails_controller_replay(tmp_path, capsys):
+    from tether_sim import messages
+
+    def edit(i, m):
+        if m.topic == '/tether/tension_command' and m.log_time_ns == 500 * 5 * 10**9:
+            stamp, tension = messages.msg_to_command(messages.deserialize(m.data, m.topic))
+            data = messages.serialize(messages.command_to_msg(tension * (1 + 1e-12), stamp))
+            return m._replace(data=data)
+        return m
+    code, out, _ = check_cli(capsys, rewrite(BAGS / 'centre_manifold', tmp_path / 't', edit))
+    assert code == 1
+    assert 'FAIL controller replay: 1 of 5431 commands differ' in out
+    assert 'first at 2500000000000 ns' in out
+
+
+def test_removed_step_fails_continuity(tmp_path, capsys):
+    def edit(i, m):
+        return None if m.log_time_ns == 100 * 5 * 10**9 else m
+    code, out, _ = check_cli(capsys, rewrite(BAGS / 'centre_manifold', tmp_path / 't', edit))
+    assert code == 1
+    assert 'FAIL continuity: 1 gap(s) in the state stamps; first at state 99' in out
+    assert '(missing)' in out
+
+
+def test_wrong_parameters_fail_the_replays(tmp_path, capsys):
+    def edit(metadata):
+        params = {k: json.loads(v) for k, v in metadata[bag.PARAMETERS_RECORD].items()}
+        for node in (PLANT_NODE, CONTROLLER_NODE):
+            params[node]['subsatellite_mass'] = 510.0
+        return dict(metadata, **{bag.PARAMETERS_RECORD: bag.parameters_metadata(params)})
+    code, out, _ = check_cli(capsys, rewrite(BAGS / 'centre_manifold', tmp_path / 't',
+                                             edit_metadata=edit))
+    assert code == 1
+    assert 'FAIL controller replay' in out and 'FAIL plant replay' in out
+
+
+def test_truncated_bag_is_refused_with_a_hint(tmp_path, capsys):
+    copy = tmp_path / 'cut'
+    shutil.copytree(BAGS / 'centre_manifold', copy)
+    mcap = next(copy.glob('*.mcap'))
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    code, out, err = check_cli(capsys, copy)
+    assert code == 2
+    assert 'truncated' in err and 'tether-hil bag recover' in err
+
+
+def test_not_a_bag_is_refused(tmp_path, capsys):
+    (tmp_path / 'notes.txt').write_text('hello')
+    code, _, err = check_cli(capsys, tmp_path)
+    assert code == 2 and err.startswith('tether-hil: error: ')
+    code, _, err = check_cli(capsys, tmp_path / 'notes.txt')
+    assert code == 2
+
+
+def test_check_findings_are_dataclasses_with_lines():
+    finding = check_run(load_run(BAGS / 'linear'))[0]
+    assert dataclasses.is_dataclass(finding)
+    assert finding.line().startswith('PASS ')

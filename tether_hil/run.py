@@ -1,0 +1,180 @@
+"""``tether-hil run``: plant, controller and recorder as separate processes, like a launch file.
+
+The run is checked before anything starts (the same loaders as the nodes), then the three
+nodes start with one params file on an isolated ROS domain: the recorder, the controller,
+then the plant, which holds its first state until both have subscribed and exits after the
+requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag.
+If a node dies, hangs (no bag growth for ``STALL_S``) or the user presses Ctrl-C, the others
+are stopped the same way and the run says which node failed and why.
+"""
+from __future__ import annotations
+
+import datetime
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Sequence
+
+from tether_hil import rosenv
+
+NODES = (  # name, module; started in this order, stopped in reverse
+    ('recorder', 'tether_hil.recorder'),
+    ('controller', 'tether_controller.node'),
+    ('plant', 'tether_sim.node'),
+)
+STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
+STALL_S = 30.0  # no new bag bytes for this long: the loop hangs
+POLL_S = 0.2
+STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
+MIN_LOCKSTEP_RATE = 200.0  # [steps/s] for the deadline; measured rates are ~1,000-2,000
+
+
+@dataclass
+class Proc:
+    name: str
+    popen: subprocess.Popen
+    log_path: Path
+
+    def tail(self, lines: int = 12) -> str:
+        try:
+            text = self.log_path.read_text(errors='replace').splitlines()
+        except OSError:
+            return ''
+        return '\n'.join(text[-lines:])
+
+
+@dataclass
+class RunOutcome:
+    ok: bool
+    reason: str
+    wall_s: float
+    exit_codes: dict = field(default_factory=dict)
+
+
+def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+    return root / f'run_{stamp}'
+
+
+def node_args(name: str, params_file: Path, bag_dir: Path, steps: int, mode: Optional[str],
+              time_scale: Optional[float], overwrite: bool) -> list[str]:
+    args = ['--ros-args', '--params-file', str(params_file)]
+    if name == 'plant':
+        args += ['-p', f'stop_after_steps:={steps}', '-p', 'wait_for_subscribers:=2']
+        if mode is not None:
+            args += ['-p', f'mode:={mode}']
+        if time_scale is not None:
+            args += ['-p', f'time_scale:={time_scale!r}']
+    else:
+        args += ['-p', 'use_sim_time:=true']
+    if name == 'recorder':
+        args += ['-p', f'bag_path:={bag_dir}', '-p', f'overwrite:={str(overwrite).lower()}']
+    return args
+
+
+def bag_bytes(bag_dir: Path) -> int:
+    return sum(p.stat().st_size for p in bag_dir.glob('*.mcap')) if bag_dir.is_dir() else 0
+
+
+def stop(procs: Sequence[Proc]) -> dict:
+    """SIGINT each process still running (in the given order), then SIGKILL after a deadline."""
+    for p in procs:
+        if p.popen.poll() is None:
+            p.popen.send_signal(signal.SIGINT)
+            try:
+                p.popen.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                p.popen.kill()
+                p.popen.wait(STOP_TIMEOUT_S)
+    return {p.name: p.popen.returncode for p in procs}
+
+
+def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float,
+            log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
+            overwrite: bool = False, progress=None) -> RunOutcome:
+    """Start the three nodes, wait for the plant to finish ``steps``, stop everything."""
+    env = rosenv.isolated_env()
+    log_dir.mkdir(parents=True, exist_ok=True)
+    procs: list[Proc] = []
+    start = time.monotonic()
+    reason, ok = '', False
+    try:
+        for name, module in NODES:
+            log_path = log_dir / f'{name}.log'
+            with open(log_path, 'wb') as log:
+                popen = subprocess.Popen(
+                    [sys.executable, '-m', module] + node_args(
+                        name, params_file, bag_dir, steps, mode, time_scale, overwrite),
+                    env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                    start_new_session=True)  # Ctrl-C reaches us, and we stop them in order
+            procs.append(Proc(name, popen, log_path))
+        deadline = start + STARTUP_GRACE_S + expected_wall_s
+        last_size, last_growth = -1, time.monotonic()
+        while True:
+            time.sleep(POLL_S)
+            plant = procs[-1]
+            code = plant.popen.poll()
+            if code is not None:
+                ok = code == 0
+                reason = 'plant finished' if ok else \
+                    f'plant exited with status {code}:\n{plant.tail()}'
+                break
+            died = [p for p in procs[:-1] if p.popen.poll() is not None]
+            if died:
+                p = died[0]
+                reason = f'{p.name} exited early with status {p.popen.returncode}:\n{p.tail()}'
+                break
+            now = time.monotonic()
+            size = bag_bytes(bag_dir)
+            if size != last_size:
+                last_size, last_growth = size, now
+            elif now - last_growth > STALL_S and now - start > STARTUP_GRACE_S:
+                reason = (f'no progress for {STALL_S:g} s (the bag stopped growing): a node '
+                          f'hangs.\nplant log:\n{plant.tail()}')
+                break
+            if now > deadline:
+                reason = f'the run did not finish within {deadline - start:.0f} s'
+                break
+            if progress is not None:
+                progress(now - start, expected_wall_s)
+    except KeyboardInterrupt:
+        reason = 'interrupted (Ctrl-C)'
+    finally:
+        codes = stop(list(reversed(procs)))
+    return RunOutcome(ok, reason, time.monotonic() - start, codes)
+
+
+def last_status(bag_messages, node_name: str) -> dict[str, str]:
+    """The values of ``node_name``'s last /diagnostics status in the bag."""
+    from tether_sim import messages
+
+    found: dict[str, str] = {}
+    for m in bag_messages:
+        if m.topic.lstrip('/') == messages.DIAGNOSTICS_TOPIC.lstrip('/'):
+            for name, _, message, values in messages.diagnostics_values(
+                    messages.deserialize(m.data, messages.DIAGNOSTICS_TOPIC)):
+                if name == node_name:
+                    found = dict(values, message=message)
+    return found
+
+
+def report(bag_dir: Path, outcome: RunOutcome) -> dict:
+    """Summary (as ``simulate``), loop statistics and replay checks of a finished run."""
+    from tether_hil.bag import read_bag
+    from tether_hil.replay import check_run, configs, run_from_messages, trajectory
+    from tether_hil.simulate import summarize
+    from tether_sim.params import CONTROLLER_NODE, PLANT_NODE
+
+    b = read_bag(bag_dir)
+    rec = run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))
+    _, law = configs(rec)
+    loop = {'wall_s': outcome.wall_s, 'steps_per_s': (rec.states.shape[0] - 1) / outcome.wall_s,
+            'resent_states': rec.resent_states}
+    loop |= {f'plant.{k}': v for k, v in last_status(b.messages, PLANT_NODE).items()}
+    loop |= {f'controller.{k}': v
+             for k, v in last_status(b.messages, CONTROLLER_NODE).items()}
+    return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
+            'checks': check_run(rec)}
