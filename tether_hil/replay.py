@@ -26,7 +26,7 @@ from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil.simulate import Trajectory, fitted_decay_per_orbit
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS,
-                               PlantConfig, resolve)
+                               PlantConfig, recorded_values)
 
 PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omega)
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
@@ -56,21 +56,14 @@ class Finding:
         return f'{"PASS" if self.ok else "FAIL"} {self.check}: {self.detail}'
 
 
-def known_values(recorded: Mapping[str, Any], specs) -> dict[str, Any]:
-    """The recorded values of ``specs`` (rclpy adds e.g. use_sim_time; those are dropped)."""
-    names = {s.name for s in specs}
-    return resolve(specs, {k: v for k, v in recorded.items() if k in names and v is not None},
-                   'recorded parameters')
-
-
 def configs(run: RunRecord) -> tuple[PlantConfig, TensionLaw]:
     for node in (PLANT_NODE, CONTROLLER_NODE):
         if node not in run.parameters:
             raise ValueError(f'the bag records no parameters of {node}')
-    plant = PlantConfig.from_values(known_values(run.parameters[PLANT_NODE],
-                                                 SHARED_PARAMS + PLANT_PARAMS))
-    controller = ControllerConfig.from_values(known_values(run.parameters[CONTROLLER_NODE],
-                                                           SHARED_PARAMS + CONTROLLER_PARAMS))
+    plant = PlantConfig.from_values(
+        recorded_values(run.parameters[PLANT_NODE], SHARED_PARAMS + PLANT_PARAMS))
+    controller = ControllerConfig.from_values(
+        recorded_values(run.parameters[CONTROLLER_NODE], SHARED_PARAMS + CONTROLLER_PARAMS))
     if controller.system != plant.system:
         raise ValueError('the plant and the controller recorded different physics')
     return plant, derive(controller)

@@ -89,9 +89,9 @@ class Jet:
         return self._compose(v ** p, p * v ** (p - 1), p * (p - 1) * v ** (p - 2))
 
 
-
 # Elementary functions on jets. The model takes them as a namespace (``math`` for floats,
 # this module for jets), so one set of equations serves both simulation and derivation.
+
 
 def sin(x: Jet) -> Jet:
     s, c = math.sin(x.value), math.cos(x.value)

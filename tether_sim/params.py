@@ -48,7 +48,7 @@ _RosYamlLoader.add_implicit_resolver(
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One declared parameter: name, kind (float, int, str, float_array), default, help."""
+    """One declared parameter: name, kind (float, int, str, bool, float_array), default, help."""
 
     name: str
     kind: str
@@ -213,6 +213,10 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise ValueError(f'{spec.name} = {value!r}: must be a string')
         return value
+    if spec.kind == 'bool':
+        if not isinstance(value, bool):
+            raise ValueError(f'{spec.name} = {value!r}: must be true or false')
+        return value
     if spec.kind == 'float_array':
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
             raise ValueError(f'{spec.name} = {value!r}: must be a list of numbers')
@@ -232,6 +236,17 @@ def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) ->
                          f'known: {", ".join(sorted(known))}')
     return {name: coerce(s, given[name]) if name in given else s.default
             for name, s in known.items()}
+
+
+def recorded_values(recorded: Mapping[str, Any], specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """Resolve a node's full parameter set as fetched from it or recorded in a bag.
+
+    rclpy adds its own parameters (use_sim_time, ...), which are dropped; None (NOT_SET)
+    stands for an optional parameter left unset.
+    """
+    names = {s.name for s in specs}
+    return resolve(specs, {k: v for k, v in recorded.items() if k in names and v is not None},
+                   'recorded parameters')
 
 
 def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:

@@ -48,7 +48,7 @@ def test_simulate_default_case_meets_the_issue_targets(capsys):
 
 def test_linear_baseline_barely_damps(capsys):
     code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG / 'linear.yaml'),
-                       '--orbits', '40', '--json')
+                         '--orbits', '40', '--json')
     assert code == 0, err
     assert json.loads(out)['final_amplitude_deg'] > 9.0
 

@@ -1,0 +1,113 @@
+"""A bag as one figure: phi's decay against the law's prediction, theta, l and T.
+
+Pure Python (no rclpy): states are deserialized with rosbags' Jazzy typestore. Time is the
+states' header stamp (simulation time), shown in orbits t Omega / (2 pi).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+
+from tether_hil import bag
+from tether_hil.replay import run_from_messages
+from tether_sim.messages import NS_PER_S, STATE_TOPIC
+from tether_sim.params import CONTROLLER_NODE
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
+
+THETA_EQUILIBRIUM = {'outward': 0.0, 'inward': math.pi}  # [rad]
+
+
+def series(recorded: bag.Bag) -> dict[str, Any]:
+    """The plotted curves of a bag, as arrays.
+
+    Returns
+    -------
+    dict
+        ``orbits`` (time / orbit period), ``amplitude_deg`` (A = sqrt(phi^2 +
+        (omega_phi / a1)^2)), ``predicted_deg`` (from 1/A^2 = 1/A0^2 + decay * orbits; NaN
+        where that would be infinite), ``theta_offset_deg`` (theta - theta_eq, wrapped),
+        ``length_offset_m`` (l - l*), ``pull_N`` (the applied tension as a magnitude, -T,
+        from effort[2]) and the ``law`` summary.
+
+    ValueError if the bag has no states, no law record or no controller parameters.
+    """
+    law = recorded.law
+    if law is None:
+        raise ValueError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
+                         'recorder never reached the controller): nothing to compare with')
+    controller = recorded.parameters.get(CONTROLLER_NODE)
+    if controller is None:
+        raise ValueError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '
+                         'l* is unknown')
+    run = run_from_messages(recorded.parameters,
+                            ((m.topic, m.data) for m in recorded.messages))
+    if run.states.shape[0] == 0:
+        raise ValueError(f'bag {recorded.directory} has no message on {STATE_TOPIC}')
+    t = run.state_stamps_ns / NS_PER_S
+    phi, omega_phi, theta, _, length, _ = run.states.T
+    tension = run.applied
+    orbits = t * law['orbit_rate'] / (2.0 * math.pi)
+    amplitude = np.hypot(phi, omega_phi / law['a1'])
+    elapsed = orbits - orbits[0]
+    inverse_sq = 1.0 / amplitude[0] ** 2 + law['predicted_decay_per_orbit'] * elapsed
+    with np.errstate(divide='ignore', invalid='ignore'):
+        predicted = np.where(inverse_sq > 0.0, 1.0 / np.sqrt(inverse_sq), np.nan)
+    theta_eq = THETA_EQUILIBRIUM[law['equilibrium']]
+    theta_offset = np.remainder(theta - theta_eq + math.pi, 2.0 * math.pi) - math.pi
+    return {'orbits': orbits, 'amplitude_deg': np.degrees(amplitude),
+            'predicted_deg': np.degrees(predicted), 'theta_offset_deg': np.degrees(theta_offset),
+            'length_offset_m': length - controller['nominal_length'], 'pull_N': -tension,
+            'law': law}
+
+
+def plot_bag(directory: str | Path, out_png: str | Path) -> Path:
+    """Draw the bag at ``directory`` into ``out_png``; returns the PNG's path."""
+    recorded = bag.read_bag(directory)
+    s = series(recorded)
+    law = s['law']
+    x = s['orbits']
+    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(9.0, 10.0), constrained_layout=True)
+    fig.suptitle(f'{Path(directory).name}: {law["law"]} law, {law["equilibrium"]} '
+                 f'equilibrium, lambda = {law["lambda"]:.4g} s^2')
+
+    ax = axes[0]
+    ax.plot(x, s['amplitude_deg'], color='tab:blue', label='A = sqrt(phi^2 + (omega_phi/a1)^2)')
+    ax.plot(x, s['predicted_deg'], color='tab:orange', linestyle='--',
+            label=f'predicted: 1/A^2 grows {law["predicted_decay_per_orbit"]:.3g} '
+                  'rad^-2 per orbit')
+    ax.set_ylabel('phi amplitude [deg]')
+    ax.set_ylim(bottom=0.0)
+    ax.legend(loc='upper right')
+
+    axes[1].plot(x, s['theta_offset_deg'], color='tab:green')
+    axes[1].set_ylabel('theta - theta_eq [deg]')
+
+    axes[2].plot(x, s['length_offset_m'], color='tab:purple')
+    axes[2].set_ylabel('l - l* [m]')
+
+    ax = axes[3]
+    # state k's effort is the tension held over the step that ended at it: a stair over
+    # [t_(k-1), t_k]; the first state ends no step
+    ax.stairs(s['pull_N'][1:], x, baseline=None, color='tab:red',
+              label='applied -T (held per step)')
+    for value, label in zip(law['tension_band_N'], ('limits', None)):
+        ax.axhline(value, color='black', linestyle=':', linewidth=1.0, label=label)
+    ax.axhline(-law['nominal_tension_N'], color='grey', linestyle='--', linewidth=1.0,
+               label='nominal')
+    ax.set_ylim(0.0, 1.15 * max(max(law['tension_band_N']), float(np.max(s['pull_N']))))
+    ax.set_ylabel('tether tension -T [N]')
+    ax.set_xlabel('orbits')
+    ax.legend(loc='upper right')
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+
+    out = Path(out_png)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -1,0 +1,264 @@
+"""The recorder node ``tether_recorder``: the rig's topics into a rosbag2 MCAP bag.
+
+It records ``tether/state``, ``tether/tension_command``, ``/diagnostics`` and ``/clock`` as
+raw CDR (``raw=True`` subscriptions: exactly the bytes on the wire) with
+
+* log time = receive time on the node clock [ns] (simulation time under use_sim_time),
+  publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
+* topics as rosbag2 discovers them: a topic enters the bag when its first publisher is seen,
+  with the publishers' offered QoS and type hash, and is subscribed with a QoS adapted to
+  those offers (reliable only if every publisher is; transient-local likewise);
+* MCAP metadata ``tether_hil.parameters`` (the full parameter sets of ``tether_plant``,
+  ``tether_controller`` and this node, fetched with parameter clients) and
+  ``tether_hil.law`` (the law derived from the controller's values). The bag is opened at
+  start, so no message waits for the other nodes; these records are written when both nodes
+  have answered, or at shutdown with what was fetched (a warning names the missing nodes).
+  They are a snapshot: later parameter changes are not recorded.
+
+SIGINT and SIGTERM finalise the bag: rclpy's own handlers (installed by ``rclpy.init`` for
+both signals) shut the context down, ``spin`` returns, and ``finally`` closes the bag.
+SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`; ``tether-hil bag recover``
+then rewrites the bag.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Callable, Optional
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from tether_controller.law import derive
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+from tether_hil import bag
+from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
+from tether_sim import messages
+from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARED_PARAMS,
+                               recorded_values, resolve)
+
+REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
+DISCOVERY_PERIOD_S = 0.2  # [s] wall clock: how often new publishers are looked for
+PARAMETER_POLL_PERIOD_S = 0.2  # [s] wall clock
+REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by then is resent
+SUBSCRIPTION_DEPTH = 1000  # keep-last depth of the recording subscriptions
+EXIT_CONFIG = 2
+
+
+def declare(node: Node, specs) -> None:
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
+            description=spec.description, dynamic_typing=True))
+
+
+def reject_unknown_overrides(node: Node) -> None:
+    """ValueError for a parameter given to this node (params file or -p) it does not declare.
+
+    rclpy keeps the overrides in the private ``Node._parameter_overrides``; it is the only
+    place that lists what was given but never declared.
+    """
+    declared = set(node._parameters)
+    unknown = sorted(set(node._parameter_overrides) - declared)
+    if unknown:
+        raise ValueError(f'{node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
+                         f'known: {", ".join(sorted(declared))}')
+
+
+def own_parameters(node: Node) -> dict[str, Any]:
+    """Every parameter of ``node`` as plain (JSON-able) values."""
+    return {name: parameter_value_to_python(node.get_parameter(name).get_parameter_value())
+            for name in sorted(node._parameters)}
+
+
+def request_for(offers: list[QoSProfile]) -> QoSProfile:
+    """The subscription QoS that matches every offer (rosbag2's adaptation)."""
+    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    transient = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
+        else DurabilityPolicy.VOLATILE)
+
+
+def law_summary(controller_values: dict[str, Any]) -> dict:
+    """The law the controller derives from these values (its full parameter set)."""
+    values = recorded_values(controller_values, SHARED_PARAMS + CONTROLLER_PARAMS)
+    return derive(ControllerConfig.from_values(values)).summary()
+
+
+class ParameterFetch:
+    """list_parameters then get_parameters of one remote node, polled: never blocks."""
+
+    def __init__(self, node: Node, remote: str) -> None:
+        self.remote = remote
+        self.values: Optional[dict[str, Any]] = None
+        self._node = node
+        self._client = AsyncParameterClient(node, remote)
+        self._names: Optional[list[str]] = None
+        self._future = None
+        self._sent = 0.0
+
+    def step(self) -> None:
+        """Advance by at most one request; ``values`` is set once both have answered."""
+        if self.values is not None:
+            return
+        now = time.monotonic()
+        if self._future is None:
+            if self._client.services_are_ready():
+                self._future = self._client.list_parameters()
+                self._sent = now
+            return
+        if not self._future.done():
+            if now - self._sent > REQUEST_TIMEOUT_S:
+                self._node.get_logger().warning(
+                    f'{self.remote}: no answer to a parameter request in '
+                    f'{REQUEST_TIMEOUT_S:g} s; asking again')
+                self._future.cancel()
+                self._future, self._names = None, None
+            return
+        response, self._future = self._future.result(), None
+        if self._names is None:
+            self._names = sorted(response.result.names)
+            self._future = self._client.get_parameters(self._names)
+            self._sent = now
+            return
+        self.values = {name: parameter_value_to_python(value)
+                       for name, value in zip(self._names, response.values)}
+
+
+class Recorder(Node):
+    def __init__(self) -> None:
+        super().__init__(RECORDER_NODE)
+        declare(self, SHARED_PARAMS + RECORDER_PARAMS)
+        reject_unknown_overrides(self)
+        values = {s.name: self.get_parameter(s.name).value
+                  for s in SHARED_PARAMS + RECORDER_PARAMS}
+        resolve(SHARED_PARAMS, {s.name: values[s.name] for s in SHARED_PARAMS},
+                RECORDER_NODE)  # type-checks the shared section, which this node only carries
+        self.config = RecorderConfig.from_values(values)
+        self._types = {self.resolve_topic_name(topic): msg_type
+                       for topic, msg_type in messages.MESSAGE_TYPES.items()}
+        self._type_names = {topic: messages.type_name(t) for topic, t in self._types.items()}
+        self._type_mismatch_logged: set[str] = set()
+        self._recording: dict[str, Any] = {}
+        self._fetches = [ParameterFetch(self, remote) for remote in REMOTE_NODES]
+        self._parameters_written = False
+        self.writer = bag.BagWriter(self.config.bag_path, [], metadata={},
+                                    overwrite=self.config.overwrite)
+        try:  # a signal during start-up (main has no node to close yet) still finalises
+            wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
+            self._discovery = self.create_timer(DISCOVERY_PERIOD_S, self._discover,
+                                                clock=wall)
+            self._parameter_poll = self.create_timer(PARAMETER_POLL_PERIOD_S,
+                                                     self._poll_parameters, clock=wall)
+            self.create_timer(bag.DEFAULT_FLUSH_INTERVAL_S / 2.0, self.writer.flush_if_due,
+                              clock=wall)
+            self.get_logger().info(f'recording into {self.writer.path}')
+        except BaseException:
+            self.writer.close()
+            raise
+
+    def _discover(self) -> None:
+        for topic, msg_type in self._types.items():
+            if topic in self._recording:
+                continue
+            expected = self._type_names[topic]
+            infos = self.get_publishers_info_by_topic(topic)
+            wrong = sorted({i.topic_type for i in infos if i.topic_type != expected})
+            if wrong and topic not in self._type_mismatch_logged:
+                self._type_mismatch_logged.add(topic)
+                self.get_logger().error(f'{topic}: publishers of {", ".join(wrong)}, expected '
+                                        f'{expected}; those are not recorded')
+            infos = [i for i in infos if i.topic_type == expected]
+            if infos:
+                self._subscribe(topic, msg_type, infos)
+        if len(self._recording) == len(self._types):
+            self._discovery.cancel()
+
+    def _subscribe(self, topic: str, msg_type, infos) -> None:
+        offers = [i.qos_profile for i in infos]
+        hashes = sorted({str(i.topic_type_hash) for i in infos})
+        if len(hashes) != 1:
+            raise RuntimeError(f'{topic}: publishers disagree on the type hash: {hashes}')
+        self.writer.add_topic(bag.TopicSpec(
+            name=topic, type_name=self._type_names[topic],
+            definition=messages.message_definition(msg_type),
+            qos_yaml=bag.qos_yaml([messages.bag_qos(q) for q in offers]), type_hash=hashes[0]))
+        self._recording[topic] = self.create_subscription(
+            msg_type, topic, self._writer_for(topic), request_for(offers), raw=True)
+        self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
+
+    def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
+        clock = self.get_clock()
+
+        def write(data: bytes, info: dict) -> None:
+            self.writer.write(topic, data, clock.now().nanoseconds, info['source_timestamp'])
+        return write
+
+    def _poll_parameters(self) -> None:
+        for fetch in self._fetches:
+            fetch.step()
+        if all(f.values is not None for f in self._fetches):
+            self._parameter_poll.cancel()
+            self._write_parameters()
+
+    def _write_parameters(self) -> None:
+        """The tether_hil.parameters and tether_hil.law records, from what was fetched."""
+        self._parameters_written = True
+        sections = {f.remote: f.values for f in self._fetches if f.values is not None}
+        missing = [f.remote for f in self._fetches if f.values is None]
+        if missing:
+            self.get_logger().warning(f'no parameters from {", ".join(missing)} (not up?); '
+                                      'the bag records only the others')
+        sections[RECORDER_NODE] = own_parameters(self)
+        self.writer.add_metadata(bag.PARAMETERS_RECORD, bag.parameters_metadata(sections))
+        if CONTROLLER_NODE not in sections:
+            self.get_logger().warning('no controller parameters: the bag has no law record')
+            return
+        try:
+            summary = law_summary(sections[CONTROLLER_NODE])
+        except ValueError as err:
+            self.get_logger().error(f'the controller\'s parameters give no law ({err}); '
+                                    'the bag has no law record')
+            return
+        self.writer.add_metadata(bag.LAW_RECORD, bag.law_metadata(summary))
+        self.get_logger().info('recorded the parameters and the law')
+
+    def close(self) -> None:
+        """Write the parameter records if still pending, then finalise the bag."""
+        if not self._parameters_written:
+            self._write_parameters()
+        self.writer.close()
+        counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
+        self.get_logger().info(f'bag {self.writer.directory} closed: {counts or "no topics"}')
+
+
+def main(args: Optional[list[str]] = None) -> None:
+    rclpy.init(args=args)
+    node: Optional[Recorder] = None
+    try:
+        node = Recorder()
+        rclpy.spin(node)
+    except ValueError as err:
+        if node is not None:
+            raise
+        print(f'{RECORDER_NODE}: error: {err}', file=sys.stderr)
+        sys.exit(EXIT_CONFIG)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,37 @@
+"""Parameters of the recorder node ``tether_recorder`` (pure: no rclpy)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from tether_sim.params import ParamSpec
+
+RECORDER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('bag_path', 'str', '',
+              'directory of the bag to write (required); it must not exist or be empty '
+              'unless overwrite is true'),
+    ParamSpec('overwrite', 'bool', False,
+              'replace an existing bag at bag_path (only a directory holding a bag\'s files)'),
+)
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's own settings, validated."""
+
+    bag_path: str
+    overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.bag_path, str) or not self.bag_path.strip():
+            raise ValueError(f'bag_path = {self.bag_path!r}: required, the directory of the '
+                             'bag to write (-p bag_path:=DIR)')
+        if not isinstance(self.overwrite, bool):
+            raise ValueError(f'overwrite = {self.overwrite!r}: must be true or false')
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> 'RecorderConfig':
+        return cls(bag_path=values['bag_path'], overwrite=values['overwrite'])
+
+
+__all__ = ['RECORDER_PARAMS', 'RecorderConfig']
