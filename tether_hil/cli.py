@@ -121,9 +121,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise RuntimeError(f'the run left no bag in {bag_dir}; node logs in '
                            f'{bag_dir.name}.logs')
     report = run.report(bag_dir, outcome)
-    print_result(report['summary'] | report['loop'], args.json, f'HIL run, bag {bag_dir}')
-    for finding in report['checks']:
-        print(finding.line())
+    lines = [f.line() for f in report['checks']]
+    result = report['summary'] | report['loop'] | {'bag': str(bag_dir)}
+    print_result(result | {'checks': lines} if args.json else result, args.json,
+                 f'HIL run, bag {bag_dir}')
+    if not args.json:
+        print('\n'.join(lines))
     passed = all(f.ok for f in report['checks'])
     return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)
 

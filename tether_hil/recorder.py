@@ -5,9 +5,10 @@ raw CDR (``raw=True`` subscriptions: exactly the bytes on the wire) with
 
 * log time = receive time on the node clock [ns] (simulation time under use_sim_time),
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
-* topics as rosbag2 discovers them: a topic enters the bag when its first publisher is seen,
-  with the publishers' offered QoS and type hash, and is subscribed with a QoS adapted to
-  those offers (reliable only if every publisher is; transient-local likewise);
+* every rig topic subscribed at start (reliable, volatile: what the rig's publishers offer;
+  /clock best effort), so no message published after the recorder is up is missed, where
+  subscribing on discovery lost the first commands of a lockstep run; a topic enters the bag with
+  its first message, with the publishers' offered QoS and type hash from discovery;
 * MCAP metadata ``tether_hil.parameters`` (the full parameter sets of ``tether_plant``,
   ``tether_controller`` and this node, fetched with parameter clients) and
   ``tether_hil.law`` (the law derived from the controller's values). The bag is opened at
@@ -44,7 +45,6 @@ from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARE
                                recorded_values, resolve)
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
-DISCOVERY_PERIOD_S = 0.2  # [s] wall clock: how often new publishers are looked for
 PARAMETER_POLL_PERIOD_S = 0.2  # [s] wall clock
 REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by then is resent
 SUBSCRIPTION_DEPTH = 1000  # keep-last depth of the recording subscriptions
@@ -74,17 +74,6 @@ def own_parameters(node: Node) -> dict[str, Any]:
     """Every parameter of ``node`` as plain (JSON-able) values."""
     return {name: parameter_value_to_python(node.get_parameter(name).get_parameter_value())
             for name in sorted(node._parameters)}
-
-
-def request_for(offers: list[QoSProfile]) -> QoSProfile:
-    """The subscription QoS that matches every offer (rosbag2's adaptation)."""
-    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
-    transient = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
-        else DurabilityPolicy.VOLATILE)
 
 
 def law_summary(controller_values: dict[str, Any]) -> dict:
@@ -146,7 +135,7 @@ class Recorder(Node):
         self._types = {self.resolve_topic_name(topic): msg_type
                        for topic, msg_type in messages.MESSAGE_TYPES.items()}
         self._type_names = {topic: messages.type_name(t) for topic, t in self._types.items()}
-        self._type_mismatch_logged: set[str] = set()
+        self._added: set[str] = set()  # topics in the bag so far
         self._recording: dict[str, Any] = {}
         self._fetches = [ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
@@ -154,8 +143,7 @@ class Recorder(Node):
                                     overwrite=self.config.overwrite)
         try:  # a signal during start-up (main has no node to close yet) still finalises
             wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
-            self._discovery = self.create_timer(DISCOVERY_PERIOD_S, self._discover,
-                                                clock=wall)
+            self._subscribe_all()
             self._parameter_poll = self.create_timer(PARAMETER_POLL_PERIOD_S,
                                                      self._poll_parameters, clock=wall)
             self.create_timer(bag.DEFAULT_FLUSH_INTERVAL_S / 2.0, self.writer.flush_if_due,
@@ -165,40 +153,50 @@ class Recorder(Node):
             self.writer.close()
             raise
 
-    def _discover(self) -> None:
-        for topic, msg_type in self._types.items():
-            if topic in self._recording:
-                continue
-            expected = self._type_names[topic]
-            infos = self.get_publishers_info_by_topic(topic)
-            wrong = sorted({i.topic_type for i in infos if i.topic_type != expected})
-            if wrong and topic not in self._type_mismatch_logged:
-                self._type_mismatch_logged.add(topic)
-                self.get_logger().error(f'{topic}: publishers of {", ".join(wrong)}, expected '
-                                        f'{expected}; those are not recorded')
-            infos = [i for i in infos if i.topic_type == expected]
-            if infos:
-                self._subscribe(topic, msg_type, infos)
-        if len(self._recording) == len(self._types):
-            self._discovery.cancel()
+    def _subscribe_all(self) -> None:
+        """Subscribe to every rig topic at once, so nothing published after start is missed.
 
-    def _subscribe(self, topic: str, msg_type, infos) -> None:
-        offers = [i.qos_profile for i in infos]
+        State and command are requested as the rig offers them (reliable, transient-local:
+        see :func:`tether_sim.messages.rig_qos`), so the first messages survive a match that
+        completes after the loop started. /clock is requested best effort and volatile,
+        which matches any clock publisher (simulators often publish it best effort; the
+        states carry the same times), /diagnostics reliable and volatile. A topic joins the
+        bag with its first message, when its publishers' offered QoS and type hash are known.
+        """
+        durable = {self.resolve_topic_name(t) for t in (messages.STATE_TOPIC,
+                                                        messages.COMMAND_TOPIC)}
+        clock = self.resolve_topic_name(messages.CLOCK_TOPIC)
+        for topic, msg_type in self._types.items():
+            request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                                 reliability=ReliabilityPolicy.BEST_EFFORT if topic == clock
+                                 else ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
+                                 else DurabilityPolicy.VOLATILE)
+            self._recording[topic] = self.create_subscription(
+                msg_type, topic, self._writer_for(topic), request, raw=True)
+
+    def _add_topic(self, topic: str) -> None:
+        expected = self._type_names[topic]
+        infos = [i for i in self.get_publishers_info_by_topic(topic)
+                 if i.topic_type == expected]
         hashes = sorted({str(i.topic_type_hash) for i in infos})
-        if len(hashes) != 1:
+        if len(hashes) > 1:
             raise RuntimeError(f'{topic}: publishers disagree on the type hash: {hashes}')
         self.writer.add_topic(bag.TopicSpec(
-            name=topic, type_name=self._type_names[topic],
-            definition=messages.message_definition(msg_type),
-            qos_yaml=bag.qos_yaml([messages.bag_qos(q) for q in offers]), type_hash=hashes[0]))
-        self._recording[topic] = self.create_subscription(
-            msg_type, topic, self._writer_for(topic), request_for(offers), raw=True)
+            name=topic, type_name=expected,
+            definition=messages.message_definition(self._types[topic]),
+            qos_yaml=bag.qos_yaml([messages.bag_qos(i.qos_profile) for i in infos]
+                                  or [messages.bag_qos(messages.rig_qos())]),
+            type_hash=hashes[0] if hashes else ''))
         self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
 
     def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
         clock = self.get_clock()
 
         def write(data: bytes, info: dict) -> None:
+            if topic not in self._added:
+                self._add_topic(topic)
+                self._added.add(topic)
             self.writer.write(topic, data, clock.now().nanoseconds, info['source_timestamp'])
         return write
 

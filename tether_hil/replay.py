@@ -44,6 +44,7 @@ class RunRecord:
     command_stamps_ns: np.ndarray  # (M,) stamp of the state each command answers
     commands: np.ndarray  # (M,) T [N]
     resent_states: int = 0  # identical re-sends of an unanswered state, dropped
+    repeated_commands: int = 0  # identical answers to those re-sends, dropped
 
 
 @dataclass(frozen=True)
@@ -75,14 +76,17 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
 
     Topic names may be relative or fully qualified. A state re-sent by the lockstep plant
     (same stamp, same values: nobody had answered it yet) is one state, counted in
-    ``resent_states``; the same stamp with other values stays in, for the continuity check.
+    ``resent_states``, and the controller's identical answer to the copy is one command,
+    counted in ``repeated_commands``; the same stamp with other values stays in, for the
+    continuity checks to flag.
     """
     from tether_sim import messages as msgs
 
     state_topic, command_topic = msgs.STATE_TOPIC.lstrip('/'), msgs.COMMAND_TOPIC.lstrip('/')
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
-    resent = 0
+    resent = repeated = 0
+    answered: dict[int, float] = {}
     for topic, data in messages:
         name = topic.lstrip('/')
         if name == state_topic:
@@ -96,11 +100,15 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             applied.append(tension)
         elif name == command_topic:
             stamp, tension = msgs.msg_to_command(msgs.deserialize(data, topic))
+            if answered.get(stamp) == tension:
+                repeated += 1
+                continue
+            answered[stamp] = tension
             cstamps.append(stamp)
             commands.append(tension)
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
                      np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
-                     np.array(cstamps, dtype=np.int64), np.array(commands), resent)
+                     np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated)
 
 
 def load_run(directory) -> RunRecord:

@@ -171,7 +171,8 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     b = read_bag(bag_dir)
     rec = run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))
     _, law = configs(rec)
-    loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states}
+    loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
+            'repeated_commands': rec.repeated_commands}
     loop |= {f'plant.{k}': v for k, v in last_status(b.messages, PLANT_NODE).items()}
     loop |= {f'controller.{k}': v
              for k, v in last_status(b.messages, CONTROLLER_NODE).items()}

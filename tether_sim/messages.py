@@ -38,6 +38,7 @@ CLOCK_TOPIC = '/clock'
 STATE_JOINTS = ('phi', 'theta', 'length')  # position/velocity pairs: (phi, omega_phi), ...
 COMMAND_JOINT = 'length'
 NS_PER_S = 1_000_000_000
+RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
 
 MESSAGE_TYPES = {
     STATE_TOPIC: JointState,
@@ -208,16 +209,22 @@ def _nested_types(text: str, package: str) -> list[str]:
     return out
 
 
-def rig_qos():
-    """QoS of ``tether/state`` and ``tether/tension_command``, the same on both sides.
+def rig_qos(publisher: bool = True):
+    """QoS of ``tether/state``, ``tether/tension_command`` and ``/clock``.
 
-    Reliable, volatile, keep-last 10: lockstep has one message in flight, and a lost or
-    late one is re-sent by the plant rather than replayed from a durable history.
+    Reliable, keep-last ``RIG_QOS_DEPTH``. Publishers are transient-local, so a recorder
+    whose subscription matched a publisher a moment after the loop started still receives
+    the first messages (it asks for transient-local); the nodes subscribe volatile, so a
+    restarted controller answers only fresh states, and a lost or late state is re-sent by
+    the lockstep plant rather than replayed from history. The deep history is also what a
+    reliable writer keeps for a reader that pauses (a chunk compressed, the law derived):
+    with depth 10 a 30 ms pause of the recorder lost ~20 states of a 700 steps/s run.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RIG_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if publisher
+                      else DurabilityPolicy.VOLATILE)
 
 
 def bag_qos(qos):

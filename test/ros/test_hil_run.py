@@ -1,0 +1,63 @@
+"""tether-hil run end to end: three processes over DDS, the bag, the verdict."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from tether_controller.params import load_controller_config
+from tether_controller.law import derive
+from tether_hil.bag import read_bag
+from tether_hil.replay import load_run
+from tether_hil.simulate import simulate, steps_for_orbits
+from tether_sim.params import load_plant_config
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+ORBITS = 0.5  # 543 steps at the default 5 s period
+RUN_TIMEOUT_S = 300
+
+
+def hil_run(bag_dir: Path, *extra: str) -> dict:
+    done = subprocess.run([sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file',
+                           str(CONFIG), '--orbits', str(ORBITS), '--bag', str(bag_dir),
+                           '--json', *extra], capture_output=True, text=True,
+                          timeout=RUN_TIMEOUT_S)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return json.loads(done.stdout)
+
+
+def test_lockstep_run_equals_offline_simulation(tmp_path):
+    result = hil_run(tmp_path / 'run')
+    assert all(line.startswith('PASS') for line in result['checks']), result['checks']
+    plant = load_plant_config(CONFIG)
+    steps = steps_for_orbits(plant, ORBITS)
+    assert result['plant.step'] == str(steps)
+    assert result['plant.bad_commands'] == '0'
+    assert result['plant.accepted_commands'] == str(steps)  # no command lost
+    # a state re-sent while its answer was on the way gets a second, identical answer,
+    # which the plant ignores as stale
+    assert result['plant.stale_commands'] == str(result['repeated_commands'])
+    recorded = load_run(tmp_path / 'run')
+    offline = simulate(plant, derive(load_controller_config(CONFIG)), steps)
+    assert recorded.states.shape == offline.states.shape
+    assert np.array_equal(recorded.states, offline.states)  # bit for bit
+    assert np.array_equal(recorded.commands[:steps], offline.commanded)
+    assert np.array_equal(recorded.applied[1:], offline.applied)
+
+
+def test_two_lockstep_runs_record_identical_messages(tmp_path):
+    hil_run(tmp_path / 'a')
+    hil_run(tmp_path / 'b')
+    a, b = read_bag(tmp_path / 'a'), read_bag(tmp_path / 'b')
+    # Wall-clock artefacts differ: re-sends of a state whose answer was slow, receive
+    # times, the rates on /diagnostics. Everything the loop computed is identical.
+    run_a, run_b = load_run(tmp_path / 'a'), load_run(tmp_path / 'b')
+    for field in ('state_stamps_ns', 'states', 'applied', 'command_stamps_ns', 'commands'):
+        assert np.array_equal(getattr(run_a, field), getattr(run_b, field)), field
+    assert set(a.topics) == set(b.topics)
+    params_a, params_b = a.parameters, b.parameters
+    for params, name in ((params_a, 'a'), (params_b, 'b')):
+        assert Path(params['tether_recorder'].pop('bag_path')).name == name
+    assert params_a == params_b
+    assert a.law == b.law
