@@ -1,0 +1,104 @@
+"""The controller node, driven by a scripted state publisher in the test process."""
+from __future__ import annotations
+
+import math
+import random
+
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from tether_controller.law import derive
+from tether_controller.params import ControllerConfig, controller_values
+from tether_sim import messages
+from tether_sim.params import PlantConfig, load_plant_config
+
+TIMEOUT_S = 30.0
+PERIOD_NS = 5 * messages.NS_PER_S
+
+
+class ScriptedStates:
+    """Publishes one state at a time and collects the commands that answer it."""
+
+    def __init__(self, driver) -> None:
+        self.driver = driver
+        self.states = driver.publisher(messages.STATE_TOPIC)
+        self.commands: list[tuple[int, float]] = []
+        answers = driver.subscribe(messages.COMMAND_TOPIC,
+                                   lambda m: self.commands.append(messages.msg_to_command(m)))
+        driver.wait_matched(self.states)
+        driver.spin_until(lambda: answers.get_publisher_count() > 0, TIMEOUT_S,
+                          'the controller\'s command publisher')
+
+    def ask(self, msg: JointState) -> tuple[int, float]:
+        """Publish ``msg`` and return the one command that answers it."""
+        seen = len(self.commands)
+        self.states.publish(msg)
+        self.driver.spin_until(lambda: len(self.commands) > seen, TIMEOUT_S,
+                               f'the command for t = {msg.header.stamp.sec} s')
+        return self.commands[-1]
+
+
+def sample_states(config: PlantConfig, n: int) -> list[tuple]:
+    rng = random.Random(7)
+    eq = config.system.equilibrium_state()
+    scale = (0.2, 2e-4, 0.05, 5e-5, 50.0, 0.05)
+    return [tuple(float(e + s * rng.uniform(-1.0, 1.0)) for e, s in zip(eq, scale))
+            for _ in range(n)]
+
+
+def test_commands_are_the_pure_law_bit_for_bit(driver, start_node, params_file):
+    path = params_file()
+    law = derive(ControllerConfig.from_values(controller_values(path)))
+    controller = start_node('controller', path)
+    rig = ScriptedStates(driver)
+    states = sample_states(load_plant_config(path), 30)
+    for k, state in enumerate(states):
+        stamp, tension = rig.ask(messages.state_to_msg(state, k * PERIOD_NS, -40.0))
+        assert stamp == k * PERIOD_NS
+        assert tension == law.command(state)[0]  # exact: same code, same float64 inputs
+    driver.spin_for(0.3)
+    assert len(rig.commands) == len(states)  # one command per state, no extras
+    assert controller.stop() == 0  # SIGINT: a clean exit
+
+
+def test_non_finite_state_gets_the_nominal_tension(driver, start_node, params_file):
+    path = params_file()
+    law = derive(ControllerConfig.from_values(controller_values(path)))
+    controller = start_node('controller', path)
+    rig = ScriptedStates(driver)
+    state = list(load_plant_config(path).system.equilibrium_state())
+    state[0] = math.nan
+    stamp, tension = rig.ask(messages.state_to_msg(state, 3 * PERIOD_NS, -40.0))
+    assert (stamp, tension) == (3 * PERIOD_NS, law.nominal_tension())
+    malformed = JointState(name=['phi'], position=[0.1])
+    malformed.header.stamp = messages.ns_to_stamp(4 * PERIOD_NS)
+    assert rig.ask(malformed) == (4 * PERIOD_NS, law.nominal_tension())
+    _, _, values = driver.status('tether_controller',
+                                 lambda lvl, msg, v: v['fail_safe_count'] == '2', TIMEOUT_S,
+                                 'fail_safe_count 2')
+    assert values['states'] == '2'
+    assert 'fail-safe #1' in controller.output()
+
+
+def test_run_time_law_change(driver, start_node, params_file):
+    path = params_file()
+    values = controller_values(path)
+    old_law = derive(ControllerConfig.from_values(values))
+    new_poles = [-2.0, -2.5, -3.0, -3.5]
+    new_law = derive(ControllerConfig.from_values({**values, 'closed_loop_poles': new_poles}))
+    start_node('controller', path)
+    rig = ScriptedStates(driver)
+    state = sample_states(load_plant_config(path), 1)[0]
+    msg = messages.state_to_msg(state, 0, -40.0)
+    assert old_law.command(state) != new_law.command(state)
+
+    (refused,) = driver.set_parameters('tether_controller', [
+        Parameter('closed_loop_poles', value=[-1.0, -1.5, -2.0, 0.5])])
+    assert not refused.successful
+    assert 'closed_loop_poles[3] = 0.5: must be < 0' in refused.reason
+    assert rig.ask(msg)[1] == old_law.command(state)[0]
+
+    (accepted,) = driver.set_parameters('tether_controller', [
+        Parameter('closed_loop_poles', value=new_poles)])
+    assert accepted.successful, accepted.reason
+    assert rig.ask(msg)[1] == new_law.command(state)[0]

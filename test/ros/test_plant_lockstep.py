@@ -1,0 +1,154 @@
+"""The plant node in lockstep, driven by a scripted command sender in the test process."""
+from __future__ import annotations
+
+import math
+import time
+
+from sensor_msgs.msg import JointState
+
+from tether_sim import messages
+from tether_sim.params import load_plant_config
+from tether_sim.plant import Plant
+
+STEPS = 50
+TIMEOUT_S = 30.0
+
+
+def scripted_tension(k: int) -> float:
+    """Inside and outside the 5..100 N band, so clamping is exercised too."""
+    return -40.0 + 70.0 * math.sin(0.37 * k)
+
+
+def test_lockstep_matches_the_pure_plant(driver, start_node, params_file):
+    path = params_file()
+    received: list[tuple[int, tuple, float]] = []
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+
+    def answer(msg: JointState) -> None:
+        stamp, state, applied = messages.msg_to_state(msg)
+        if not received or received[-1][0] != stamp:  # else a re-send: answer it again
+            received.append((stamp, state, applied))
+        if len(received) <= STEPS:
+            commands.publish(messages.command_to_msg(scripted_tension(len(received) - 1),
+                                                     stamp))
+
+    driver.subscribe(messages.STATE_TOPIC, answer)
+    plant = start_node('plant', path)
+    driver.spin_until(lambda: len(received) > STEPS, TIMEOUT_S, f'{STEPS + 1} states')
+    assert plant.stop() == 0  # SIGINT: a clean exit
+
+    plant = Plant(load_plant_config(path))
+    expected = [(plant.stamp_ns, plant.state, 0.0)]
+    for k in range(STEPS):
+        report = plant.step(scripted_tension(k))
+        expected.append((plant.stamp_ns, plant.state, report.applied_tension))
+    # The same code on the same float64 values: equality is exact, not approximate.
+    assert received[:STEPS + 1] == expected
+    assert plant.clamp_count > 0
+
+
+def test_lockstep_rate(driver, start_node, params_file):
+    """Throughput of plant + a minimal answering node, reported in the test output."""
+    steps = 2000
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+    stamps: list[int] = []
+
+    def answer(msg: JointState) -> None:
+        stamp = messages.stamp_to_ns(msg.header.stamp)
+        if not stamps or stamps[-1] != stamp:  # else a re-send: answer it again
+            stamps.append(stamp)
+        commands.publish(messages.command_to_msg(-40.0, stamp))
+
+    driver.subscribe(messages.STATE_TOPIC, answer)
+    start_node('plant', params_file())
+    driver.spin_until(lambda: len(stamps) >= 10, TIMEOUT_S, 'the loop to start')
+    t0, n0 = time.monotonic(), len(stamps)
+    driver.spin_until(lambda: len(stamps) >= n0 + steps, TIMEOUT_S, f'{steps} more steps')
+    rate = (len(stamps) - n0) / (time.monotonic() - t0)
+    print(f'lockstep plant <-> test node: {rate:.0f} steps/s')
+    period = stamps[1] - stamps[0]
+    assert all(b - a == period for a, b in zip(stamps, stamps[1:]))
+    assert rate > 100.0
+
+
+def test_unanswered_state_is_re_sent(driver, start_node, params_file):
+    """Ignored: the first delivery of state 0 (start-up) and of state 3 (running)."""
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+    period = 5 * messages.NS_PER_S
+    deliveries: list[tuple[int, float]] = []
+
+    def answer_all_but_first_deliveries(msg: JointState) -> None:
+        stamp = messages.stamp_to_ns(msg.header.stamp)
+        deliveries.append((stamp, time.monotonic()))
+        if stamp in (0, 3 * period) and [s for s, _ in deliveries].count(stamp) == 1:
+            return
+        commands.publish(messages.command_to_msg(-40.0, stamp))
+
+    driver.subscribe(messages.STATE_TOPIC, answer_all_but_first_deliveries)
+    start_node('plant', params_file())
+    driver.spin_until(lambda: deliveries[-1][0] >= 5 * period if deliveries else False,
+                      TIMEOUT_S, 'the loop to go on after ignored states')
+
+    def gap(stamp: int) -> float:
+        times = [t for s, t in deliveries if s == stamp]
+        assert len(times) >= 2, f'state at {stamp} ns was not re-sent'
+        return times[1] - times[0]
+    assert 0.05 <= gap(0) < 0.9  # start-up: RESEND_START_S
+    assert 0.9 <= gap(3 * period) < 3.0  # running: RESEND_RUNNING_S
+
+
+def test_bad_commands_are_counted_and_ignored(driver, start_node, params_file):
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+    states: list[int] = []
+    driver.subscribe(messages.STATE_TOPIC,
+                     lambda m: states.append(messages.stamp_to_ns(m.header.stamp)))
+    plant = start_node('plant', params_file())
+    driver.spin_until(lambda: states, TIMEOUT_S, 'the first state')
+    driver.wait_matched(commands)
+    stamp = states[0]
+
+    nan = JointState(name=['length'], effort=[math.nan])
+    wrong_name = JointState(name=['reel'], effort=[-40.0])
+    wrong_length = JointState(name=['length'], effort=[-40.0, -41.0])
+    stale = messages.command_to_msg(-40.0, stamp + 1)
+    for msg in (nan, wrong_name, wrong_length):
+        msg.header.stamp = messages.ns_to_stamp(stamp)
+        commands.publish(msg)
+    commands.publish(stale)
+    driver.spin_for(0.2)
+    assert set(states) == {stamp}  # nothing above moved the plant
+    commands.publish(messages.command_to_msg(-40.0, stamp))
+    driver.spin_until(lambda: max(states) > stamp, TIMEOUT_S, 'a step after a good command')
+
+    driver.diagnostics.clear()
+    _, _, values = driver.status(
+        'tether_plant', lambda lvl, msg, v: int(v['bad_commands']) >= 3, TIMEOUT_S,
+        'bad_commands >= 3')
+    assert values['bad_commands'] == '3'
+    assert values['stale_commands'] == '1'
+    assert values['accepted_commands'] == '1'
+    assert plant.running()
+    assert 'ignoring bad command' in plant.output()
+
+
+def test_wait_for_subscribers_and_stop_after_steps(driver, start_node, params_file):
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+    stamps: list[int] = []
+
+    def answer(msg: JointState) -> None:
+        stamps.append(messages.stamp_to_ns(msg.header.stamp))
+        commands.publish(messages.command_to_msg(-40.0, stamps[-1]))
+
+    first = driver.subscribe(messages.STATE_TOPIC, answer)
+    plant = start_node('plant', params_file(plant={'wait_for_subscribers': 2,
+                                                   'stop_after_steps': 20}))
+    driver.spin_until(lambda: first.get_publisher_count() > 0, TIMEOUT_S, 'the plant')
+    driver.spin_for(0.5)
+    assert stamps == []  # one subscriber of two: the plant holds its first state
+    driver.subscribe(messages.STATE_TOPIC, lambda m: None)
+    driver.spin_until(lambda: not plant.running(), TIMEOUT_S, 'the plant to stop')
+    assert plant.wait(0) == 0
+    driver.spin_for(0.2)  # take what is still queued here
+    assert stamps[0] == 0
+    assert max(stamps) == 20 * 5 * messages.NS_PER_S
+    assert 'stopped after 20 steps' in plant.output()

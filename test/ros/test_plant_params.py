@@ -1,0 +1,58 @@
+"""Parameters of the plant node: bad params files stop it, run-time changes are checked."""
+from __future__ import annotations
+
+import pytest
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from tether_sim import messages
+
+EXIT_TIMEOUT_S = 30.0
+TIMEOUT_S = 30.0
+
+
+@pytest.mark.parametrize('section, values, named, rule', [
+    ('plant', {'tension_mx': 50.0}, 'tension_mx', 'unknown parameter'),
+    ('shared', {'tension_max': 'lots'}, 'tension_max', 'must be a number'),
+    ('shared', {'subsatellite_mass': -500.0}, 'subsatellite_mass', 'must be a finite number > 0'),
+    ('plant', {'mode': 'turbo'}, 'mode', 'must be one of lockstep, realtime'),
+    ('plant', {'initial_offset': [0.1, 0.0]}, 'initial_offset', 'needs 6 numbers'),
+], ids=['unknown', 'wrong-type', 'out-of-range', 'bad-choice', 'short-array'])
+def test_bad_params_file_exits_naming_the_parameter(start_node, params_file, section,
+                                                    values, named, rule):
+    plant = start_node('plant', params_file(**{section: values}))
+    assert plant.wait(EXIT_TIMEOUT_S) == 2
+    out = plant.output()
+    assert named in out and rule in out, out
+    assert 'Traceback' not in out
+
+
+def test_integer_for_a_float_is_accepted(driver, start_node, params_file):
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+    stamps: list[int] = []
+
+    def answer(msg: JointState) -> None:
+        stamps.append(messages.stamp_to_ns(msg.header.stamp))
+        commands.publish(messages.command_to_msg(-40, stamps[-1]))
+
+    driver.subscribe(messages.STATE_TOPIC, answer)
+    plant = start_node('plant', params_file(shared={'control_period': 2, 'tension_max': 100}))
+    driver.spin_until(lambda: max(stamps, default=0) >= 2 * messages.NS_PER_S, TIMEOUT_S,
+                      'the state after one 2 s step')
+    assert plant.running()
+    assert sorted(set(stamps))[:2] == [0, 2 * messages.NS_PER_S]
+
+
+def test_run_time_changes_are_checked(driver, start_node, params_file):
+    plant = start_node('plant', params_file())
+    (physics,) = driver.set_parameters('tether_plant', [Parameter('orbit_radius', value=7e6)])
+    assert not physics.successful
+    assert 'restart the plant to change orbit_radius' in physics.reason
+    (bad,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=-1.0)])
+    assert not bad.successful and 'time_scale = -1.0: must be > 0' in bad.reason
+    (wrong_type,) = driver.set_parameters('tether_plant',
+                                          [Parameter('command_timeout', value='soon')])
+    assert not wrong_type.successful and 'command_timeout' in wrong_type.reason
+    (good,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=3)])
+    assert good.successful, good.reason
+    assert plant.running()

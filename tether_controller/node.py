@@ -1,0 +1,135 @@
+"""The controller node ``tether_controller``: the derived tension law on ROS topics.
+
+Each ``tether/state`` gets exactly one ``tether/tension_command`` with the state's stamp:
+``law.command(state)`` (clamped to the tension band), or the fail-safe nominal tension
+``-m u`` when the state is malformed or non-finite or the law gives a non-finite tension
+(a throttled warning and a counter say so; a non-finite tension is never sent).
+
+Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at start-up
+(bad values exit with status 2). At run time a change is checked as a whole new set
+(config and derivation); a refused one returns the reason and the old law keeps running,
+an accepted one swaps the law in a single assignment. ``use_sim_time`` (declared by rclpy)
+only stamps ``/diagnostics``; every other timing is wall time.
+
+Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
+law, lambda, predicted decay, counts and the last compute time; WARN when a fail-safe
+command went out since the previous report.
+"""
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from tether_controller.law import TensionLaw, derive
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+from tether_sim import messages
+from tether_sim.node import (ConfigError, declare_spec_parameters, rejected, run_node,
+                             spec_values)
+from tether_sim.params import CONTROLLER_NODE, SHARED_PARAMS
+
+SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
+DIAGNOSTICS_PERIOD_S = 1.0  # wall time
+WARN_THROTTLE_S = 2.0
+
+
+class ControllerNode(Node):
+    """Answers every ``tether/state`` with one ``tether/tension_command``."""
+
+    def __init__(self) -> None:
+        super().__init__(CONTROLLER_NODE)
+        try:
+            self.law: TensionLaw = derive(ControllerConfig.from_values(
+                declare_spec_parameters(self, SPECS)))
+        except (ValueError, RuntimeError) as err:
+            raise ConfigError(str(err)) from None
+        self.states = 0
+        self.fail_safes = 0
+        self._fail_safes_reported = 0
+        self.clamp_count = 0
+        self.compute_us = 0.0
+        qos = messages.rig_qos()
+        self.command_pub = self.create_publisher(JointState, messages.COMMAND_TOPIC, qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
+        self.create_subscription(JointState, messages.STATE_TOPIC, self.on_state,
+                                 messages.rig_qos(publisher=False))
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.log_law('law')
+
+    def on_state(self, msg: JointState) -> None:
+        law = self.law  # one read: a concurrent swap cannot mix two laws in one answer
+        self.states += 1
+        start = time.perf_counter()
+        try:
+            stamp, state, _ = messages.msg_to_state(msg)
+            tension, clamped = law.command(state)
+            self.clamp_count += clamped
+        except ValueError as err:
+            stamp = messages.stamp_to_ns(msg.header.stamp)
+            tension = law.nominal_tension()
+            self.fail_safes += 1
+            self.get_logger().warning(
+                f'fail-safe #{self.fail_safes}: sending the nominal tension {tension:.6g} N '
+                f'for t = {stamp / messages.NS_PER_S:g} s: {err}',
+                throttle_duration_sec=WARN_THROTTLE_S)
+        command = messages.command_to_msg(tension, stamp)
+        self.compute_us = (time.perf_counter() - start) * 1e6  # parse, law, message
+        self.command_pub.publish(command)
+
+    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Check the whole new set (config and derivation); swap the law if it holds.
+
+        Applied here, since rclpy stores the values unconditionally once this succeeds.
+        """
+        if not any(p.name in {s.name for s in SPECS} for p in params):
+            return SetParametersResult(successful=True)
+        try:
+            law = derive(ControllerConfig.from_values(spec_values(self, SPECS, params)))
+        except (ValueError, RuntimeError) as err:
+            self.get_logger().warning(f'parameter change refused, old law kept: {err}')
+            return rejected(str(err))
+        self.law = law
+        self.log_law('new law')
+        return SetParametersResult(successful=True)
+
+    def log_law(self, what: str) -> None:
+        law = self.law
+        self.get_logger().info(
+            f'{what}: {law.config.law}, K = {", ".join(f"{k:.6g}" for k in law.gains)}, '
+            f'lambda = {law.lam:.6g}, predicted decay {law.predicted_decay_per_orbit:.6g} '
+            'rad^-2/orbit')
+
+    def publish_diagnostics(self) -> None:
+        law = self.law
+        values = {
+            'law': law.config.law,
+            'lambda': law.lam,
+            'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
+            'states': self.states,
+            'clamp_count': self.clamp_count,
+            'fail_safe_count': self.fail_safes,
+            'last_compute_us': f'{self.compute_us:.1f}',
+        }
+        if self.fail_safes > self._fail_safes_reported:
+            level, message = 'WARN', 'fail-safe nominal tension sent since the last report'
+        else:
+            level, message = 'OK', 'running'
+        self._fail_safes_reported = self.fail_safes
+        self.diag_pub.publish(messages.diagnostics_msg(
+            self.get_clock().now().nanoseconds, CONTROLLER_NODE, level, message, values))
+
+
+def main(args: Optional[list[str]] = None) -> None:
+    run_node(ControllerNode, CONTROLLER_NODE, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,66 @@
+"""An environment that keeps ROS 2 discovery on this machine and away from other sessions.
+
+Tests, CI and the default ``tether-hil run`` start several nodes; they must find each other
+and nothing else. :func:`isolated_env` gives them
+
+* ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (and no ``ROS_LOCALHOST_ONLY``, its deprecated
+  predecessor, nor ``ROS_STATIC_PEERS``), so DDS discovery stays on this host;
+* a ``ROS_DOMAIN_ID`` reserved for this process by ``domain_coordinator`` (a bound
+  local port per domain, held until the process exits), so two test sessions on one machine
+  do not hear each other; without ``domain_coordinator``, one derived from the PID;
+* ``ROS_LOG_DIR`` in a temporary folder, so runs do not write into ``~/.ros``;
+* no ``_ROS_WHEELS_BOOTSTRAP_COMPLETE``: the ROS wheels re-execute Python once to set
+  ``LD_LIBRARY_PATH``, and an inherited flag without that path breaks a child's imports.
+
+Pure Python: no ROS client library is imported here.
+"""
+from __future__ import annotations
+
+import atexit
+import contextlib
+import os
+import shutil
+import tempfile
+from typing import Mapping, Optional
+
+BOOTSTRAP_FLAG = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
+DROPPED = (BOOTSTRAP_FLAG, 'ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')
+
+_reservation = contextlib.ExitStack()
+atexit.register(_reservation.close)
+_domain_id: Optional[int] = None
+_log_dir: Optional[str] = None
+
+
+def session_domain_id() -> int:
+    """A ROS_DOMAIN_ID (1..100) reserved for the rest of this process's life."""
+    global _domain_id
+    if _domain_id is None:
+        try:
+            from domain_coordinator import domain_id
+        except ImportError:
+            _domain_id = os.getpid() % 100 + 1
+        else:
+            _domain_id = _reservation.enter_context(domain_id())
+    return _domain_id
+
+
+def session_log_dir() -> str:
+    """A temporary ROS_LOG_DIR, removed when this process exits."""
+    global _log_dir
+    if _log_dir is None:
+        _log_dir = tempfile.mkdtemp(prefix='tether_hil_roslog_')
+        atexit.register(shutil.rmtree, _log_dir, True)
+    return _log_dir
+
+
+def isolated_env(base: Mapping[str, str] = os.environ) -> dict[str, str]:
+    """A copy of ``base`` with the isolation settings of the module docstring."""
+    env = {k: v for k, v in base.items() if k not in DROPPED}
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(session_domain_id())
+    env['ROS_LOG_DIR'] = session_log_dir()
+    return env
+
+
+__all__ = ['isolated_env', 'session_domain_id', 'session_log_dir', 'BOOTSTRAP_FLAG']

@@ -1,0 +1,390 @@
+"""The plant node ``tether_plant``: :class:`tether_sim.plant.Plant` on ROS topics.
+
+Thin wiring only: parameters come from the table in :mod:`tether_sim.params`, the physics
+from :mod:`tether_sim.plant`, the wire format from :mod:`tether_sim.messages`.
+
+Start and stop: the first state goes out once ``wait_for_subscribers`` subscriptions match
+``tether/state`` (checked every ``START_CHECK_S``), so the controller and the recorder see
+the loop from step 0; with ``stop_after_steps`` > 0 the node exits (status 0) right after
+publishing that state, once its last messages are acknowledged.
+
+Modes (parameter ``mode``):
+
+lockstep (default)
+    Publish ``/clock`` and state k (stamp = k control periods), wait for the command
+    stamped k, step, publish state k + 1. The next state goes out from the command callback
+    itself, so the loop runs at the speed of a DDS round trip. A steady-clock timer re-sends
+    the pending state when it has gone unanswered for ``RESEND_START_S`` of wall time
+    before the first command and ``RESEND_RUNNING_S`` after it, so start-up order, a
+    controller that (re)joins late or one lost message cannot deadlock the rig. Between
+    matched endpoints the reliable QoS already recovers losses, and a busy machine stalls
+    the loop for up to ~0.5 s (measured at load 6 on 2 cores): the longer running delay
+    keeps such stalls from producing re-sends, which reach every subscriber (the recorder
+    too) as a byte-identical repeat of the state and draw a repeated command. Commands with
+    another stamp (answers to re-sent states, late duplicates) are ignored and counted as
+    stale.
+
+realtime
+    One step per ``control_period / time_scale`` of wall time, holding the latest command
+    (zero-order hold). A command is accepted when its stamp is newer than the held one and
+    not ahead of the plant. When the held command is older than ``command_timeout`` of
+    simulation time (measured from the state the next step starts from; from the start
+    when no command has come yet), the plant enters fail-safe: it holds the nominal
+    tension ``-m u``, says so on ``/diagnostics`` at WARN, and leaves fail-safe with the next
+    fresh command. Before the timeout the nominal tension is held without the flag.
+    An *overrun* is a step whose timer callback starts more than one wall period after its
+    schedule; the schedule is then re-anchored at that instant, so simulated time slips
+    behind ``time_scale`` x wall time instead of bursting to catch up.
+
+Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go out
+once a second of wall time and on every fail-safe transition; keys are listed in
+:meth:`PlantNode.diagnostic_values`.
+
+Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cannot run with
+(unknown name, wrong type, out of range; one ERROR line names the parameter),
+``EXIT_FAILURE`` (1) when the integration reaches an unphysical state.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from tether_sim import messages
+from tether_sim.integrator import UnphysicalStateError
+from tether_sim.params import (PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, ParamSpec,
+                               PlantConfig, resolve)
+from tether_sim.plant import Plant
+
+EXIT_FAILURE = 1
+EXIT_CONFIG = 2
+RESEND_START_S = 0.075  # lockstep: re-send an unanswered state before the first command
+RESEND_RUNNING_S = 1.0  # ... and once commands have come (wall time)
+RESEND_CHECK_S = 0.025
+START_CHECK_S = 0.025
+DIAGNOSTICS_PERIOD_S = 1.0  # wall time
+WARN_THROTTLE_S = 2.0
+ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
+SPECS = SHARED_PARAMS + PLANT_PARAMS
+RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
+
+
+class ConfigError(Exception):
+    """Parameters the node cannot run with; the message names parameter, value and rule."""
+
+
+class NodeStopped(Exception):
+    """Raised from a callback to end ``spin``; ``code`` becomes the exit status."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+# --- parameters from a spec table (shared with tether_controller.node) --------------------
+
+def declare_spec_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """Declare ``specs`` and return their values, checked by :func:`spec_values`.
+
+    Types are checked here, not by rclpy (``dynamic_typing``), so a YAML ``2`` is accepted
+    for a float and errors read like the offline tools'. Raises ValueError.
+    """
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
+            description=spec.description, dynamic_typing=True))
+    # rclpy silently drops overrides (params file, -p) that no one declares; the private
+    # _parameter_overrides is the only way to see them, so a misspelt name fails here.
+    unknown = sorted(name for name in node._parameter_overrides
+                     if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
+    if unknown:
+        raise ValueError(f'node {node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
+                         f'known: {", ".join(sorted(s.name for s in specs))}')
+    return spec_values(node, specs)
+
+
+def spec_values(node: Node, specs: Sequence[ParamSpec],
+                changes: Iterable[Parameter] = ()) -> dict[str, Any]:
+    """The node's current values of ``specs`` with ``changes`` applied, coerced and checked.
+
+    A parameter whose default is None reads as None while it is not set.
+    """
+    current = {s.name: node.get_parameter_or(s.name).value for s in specs}
+    current.update({p.name: p.value for p in changes if p.name in current})
+    given = {s.name: current[s.name] for s in specs
+             if not (current[s.name] is None and s.default is None)}
+    return resolve(specs, given, f'node {node.get_name()}')
+
+
+def rejected(reason: str) -> SetParametersResult:
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]] = None
+             ) -> None:
+    """Spin the node ``make_node()`` on a SingleThreadedExecutor until shutdown.
+
+    A ConfigError is logged as one line and exits with ``EXIT_CONFIG``; a NodeStopped
+    raised from a callback exits with its code.
+    """
+    node = None
+    code = 0
+    try:
+        rclpy.init(args=args)
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except _rclpy.RCLError:
+        # rclpy's signal handler shuts the context down from another thread, which can land
+        # between the executor's ok() check and its wait-set set-up: then it is a shutdown.
+        if rclpy.ok():
+            raise
+    except ConfigError as err:
+        get_logger(name).error(f'invalid parameters: {err}')
+        code = EXIT_CONFIG
+    except NodeStopped as stop:
+        code = stop.code
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if code:
+        raise SystemExit(code)
+
+
+# --- the plant node ------------------------------------------------------------------------
+
+class PlantNode(Node):
+    """Publishes ``tether/state`` and ``/clock``, steps on ``tether/tension_command``."""
+
+    def __init__(self) -> None:
+        super().__init__(PLANT_NODE)
+        try:
+            self.config = PlantConfig.from_values(declare_spec_parameters(self, SPECS))
+            self.plant = Plant(self.config)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        self.nominal_tension = -self.config.system.nominal_tension_magnitude()
+        self.applied_tension = 0.0  # T held over the step that led to the current state
+        self.bad_commands = 0
+        self.stale_commands = 0
+        self.accepted_commands = 0
+        self.resends = 0
+        self.overruns = 0
+        self.fail_safe = False
+        self.started = False
+        self.stopped: Optional[tuple[str, str]] = None  # (level, reason) once halted
+        self._held: Optional[tuple[int, float]] = None  # realtime: (stamp, T) of the command
+        self._start_stamp = self.plant.stamp_ns
+        self._rate_mark = (time.monotonic(), self.plant.step_index)
+
+        qos = messages.rig_qos()
+        self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC, qos)
+        self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
+        self.create_subscription(JointState, messages.COMMAND_TOPIC, self.on_command,
+                                 messages.rig_qos(publisher=False))
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self.steady)
+        self.start_timer = self.create_timer(START_CHECK_S, self.start_when_subscribed,
+                                             clock=self.steady)
+        self.get_logger().info(
+            f'{self.config.mode} mode, control period {self.config.control_period:g} s, '
+            f'nominal tension {self.nominal_tension:.6g} N; waiting for '
+            f'{self.config.wait_for_subscribers} subscriber(s) on {messages.STATE_TOPIC}')
+
+    def start_when_subscribed(self) -> None:
+        if self.state_pub.get_subscription_count() < self.config.wait_for_subscribers:
+            return
+        self.destroy_timer(self.start_timer)
+        self.started = True
+        if self.config.mode == 'lockstep':
+            self.create_timer(RESEND_CHECK_S, self.resend_if_unanswered, clock=self.steady)
+        else:
+            self.tick_timer = self.create_timer(self.wall_period(), self.realtime_tick,
+                                                clock=self.steady)
+            self._anchor, self._ticks = time.monotonic(), 0
+        self.publish_state()
+
+    # --- stepping ---------------------------------------------------------------------
+
+    def publish_state(self) -> None:
+        stamp = self.plant.stamp_ns
+        self.state_msg = messages.state_to_msg(self.plant.state, stamp, self.applied_tension)
+        self.clock_pub.publish(messages.clock_msg(stamp))
+        self.state_pub.publish(self.state_msg)
+        self._published_at = time.monotonic()
+
+    def advance(self, tension: float) -> None:
+        """One control period under ``tension``, then the next state goes out."""
+        try:
+            report = self.plant.step(tension)
+        except UnphysicalStateError as err:
+            self.halt(EXIT_FAILURE, f'integration stopped at step {self.plant.step_index} '
+                      f'(t = {self.plant.stamp_ns / messages.NS_PER_S:g} s): {err}')
+        self.applied_tension = report.applied_tension
+        self.publish_state()
+        last = self.config.stop_after_steps
+        if last and self.plant.step_index >= last:
+            self.halt(0, f'stopped after {self.plant.step_index} steps (stop_after_steps)')
+
+    def halt(self, code: int, reason: str) -> NoReturn:
+        """Stop stepping, report ``reason`` on /diagnostics and end the node with ``code``.
+
+        Waits (at most ``ACK_WAIT_S`` each) until subscribers have the last state and
+        report, so a recorder keeps the end of the run.
+        """
+        self.stopped = ('ERROR', reason) if code else ('OK', reason)
+        if code:
+            self.get_logger().error(reason)
+        else:
+            self.get_logger().info(reason)
+        self.publish_diagnostics()
+        for pub in (self.state_pub, self.clock_pub, self.diag_pub):
+            pub.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
+        raise NodeStopped(code)
+
+    def on_command(self, msg: JointState) -> None:
+        try:
+            stamp, tension = messages.msg_to_command(msg)
+        except ValueError as err:
+            self.bad_commands += 1
+            self.get_logger().warning(f'ignoring bad command #{self.bad_commands}: {err}',
+                                      throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        if not self.started:
+            self.stale_commands += 1  # no state has been published yet
+            return
+        if self.config.mode == 'lockstep':
+            if stamp != self.plant.stamp_ns:
+                self.stale_commands += 1
+                return
+            self.accepted_commands += 1
+            self.advance(tension)
+            return
+        held_stamp = -1 if self._held is None else self._held[0]
+        if not held_stamp < stamp <= self.plant.stamp_ns:
+            self.stale_commands += 1
+            return
+        self.accepted_commands += 1
+        self._held = (stamp, tension)
+
+    def resend_if_unanswered(self) -> None:
+        after = RESEND_RUNNING_S if self.accepted_commands else RESEND_START_S
+        if time.monotonic() - self._published_at >= after:
+            self.resends += 1
+            self.state_pub.publish(self.state_msg)
+            self._published_at = time.monotonic()
+
+    def wall_period(self) -> float:
+        return self.config.control_period / self.config.time_scale
+
+    def realtime_tick(self) -> None:
+        now = time.monotonic()
+        period = self.wall_period()
+        self._ticks += 1
+        if now - (self._anchor + self._ticks * period) > period:
+            self.overruns += 1
+            self._anchor, self._ticks = now, 0
+        self.advance(self.held_tension())
+
+    def held_tension(self) -> float:
+        """Realtime: the held command, or the nominal tension before any or after timeout."""
+        since = self._start_stamp if self._held is None else self._held[0]
+        stale = self.plant.stamp_ns - since > round(self.config.command_timeout
+                                                    * messages.NS_PER_S)
+        if stale != self.fail_safe:
+            self.fail_safe = stale
+            if stale:
+                self.get_logger().warning(
+                    f'fail-safe: no fresh tension command for more than '
+                    f'{self.config.command_timeout:g} s of simulation time; holding the '
+                    f'nominal tension {self.nominal_tension:.6g} N')
+            else:
+                self.get_logger().info('fresh tension commands again: leaving fail-safe')
+            self.publish_diagnostics()
+        if stale or self._held is None:
+            return self.nominal_tension
+        return self._held[1]
+
+    # --- parameters and diagnostics --------------------------------------------------
+
+    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate the whole new set; only ``RUNTIME_PARAMS`` may change while running.
+
+        Applied here, since rclpy stores the values unconditionally once this succeeds.
+        """
+        try:
+            new = spec_values(self, SPECS, params)
+            config = PlantConfig.from_values(new)
+        except ValueError as err:
+            return rejected(str(err))
+        old = spec_values(self, SPECS)
+        frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
+        if frozen:
+            return rejected(f'restart the plant to change {", ".join(frozen)}; only '
+                            f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+        rescale = config.time_scale != self.config.time_scale
+        self.config = config
+        if rescale and self.started and config.mode == 'realtime':
+            self.tick_timer.timer_period_ns = round(self.wall_period() * messages.NS_PER_S)
+            self._anchor, self._ticks = time.monotonic(), 0
+        return SetParametersResult(successful=True)
+
+    def diagnostic_values(self) -> Mapping[str, object]:
+        now = time.monotonic()
+        then, step_then = self._rate_mark
+        self._rate_mark = (now, self.plant.step_index)
+        rate = (self.plant.step_index - step_then) / (now - then) if now > then else 0.0
+        return {
+            'mode': self.config.mode,
+            'started': self.started,
+            'step': self.plant.step_index,
+            'stamp_ns': self.plant.stamp_ns,
+            'sim_time_s': self.plant.stamp_ns / messages.NS_PER_S,
+            'steps_per_wall_s': f'{rate:.1f}',
+            'applied_tension': self.applied_tension,
+            'clamp_count': self.plant.clamp_count,
+            'fail_safe': self.fail_safe,
+            'accepted_commands': self.accepted_commands,
+            'bad_commands': self.bad_commands,
+            'stale_commands': self.stale_commands,
+            'resends': self.resends,
+            'overruns': self.overruns,
+        }
+
+    def publish_diagnostics(self) -> None:
+        if self.stopped is not None:
+            level, message = self.stopped
+        elif not self.started:
+            level, message = 'OK', (f'waiting for {self.config.wait_for_subscribers} '
+                                    f'subscriber(s) on {messages.STATE_TOPIC}')
+        elif self.fail_safe:
+            level, message = 'WARN', 'fail-safe: holding the nominal tension'
+        else:
+            level, message = 'OK', 'running'
+        self.diag_pub.publish(messages.diagnostics_msg(
+            self.plant.stamp_ns, PLANT_NODE, level, message, self.diagnostic_values()))
+
+
+def main(args: Optional[list[str]] = None) -> None:
+    run_node(PlantNode, PLANT_NODE, args)
+
+
+if __name__ == '__main__':
+    main()
