@@ -1,6 +1,7 @@
 """Controller parameters: the ``tether_controller`` section of a params file."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -10,13 +11,40 @@ from tether_sim.params import (CONTROLLER_NODE, SHARED_PARAMS, ParamSpec, Tensio
                                limits_from_values, node_values, read_params_file,
                                require_finite, require_holds_nominal, system_from_values)
 
-LAWS = ('centre_manifold', 'linear')
+LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled')
+MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
 DEFAULT_POLES = (-1.0, -1.5, -2.0, -2.5)  # closed-loop in-plane poles [Omega]
 DEFAULT_DECAY_PER_ORBIT = 40.0  # slope of 1/A^2 [rad^-2 per orbit]
+# Rupp's (a, b): A^- poles -1.11 +- 1.47j, -0.89 +- 1.36j [Omega] at 300 km / 20 km outward
+# (inward -0.94 +- 1.52j, -1.06 +- 1.30j), damping ratio >= 0.55; near the best slowest pole
+# of a grid over a in [3.5, 12], b in [1, 8]. (4, 3) is Hurwitz too, with a pair at 0.31
+# damping; a <= 3 (the radial gravity-gradient stiffness 3 Omega^2) is not, or barely.
+DEFAULT_RUPP = (6.0, 4.0)
+DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
+DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
+
+# The laws that use each parameter that is unset by default. Set for another law it is
+# refused, as it would be silently ignored (like k1..k4 beside closed_loop_poles); linear
+# keeps accepting (and ignoring) n_bar and decay_per_orbit, as it always has.
+USED_BY = {  # ControllerConfig field -> laws
+    'gains': ('centre_manifold', 'linear', 'scheduled'),
+    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled'),
+    'n_bar': ('centre_manifold', 'linear'),
+    'decay_per_orbit': ('centre_manifold', 'linear'),
+    'rupp_a': ('rupp',),
+    'rupp_b': ('rupp',),
+    'schedule_fraction': ('scheduled',),
+    'n_bar_max': ('scheduled',),
+}
+WHY_UNUSED = {
+    'rupp': 'its K is (0, 0, rupp_a Omega^2, rupp_b Omega) and u~ = 0',
+    'scheduled': 'n_bar follows the amplitude, up to n_bar_max',
+}
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'str', 'centre_manifold',
-              'centre_manifold (Ji & Gao) or linear (the linear part alone, u~ = 0)'),
+              'centre_manifold (Ji & Gao), linear (the linear part alone, u~ = 0), rupp '
+              '(length/length-rate baseline) or scheduled (n_bar scheduled on the amplitude)'),
     ParamSpec('k1', 'float', None, 'K1 [1/s^2] of eq. (7), on theta~; unset: use poles'),
     ParamSpec('k2', 'float', None, 'K2 [1/s] of eq. (7), on omega_theta'),
     ParamSpec('k3', 'float', None, 'K3 [1/s^2] of eq. (7), on l~ = l - l*'),
@@ -35,6 +63,18 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('decay_per_orbit', 'float', None,
               'target slope of 1/A^2 [rad^-2 per orbit], solved for n_bar; default '
               f'{DEFAULT_DECAY_PER_ORBIT:g} when n_bar is not set'),
+    ParamSpec('rupp_a', 'float', None,
+              'law rupp: a of T = -m (u + Omega^2 (a l~ + b v / Omega)) [-]; default '
+              f'{DEFAULT_RUPP[0]:g}'),
+    ParamSpec('rupp_b', 'float', None, f'law rupp: b of the same law [-]; default '
+              f'{DEFAULT_RUPP[1]:g}'),
+    ParamSpec('schedule_fraction', 'float', None,
+              'law scheduled: share of the band between the nominal tension and each limit '
+              'that the quadratic swing m max|u~| may use, in (0, 1]; default '
+              f'{DEFAULT_SCHEDULE_FRACTION:g}'),
+    ParamSpec('n_bar_max', 'float', None,
+              'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '
+              f'{DEFAULT_N_BAR_MAX:g}'),
 )
 
 
@@ -51,10 +91,15 @@ class ControllerConfig:
     n_bar: Optional[float] = None
     p_bar: float = 0.0
     decay_per_orbit: Optional[float] = None  # [rad^-2 / orbit]
+    rupp_a: Optional[float] = None  # [-], law rupp
+    rupp_b: Optional[float] = None  # [-], law rupp
+    schedule_fraction: Optional[float] = None  # (0, 1], law scheduled
+    n_bar_max: Optional[float] = None  # [s^2/rad], law scheduled
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
             raise ValueError(f'law = {self.law!r}: must be one of {", ".join(LAWS)}')
+        self._refuse_unused()
         if self.gains is not None and self.closed_loop_poles is not None:
             raise ValueError('k1..k4 and closed_loop_poles are both set: give one of them')
         if self.gains is not None:
@@ -81,7 +126,36 @@ class ControllerConfig:
         if self.law == 'centre_manifold' and self.n_bar is not None \
                 and self.decay_per_orbit is not None:
             raise ValueError('n_bar and decay_per_orbit are both set: give one of them')
+        for name in ('rupp_a', 'rupp_b'):
+            if getattr(self, name) is not None:
+                require_finite(name, getattr(self, name))  # Hurwitz is checked by derive
+        if self.schedule_fraction is not None:
+            require_finite('schedule_fraction', self.schedule_fraction)
+            if not 0.0 < self.schedule_fraction <= 1.0:
+                raise ValueError(f'schedule_fraction = {self.schedule_fraction!r}: must be in '
+                                 '(0, 1] (a share of the tension band)')
+        if self.n_bar_max is not None:
+            require_finite('n_bar_max', self.n_bar_max)
+            if self.n_bar_max <= 0.0:
+                raise ValueError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
+                                 '|n_bar|; the sign is the one that makes lambda < 0)')
         require_holds_nominal(self.system, self.limits)
+
+    def _refuse_unused(self) -> None:
+        """A parameter the law does not use must stay unset (see ``USED_BY``)."""
+        why = f' ({WHY_UNUSED[self.law]})' if self.law in WHY_UNUSED else ''
+        for name, laws in USED_BY.items():
+            value = getattr(self, name)
+            if value is not None and self.law not in laws:
+                shown = list(value) if isinstance(value, tuple) else value
+                raise ValueError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: not '
+                                 f'used by law {self.law!r}{why}; only by {", ".join(laws)}: '
+                                 'unset it')
+        if self.law == 'rupp':
+            for name in ('m_bar', 'p_bar'):
+                if getattr(self, name) != 0.0:
+                    raise ValueError(f'{name} = {getattr(self, name)!r}: must be 0 for law '
+                                     f"'rupp'{why}")
 
     @property
     def poles(self) -> tuple[float, ...]:
@@ -96,6 +170,28 @@ class ControllerConfig:
         return self.decay_per_orbit if self.decay_per_orbit is not None \
             else DEFAULT_DECAY_PER_ORBIT
 
+    def with_law(self, law: str, **changes: Any) -> 'ControllerConfig':
+        """This configuration under ``law``, the parameters ``law`` does not use unset,
+        then ``changes`` applied (all validated again)."""
+        cleared: dict[str, Any] = {name: None for name, laws in USED_BY.items()
+                                   if law not in laws}
+        if law == 'rupp':
+            cleared |= {'m_bar': 0.0, 'p_bar': 0.0}
+        return dataclasses.replace(self, law=law, **(cleared | changes))
+
+    @property
+    def rupp(self) -> tuple[float, float]:
+        """(a, b) of the Rupp law, defaults filled in."""
+        return (DEFAULT_RUPP[0] if self.rupp_a is None else self.rupp_a,
+                DEFAULT_RUPP[1] if self.rupp_b is None else self.rupp_b)
+
+    @property
+    def schedule(self) -> tuple[float, float]:
+        """(schedule_fraction, n_bar_max) of the scheduled law, defaults filled in."""
+        return (DEFAULT_SCHEDULE_FRACTION if self.schedule_fraction is None
+                else self.schedule_fraction,
+                DEFAULT_N_BAR_MAX if self.n_bar_max is None else self.n_bar_max)
+
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'ControllerConfig':
         ks = [values[f'k{i}'] for i in range(1, 5)]
@@ -108,7 +204,10 @@ class ControllerConfig:
                    gains=None if ks[0] is None else tuple(ks),
                    closed_loop_poles=None if poles is None else tuple(poles),
                    m_bar=values['m_bar'], n_bar=values['n_bar'], p_bar=values['p_bar'],
-                   decay_per_orbit=values['decay_per_orbit'])
+                   decay_per_orbit=values['decay_per_orbit'],
+                   rupp_a=values['rupp_a'], rupp_b=values['rupp_b'],
+                   schedule_fraction=values['schedule_fraction'],
+                   n_bar_max=values['n_bar_max'])
 
 
 def controller_values(path: str | Path) -> dict[str, Any]:

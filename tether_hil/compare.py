@@ -1,0 +1,174 @@
+"""``tether-hil compare``: one initial condition under every law, on the full model.
+
+The laws (:func:`comparison_configs`), all from one params file's physics and controller
+section: ``linear`` (its poles, u~ = 0), ``rupp`` (default or given rupp_a, rupp_b),
+``centre_manifold`` (the file's law, or its centre_manifold variant), ``tuned``
+(``tether-hil tune`` run here, or a given tuned file) and ``scheduled``. Each runs with
+:func:`tether_hil.simulate.simulate`, the code path a lockstep HIL run reproduces bit for
+bit, from the file's initial offset.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import matplotlib
+import numpy as np
+
+from tether_controller.law import TensionLaw, derive
+from tether_controller.params import ControllerConfig
+from tether_hil.simulate import (Progress, Trajectory, amplitude, simulate, steps_for_orbits,
+                                 summarize)
+from tether_sim.model import THETA
+from tether_sim.params import PlantConfig
+from tether_sim.plant import NS_PER_S
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
+
+LAW_ORDER = ('linear', 'rupp', 'centre_manifold', 'tuned', 'scheduled')
+COLOURS = {'linear': 'tab:gray', 'rupp': 'tab:brown', 'centre_manifold': 'tab:blue',
+           'tuned': 'tab:green', 'scheduled': 'tab:red'}
+TARGET_DEG = 1.0
+
+
+def comparison_configs(base: ControllerConfig,
+                       tuned: Optional[ControllerConfig]) -> dict[str, ControllerConfig]:
+    """The configurations compared, keyed by LAW_ORDER (``tuned`` omitted when None)."""
+    out = {law: base if base.law == law else base.with_law(law)
+           for law in ('linear', 'rupp', 'centre_manifold', 'scheduled')}
+    if tuned is not None:
+        if tuned.system != base.system or tuned.limits != base.limits:
+            raise ValueError('the tuned params file has other physics or tension limits '
+                             'than the compared one')
+        out['tuned'] = tuned
+    return {law: out[law] for law in LAW_ORDER if law in out}
+
+
+def theta_offset_deg(states: np.ndarray, plant: PlantConfig) -> np.ndarray:
+    """theta - theta_eq wrapped to [-180, 180) deg."""
+    theta_eq = plant.system.equilibrium_state()[THETA]
+    return np.degrees(np.remainder(states[:, THETA] - theta_eq + math.pi, 2.0 * math.pi)
+                      - math.pi)
+
+
+def orbits_to(amp: np.ndarray, orbits: np.ndarray, target_rad: float) -> Optional[float]:
+    """First time [orbits] from which A stays <= target until the end; None if never."""
+    above = np.flatnonzero(amp > target_rad)
+    if above.size == 0:
+        return float(orbits[0])
+    if above[-1] == amp.size - 1:
+        return None
+    return float(orbits[above[-1] + 1])
+
+
+@dataclass(frozen=True)
+class Run:
+    """One law's run in the comparison."""
+
+    name: str
+    law: TensionLaw
+    trajectory: Trajectory
+    row: dict  # the table row (JSON-ready)
+
+
+def run_one(name: str, law: TensionLaw, plant: PlantConfig, steps: int,
+            progress: Optional[Progress] = None) -> Run:
+    traj = simulate(plant, law, steps, progress)
+    summary = summarize(traj, law)
+    orbits = traj.stamps_ns / NS_PER_S / plant.system.orbit_period
+    amp = amplitude(traj.states, law.a1)
+    row = {'law': name, 'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
+           'initial_amplitude_deg': summary['initial_amplitude_deg'],
+           'final_amplitude_deg': summary['final_amplitude_deg'],
+           'orbits_to_1_deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
+           'tension_min_N': summary['tension_min_N'], 'tension_max_N': summary['tension_max_N'],
+           'clamped_fraction': summary['clamped_fraction'],
+           'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, plant))))}
+    return Run(name, law, traj, row)
+
+
+def compare(plant: PlantConfig, configs: dict[str, ControllerConfig], orbits: float,
+            progress_for: Callable[[str], Optional[Progress]] = lambda name: None
+            ) -> list[Run]:
+    steps = steps_for_orbits(plant, orbits)
+    return [run_one(name, derive(config), plant, steps, progress_for(name))
+            for name, config in configs.items()]
+
+
+def table_lines(runs: list[Run]) -> list[str]:
+    """The comparison as a fixed-width text table."""
+    head = (f'{"law":<16} {"decay pred.":>11} {"orbits to 1 deg":>15} {"final A":>8} '
+            f'{"tension [N]":>15} {"clamped":>7} {"max |theta~|":>12}')
+    lines = [head, '-' * len(head)]
+    for run in runs:
+        r = run.row
+        reached = 'not reached' if r['orbits_to_1_deg'] is None else f'{r["orbits_to_1_deg"]:.2f}'
+        lines.append(f'{r["law"]:<16} {r["predicted_decay_per_orbit"]:>11.4g} {reached:>15} '
+                     f'{r["final_amplitude_deg"]:>7.3f}° '
+                     f'{r["tension_min_N"]:>6.1f} - {r["tension_max_N"]:<6.1f} '
+                     f'{100.0 * r["clamped_fraction"]:>6.2f}% {r["theta_max_deg"]:>11.2f}°')
+    return lines
+
+
+def per_orbit_envelope(orbits: np.ndarray, values: np.ndarray, bins: int
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(bin centres, min, max) of ``values`` over ``bins`` equal time bins."""
+    edges = np.linspace(orbits[0], orbits[-1], bins + 1)
+    index = np.clip(np.searchsorted(edges, orbits, side='right') - 1, 0, bins - 1)
+    lo = np.full(bins, np.inf)
+    hi = np.full(bins, -np.inf)
+    np.minimum.at(lo, index, values)
+    np.maximum.at(hi, index, values)
+    return 0.5 * (edges[:-1] + edges[1:]), lo, hi
+
+
+def plot(runs: list[Run], plant: PlantConfig, path: Path, title: str) -> Path:
+    """Amplitude (log), tension envelope and in-plane angle of every run, in one PNG."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(10.0, 10.5), constrained_layout=True,
+                             gridspec_kw={'height_ratios': [3, 2, 1.4]})
+    fig.suptitle(title)
+    lim = plant.limits
+    nominal = plant.system.nominal_tension_magnitude()
+    lowest = TARGET_DEG
+    for run in runs:
+        traj, colour = run.trajectory, COLOURS[run.name]
+        orbits = traj.stamps_ns / NS_PER_S / plant.system.orbit_period
+        amp = np.degrees(amplitude(traj.states, run.law.a1))
+        reached = run.row['orbits_to_1_deg']
+        label = (f'{run.name}: 1 deg ' + ('not reached' if reached is None
+                                          else f'after {reached:.1f} orbits'))
+        axes[0].semilogy(orbits, amp, color=colour, lw=1.4, label=label)
+        lowest = min(lowest, float(np.min(amp)))
+        bins = max(10, min(400, int(4 * orbits[-1])))
+        centre, lo, hi = per_orbit_envelope(orbits[1:], -traj.applied, bins)
+        axes[1].fill_between(centre, lo, hi, color=colour, alpha=0.35, lw=0,
+                             label=f'{run.name}: {run.row["tension_min_N"]:.1f}..'
+                                   f'{run.row["tension_max_N"]:.1f} N')
+        centre, lo, hi = per_orbit_envelope(orbits, theta_offset_deg(traj.states, plant),
+                                            bins)
+        axes[2].fill_between(centre, lo, hi, color=colour, alpha=0.35, lw=0)
+    ax = axes[0]
+    ax.axhline(TARGET_DEG, color='k', ls=':', lw=1.0)
+    ax.set_ylim(max(0.05, 0.8 * lowest), None)
+    ax.set_ylabel('out-of-plane amplitude A [deg]\nsqrt(phi^2 + (omega_phi/a1)^2)')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(loc='lower left', fontsize=9)
+    ax = axes[1]
+    for value, text in ((lim.tension_min, 'tension_min'), (lim.tension_max, 'tension_max')):
+        ax.axhline(value, color='k', lw=1.0)
+        ax.annotate(text, (0.995, value), xycoords=('axes fraction', 'data'), ha='right',
+                    va='bottom', fontsize=8)
+    ax.axhline(nominal, color='k', ls=':', lw=1.0)
+    ax.set_ylabel('tension -T [N]\n(range per time bin)')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='upper right', fontsize=8, ncol=2)
+    ax = axes[2]
+    ax.set_ylabel('theta~ [deg]\n(range per time bin)')
+    ax.set_xlabel('time [orbits]')
+    ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

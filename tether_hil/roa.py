@@ -1,0 +1,262 @@
+"""``tether-hil roa``: where each closed loop still converges, by vectorised Monte Carlo.
+
+Initial offsets (:func:`sample_offsets`, seeded, so a run is reproducible): out-of-plane
+amplitude A0 uniform in [0, max_phi], libration phase uniform, phi = A0 cos s, omega_phi =
+-a1 A0 sin s; theta~, l~ / l* uniform in +-max_theta, +-max_length; omega_theta and v uniform
+in +-Omega max_theta and +-Omega max_length l*. Every law runs every offset for M orbits on
+:func:`tether_hil.batch.run_batch` (the full model, the plant's clamp).
+
+Verdict per trajectory (:func:`classify`), with A the amplitude sqrt(phi^2 + (omega_phi /
+a1)^2) and "tail" the last orbit of the run:
+
+* ``failed``: the run stopped at |phi| >= 85 deg (singular angles), l <= 0 or a non-finite
+  state or tension (per trajectory, by mask: nothing of it reaches the other verdicts);
+* ``converged``: it completed, max A over the tail <= max(ratio A0, floor), and max |theta~|
+  and max |l~| / l* over the tail are within their tolerances;
+* ``not converged``: it completed but is not (yet) there: slow or no decay, or left the
+  neighbourhood in-plane.
+
+So the estimate is of the region from which the loop converges within M orbits, an inner
+estimate of the region of attraction for the slow laws.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import matplotlib
+import numpy as np
+
+from tether_controller.law import LawBank, derive
+from tether_controller.params import ControllerConfig
+from tether_hil.batch import FAILURES, Batch, run_batch
+from tether_hil.compare import COLOURS
+from tether_hil.simulate import steps_for_orbits
+from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA
+from tether_sim.params import PlantConfig
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
+
+VERDICTS = ('converged', 'not converged', 'failed')
+VERDICT_COLOURS = ('tab:green', 'tab:orange', 'tab:red')
+BIN_DEG = 5.0  # width of the A0 bins of the summary
+
+
+@dataclass(frozen=True)
+class RoaSettings:
+    """Sampling box, horizon and convergence criterion."""
+
+    samples: int = 2000
+    orbits: float = 10.0
+    seed: int = 1
+    max_phi_deg: float = 60.0
+    max_theta_deg: float = 20.0
+    max_length: float = 0.1  # l~ / l*
+    ratio: float = 0.5  # final A / A0
+    floor_deg: float = 1.0  # final A below this counts as converged whatever A0
+    theta_tol_deg: float = 5.0
+    length_tol: float = 0.05  # |l~| / l*
+
+    def __post_init__(self) -> None:
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) \
+                or self.samples < 1:
+            raise ValueError(f'samples = {self.samples!r}: must be an integer >= 1')
+        if not (math.isfinite(self.orbits) and self.orbits >= 1.0):
+            raise ValueError(f'orbits = {self.orbits!r}: must be >= 1 (the tail is one orbit)')
+        if not 0.0 < self.max_phi_deg < 85.0:
+            raise ValueError(f'max_phi_deg = {self.max_phi_deg!r}: must be in (0, 85)')
+        if not 0.0 <= self.max_theta_deg < 180.0:
+            raise ValueError(f'max_theta_deg = {self.max_theta_deg!r}: must be in [0, 180)')
+        if not 0.0 <= self.max_length < 1.0:
+            raise ValueError(f'max_length = {self.max_length!r}: must be in [0, 1) (l > 0)')
+        if not 0.0 < self.ratio < 1.0:
+            raise ValueError(f'ratio = {self.ratio!r}: must be in (0, 1)')
+        for name in ('floor_deg', 'theta_tol_deg', 'length_tol'):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise ValueError(f'{name} = {getattr(self, name)!r}: must be > 0')
+
+
+def sample_offsets(settings: RoaSettings, plant: PlantConfig, a1: float) -> np.ndarray:
+    """(samples, 6) initial offsets, as the module docstring says."""
+    rng = np.random.default_rng(settings.seed)
+    n = settings.samples
+    omega, ls = plant.system.orbit_rate, plant.system.nominal_length
+    amp = rng.uniform(0.0, math.radians(settings.max_phi_deg), n)
+    phase = rng.uniform(0.0, 2.0 * math.pi, n)
+    th, dl = math.radians(settings.max_theta_deg), settings.max_length * ls
+    out = np.empty((n, 6))
+    out[:, PHI] = amp * np.cos(phase)
+    out[:, OMEGA_PHI] = -a1 * amp * np.sin(phase)
+    out[:, THETA] = rng.uniform(-th, th, n)
+    out[:, OMEGA_THETA] = rng.uniform(-omega * th, omega * th, n)
+    out[:, LENGTH] = rng.uniform(-dl, dl, n)
+    out[:, LENGTH_RATE] = rng.uniform(-omega * dl, omega * dl, n)
+    return out
+
+
+def classify(batch: Batch, settings: RoaSettings, nominal_length: float) -> np.ndarray:
+    """Index into VERDICTS per trajectory (see the module docstring)."""
+    a0 = batch.amplitude[:, 0]
+    done = batch.completed
+    # the tail maxima of a failed row are never read: the masks below exclude it first
+    close = np.zeros(done.shape, dtype=bool)
+    close[done] = ((batch.tail_amplitude_max[done]
+                    <= np.maximum(settings.ratio * a0[done], math.radians(settings.floor_deg)))
+                   & (batch.tail_theta_max[done] <= math.radians(settings.theta_tol_deg))
+                   & (batch.tail_length_max[done] <= settings.length_tol * nominal_length))
+    return np.where(~done, 2, np.where(close, 0, 1))
+
+
+def _run_chunk(plant: PlantConfig, configs: Sequence[ControllerConfig], offsets: np.ndarray,
+               steps: int, tail: int) -> Batch:
+    """One worker's share: every law on ``offsets`` (derived here: laws are deterministic)."""
+    laws = [derive(c) for c in configs]
+    k = offsets.shape[0]
+    return run_batch(plant, LawBank(laws, np.repeat(np.arange(len(laws)), k)),
+                     np.tile(offsets, (len(laws), 1)), steps, sample_every=steps,
+                     tail_steps=tail)
+
+
+@dataclass(frozen=True)
+class RoaResult:
+    settings: RoaSettings
+    names: tuple[str, ...]
+    offsets: np.ndarray  # (n, 6)
+    verdict: np.ndarray  # (laws, n) index into VERDICTS
+    failure: np.ndarray  # (laws, n) index into FAILURES
+    wall_s: float
+    steps: int
+    jobs: int
+
+    @property
+    def trajectories(self) -> int:
+        return self.verdict.size
+
+    def summary(self, a1: float) -> dict:
+        """Per law: verdict fractions, A0 radius, per-bin converged fraction; throughput."""
+        a0 = np.degrees(np.hypot(self.offsets[:, PHI], self.offsets[:, OMEGA_PHI] / a1))
+        edges = np.arange(0.0, self.settings.max_phi_deg + BIN_DEG, BIN_DEG)
+        index = np.clip(np.digitize(a0, edges) - 1, 0, edges.size - 2)
+        laws = {}
+        for name, verdict, failure in zip(self.names, self.verdict, self.failure):
+            fractions = [float(np.mean(verdict[index == b] == 0)) if np.any(index == b)
+                         else None for b in range(edges.size - 1)]
+            radius = 0.0
+            for b, f in enumerate(fractions):
+                if f is None or f < 0.9:
+                    break
+                radius = float(edges[b + 1])
+            laws[name] = {
+                **{v: float(np.mean(verdict == i)) for i, v in enumerate(VERDICTS)},
+                'failures': {FAILURES[i]: int(np.sum(failure == i))
+                             for i in np.unique(failure[verdict == 2])},
+                'radius_deg': radius,
+                'converged_by_bin': fractions,
+            }
+        return {'samples': self.settings.samples, 'orbits': self.settings.orbits,
+                'seed': self.settings.seed, 'bin_edges_deg': edges.tolist(), 'laws': laws,
+                'trajectories': self.trajectories, 'steps': self.steps, 'jobs': self.jobs,
+                'wall_s': self.wall_s,
+                'trajectory_steps_per_s': self.trajectories * self.steps / self.wall_s}
+
+
+def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings: RoaSettings,
+             jobs: int = 1, report: Callable[[str], None] = lambda line: None) -> RoaResult:
+    """Run every law on the same sampled offsets, split over ``jobs`` processes."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f'jobs = {jobs!r}: must be an integer >= 1')
+    names = tuple(configs)
+    a1 = derive(next(iter(configs.values()))).a1
+    offsets = sample_offsets(settings, plant, a1)
+    steps = steps_for_orbits(plant, settings.orbits)
+    tail = steps_for_orbits(plant, 1.0)
+    chunks = np.array_split(np.arange(settings.samples), max(1, min(settings.samples,
+                                                                    4 * jobs)))
+    chunks = [c for c in chunks if c.size]
+    start = time.monotonic()
+    parts: list[Optional[Batch]] = [None] * len(chunks)
+    args = [(plant, list(configs.values()), offsets[c], steps, tail) for c in chunks]
+    if jobs == 1:
+        for i, a in enumerate(args):
+            parts[i] = _run_chunk(*a)
+            report(f'chunk {i + 1}/{len(chunks)} done after {time.monotonic() - start:.1f} s')
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(_run_chunk, *a): i for i, a in enumerate(args)}
+            for done, future in enumerate(_as_completed(futures), start=1):
+                parts[futures[future]] = future.result()
+                report(f'chunk {done}/{len(chunks)} done after '
+                       f'{time.monotonic() - start:.1f} s')
+    wall = time.monotonic() - start
+    verdict = np.empty((len(names), settings.samples), dtype=int)
+    failure = np.empty_like(verdict)
+    for c, part in zip(chunks, parts):
+        v = classify(part, settings, plant.system.nominal_length).reshape(len(names), c.size)
+        verdict[:, c] = v
+        failure[:, c] = part.failure.reshape(len(names), c.size)
+    return RoaResult(settings, names, offsets, verdict, failure, wall, steps, jobs)
+
+
+def _as_completed(futures):
+    from concurrent.futures import as_completed
+    return as_completed(futures)
+
+
+def default_jobs() -> int:
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def plot(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title: str) -> Path:
+    """Converged fraction against A0 for every law, and each law's samples by verdict."""
+    s = result.settings
+    summary = result.summary(a1)
+    names = result.names
+    cols = 3
+    rows = 1 + math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(13.0, 3.9 * rows), constrained_layout=True)
+    fig.suptitle(title)
+    top = plt.subplot2grid((rows, cols), (0, 0), colspan=cols, fig=fig)
+    for ax in axes[0]:
+        ax.remove()
+    edges = np.array(summary['bin_edges_deg'])
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    for name in names:
+        f = np.array([np.nan if v is None else 100.0 * v
+                      for v in summary['laws'][name]['converged_by_bin']])
+        top.plot(centres, f, marker='o', color=COLOURS.get(name, 'k'),
+                 label=f'{name} ({100 * summary["laws"][name]["converged"]:.0f} % overall)')
+    top.set_xlabel('initial out-of-plane amplitude A0 [deg]')
+    top.set_ylabel(f'converged within {s.orbits:g} orbits [%]')
+    top.set_ylim(-3, 103)
+    top.set_xlim(0, s.max_phi_deg)
+    top.grid(True, alpha=0.3)
+    top.legend(loc='center right', fontsize=9)
+    a0 = np.degrees(np.hypot(result.offsets[:, PHI], result.offsets[:, OMEGA_PHI] / a1))
+    inplane = np.degrees(result.offsets[:, THETA])
+    for k, name in enumerate(names):
+        ax = axes[1 + k // cols][k % cols]
+        for i, (verdict, colour) in enumerate(zip(VERDICTS, VERDICT_COLOURS)):
+            mask = result.verdict[k] == i
+            ax.scatter(a0[mask], inplane[mask], s=6, color=colour,
+                       label=f'{verdict} ({100 * np.mean(mask):.0f} %)')
+        ax.set_title(name)
+        ax.set_xlabel('A0 [deg]')
+        ax.set_ylabel('theta~0 [deg]')
+        ax.set_xlim(0, s.max_phi_deg)
+        ax.legend(loc='upper right', fontsize=8, markerscale=2)
+    for k in range(len(names), (rows - 1) * cols):
+        axes[1 + k // cols][k % cols].remove()
+    fig.text(0.01, 0.005, (f'{s.samples} samples/law, seed {s.seed}: theta~0 +-{s.max_theta_deg:g}'
+                           f' deg, l~0 +-{100 * s.max_length:g} % l*, rates +-Omega x those; '
+                           f'converged: final-orbit max A <= max({s.ratio:g} A0, '
+                           f'{s.floor_deg:g} deg), |theta~| <= {s.theta_tol_deg:g} deg, '
+                           f'|l~| <= {100 * s.length_tol:g} % l*'), fontsize=8)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
