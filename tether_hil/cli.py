@@ -19,6 +19,7 @@ from tether_sim.params import CONTROLLER_NODE, MODES, PLANT_NODE, load_plant_con
 
 EXIT_USAGE = 2
 EXIT_FAILURE = 3
+RUN_ORBITS = 10.0  # default of run: ~15 s in lockstep, phi from 10 deg to about 3 deg
 
 
 def default_params_file() -> Path:
@@ -127,6 +128,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                  f'HIL run, bag {bag_dir}')
     if not args.json:
         print('\n'.join(lines))
+    if not args.no_plot:
+        from tether_hil.plot import plot_bag
+
+        png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'))
+        print(f'plot: {png}', file=sys.stderr if args.json else sys.stdout)
     passed = all(f.ok for f in report['checks'])
     return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)
 
@@ -201,7 +207,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser('run', help='the HIL run: plant, controller and recorder as processes')
     with_params(p)
-    p.add_argument('--orbits', type=finite_float, required=True, help='orbits to run')
+    p.add_argument('--orbits', type=finite_float, default=RUN_ORBITS,
+                   help=f'orbits to run (default {RUN_ORBITS:g})')
+    p.add_argument('--plot', type=Path, default=None, metavar='PNG',
+                   help='plot of the run (default: <bag folder>.png)')
+    p.add_argument('--no-plot', action='store_true', help='do not plot the run')
     p.add_argument('--mode', choices=MODES, default=None,
                    help='override the plant\'s mode (default: the params file\'s)')
     p.add_argument('--time-scale', type=finite_float, default=None,

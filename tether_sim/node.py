@@ -38,7 +38,11 @@ realtime
 
 Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go out
 once a second of wall time and on every fail-safe transition; keys are listed in
-:meth:`PlantNode.diagnostic_values`.
+:meth:`PlantNode.diagnostic_values`. ``rtt_*`` is the round trip (wall time from a state's
+first publication to the arrival of the command that answers it, over the whole run,
+:class:`tether_sim.latency.LatencyHistogram`); ``late_commands`` (realtime) counts steps
+taken before the current state's answer arrived, ``stale_commands`` answers that came too
+late to be used.
 
 Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cannot run with
 (unknown name, wrong type, out of range; one ERROR line names the parameter),
@@ -64,6 +68,7 @@ from sensor_msgs.msg import JointState
 
 from tether_sim import messages
 from tether_sim.integrator import UnphysicalStateError
+from tether_sim.latency import LatencyHistogram
 from tether_sim.params import (PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, ParamSpec,
                                PlantConfig, resolve)
 from tether_sim.plant import Plant
@@ -185,6 +190,8 @@ class PlantNode(Node):
         self.accepted_commands = 0
         self.resends = 0
         self.overruns = 0
+        self.late_commands = 0  # realtime: steps taken before the current state's answer came
+        self.latency = LatencyHistogram()  # state published -> its command received [s]
         self.fail_safe = False
         self.started = False
         self.stopped: Optional[tuple[str, str]] = None  # (level, reason) once halted
@@ -228,7 +235,7 @@ class PlantNode(Node):
         self.state_msg = messages.state_to_msg(self.plant.state, stamp, self.applied_tension)
         self.clock_pub.publish(messages.clock_msg(stamp))
         self.state_pub.publish(self.state_msg)
-        self._published_at = time.monotonic()
+        self._published_at = self._sent_at = time.monotonic()  # re-sends move only the first
 
     def advance(self, tension: float) -> None:
         """One control period under ``tension``, then the next state goes out."""
@@ -275,6 +282,7 @@ class PlantNode(Node):
                 self.stale_commands += 1
                 return
             self.accepted_commands += 1
+            self.latency.add(time.monotonic() - self._sent_at)
             self.advance(tension)
             return
         held_stamp = -1 if self._held is None else self._held[0]
@@ -282,6 +290,8 @@ class PlantNode(Node):
             self.stale_commands += 1
             return
         self.accepted_commands += 1
+        if stamp == self.plant.stamp_ns:
+            self.latency.add(time.monotonic() - self._sent_at)
         self._held = (stamp, tension)
 
     def resend_if_unanswered(self) -> None:
@@ -301,6 +311,8 @@ class PlantNode(Node):
         if now - (self._anchor + self._ticks * period) > period:
             self.overruns += 1
             self._anchor, self._ticks = now, 0
+        if self._held is None or self._held[0] != self.plant.stamp_ns:
+            self.late_commands += 1
         self.advance(self.held_tension())
 
     def held_tension(self) -> float:
@@ -366,7 +378,8 @@ class PlantNode(Node):
             'stale_commands': self.stale_commands,
             'resends': self.resends,
             'overruns': self.overruns,
-        }
+            'late_commands': self.late_commands,
+        } | self.latency.summary_ms()
 
     def publish_diagnostics(self) -> None:
         if self.stopped is not None:

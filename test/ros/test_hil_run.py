@@ -38,6 +38,10 @@ def test_lockstep_run_equals_offline_simulation(tmp_path):
     # a state re-sent while its answer was on the way gets a second, identical answer,
     # which the plant ignores as stale
     assert result['plant.stale_commands'] == str(result['repeated_commands'])
+    assert result['plant.rtt_count'] == str(steps)  # a round trip per step
+    p50, p99, top = (float(result[f'plant.rtt_{k}_ms']) for k in ('p50', 'p99', 'max'))
+    assert 0.0 < p50 <= p99 <= top
+    assert (tmp_path / 'run.png').stat().st_size > 10_000  # the plot, beside the bag
     recorded = load_run(tmp_path / 'run')
     offline = simulate(plant, derive(load_controller_config(CONFIG)), steps)
     assert recorded.states.shape == offline.states.shape
@@ -47,8 +51,8 @@ def test_lockstep_run_equals_offline_simulation(tmp_path):
 
 
 def test_two_lockstep_runs_record_identical_messages(tmp_path):
-    hil_run(tmp_path / 'a')
-    hil_run(tmp_path / 'b')
+    hil_run(tmp_path / 'a', '--no-plot')
+    hil_run(tmp_path / 'b', '--no-plot')
     a, b = read_bag(tmp_path / 'a'), read_bag(tmp_path / 'b')
     # Wall-clock artefacts differ: re-sends of a state whose answer was slow, receive
     # times, the rates on /diagnostics. Everything the loop computed is identical.
