@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -24,11 +25,16 @@ RUN_ORBITS = 10.0  # default of run: ~15 s in lockstep, phi from 10 deg to about
 
 def default_params_file() -> Path:
     """config/default.yaml from the installed share directory, else from the source tree."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
     try:
-        from ament_index_python.packages import get_package_share_directory
         return Path(get_package_share_directory('tether_hil')) / 'config' / 'default.yaml'
-    except (ImportError, LookupError, KeyError, ValueError):
-        return Path(__file__).resolve().parent.parent / 'config' / 'default.yaml'
+    except (PackageNotFoundError, OSError):  # not installed, or no ament index at all
+        source = Path(__file__).resolve().parents[1] / 'config' / 'default.yaml'
+        if not source.is_file():
+            raise ValueError('tether_hil is not in the ament index (AMENT_PREFIX_PATH) and '
+                             f'{source} does not exist: pass --params-file') from None
+        return source
 
 
 def load_law(params_file: Path) -> TensionLaw:
@@ -237,7 +243,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def use_own_ament_index() -> None:
+    """Point ament_index_python at this Python's prefix when nothing else does.
+
+    ROS message definitions (for bags) and the default config are looked up in the ament
+    index, which needs AMENT_PREFIX_PATH; a sourced workspace or ``./dev`` sets it. Run
+    straight from a venv (``.venv/bin/tether-hil``) it is unset, and the venv itself is the
+    prefix that holds the index (the ROS wheels' and this package's share/ files).
+    """
+    if not os.environ.get('AMENT_PREFIX_PATH') and \
+            (Path(sys.prefix) / 'share' / 'ament_index').is_dir():
+        os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    use_own_ament_index()
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, 'params_file', 'absent') is None:

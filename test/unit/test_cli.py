@@ -66,3 +66,19 @@ def test_bad_configurations_exit_2_with_a_message(capsys, tmp_path, text, messag
     assert code == 2
     assert out == ''
     assert err.startswith('tether-hil: error: ') and message in err
+
+
+@pytest.mark.parametrize('ament_prefix', ['unset', 'installed'])
+def test_runs_without_a_sourced_workspace(capsys, monkeypatch, tmp_path, ament_prefix):
+    """Straight from a venv (AMENT_PREFIX_PATH unset) the tools find the installed default
+    config and the message definitions a bag needs, as they do with the variable set."""
+    if ament_prefix == 'unset':
+        monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    code, out, _ = run(capsys, 'law', '--json')
+    assert code == 0
+    default = json.loads(out)
+    _, out, _ = run(capsys, 'law', '--json', '--params-file', str(CONFIG / 'default.yaml'))
+    assert default == json.loads(out)
+    code, out, err = run(capsys, 'simulate', '--orbits', '0.01', '--bag', str(tmp_path / 'b'))
+    assert code == 0, err
+    assert (tmp_path / 'b' / 'metadata.yaml').is_file()
