@@ -10,6 +10,7 @@ import os
 import signal
 
 import numpy as np
+from rclpy.parameter import Parameter
 
 from tether_hil.bag import read_bag
 from tether_hil.replay import check_controller, check_continuity, check_plant, configs, \
@@ -59,7 +60,12 @@ def test_controller_stopped_killed_and_restarted(driver, start_node, params_file
         and int(v['accepted_commands']) > int(still['accepted_commands']) + 40,
         'fail_safe False and 40 more accepted commands')
     assert level == OK
-    assert plant.stop() == 0 and recorder.stop() == 0  # SIGINT finalises the bag
+    # end the run from the plant, which then waits until the recorder has every message
+    result, = driver.set_parameters(PLANT_NODE, [Parameter(
+        'stop_after_steps', value=int(back['step']) + 100)])
+    assert result.successful, result.reason
+    assert plant.wait(TIMEOUT_S) == 0
+    assert recorder.stop() == 0  # SIGINT finalises the bag
 
     run = load_run(bag_dir)
     plant_config, law = configs(run)
@@ -76,8 +82,8 @@ def test_controller_stopped_killed_and_restarted(driver, start_node, params_file
     started = held_nominal[0] - period_ns
     assert started - last_before <= round(COMMAND_TIMEOUT_S * messages.NS_PER_S) + period_ns
     # control resumed: after the gap the plant applies the new controller's commands again
-    resumed = run.state_stamps_ns > first_after + period_ns
-    assert np.any(run.applied[resumed] != nominal)
+    assert run.state_stamps_ns[-1] == (int(back['step']) + 100) * period_ns  # all recorded
+    assert np.all(run.applied[-50:] != nominal)
 
     bag = read_bag(bag_dir)  # a valid, finalised bag with the episode on /diagnostics
     levels = {lvl for topic, data in ((m.topic, m.data) for m in bag.messages)
