@@ -1,0 +1,41 @@
+"""The README's parameter tables list exactly the parameters the nodes declare."""
+import re
+from pathlib import Path
+
+import pytest
+
+from tether_controller.params import CONTROLLER_PARAMS
+from tether_hil.recorder_params import RECORDER_PARAMS
+from tether_sim.params import PLANT_PARAMS, SHARED_PARAMS
+
+README = Path(__file__).resolve().parents[2] / 'README.md'
+TABLES = {  # heading line that opens the table -> the node's parameter table
+    'Shared (`/**`):': SHARED_PARAMS,
+    '`tether_plant`:': PLANT_PARAMS,
+    '`tether_controller`:': CONTROLLER_PARAMS,
+    '`tether_recorder`:': RECORDER_PARAMS,
+}
+
+
+def table_rows(heading: str) -> dict[str, tuple[str, str]]:
+    """name -> (type, default) of the markdown table that follows ``heading``."""
+    lines = README.read_text().splitlines()
+    start = lines.index(heading)
+    rows = {}
+    for line in lines[start + 1:]:
+        if not line.strip() and rows:
+            break
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        name = re.fullmatch(r'`(\w+)`', cells[0]) if cells else None
+        if name:
+            rows[name.group(1)] = (cells[1], cells[2])
+    return rows
+
+
+@pytest.mark.parametrize('heading', list(TABLES))
+def test_parameter_table_matches_the_specs(heading):
+    rows = table_rows(heading)
+    specs = TABLES[heading]
+    assert set(rows) == {s.name for s in specs}
+    for spec in specs:
+        assert rows[spec.name][0] == spec.kind, spec.name
