@@ -168,6 +168,126 @@ def cmd_bag_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def progress_for(command: str):
+    """A per-label progress callback factory for long batch and scalar runs (stderr)."""
+    from tether_hil.simulate import terminal_progress
+
+    return lambda label: terminal_progress(f'{command}: {label}')
+
+
+def say(command: str):
+    """A report-line printer for long work: progress goes to stderr, results to stdout."""
+    return lambda line: print(f'{command}: {line}', file=sys.stderr, flush=True)
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from tether_hil.tune import TuneSettings, tune, tuned_values, write_params
+
+    settings = TuneSettings(max_offset_deg=args.max_offset_deg)
+    plant_config = load_plant_config(args.params_file)
+    start = load_controller_config(args.params_file)
+    derive(start)  # refuse a law that cannot work before the search starts
+    result = tune(plant_config, start, settings, say('tune'), progress_for('tune'))
+    summary = {
+        'start_predicted_decay_per_orbit': result.start.predicted_decay_per_orbit,
+        'start_meets_constraints': result.start_verdict.feasible,
+        'start_verdict': result.start_verdict.reason,
+        'tuned_predicted_decay_per_orbit': result.best.predicted_decay_per_orbit,
+        'gain': result.gain,
+        'tuned_tension_range_N': list(result.best_verdict.tension_range_N),
+        'tuned_fitted_over_predicted': list(result.best_verdict.fitted_over_predicted),
+        'candidates': result.candidates,
+        'rounds': result.rounds,
+        'tether_controller': tuned_values(result.best),
+    }
+    if args.output is not None:
+        command = ' '.join(['tether-hil tune', f'--params-file {args.params_file}',
+                            f'--max-offset-deg {args.max_offset_deg:g}', f'-o {args.output}'])
+        write_params(args.params_file, result, args.output, command)
+        summary['output'] = str(args.output)
+    print_result(summary, args.json, f'tuned from {args.params_file}: decay '
+                 f'{result.best.predicted_decay_per_orbit:.4g} rad^-2/orbit, '
+                 f'{result.gain:.3g} x the starting '
+                 f'{result.start.predicted_decay_per_orbit:.4g}')
+    return 0
+
+
+def tuned_config(args: argparse.Namespace, start):
+    """The tuned law: from --tuned FILE, else tuned here up to the file's phi offset."""
+    from tether_hil.tune import TuneSettings, tune
+
+    if args.tuned is not None:
+        tuned = load_controller_config(args.tuned)
+        derive(tuned)
+        return tuned
+    plant_config = load_plant_config(args.params_file)
+    offset = math.degrees(math.hypot(plant_config.initial_offset[0],
+                                     plant_config.initial_offset[1] / derive(start).a1))
+    if not offset > 0.0:
+        raise ValueError('the params file starts with no out-of-plane offset to tune for; '
+                         'pass --tuned FILE')
+    base = start if start.law == 'centre_manifold' else start.with_law('centre_manifold')
+    say(args.command)(f'tuning for offsets up to {offset:.3g} deg (pass --tuned FILE to skip)')
+    return tune(plant_config, base, TuneSettings(max_offset_deg=offset), say(args.command),
+                progress_for(args.command)).best.config
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from tether_hil.compare import comparison_configs, compare, plot, table_lines
+
+    plant_config = load_plant_config(args.params_file)
+    base = load_controller_config(args.params_file)
+    configs = comparison_configs(base, tuned_config(args, base))
+    runs = compare(plant_config, configs, args.orbits, progress_for('compare'))
+    plot(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
+    if args.json:
+        print(json.dumps({'runs': [r.row for r in runs], 'figure': str(args.output)},
+                         indent=2, sort_keys=True))
+    else:
+        print('\n'.join(table_lines(runs)))
+        print(f'wrote {args.output}')
+    return 0
+
+
+def cmd_roa(args: argparse.Namespace) -> int:
+    from tether_hil.compare import comparison_configs
+    from tether_hil.roa import RoaSettings, default_jobs, estimate, plot
+
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    settings = RoaSettings(samples=args.samples, orbits=args.orbits, seed=args.seed,
+                           max_phi_deg=args.max_phi_deg)
+    plant_config = load_plant_config(args.params_file)
+    base = load_controller_config(args.params_file)
+    tuned = None if args.tuned is None else tuned_config(args, base)
+    configs = comparison_configs(base, tuned)
+    report = say('roa')
+    report(f'{len(configs)} laws x {args.samples} samples, {args.orbits:g} orbits, '
+           f'{jobs} process(es)')
+    result = estimate(plant_config, configs, settings, jobs=jobs, report=report)
+    a1 = derive(base).a1
+    plot(result, plant_config, a1, args.output,
+         f'{args.params_file}: converged within {args.orbits:g} orbits')
+    summary = result.summary(a1)
+    if args.json:
+        print(json.dumps(summary | {'figure': str(args.output)}, indent=2, sort_keys=True))
+        return 0
+    print(f'{"law":<16} {"converged":>9} {"not conv.":>9} {"failed":>7} {"radius":>8}')
+    for name, row in summary['laws'].items():
+        print(f'{name:<16} {100 * row["converged"]:>8.1f}% {100 * row["not converged"]:>8.1f}% '
+              f'{100 * row["failed"]:>6.1f}% {row["radius_deg"]:>6.1f}°')
+    print(f'{summary["trajectories"]} trajectories x {summary["steps"]} steps in '
+          f'{summary["wall_s"]:.1f} s on {summary["jobs"]} process(es) '
+          f'({summary["trajectory_steps_per_s"]:.3g} trajectory-steps/s); wrote {args.output}')
+    return 0
+
+
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text!r} must be an integer >= 1')
+    return value
+
+
 def finite_float(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):
@@ -210,6 +330,43 @@ def build_parser() -> argparse.ArgumentParser:
                    help='bag folder (default: bags/runs/run_<UTC time>)')
     p.add_argument('--overwrite', action='store_true', help='replace an existing bag folder')
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser('tune', help='search the centre-manifold law for the fastest decay '
+                       'that keeps its tension band and its predicted decay')
+    with_params(p)
+    p.add_argument('--max-offset-deg', type=finite_float, required=True,
+                   help='largest initial out-of-plane offset the tuned law must handle [deg]')
+    p.add_argument('-o', '--output', type=Path, default=None,
+                   help='write the tuned params file here (the nodes accept it)')
+    p.set_defaults(func=cmd_tune)
+
+    def with_tuned(p: argparse.ArgumentParser) -> None:
+        p.add_argument('--tuned', type=Path, default=None,
+                       help='params file of the tuned law (from tether-hil tune)')
+
+    p = sub.add_parser('compare', help='one initial condition under linear, rupp, '
+                       'centre_manifold, tuned and scheduled: table and figure')
+    with_params(p)
+    with_tuned(p)
+    p.add_argument('--orbits', type=finite_float, required=True, help='orbits to simulate')
+    p.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser('roa', help='region of attraction of each law by vectorised Monte '
+                       'Carlo over initial offsets')
+    with_params(p)
+    with_tuned(p)
+    p.add_argument('--samples', type=positive_int, required=True,
+                   help='initial offsets (each law runs all of them)')
+    p.add_argument('--orbits', type=finite_float, default=10.0,
+                   help='horizon of each run [orbits] (default 10)')
+    p.add_argument('--max-phi-deg', type=finite_float, default=60.0,
+                   help='largest initial out-of-plane amplitude sampled [deg] (default 60)')
+    p.add_argument('--seed', type=int, default=1, help='random seed (default 1)')
+    p.add_argument('--jobs', type=positive_int, default=None,
+                   help='worker processes (default: up to 2, the cores available)')
+    p.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
+    p.set_defaults(func=cmd_roa)
 
     bag = sub.add_parser('bag', help='inspect, check, recover and plot bags')
     bag_sub = bag.add_subparsers(dest='bag_command', required=True)

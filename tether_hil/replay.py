@@ -10,8 +10,11 @@ core:
   on the next recorded state within ``PLANT_TOLERANCE`` of each state's scale;
 * continuity: state stamps advance by exactly one control period, no command answers an
   unrecorded state, no state is answered twice;
-* physics: the applied tension stays in its band and, for the centre-manifold law, the
-  fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``.
+* physics: the applied tension stays in its band; for the centre-manifold law the fitted
+  decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the scheduled
+  law the amplitude runs down at the pace its averaged reduced dynamics predicts
+  (:func:`tether_hil.simulate.amplitude_clock`: fitted slope of the clock within
+  ``DECAY_RTOL`` of 1); linear and rupp have no prediction to hold.
 """
 from __future__ import annotations
 
@@ -22,8 +25,8 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from tether_controller.law import TensionLaw, derive
-from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
-from tether_hil.simulate import Trajectory, fitted_decay_per_orbit
+from tether_controller.params import CONTROLLER_PARAMS, MANIFOLD_LAWS, ControllerConfig
+from tether_hil.simulate import Trajectory, fitted_decay_per_orbit, fitted_over_predicted
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS,
                                PlantConfig, recorded_values)
@@ -222,19 +225,32 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
                            f'{applied.min():.4g}..{applied.max():.4g} N within '
                            f'[{lim.tension_min:g}, {lim.tension_max:g}] N'))
     orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
-    if law.config.law != 'centre_manifold':
-        out.append(Finding('decay', True, f'not checked for the {law.config.law} law: its '
-                           'lambda is too small for the cubic normal form to dominate'))
+    if law.config.law not in MANIFOLD_LAWS:
+        out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
+                           'baseline, whose slow decay (predicted '
+                           f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '
+                           'not hold it to'))
     elif orbits < MIN_DECAY_ORBITS:
         out.append(Finding('decay', True, f'not checked: {orbits:.2f} orbits recorded, '
                            f'fewer than {MIN_DECAY_ORBITS:g}'))
-    else:
+    elif law.schedule is None:
         fitted = fitted_decay_per_orbit(run.state_stamps_ns - run.state_stamps_ns[0],
                                         run.states, law.a1, plant.system.orbit_period)
         predicted = law.predicted_decay_per_orbit
         ok = abs(fitted - predicted) <= DECAY_RTOL * abs(predicted)
         out.append(Finding('decay', ok, f'fitted {fitted:.4g} vs predicted {predicted:.4g} '
                            f'rad^-2/orbit (tolerance {DECAY_RTOL:.0%})'))
+    else:
+        ratio = fitted_over_predicted(run.state_stamps_ns - run.state_stamps_ns[0],
+                                      run.states, law)
+        if ratio is None:
+            out.append(Finding('decay', True, 'not checked: the schedule predicts no decay '
+                               '(lambda >= 0 at n_bar = 0) over part of the recorded '
+                               'amplitudes'))
+        else:
+            out.append(Finding('decay', abs(ratio - 1.0) <= DECAY_RTOL,
+                               f'amplitude clock runs at {ratio:.4f} x the scheduled '
+                               f'prediction (tolerance {DECAY_RTOL:.0%})'))
     return out
 
 

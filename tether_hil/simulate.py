@@ -76,6 +76,55 @@ def fitted_decay_per_orbit(stamps_ns: np.ndarray, states: np.ndarray, a1: float,
     return float(np.polyfit(orbits, 1.0 / amplitude(states, a1) ** 2, 1)[0])
 
 
+CLOCK_GRID = 2001  # points of the log-A^2 grid that integrates the amplitude clock
+
+
+def lambda_at(law: TensionLaw, a2: np.ndarray) -> np.ndarray:
+    """lambda of eq. (18) in force at A^2 [rad^2]: the law's own, or for law scheduled
+    lambda(n_bar(A^2)), affine in n_bar (eqs. 23-24 are linear in it)."""
+    a2 = np.asarray(a2, dtype=float)
+    if law.schedule is None:
+        return np.full(a2.shape, law.lam)
+    slope = law.schedule.lambda_per_n_bar
+    return law.lam + slope * (law.schedule.n_bar_array(a2) - law.n_bar)
+
+
+def amplitude_clock(law: TensionLaw, a2: np.ndarray) -> Optional[np.ndarray]:
+    """Predicted time [orbits] to decay to each A^2, up to a constant; None if no decay.
+
+    The averaged reduced dynamics (law.py, step 4) is d(A^2)/dt = lambda(A^2) a1^3 A^4, so
+    A^2 is reached at clock(A^2) = integral of d(s) / (-lambda(s) a1^3 s^2) over [A^2, ...].
+    For a constant lambda this is 1 / (A^2 D) with D the predicted decay per orbit, so the
+    slope of clock(A^2(t)) against t in orbits is (fitted slope of 1/A^2) / D; law
+    scheduled is integrated on a log grid (``CLOCK_GRID``) over the range of ``a2``. None
+    when lambda >= 0 somewhere in that range (the schedule's n_bar = 0 fallback may be).
+    """
+    a2 = np.asarray(a2, dtype=float)
+    period = 2.0 * math.pi / law.system.orbit_rate
+    if law.schedule is None:
+        return None if not law.lam < 0.0 else 1.0 / (a2 * law.predicted_decay_per_orbit)
+    grid = np.geomspace(np.min(a2), np.max(a2), CLOCK_GRID)
+    lam = lambda_at(law, grid)
+    if not np.all(lam < 0.0):
+        return None
+    rate = 1.0 / (-lam * law.a1 ** 3 * grid * period)  # d clock / d ln(A^2) [orbits]
+    steps = 0.5 * (rate[1:] + rate[:-1]) * np.diff(np.log(grid))
+    clock = np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])
+    return np.interp(np.log(a2), np.log(grid), clock)
+
+
+def fitted_over_predicted(stamps_ns: np.ndarray, states: np.ndarray, law: TensionLaw,
+                          settle_orbits: float = 0.0) -> Optional[float]:
+    """Least-squares slope of the amplitude clock against time in orbits, from
+    ``settle_orbits`` on: 1 when the run decays as predicted (None: no decay predicted)."""
+    orbits = stamps_ns / NS_PER_S / law.system.orbit_period
+    keep = orbits >= orbits[0] + settle_orbits
+    if np.count_nonzero(keep) < 3:
+        raise ValueError('too short a run to fit a decay rate')
+    clock = amplitude_clock(law, amplitude(states[keep], law.a1) ** 2)
+    return None if clock is None else float(np.polyfit(orbits[keep], clock, 1)[0])
+
+
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:
     """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``."""
     sys_ = law.system
@@ -94,6 +143,7 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
         'tension_min_N': float(np.min(-traj.applied)),  # physical tension -T
         'tension_max_N': float(np.max(-traj.applied)),
         'clamped_fraction': float(np.mean(traj.clamped)),
+        'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law),
     }
 
 
