@@ -21,7 +21,7 @@ from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.simulate import (Progress, Trajectory, amplitude, simulate, steps_for_orbits,
                                  summarize)
-from tether_sim.model import THETA
+from tether_sim.model import LENGTH, THETA
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
@@ -86,7 +86,10 @@ def run_one(name: str, law: TensionLaw, plant: PlantConfig, steps: int,
            'orbits_to_1_deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
            'tension_min_N': summary['tension_min_N'], 'tension_max_N': summary['tension_max_N'],
            'clamped_fraction': summary['clamped_fraction'],
-           'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, plant))))}
+           'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, plant)))),
+           'length_max_percent': float(100.0 * np.max(np.abs(
+               traj.states[:, LENGTH] / plant.system.nominal_length - 1.0))),
+           'fitted_over_predicted': summary['fitted_over_predicted']}
     return Run(name, law, traj, row)
 
 
@@ -101,7 +104,7 @@ def compare(plant: PlantConfig, configs: dict[str, ControllerConfig], orbits: fl
 def table_lines(runs: list[Run]) -> list[str]:
     """The comparison as a fixed-width text table."""
     head = (f'{"law":<16} {"decay pred.":>11} {"orbits to 1 deg":>15} {"final A":>8} '
-            f'{"tension [N]":>15} {"clamped":>7} {"max |theta~|":>12}')
+            f'{"tension [N]":>15} {"clamped":>7} {"max |theta~|":>12} {"max |l~|":>8}')
     lines = [head, '-' * len(head)]
     for run in runs:
         r = run.row
@@ -109,7 +112,8 @@ def table_lines(runs: list[Run]) -> list[str]:
         lines.append(f'{r["law"]:<16} {r["predicted_decay_per_orbit"]:>11.4g} {reached:>15} '
                      f'{r["final_amplitude_deg"]:>7.3f}° '
                      f'{r["tension_min_N"]:>6.1f} - {r["tension_max_N"]:<6.1f} '
-                     f'{100.0 * r["clamped_fraction"]:>6.2f}% {r["theta_max_deg"]:>11.2f}°')
+                     f'{100.0 * r["clamped_fraction"]:>6.2f}% {r["theta_max_deg"]:>11.2f}° '
+                     f'{r["length_max_percent"]:>6.2f} %')
     return lines
 
 

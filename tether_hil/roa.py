@@ -12,12 +12,14 @@ a1)^2) and "tail" the last orbit of the run:
 * ``failed``: the run stopped at |phi| >= 85 deg (singular angles), l <= 0 or a non-finite
   state or tension (per trajectory, by mask: nothing of it reaches the other verdicts);
 * ``converged``: it completed, max A over the tail <= max(ratio A0, floor), and max |theta~|
-  and max |l~| / l* over the tail are within their tolerances;
-* ``not converged``: it completed but is not (yet) there: slow or no decay, or left the
-  neighbourhood in-plane.
+  and max |l~| / l* over the tail are within their tolerances: by default (ratio 0.9) the
+  amplitude has lost 10 % and the in-plane motion has settled, so the trajectory is being
+  drawn in, however slowly (an algebraic decay from large A0 is slow in time, not in ratio);
+* ``not converged``: it completed but is not (yet) there: too slow or no decay, or it left
+  the neighbourhood in-plane.
 
-So the estimate is of the region from which the loop converges within M orbits, an inner
-estimate of the region of attraction for the slow laws.
+So the estimate is of the region from which the loop is seen converging within M orbits,
+an inner estimate of the region of attraction.
 """
 from __future__ import annotations
 
@@ -58,7 +60,7 @@ class RoaSettings:
     max_phi_deg: float = 60.0
     max_theta_deg: float = 20.0
     max_length: float = 0.1  # l~ / l*
-    ratio: float = 0.5  # final A / A0
+    ratio: float = 0.9  # tail max A / A0
     floor_deg: float = 1.0  # final A below this counts as converged whatever A0
     theta_tol_deg: float = 5.0
     length_tol: float = 0.05  # |l~| / l*

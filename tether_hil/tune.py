@@ -279,6 +279,14 @@ def tuned_values(law: TensionLaw) -> dict:
             'decay_per_orbit': float(c.decay_per_orbit)}
 
 
+class _ParamsDumper(yaml.SafeDumper):
+    """Block mappings, flow lists: the layout of config/default.yaml."""
+
+
+_ParamsDumper.add_representer(list, lambda dumper, data: dumper.represent_sequence(
+    'tag:yaml.org,2002:seq', data, flow_style=True))
+
+
 def write_params(source: Path, result: TuneResult, path: Path, command: str) -> None:
     """``source`` with its tether_controller section replaced by the tuned law."""
     sections = read_params_file(source)
@@ -295,6 +303,6 @@ def write_params(source: Path, result: TuneResult, path: Path, command: str) -> 
         f'rad^-2/orbit,',
         f'# {result.gain:.3g} x the starting {result.start.predicted_decay_per_orbit:.4g}.',
     ]
-    body = yaml.safe_dump({name: {ROS_PARAMETERS: values} for name, values in sections.items()},
-                          sort_keys=False, default_flow_style=None, width=99)
+    body = yaml.dump({name: {ROS_PARAMETERS: values} for name, values in sections.items()},
+                     Dumper=_ParamsDumper, sort_keys=False, width=99)
     path.write_text('\n'.join(header) + '\n' + body)
