@@ -187,7 +187,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     plant_config = load_plant_config(args.params_file)
     start = load_controller_config(args.params_file)
     derive(start)  # refuse a law that cannot work before the search starts
-    result = tune(plant_config, start, settings, say('tune'), progress_for('tune'))
+    result = tune(plant_config, centre_manifold_of(start), settings, say('tune'),
+                  progress_for('tune'))
     summary = {
         'start_predicted_decay_per_orbit': result.start.predicted_decay_per_orbit,
         'start_meets_constraints': result.start_verdict.feasible,
@@ -212,6 +213,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def centre_manifold_of(config):
+    """The centre-manifold law tune starts from: ``config`` itself, or its variant."""
+    return config if config.law == 'centre_manifold' else config.with_law('centre_manifold')
+
+
 def tuned_config(args: argparse.Namespace, start):
     """The tuned law: from --tuned FILE, else tuned here up to the file's phi offset."""
     from tether_hil.tune import TuneSettings, tune
@@ -226,7 +232,7 @@ def tuned_config(args: argparse.Namespace, start):
     if not offset > 0.0:
         raise ValueError('the params file starts with no out-of-plane offset to tune for; '
                          'pass --tuned FILE')
-    base = start if start.law == 'centre_manifold' else start.with_law('centre_manifold')
+    base = centre_manifold_of(start)
     say(args.command)(f'tuning for offsets up to {offset:.3g} deg (pass --tuned FILE to skip)')
     return tune(plant_config, base, TuneSettings(max_offset_deg=offset), say(args.command),
                 progress_for(args.command)).best.config

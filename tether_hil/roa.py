@@ -254,11 +254,11 @@ def plot(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title: st
         ax.legend(loc='upper right', fontsize=8, markerscale=2)
     for k in range(len(names), (rows - 1) * cols):
         axes[1 + k // cols][k % cols].remove()
-    fig.text(0.01, 0.005, (f'{s.samples} samples/law, seed {s.seed}: theta~0 +-{s.max_theta_deg:g}'
-                           f' deg, l~0 +-{100 * s.max_length:g} % l*, rates +-Omega x those; '
-                           f'converged: final-orbit max A <= max({s.ratio:g} A0, '
-                           f'{s.floor_deg:g} deg), |theta~| <= {s.theta_tol_deg:g} deg, '
-                           f'|l~| <= {100 * s.length_tol:g} % l*'), fontsize=8)
+    fig.supxlabel(f'{s.samples} samples/law, seed {s.seed}: theta~0 +-{s.max_theta_deg:g} deg, '
+                  f'l~0 +-{100 * s.max_length:g} % l*, rates +-Omega x those; converged: '
+                  f'final-orbit max A <= max({s.ratio:g} A0, {s.floor_deg:g} deg), '
+                  f'|theta~| <= {s.theta_tol_deg:g} deg, |l~| <= {100 * s.length_tol:g} % l*',
+                  fontsize=8, x=0.01, ha='left')
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

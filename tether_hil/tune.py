@@ -7,7 +7,7 @@ decay_per_orbit D (the slope of 1/A^2 that lambda predicts, eq. 18, which sets n
   each of ``m_steps`` x m*, p_bar = each of ``p_steps`` x p*, with m* = |n0| a1 [s/rad] and
   p* = |n0| l* [m s^2/rad^2] for the starting n_bar n0: the sizes at which the m_bar and
   p_bar terms of the manifold move theta~ and l~ / l* as much as n0's term does;
-* feasible (every test offset, :func:`test_offsets`): the run completes, no command is
+* feasible (every test offset, :func:`probe_offsets`): the run completes, no command is
   clamped (the tension stays in its band), and the slope of 1/A^2 fitted over orbits
   [settle, orbits] (after the in-plane transient) is within ``DECAY_RTOL`` of D;
 * per candidate, D first on the grid ``D_GRID`` x D_start (feasibility is not monotone in D:
@@ -86,7 +86,7 @@ class TuneSettings:
             raise ValueError(f'tolerance = {self.tolerance!r}: must be > 1 (a ratio hi / lo)')
 
 
-def test_offsets(settings: TuneSettings, nominal_length: float) -> list[tuple[str, tuple]]:
+def probe_offsets(settings: TuneSettings, nominal_length: float) -> list[tuple[str, tuple]]:
     """(label, initial_offset) pairs: each phi offset alone and with the in-plane offsets."""
     out = []
     for f in settings.offset_fractions:
@@ -191,7 +191,7 @@ def tune(plant: PlantConfig, start: ControllerConfig, settings: TuneSettings,
     RuntimeError if no candidate is feasible."""
     if start.law != 'centre_manifold':
         raise ValueError(f'tune starts from a centre_manifold law, not {start.law!r}')
-    offsets = test_offsets(settings, plant.system.nominal_length)
+    offsets = probe_offsets(settings, plant.system.nominal_length)
     shifts = [o for _, o in offsets]
     start_law = derive(start)
     d_start = start_law.predicted_decay_per_orbit

@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import math
 import random
+from pathlib import Path
 
+import pytest
+import yaml
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -46,8 +49,19 @@ def sample_states(config: PlantConfig, n: int) -> list[tuple]:
             for _ in range(n)]
 
 
-def test_commands_are_the_pure_law_bit_for_bit(driver, start_node, params_file):
-    path = params_file()
+TUNED = yaml.safe_load((Path(__file__).resolve().parents[2] / 'config' / 'tuned.yaml')
+                       .read_text())['tether_controller']['ros__parameters']
+LAW_VARIANTS = {  # controller overrides of rig.yaml
+    'centre_manifold': {},
+    'scheduled': {'law': 'scheduled', 'decay_per_orbit': None, 'schedule_fraction': 0.8,
+                  'n_bar_max': 1.0e8},
+    'tuned': TUNED,  # config/tuned.yaml, as tether-hil tune wrote it
+}
+
+
+@pytest.mark.parametrize('variant', LAW_VARIANTS)
+def test_commands_are_the_pure_law_bit_for_bit(driver, start_node, params_file, variant):
+    path = params_file(controller=LAW_VARIANTS[variant])
     law = derive(ControllerConfig.from_values(controller_values(path)))
     controller = start_node('controller', path)
     rig = ScriptedStates(driver)
