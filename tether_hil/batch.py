@@ -6,7 +6,7 @@ clamp of ``TensionLimits.clamp`` and the RK4 zero-order hold of
 :class:`tether_sim.integrator.ZohIntegrator` (same substeps, same operations) on
 :func:`tether_sim.model.rhs` with ``fn=numpy``. IEEE arithmetic is the same elementwise,
 but numpy's sin and cos may differ from libm's in the last bit, so a batch trajectory
-follows the scalar one to ~1e-12 rather than bit for bit (``test/unit/test_batch.py``).
+follows the scalar one to ~1e-12 rather than bit for bit (``test/unit/test_beyond.py``).
 
 A trajectory that reaches a singular state (|phi| >= 85 deg), l <= 0, a non-finite state
 or a non-finite tension stops there on its own: it leaves the active set (a mask, never a
