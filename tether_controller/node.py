@@ -1,9 +1,11 @@
 """The controller node ``tether_controller``: the derived tension law on ROS topics.
 
 Each ``tether/state`` gets exactly one ``tether/tension_command`` with the state's stamp:
-``law.command(state)`` (clamped to the tension band), or the fail-safe nominal tension
-``-m u`` when the state is malformed or non-finite or the law gives a non-finite tension
-(a throttled warning and a counter say so; a non-finite tension is never sent).
+:func:`tether_controller.safe.safe_command` (the law, clamped to the tension band), or the
+fail-safe nominal tension ``-m u`` when the message is malformed, the state non-finite or
+implausible (``check_state``: |phi| at the singular limit, l <= 0) or the law gives a
+non-finite tension (a throttled warning and a counter say so; a non-finite or out-of-band
+tension is never sent).
 
 Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at start-up
 (bad values exit with status 2). At run time a change is checked as a whole new set
@@ -29,6 +31,7 @@ from sensor_msgs.msg import JointState
 
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+from tether_controller.safe import safe_command
 from tether_sim import messages
 from tether_sim.node import (ConfigError, declare_spec_parameters, rejected, run_node,
                              spec_values)
@@ -70,15 +73,16 @@ class ControllerNode(Node):
         start = time.perf_counter()
         try:
             stamp, state, _ = messages.msg_to_state(msg)
-            tension, clamped = law.command(state)
+            tension, clamped, why = safe_command(law, state)
             self.clamp_count += clamped
         except ValueError as err:
             stamp = messages.stamp_to_ns(msg.header.stamp)
-            tension = law.nominal_tension()
+            tension, why = law.nominal_tension(), str(err)
+        if why is not None:
             self.fail_safes += 1
             self.get_logger().warning(
                 f'fail-safe #{self.fail_safes}: sending the nominal tension {tension:.6g} N '
-                f'for t = {stamp / messages.NS_PER_S:g} s: {err}',
+                f'for t = {stamp / messages.NS_PER_S:g} s: {why}',
                 throttle_duration_sec=WARN_THROTTLE_S)
         command = messages.command_to_msg(tension, stamp)
         self.compute_us = (time.perf_counter() - start) * 1e6  # parse, law, message

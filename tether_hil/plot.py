@@ -50,7 +50,7 @@ def series(recorded: bag.Bag) -> dict[str, Any]:
     if run.states.shape[0] == 0:
         raise ValueError(f'bag {recorded.directory} has no message on {STATE_TOPIC}')
     t = run.state_stamps_ns / NS_PER_S
-    phi, omega_phi, theta, _, length, _ = run.states.T
+    phi, omega_phi, theta, _, length, _ = run.truth.T  # true states (faults: not measured)
     tension = run.applied
     orbits = t * law['orbit_rate'] / (2.0 * math.pi)
     amplitude = np.hypot(phi, omega_phi / law['a1'])

@@ -1,7 +1,8 @@
 """The recorder node ``tether_recorder``: the rig's topics into a rosbag2 MCAP bag.
 
-It records ``tether/state``, ``tether/tension_command``, ``/diagnostics`` and ``/clock`` as
-raw CDR (``raw=True`` subscriptions: exactly the bytes on the wire) with
+It records ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
+``/diagnostics`` and ``/clock`` as raw CDR (``raw=True`` subscriptions: exactly the bytes on
+the wire) with
 
 * log time = receive time on the node clock [ns] (simulation time under use_sim_time),
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
@@ -156,15 +157,15 @@ class Recorder(Node):
     def _subscribe_all(self) -> None:
         """Subscribe to every rig topic at once, so nothing published after start is missed.
 
-        State and command are requested as the rig offers them (reliable, transient-local:
+        The states and the command are requested as the rig offers them (reliable, transient-local:
         see :func:`tether_sim.messages.rig_qos`), so the first messages survive a match that
         completes after the loop started. /clock is requested best effort and volatile,
         which matches any clock publisher (simulators often publish it best effort; the
         states carry the same times), /diagnostics reliable and volatile. A topic joins the
         bag with its first message, when its publishers' offered QoS and type hash are known.
         """
-        durable = {self.resolve_topic_name(t) for t in (messages.STATE_TOPIC,
-                                                        messages.COMMAND_TOPIC)}
+        durable = {self.resolve_topic_name(t) for t in (
+            messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC)}
         clock = self.resolve_topic_name(messages.CLOCK_TOPIC)
         for topic, msg_type in self._types.items():
             request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,

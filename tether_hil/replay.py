@@ -4,26 +4,35 @@ A run is read from a bag into plain arrays (:class:`RunRecord`) through
 :mod:`tether_sim.messages`, the one message-conversion module, and checked with the pure
 core:
 
-* controller replay: each recorded command equals ``law.command(state)`` for the state it
+* controller replay: each recorded command equals
+  :func:`tether_controller.safe.safe_command` of the measured state (``tether/state``) it
   answers, bit for bit (the same code on the same float64 values);
-* plant replay: each step re-integrated from the recorded state and applied tension lands
-  on the next recorded state within ``PLANT_TOLERANCE`` of each state's scale;
+* plant replay: each step re-integrated from the recorded true state
+  (``tether/state_true``; bags without it: the measured state) and applied tension lands
+  on the next true state within ``PLANT_TOLERANCE`` of each state's scale;
+* sensor replay: the measured states equal the sensor model of :mod:`tether_sim.faults`
+  applied to the true states with the recorded seed, bit for bit (no sensor faults: equal);
+* command-path replay: the applied tensions equal the command path (drops, delay,
+  scheduled faults, actuator, band) run on the recorded requested tensions, bit for bit;
 * continuity: state stamps advance by exactly one control period, no command answers an
   unrecorded state, no state is answered twice;
-* physics: the applied tension stays in its band and, for the centre-manifold law, the
-  fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``.
+* physics: the applied tension stays in its band and, for the centre-manifold law without
+  injected faults, the fitted decay of 1/A^2 agrees with the prediction within
+  ``DECAY_RTOL`` (with faults the decay is what is being measured, not a rig check).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Optional
 
 import numpy as np
 
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+from tether_controller.safe import safe_command
 from tether_hil.simulate import Trajectory, fitted_decay_per_orbit
+from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS,
                                PlantConfig, recorded_values)
@@ -45,6 +54,13 @@ class RunRecord:
     commands: np.ndarray  # (M,) T [N]
     resent_states: int = 0  # identical re-sends of an unanswered state, dropped
     repeated_commands: int = 0  # identical answers to those re-sends, dropped
+    true_states: Optional[np.ndarray] = None  # (N, 6) tether/state_true; None: not recorded
+    requested: Optional[np.ndarray] = None  # (N,) T that entered the command path [N]
+
+    @property
+    def truth(self) -> np.ndarray:
+        """The true states, or the measured ones for a bag without tether/state_true."""
+        return self.states if self.true_states is None else self.true_states
 
 
 @dataclass(frozen=True)
@@ -83,8 +99,10 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     from tether_sim import messages as msgs
 
     state_topic, command_topic = msgs.STATE_TOPIC.lstrip('/'), msgs.COMMAND_TOPIC.lstrip('/')
+    true_topic = msgs.STATE_TRUE_TOPIC.lstrip('/')
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
+    truth: dict[int, tuple[tuple, float]] = {}  # stamp -> (true state, requested T)
     resent = repeated = 0
     answered: dict[int, float] = {}
     for topic, data in messages:
@@ -98,6 +116,10 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             stamps.append(stamp)
             states.append(state)
             applied.append(tension)
+        elif name == true_topic:
+            msg = msgs.deserialize(data, topic)
+            stamp, state, _ = msgs.msg_to_state(msg)
+            truth.setdefault(stamp, (state, msgs.requested_tension(msg)))
         elif name == command_topic:
             stamp, tension = msgs.msg_to_command(msgs.deserialize(data, topic))
             if answered.get(stamp) == tension:
@@ -106,9 +128,15 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             answered[stamp] = tension
             cstamps.append(stamp)
             commands.append(tension)
+    true_states = requested = None
+    if truth:
+        missing = ((math.nan,) * 6, math.nan)  # a state without its true state
+        true_states = np.array([truth.get(s, missing)[0] for s in stamps]).reshape(-1, 6)
+        requested = np.array([truth.get(s, missing)[1] for s in stamps])
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
                      np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
-                     np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated)
+                     np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
+                     true_states, requested)
 
 
 def load_run(directory) -> RunRecord:
@@ -123,13 +151,15 @@ def trajectory(run: RunRecord, law: TensionLaw) -> Trajectory:
     """The recorded run as a :class:`Trajectory`, for :func:`summarize`.
 
     Step k goes from state k to state k + 1; its command is the one answering state k (NaN
-    if none was recorded) and its applied tension the one state k + 1 reports.
+    if none was recorded) and its applied tension the one state k + 1 reports. States are
+    the true ones, ``measured`` what the controller saw.
     """
     by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
     commanded = np.array([by_stamp.get(int(s), math.nan) for s in run.state_stamps_ns[:-1]])
-    clamped = np.array([law.command(tuple(x))[1] for x in run.states[:-1]], dtype=bool)
-    return Trajectory(run.state_stamps_ns - run.state_stamps_ns[0], run.states, commanded,
-                      run.applied[1:], clamped)
+    clamped = np.array([safe_command(law, tuple(x)).clamped for x in run.states[:-1]],
+                       dtype=bool)
+    return Trajectory(run.state_stamps_ns - run.state_stamps_ns[0], run.truth, commanded,
+                      run.applied[1:], clamped, run.states)
 
 
 def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
@@ -171,9 +201,7 @@ def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
         k = index.get(stamp)
         if k is None:
             continue
-        state = tuple(run.states[k])
-        expected = (law.command(state)[0] if all(map(math.isfinite, state))
-                    else law.nominal_tension())
+        expected = safe_command(law, tuple(run.states[k])).tension
         if expected != tension:
             mismatches.append((stamp, tension, expected))
     if mismatches:
@@ -191,11 +219,16 @@ def check_plant(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     scale = np.array([1.0, sys_.orbit_rate, 1.0, sys_.orbit_rate, sys_.nominal_length,
                       sys_.nominal_length * sys_.orbit_rate])
     worst, where, checked = 0.0, None, 0
-    for k in range(run.states.shape[0] - 1):
+    states = run.truth
+    if not np.isfinite(states).all():
+        k = int(np.flatnonzero(~np.isfinite(states).all(axis=1))[0])
+        return Finding('plant replay', False, f'state {k} ({int(run.state_stamps_ns[k])} ns) '
+                       'has no recorded true state')
+    for k in range(states.shape[0] - 1):
         if run.state_stamps_ns[k + 1] - run.state_stamps_ns[k] != period_ns:
             continue
-        predicted = np.array(integ.step(tuple(run.states[k]), float(run.applied[k + 1])))
-        err = float(np.max(np.abs(predicted - run.states[k + 1]) / scale))
+        predicted = np.array(integ.step(tuple(states[k]), float(run.applied[k + 1])))
+        err = float(np.max(np.abs(predicted - states[k + 1]) / scale))
         checked += 1
         if err > worst:
             worst, where = err, k
@@ -207,6 +240,57 @@ def check_plant(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
                        f'from the recorded state; tolerance {PLANT_TOLERANCE:g}')
     return Finding('plant replay', True,
                    f'{checked} steps re-integrated, worst deviation {worst:.3g} of scale')
+
+
+def injector(plant: PlantConfig) -> FaultInjector:
+    """A fresh command path and sensor model of ``plant``, as the plant started them."""
+    period_ns = round(plant.control_period * 1e9)
+    return FaultInjector(plant.faults, period_ns, -plant.system.nominal_tension_magnitude(),
+                         plant.limits)
+
+
+def check_sensor(run: RunRecord, plant: PlantConfig) -> Finding:
+    if run.true_states is None:
+        ok = not plant.faults.sensor_faults
+        return Finding('sensor replay', ok, 'not checked: no tether/state_true recorded'
+                       + ('' if ok else ', but sensor faults are configured'))
+    model = injector(plant)
+    bad = [k for k in range(run.states.shape[0])
+           if model.measure(tuple(run.true_states[k])) != tuple(run.states[k])]
+    what = 'sensor model (seed {})'.format(plant.faults.seed) if plant.faults.sensor_faults \
+        else 'true state (no sensor faults)'
+    if bad:
+        return Finding('sensor replay', False, f'{len(bad)} of {run.states.shape[0]} measured '
+                       f'states differ from the {what}; first at state {bad[0]}')
+    return Finding('sensor replay', True, f'{run.states.shape[0]} measured states equal the '
+                   f'{what} bit for bit')
+
+
+def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
+    command_faults = plant.faults.command_faults
+    if run.requested is None:
+        return Finding('command-path replay', not command_faults,
+                       'not checked: no tether/state_true recorded'
+                       + (', but command faults are configured' if command_faults else ''))
+    if np.any(np.diff(run.state_stamps_ns) != period_ns) or \
+            run.state_stamps_ns.size and run.state_stamps_ns[0] != 0:
+        return Finding('command-path replay', False, 'not checked: the states do not run '
+                       'from t = 0 one period apart (see continuity)')
+    path = injector(plant)
+    bad = []
+    for k in range(run.states.shape[0] - 1):
+        applied, _, _ = path.command_path(float(run.requested[k + 1]),
+                                          int(run.state_stamps_ns[k]))
+        if applied != run.applied[k + 1]:
+            bad.append(k)
+    if bad:
+        k = bad[0]
+        return Finding('command-path replay', False,
+                       f'{len(bad)} applied tension(s) differ from the command path; first '
+                       f'over step {k}: recorded {run.applied[k + 1]!r} N')
+    counts = ', '.join(f'{n} {e}' for e, n in path.counts.items() if n) or 'no fault events'
+    return Finding('command-path replay', True, f'{run.states.shape[0] - 1} applied tensions '
+                   f'recomputed bit for bit ({counts})')
 
 
 def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
@@ -225,12 +309,15 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
     if law.config.law != 'centre_manifold':
         out.append(Finding('decay', True, f'not checked for the {law.config.law} law: its '
                            'lambda is too small for the cubic normal form to dominate'))
+    elif plant.faults.active():
+        out.append(Finding('decay', True, 'not checked: faults injected ('
+                           + '; '.join(plant.faults.active()) + ')'))
     elif orbits < MIN_DECAY_ORBITS:
         out.append(Finding('decay', True, f'not checked: {orbits:.2f} orbits recorded, '
                            f'fewer than {MIN_DECAY_ORBITS:g}'))
     else:
         fitted = fitted_decay_per_orbit(run.state_stamps_ns - run.state_stamps_ns[0],
-                                        run.states, law.a1, plant.system.orbit_period)
+                                        run.truth, law.a1, plant.system.orbit_period)
         predicted = law.predicted_decay_per_orbit
         ok = abs(fitted - predicted) <= DECAY_RTOL * abs(predicted)
         out.append(Finding('decay', ok, f'fitted {fitted:.4g} vs predicted {predicted:.4g} '
@@ -242,6 +329,7 @@ def check_run(run: RunRecord) -> list[Finding]:
     """All replay checks; ValueError if the bag lacks what they need."""
     plant, law = configs(run)
     period_ns = round(plant.control_period * 1e9)
-    return (check_continuity(run, period_ns) + [check_controller(run, law),
-                                                check_plant(run, plant, period_ns)]
+    return (check_continuity(run, period_ns)
+            + [check_controller(run, law), check_plant(run, plant, period_ns),
+               check_sensor(run, plant), check_command_path(run, plant, period_ns)]
             + check_physics(run, plant, law))

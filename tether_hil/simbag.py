@@ -1,7 +1,7 @@
 """Write an offline closed-loop run as a bag, laid out as the recorder writes a HIL run.
 
-Per step: /clock, then tether/state, then the tension command answering it, all logged
-at the simulation time of the state, so ``tether-hil bag check`` and ``plot`` treat
+Per step: /clock, tether/state_true, tether/state (measured), then the tension command
+answering it, all logged at the simulation time of the state, as the plant publishes them, so ``tether-hil bag check`` and ``plot`` treat
 ``simulate --bag`` and ``run`` bags alike.
 """
 from __future__ import annotations
@@ -20,19 +20,23 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                      parameters: Mapping[str, Mapping[str, Any]],
                      overwrite: bool = False) -> Path:
     qos = messages.rig_qos()
-    topics = [messages.bag_topic(t, qos) for t in (messages.CLOCK_TOPIC, messages.STATE_TOPIC,
-                                                   messages.COMMAND_TOPIC)]
+    topics = [messages.bag_topic(t, qos) for t in (
+        messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
+        messages.COMMAND_TOPIC)]
     metadata = {PARAMETERS_RECORD: parameters_metadata(parameters),
                 LAW_RECORD: law_metadata(law.summary())}
-    clock, state, command = (t.name for t in topics)
+    clock, true, state, command = (t.name for t in topics)
+    measured = traj.states if traj.measured is None else traj.measured
     with BagWriter(directory, topics, metadata=metadata, overwrite=overwrite) as writer:
-        applied = 0.0
+        applied = requested = 0.0
         for k, stamp in enumerate(traj.stamps_ns.tolist()):
             writer.write(clock, messages.serialize(messages.clock_msg(stamp)), stamp)
+            writer.write(true, messages.serialize(
+                messages.state_to_msg(traj.states[k], stamp, applied, requested)), stamp)
             writer.write(state, messages.serialize(
-                messages.state_to_msg(traj.states[k], stamp, applied)), stamp)
+                messages.state_to_msg(measured[k], stamp, applied)), stamp)
             if k < traj.commanded.size:
                 writer.write(command, messages.serialize(
                     messages.command_to_msg(float(traj.commanded[k]), stamp)), stamp)
-                applied = float(traj.applied[k])
+                applied, requested = float(traj.applied[k]), float(traj.commanded[k])
         return writer.path

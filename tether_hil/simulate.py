@@ -1,7 +1,10 @@
 """Offline closed loop: the plant core and the law, stepped exactly as the nodes step them.
 
-The HIL run sends the same float64 values over DDS, so a lockstep run reproduces this
-trajectory bit for bit (tested in ``test/ros``).
+The controller sees the measured state (:attr:`Plant.measured`: the sensor faults applied)
+and answers with :func:`tether_controller.safe.safe_command`; the plant's command path
+applies the command faults. The HIL run sends the same float64 values over DDS, so a
+lockstep run reproduces this trajectory bit for bit, faults included (tested in
+``test/ros``).
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from tether_controller.law import TensionLaw
+from tether_controller.safe import safe_command
 from tether_sim.model import OMEGA_PHI, PHI, STATE_NAMES
 from tether_sim.plant import NS_PER_S, Plant
 from tether_sim.params import PlantConfig
@@ -26,10 +30,11 @@ class Trajectory:
     """A closed-loop run: N steps, N + 1 states."""
 
     stamps_ns: np.ndarray  # (N + 1,) simulation time of each state [ns]
-    states: np.ndarray  # (N + 1, 6) in STATE_NAMES order
+    states: np.ndarray  # (N + 1, 6) true states in STATE_NAMES order
     commanded: np.ndarray  # (N,) T the controller sent for states[k] [N]
     applied: np.ndarray  # (N,) T the plant held over step k [N]
     clamped: np.ndarray  # (N,) the law asked for more than the band
+    measured: Optional[np.ndarray] = None  # (N + 1, 6) what the controller saw; None: states
 
 
 def steps_for_orbits(config: PlantConfig, orbits: float) -> int:
@@ -45,21 +50,22 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
         raise ValueError('the law was derived for another system than the plant simulates')
     plant = Plant(config)
     states = np.empty((steps + 1, len(STATE_NAMES)))
+    measured = np.empty_like(states)
     commanded, applied = np.empty(steps), np.empty(steps)
     clamped = np.zeros(steps, dtype=bool)
-    states[0] = plant.state
+    states[0], measured[0] = plant.state, plant.measured
     report_every = max(1, steps // 200)
     for k in range(steps):
-        tension, clamped[k] = law.command(plant.state)
+        tension, clamped[k], _ = safe_command(law, plant.measured)
         report = plant.step(tension)
         commanded[k], applied[k] = tension, report.applied_tension
-        states[k + 1] = plant.state
+        states[k + 1], measured[k + 1] = plant.state, plant.measured
         if progress is not None and k % report_every == 0:
             progress(k, steps)
     if progress is not None:
         progress(steps, steps)
     stamps = np.arange(steps + 1, dtype=np.int64) * plant.period_ns
-    return Trajectory(stamps, states, commanded, applied, clamped)
+    return Trajectory(stamps, states, commanded, applied, clamped, measured)
 
 
 def amplitude(states: np.ndarray, a1: float) -> np.ndarray:

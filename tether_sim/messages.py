@@ -5,11 +5,18 @@ Topics and their types (the wire contract of the rig):
 =========================== ================================= ===============================
 topic                       type                              content
 =========================== ================================= ===============================
-``tether/state``            sensor_msgs/msg/JointState        names phi, theta, length;
-                                                              position (phi, theta, l),
-                                                              velocity (omega_phi, omega_theta,
-                                                              v), effort (0, 0, applied T);
-                                                              header.stamp = simulation time
+``tether/state``            sensor_msgs/msg/JointState        the measured state (sensor
+                                                              faults applied): names phi,
+                                                              theta, length; position (phi,
+                                                              theta, l), velocity (omega_phi,
+                                                              omega_theta, v), effort (0, 0,
+                                                              applied T); header.stamp =
+                                                              simulation time
+``tether/state_true``       sensor_msgs/msg/JointState        the true state, laid out the
+                                                              same; effort (0, requested T,
+                                                              applied T): requested = what
+                                                              entered the plant's command path
+                                                              (the command or the fail-safe)
 ``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
                                                               stamp = the answered state's
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
@@ -31,6 +38,7 @@ from sensor_msgs.msg import JointState
 from tether_sim.model import STATE_NAMES
 
 STATE_TOPIC = 'tether/state'
+STATE_TRUE_TOPIC = 'tether/state_true'
 COMMAND_TOPIC = 'tether/tension_command'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
@@ -42,6 +50,7 @@ RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
 
 MESSAGE_TYPES = {
     STATE_TOPIC: JointState,
+    STATE_TRUE_TOPIC: JointState,
     COMMAND_TOPIC: JointState,
     DIAGNOSTICS_TOPIC: DiagnosticArray,
     CLOCK_TOPIC: Clock,
@@ -71,14 +80,16 @@ def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
-def state_to_msg(state: Iterable[float], stamp_ns: int, applied_tension: float) -> JointState:
+def state_to_msg(state: Iterable[float], stamp_ns: int, applied_tension: float,
+                 requested_tension: float = 0.0) -> JointState:
+    """A state message; ``requested_tension`` goes in effort[1] (``tether/state_true``)."""
     phi, wphi, th, wth, ln, v = (float(s) for s in state)
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.name = list(STATE_JOINTS)
     msg.position = [phi, th, ln]
     msg.velocity = [wphi, wth, v]
-    msg.effort = [0.0, 0.0, float(applied_tension)]
+    msg.effort = [0.0, float(requested_tension), float(applied_tension)]
     return msg
 
 
@@ -102,6 +113,12 @@ def msg_to_state(msg: JointState) -> tuple[int, tuple, float]:
     state = (p[0], v[0], p[1], v[1], p[2], v[2])
     assert len(state) == len(STATE_NAMES)
     return stamp_to_ns(msg.header.stamp), tuple(float(s) for s in state), float(msg.effort[2])
+
+
+def requested_tension(msg: JointState) -> float:
+    """effort[1] of a ``tether/state_true`` message: T that entered the command path [N]."""
+    _check_joint_state(msg, STATE_JOINTS, ('effort',), 'true state')
+    return float(msg.effort[1])
 
 
 def command_to_msg(tension: float, stamp_ns: int) -> JointState:

@@ -8,6 +8,24 @@ Start and stop: the first state goes out once ``wait_for_subscribers`` subscript
 the loop from step 0; with ``stop_after_steps`` > 0 the node exits (status 0) right after
 publishing that state, once its last messages are acknowledged.
 
+Topics: ``tether/state`` carries the measured state (the sensor faults of
+:mod:`tether_sim.faults` applied; without faults the true state), ``tether/state_true`` the
+true state and the tension requested of the command path, for analysis and replay. The
+command faults (drop, delay, actuator lag and rate limit, scheduled faults) act inside
+:meth:`tether_sim.plant.Plant.step`, the code the offline simulator runs.
+
+Fail-safe: whatever the controller does, the plant keeps stepping and holds the nominal
+tension ``-m u`` (through the actuator model), flagged on ``/diagnostics`` at WARN:
+
+* realtime, stale command (below);
+* lockstep, dead or hung controller: once commands have come, a state unanswered for
+  ``lockstep_timeout`` of wall time is stepped under the nominal tension, one step per
+  ``lockstep_timeout``, until the command for the current state arrives (0: wait forever;
+  before the first command the plant always waits, since start-up is not a fault);
+* scheduled ``controller_silent t1 t2``: in both modes commands in the window are ignored
+  (the lockstep plant still waits for each, so the run stays in lockstep and equals
+  ``tether-hil simulate``).
+
 Modes (parameter ``mode``):
 
 lockstep (default)
@@ -37,8 +55,10 @@ realtime
     behind ``time_scale`` x wall time instead of bursting to catch up.
 
 Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go out
-once a second of wall time and on every fail-safe transition; keys are listed in
-:meth:`PlantNode.diagnostic_values`.
+once a second of wall time, on every fail-safe transition and when a scheduled fault starts
+or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN in
+fail-safe and whenever faults are configured (the message names them), with a count per
+fault event.
 
 Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cannot run with
 (unknown name, wrong type, out of range; one ERROR line names the parameter),
@@ -63,6 +83,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from tether_sim import messages
+from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.params import (PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, ParamSpec,
                                PlantConfig, resolve)
@@ -178,14 +199,17 @@ class PlantNode(Node):
             self.plant = Plant(self.config)
         except ValueError as err:
             raise ConfigError(str(err)) from None
-        self.nominal_tension = -self.config.system.nominal_tension_magnitude()
+        self.nominal_tension = self.plant.nominal_tension
         self.applied_tension = 0.0  # T held over the step that led to the current state
+        self.requested_tension = 0.0  # T that entered the command path for that step
         self.bad_commands = 0
         self.stale_commands = 0
         self.accepted_commands = 0
         self.resends = 0
         self.overruns = 0
+        self.lockstep_fail_safe_steps = 0
         self.fail_safe = False
+        self._scheduled_events: frozenset = frozenset()
         self.started = False
         self.stopped: Optional[tuple[str, str]] = None  # (level, reason) once halted
         self._held: Optional[tuple[int, float]] = None  # realtime: (stamp, T) of the command
@@ -194,6 +218,7 @@ class PlantNode(Node):
 
         qos = messages.rig_qos()
         self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC, qos)
+        self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
         self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
         self.create_subscription(JointState, messages.COMMAND_TOPIC, self.on_command,
@@ -207,6 +232,9 @@ class PlantNode(Node):
             f'{self.config.mode} mode, control period {self.config.control_period:g} s, '
             f'nominal tension {self.nominal_tension:.6g} N; waiting for '
             f'{self.config.wait_for_subscribers} subscriber(s) on {messages.STATE_TOPIC}')
+        faults = self.config.faults.active()
+        if faults:
+            self.get_logger().warning(f'injecting faults: {"; ".join(faults)}')
 
     def start_when_subscribed(self) -> None:
         if self.state_pub.get_subscription_count() < self.config.wait_for_subscribers:
@@ -224,20 +252,32 @@ class PlantNode(Node):
     # --- stepping ---------------------------------------------------------------------
 
     def publish_state(self) -> None:
+        """/clock, the true state, then the measured state (which the controller answers)."""
         stamp = self.plant.stamp_ns
-        self.state_msg = messages.state_to_msg(self.plant.state, stamp, self.applied_tension)
+        self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
         self.clock_pub.publish(messages.clock_msg(stamp))
+        self.true_pub.publish(messages.state_to_msg(self.plant.state, stamp,
+                                                    self.applied_tension,
+                                                    self.requested_tension))
         self.state_pub.publish(self.state_msg)
-        self._published_at = time.monotonic()
+        self._published_at = self._pending_since = time.monotonic()
 
     def advance(self, tension: float) -> None:
-        """One control period under ``tension``, then the next state goes out."""
+        """One control period with ``tension`` requested, then the next state goes out."""
         try:
             report = self.plant.step(tension)
         except UnphysicalStateError as err:
             self.halt(EXIT_FAILURE, f'integration stopped at step {self.plant.step_index} '
                       f'(t = {self.plant.stamp_ns / messages.NS_PER_S:g} s): {err}')
         self.applied_tension = report.applied_tension
+        self.requested_tension = tension
+        scheduled = report.events & {SILENCED, STUCK_EVENT}
+        if scheduled != self._scheduled_events:
+            self._scheduled_events = scheduled
+            self.get_logger().warning(
+                'scheduled fault(s) ' + (', '.join(sorted(scheduled)) or 'over') + ' at t = '
+                f'{(self.plant.stamp_ns - self.plant.period_ns) / messages.NS_PER_S:g} s')
+            self.publish_diagnostics()
         self.publish_state()
         last = self.config.stop_after_steps
         if last and self.plant.step_index >= last:
@@ -255,7 +295,7 @@ class PlantNode(Node):
         else:
             self.get_logger().info(reason)
         self.publish_diagnostics()
-        for pub in (self.state_pub, self.clock_pub, self.diag_pub):
+        for pub in (self.state_pub, self.true_pub, self.clock_pub, self.diag_pub):
             pub.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
         raise NodeStopped(code)
 
@@ -275,6 +315,7 @@ class PlantNode(Node):
                 self.stale_commands += 1
                 return
             self.accepted_commands += 1
+            self.set_fail_safe(False, '')
             self.advance(tension)
             return
         held_stamp = -1 if self._held is None else self._held[0]
@@ -285,8 +326,17 @@ class PlantNode(Node):
         self._held = (stamp, tension)
 
     def resend_if_unanswered(self) -> None:
+        """Lockstep: re-send the pending state, or step it fail-safe after the timeout."""
+        now = time.monotonic()
+        timeout = self.config.lockstep_timeout
+        if self.accepted_commands and timeout > 0.0 and now - self._pending_since >= timeout:
+            self.set_fail_safe(True, f'no tension command for {timeout:g} s of wall time '
+                               '(lockstep_timeout)')
+            self.lockstep_fail_safe_steps += 1
+            self.advance(self.nominal_tension)
+            return
         after = RESEND_RUNNING_S if self.accepted_commands else RESEND_START_S
-        if time.monotonic() - self._published_at >= after:
+        if now - self._published_at >= after:
             self.resends += 1
             self.state_pub.publish(self.state_msg)
             self._published_at = time.monotonic()
@@ -308,19 +358,23 @@ class PlantNode(Node):
         since = self._start_stamp if self._held is None else self._held[0]
         stale = self.plant.stamp_ns - since > round(self.config.command_timeout
                                                     * messages.NS_PER_S)
-        if stale != self.fail_safe:
-            self.fail_safe = stale
-            if stale:
-                self.get_logger().warning(
-                    f'fail-safe: no fresh tension command for more than '
-                    f'{self.config.command_timeout:g} s of simulation time; holding the '
-                    f'nominal tension {self.nominal_tension:.6g} N')
-            else:
-                self.get_logger().info('fresh tension commands again: leaving fail-safe')
-            self.publish_diagnostics()
+        self.set_fail_safe(stale, f'no fresh tension command for more than '
+                           f'{self.config.command_timeout:g} s of simulation time')
         if stale or self._held is None:
             return self.nominal_tension
         return self._held[1]
+
+    def set_fail_safe(self, on: bool, why: str) -> None:
+        """Enter or leave fail-safe; log and report a transition."""
+        if on == self.fail_safe:
+            return
+        self.fail_safe = on
+        if on:
+            self.get_logger().warning(f'fail-safe: {why}; holding the nominal tension '
+                                      f'{self.nominal_tension:.6g} N')
+        else:
+            self.get_logger().info('fresh tension commands again: leaving fail-safe')
+        self.publish_diagnostics()
 
     # --- parameters and diagnostics --------------------------------------------------
 
@@ -359,14 +413,17 @@ class PlantNode(Node):
             'sim_time_s': self.plant.stamp_ns / messages.NS_PER_S,
             'steps_per_wall_s': f'{rate:.1f}',
             'applied_tension': self.applied_tension,
+            'requested_tension': self.requested_tension,
             'clamp_count': self.plant.clamp_count,
             'fail_safe': self.fail_safe,
+            'lockstep_fail_safe_steps': self.lockstep_fail_safe_steps,
+            'faults': '; '.join(self.config.faults.active()) or 'none',
             'accepted_commands': self.accepted_commands,
             'bad_commands': self.bad_commands,
             'stale_commands': self.stale_commands,
             'resends': self.resends,
             'overruns': self.overruns,
-        }
+        } | {f'fault_{event}_steps': n for event, n in self.plant.faults.counts.items()}
 
     def publish_diagnostics(self) -> None:
         if self.stopped is not None:
@@ -376,6 +433,11 @@ class PlantNode(Node):
                                     f'subscriber(s) on {messages.STATE_TOPIC}')
         elif self.fail_safe:
             level, message = 'WARN', 'fail-safe: holding the nominal tension'
+        elif self._scheduled_events:
+            level, message = 'WARN', ('scheduled fault active: '
+                                      + ', '.join(sorted(self._scheduled_events)))
+        elif self.config.faults.active():
+            level, message = 'WARN', 'faults injected: ' + '; '.join(self.config.faults.active())
         else:
             level, message = 'OK', 'running'
         self.diag_pub.publish(messages.diagnostics_msg(

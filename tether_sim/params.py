@@ -48,7 +48,8 @@ _RosYamlLoader.add_implicit_resolver(
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One declared parameter: name, kind (float, int, str, bool, float_array), default, help."""
+    """One declared parameter: name, kind (float, int, str, bool, float_array, str_array),
+    default, help."""
 
     name: str
     kind: str
@@ -72,6 +73,33 @@ SHARED_PARAMS: tuple[ParamSpec, ...] = (
               'simulation time between states / commands [s]; T is held over it'),
 )
 
+# Fault injection (tether_sim.faults); the defaults inject nothing.
+_CHANNELS = ' (order ' + ', '.join(STATE_NAMES) + '; rad, rad/s, rad, rad/s, m, m/s)'
+FAULT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('sensor_bias', 'float_array', [0.0] * 6,
+              'added to the true state in the published tether/state' + _CHANNELS),
+    ParamSpec('sensor_noise_std', 'float_array', [0.0] * 6,
+              'standard deviation of white Gaussian noise on the published state, >= 0'
+              + _CHANNELS),
+    ParamSpec('sensor_quantum', 'float_array', [0.0] * 6,
+              'quantisation step of the published state, >= 0, 0: none' + _CHANNELS),
+    ParamSpec('fault_seed', 'int', 0,
+              'seed of the sensor noise and command drops (runs with one seed are identical)'),
+    ParamSpec('command_delay_periods', 'int', 0,
+              'a command takes effect this many control periods late; the last delivered '
+              'one (first: the nominal tension) is held meanwhile'),
+    ParamSpec('command_drop_probability', 'float', 0.0,
+              'chance in [0, 1) that a period\'s command is lost (the last one is held)'),
+    ParamSpec('actuator_time_constant', 'float', 0.0,
+              'tau [s] of a first-order tension actuator lag, sampled at the control period; '
+              '0: none'),
+    ParamSpec('actuator_rate_limit', 'float', 0.0,
+              'largest change of the applied tension [N/s]; 0: unlimited'),
+    ParamSpec('scheduled_faults', 'str_array', None,
+              'list of "controller_silent t1 t2" (commands ignored, fail-safe nominal '
+              'tension) and "tension_stuck T t1 t2" (T [N] applied, negative pulls), '
+              'active for simulation time t1 <= t < t2 [s]'),
+)
 PLANT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('initial_offset', 'float_array', [0.0] * 6,
               'added to the equilibrium state, order ' + ', '.join(STATE_NAMES)
@@ -88,7 +116,11 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('wait_for_subscribers', 'int', 1,
               'hold the first state until this many subscribers match tether/state '
               '(controller, recorder), so no node misses the start'),
-)
+    ParamSpec('lockstep_timeout', 'float', 10.0,
+              'lockstep mode: once commands have come, a state unanswered for this long '
+              '[s of wall time] is stepped under the fail-safe nominal tension, so a dead '
+              'controller cannot hang the rig; 0 waits forever'),
+) + FAULT_PARAMS
 
 
 @dataclass(frozen=True)
@@ -133,8 +165,16 @@ class PlantConfig:
     command_timeout: float = 30.0  # [s] of simulation time
     stop_after_steps: int = 0  # 0: run until shut down
     wait_for_subscribers: int = 1
+    lockstep_timeout: float = 10.0  # [s] of wall time; 0: wait forever
+    faults: Any = None  # a tether_sim.faults.FaultConfig; None: no fault
 
     def __post_init__(self) -> None:
+        from tether_sim.faults import FaultConfig  # (faults imports this module)
+
+        if self.faults is None:
+            object.__setattr__(self, 'faults', FaultConfig())
+        elif not isinstance(self.faults, FaultConfig):
+            raise ValueError(f'faults = {self.faults!r}: must be a FaultConfig')
         require_positive('control_period', self.control_period)
         if len(self.initial_offset) != len(STATE_NAMES):
             raise ValueError(f'initial_offset = {list(self.initial_offset)!r}: needs '
@@ -149,17 +189,26 @@ class PlantConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f'{name} = {value!r}: must be an integer >= 0')
+        require_finite('lockstep_timeout', self.lockstep_timeout)
+        if self.lockstep_timeout < 0.0:
+            raise ValueError(f'lockstep_timeout = {self.lockstep_timeout!r}: must be >= 0 '
+                             '(0: wait forever)')
         require_holds_nominal(self.system, self.limits)
+        self.faults.check_tensions(self.limits.tension_min, self.limits.tension_max)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'PlantConfig':
+        from tether_sim.faults import FaultConfig
+
         return cls(system=system_from_values(values), limits=limits_from_values(values),
                    control_period=values['control_period'],
                    initial_offset=tuple(values['initial_offset']), mode=values['mode'],
                    time_scale=values['time_scale'],
                    command_timeout=values['command_timeout'],
                    stop_after_steps=values['stop_after_steps'],
-                   wait_for_subscribers=values['wait_for_subscribers'])
+                   wait_for_subscribers=values['wait_for_subscribers'],
+                   lockstep_timeout=values['lockstep_timeout'],
+                   faults=FaultConfig.from_values(values))
 
 
 def require_finite(name: str, value: float) -> None:
@@ -221,6 +270,11 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
             raise ValueError(f'{spec.name} = {value!r}: must be a list of numbers')
         return [number(v, f'{spec.name}[{i}]') for i, v in enumerate(value)]
+    if spec.kind == 'str_array':
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
+                or not all(isinstance(v, str) for v in value):
+            raise ValueError(f'{spec.name} = {value!r}: must be a list of strings')
+        return list(value)
     raise AssertionError(f'unknown parameter kind {spec.kind!r}')
 
 
@@ -295,5 +349,5 @@ def load_plant_config(path: str | Path) -> PlantConfig:
 
 
 __all__ = ['EQUILIBRIA', 'MODES', 'ParamSpec', 'PlantConfig', 'TensionLimits',
-           'SHARED_PARAMS', 'PLANT_PARAMS', 'read_params_file', 'node_values',
+           'SHARED_PARAMS', 'PLANT_PARAMS', 'FAULT_PARAMS', 'read_params_file', 'node_values',
            'load_plant_config', 'coerce', 'resolve']

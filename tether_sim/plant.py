@@ -1,7 +1,7 @@
-"""The plant core: state, simulation clock, actuator limits and the ZOH integrator.
+"""The plant core: true and measured state, simulation clock, command path, ZOH integrator.
 
 No ROS here; :mod:`tether_sim.node` wires it to topics and the offline simulator drives it
-directly, so both run the same code.
+directly, so both run the same code, faults included (:mod:`tether_sim.faults`).
 """
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.model import check_state
 from tether_sim.params import PlantConfig
@@ -20,13 +21,15 @@ NS_PER_S = 1_000_000_000
 class StepReport:
     """What one control period did."""
 
-    commanded_tension: float  # T requested [N]
-    applied_tension: float  # T after the actuator limits [N]
+    commanded_tension: float  # T requested of the command path [N]
+    applied_tension: float  # T held over the step: after faults, actuator and band [N]
     clamped: bool
+    events: frozenset = frozenset()  # fault events of the period (tether_sim.faults.EVENTS)
 
 
 class Plant:
-    """The simulated tether: ``state`` at ``stamp_ns``; ``step`` advances one period."""
+    """The simulated tether: true ``state`` and sensed ``measured`` at ``stamp_ns``;
+    ``step`` advances one period."""
 
     def __init__(self, config: PlantConfig) -> None:
         self.config = config
@@ -36,7 +39,11 @@ class Plant:
         self.integrator = ZohIntegrator(config.system, self.period_ns / NS_PER_S)
         x0 = config.system.equilibrium_state() + np.asarray(config.initial_offset)
         check_state(x0, 'initial state (equilibrium + initial_offset)')
+        self.nominal_tension = -config.system.nominal_tension_magnitude()
+        self.faults = FaultInjector(config.faults, self.period_ns, self.nominal_tension,
+                                    config.limits)
         self.state: tuple = tuple(float(v) for v in x0)
+        self.measured: tuple = self.faults.measure(self.state)
         self.step_index = 0
         self.clamp_count = 0
 
@@ -45,13 +52,11 @@ class Plant:
         """Simulation time of ``state`` [ns], exact (an integer count of periods)."""
         return self.step_index * self.period_ns
 
-    def apply_limits(self, tension: float) -> tuple[float, bool]:
-        return self.config.limits.clamp(tension)
-
     def step(self, tension: float) -> StepReport:
-        """Hold T (clamped to the actuator band) for one control period."""
-        applied, clamped = self.apply_limits(tension)
+        """Hold T, through the command path (faults, actuator, band), for one period."""
+        applied, clamped, events = self.faults.command_path(tension, self.stamp_ns)
         self.state = self.integrator.step(self.state, applied)
+        self.measured = self.faults.measure(self.state)
         self.step_index += 1
         self.clamp_count += clamped
-        return StepReport(tension, applied, clamped)
+        return StepReport(tension, applied, clamped, events)

@@ -1,0 +1,277 @@
+"""Fault injection: the sensor model, the command path and scheduled faults (no ROS).
+
+One implementation for the plant node and the offline simulator: :class:`tether_sim.plant.Plant`
+owns a :class:`FaultInjector`, so a lockstep HIL run and ``tether-hil simulate`` with the same
+parameters draw the same random numbers in the same order and stay equal bit for bit.
+
+Sensor (per published state, channels in ``STATE_NAMES`` order)
+    measured = q(true + bias + std * n), n ~ N(0, 1) from a generator seeded with
+    ``(fault_seed, 0)``; q rounds to the nearest multiple of ``sensor_quantum`` (0: none).
+
+Command path (once per control period, in this order)
+    1. drop: with probability ``command_drop_probability`` (generator ``(fault_seed, 1)``,
+       drawn every period) the command does not arrive;
+    2. delay: what arrives is the command of ``command_delay_periods`` periods ago; until
+       one has arrived, and over a dropped one, the last delivered command is held
+       (zero-order hold; at the start the nominal tension ``-m u``);
+    3. scheduled ``controller_silent t1 t2``: the delivered command is ignored and the
+       fail-safe nominal tension is the target (the lockstep plant keeps stepping);
+    4. actuator: first-order lag with time constant ``actuator_time_constant`` tau, exactly
+       discretised for the period h (out += (1 - exp(-h / tau)) (target - out)), the change
+       limited to ``actuator_rate_limit`` h; the integrator holds each period's output
+       constant (ZOH), so the lag is sampled at the control period;
+    5. scheduled ``tension_stuck T t1 t2``: the output is T [N] (T < 0 pulls), whatever
+       was asked; the actuator continues from T afterwards;
+    6. the tension band clamps the output.
+
+Scheduled windows hold for the steps that start from a state stamped t with t1 <= t < t2
+(simulation time [s]). In ROS params they are a string array, for example
+``["controller_silent 100 200", "tension_stuck -30 300 400"]``.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from tether_sim.model import STATE_NAMES
+
+NS_PER_S = 1_000_000_000
+SILENT, STUCK = 'controller_silent', 'tension_stuck'
+SCHEDULED_KINDS = {SILENT: 't_start t_end', STUCK: 'T t_start t_end'}
+ZEROS = (0.0,) * len(STATE_NAMES)
+# events of one control period, reported by FaultInjector.command_path and counted
+DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED = (
+    'dropped', 'held', 'silent', 'stuck', 'rate_limited')
+EVENTS = (DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED)
+
+
+def _finite(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f'{name} = {value!r}: must be a finite number')
+    return float(value)
+
+
+@dataclass(frozen=True)
+class ScheduledFault:
+    """One entry of ``scheduled_faults``: a fault active for start <= t < end [s]."""
+
+    kind: str  # one of SCHEDULED_KINDS
+    start: float  # t1 [s] of simulation time
+    end: float  # t2 [s]
+    tension: Optional[float] = None  # T [N] of tension_stuck (negative pulls)
+
+    def __post_init__(self) -> None:
+        if self.kind not in SCHEDULED_KINDS:
+            raise ValueError(f'scheduled fault kind {self.kind!r}: must be one of '
+                             f'{", ".join(SCHEDULED_KINDS)}')
+        if not (math.isfinite(self.start) and math.isfinite(self.end)
+                and 0.0 <= self.start < self.end):
+            raise ValueError(f'{self.kind} from {self.start!r} to {self.end!r} s: needs '
+                             '0 <= t_start < t_end, finite')
+        if (self.kind == STUCK) != (self.tension is not None):
+            raise ValueError(f'{self.kind}: a tension goes with tension_stuck only')
+        if self.tension is not None and not math.isfinite(self.tension):
+            raise ValueError(f'tension_stuck T = {self.tension!r} N: must be finite')
+
+    @classmethod
+    def parse(cls, text: str, where: str = 'scheduled_faults') -> 'ScheduledFault':
+        """``'controller_silent t1 t2'`` or ``'tension_stuck T t1 t2'`` (N, s)."""
+        words = str(text).split()
+        usage = ' or '.join(f"'{k} {a}'" for k, a in SCHEDULED_KINDS.items())
+        if not words or words[0] not in SCHEDULED_KINDS \
+                or len(words) != 1 + len(SCHEDULED_KINDS[words[0]].split()):
+            raise ValueError(f'{where} = {text!r}: expected {usage} (T [N], times [s] of '
+                             'simulation time)')
+        try:
+            numbers = [float(w) for w in words[1:]]
+        except ValueError:
+            raise ValueError(f'{where} = {text!r}: {", ".join(words[1:])} must be numbers '
+                             f'({usage})') from None
+        try:
+            if words[0] == STUCK:
+                return cls(STUCK, numbers[1], numbers[2], numbers[0])
+            return cls(SILENT, numbers[0], numbers[1])
+        except ValueError as err:
+            raise ValueError(f'{where} = {text!r}: {err}') from None
+
+    def text(self) -> str:
+        head = self.kind if self.tension is None else f'{self.kind} {self.tension:g}'
+        return f'{head} {self.start:g} {self.end:g}'
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """What the plant injects; the defaults inject nothing."""
+
+    sensor_bias: tuple[float, ...] = ZEROS  # added, STATE_NAMES order, SI units
+    sensor_noise_std: tuple[float, ...] = ZEROS  # white noise std, >= 0
+    sensor_quantum: tuple[float, ...] = ZEROS  # quantisation step, >= 0 (0: none)
+    seed: int = 0  # fault_seed
+    delay_periods: int = 0  # command_delay_periods, >= 0
+    drop_probability: float = 0.0  # command_drop_probability in [0, 1)
+    actuator_time_constant: float = 0.0  # tau [s], >= 0 (0: no lag)
+    actuator_rate_limit: float = 0.0  # [N/s], >= 0 (0: unlimited)
+    schedule: tuple[ScheduledFault, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        for name in ('sensor_bias', 'sensor_noise_std', 'sensor_quantum'):
+            values = getattr(self, name)
+            if len(values) != len(STATE_NAMES):
+                raise ValueError(f'{name} = {list(values)!r}: needs {len(STATE_NAMES)} numbers '
+                                 f'({", ".join(STATE_NAMES)})')
+            for channel, value in zip(STATE_NAMES, values):
+                _finite(f'{name}[{channel}]', value)
+                if name != 'sensor_bias' and value < 0.0:
+                    raise ValueError(f'{name}[{channel}] = {value!r}: must be >= 0')
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f'fault_seed = {self.seed!r}: must be an integer >= 0')
+        if isinstance(self.delay_periods, bool) or not isinstance(self.delay_periods, int) \
+                or self.delay_periods < 0:
+            raise ValueError(f'command_delay_periods = {self.delay_periods!r}: must be an '
+                             'integer >= 0')
+        p = _finite('command_drop_probability', self.drop_probability)
+        if not 0.0 <= p < 1.0:
+            raise ValueError(f'command_drop_probability = {p!r}: must be in [0, 1) (1 would '
+                             'lose every command)')
+        for name in ('actuator_time_constant', 'actuator_rate_limit'):
+            if _finite(name, getattr(self, name)) < 0.0:
+                raise ValueError(f'{name} = {getattr(self, name)!r}: must be >= 0 (0: none)')
+        for kind in SCHEDULED_KINDS:
+            windows = sorted((f.start, f.end, f.text()) for f in self.schedule if f.kind == kind)
+            for (_, end, first), (start, _, second) in zip(windows, windows[1:]):
+                if start < end:
+                    raise ValueError(f'scheduled_faults: {first!r} and {second!r} overlap')
+
+    @classmethod
+    def from_values(cls, values) -> 'FaultConfig':
+        """From the plant's parameter values (names of ``tether_sim.params.FAULT_PARAMS``)."""
+        entries = values['scheduled_faults'] or ()
+        return cls(sensor_bias=tuple(values['sensor_bias']),
+                   sensor_noise_std=tuple(values['sensor_noise_std']),
+                   sensor_quantum=tuple(values['sensor_quantum']),
+                   seed=values['fault_seed'],
+                   delay_periods=values['command_delay_periods'],
+                   drop_probability=values['command_drop_probability'],
+                   actuator_time_constant=values['actuator_time_constant'],
+                   actuator_rate_limit=values['actuator_rate_limit'],
+                   schedule=tuple(ScheduledFault.parse(e, f'scheduled_faults[{i}]')
+                                  for i, e in enumerate(entries)))
+
+    def check_tensions(self, tension_min: float, tension_max: float) -> None:
+        """A stuck tension must be one the actuator can produce: -T in the band."""
+        for f in self.schedule:
+            if f.tension is not None and not tension_min <= -f.tension <= tension_max:
+                raise ValueError(f'scheduled_faults {f.text()!r}: -T = {-f.tension:g} N is '
+                                 f'outside the tension band [{tension_min:g}, '
+                                 f'{tension_max:g}] N (T < 0 pulls)')
+
+    @property
+    def sensor_faults(self) -> bool:
+        return any(self.sensor_bias) or any(self.sensor_noise_std) or any(self.sensor_quantum)
+
+    @property
+    def command_faults(self) -> bool:
+        return bool(self.delay_periods or self.drop_probability or self.actuator_time_constant
+                    or self.actuator_rate_limit or self.schedule)
+
+    def active(self) -> list[str]:
+        """Names of the configured faults (empty: a nominal rig)."""
+        out = [name for name, on in (
+            ('sensor bias', any(self.sensor_bias)), ('sensor noise', any(self.sensor_noise_std)),
+            ('quantisation', any(self.sensor_quantum)),
+            (f'delay {self.delay_periods} period(s)', self.delay_periods > 0),
+            (f'drops p = {self.drop_probability:g}', self.drop_probability > 0.0),
+            (f'actuator lag tau = {self.actuator_time_constant:g} s',
+             self.actuator_time_constant > 0.0),
+            (f'rate limit {self.actuator_rate_limit:g} N/s', self.actuator_rate_limit > 0.0))
+            if on]
+        return out + [f.text() for f in self.schedule]
+
+
+def _generator(seed: int, stream: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
+
+
+class FaultInjector:
+    """The state of the injected faults over one run; see the module docstring."""
+
+    def __init__(self, faults: FaultConfig, period_ns: int, nominal_tension: float,
+                 limits) -> None:
+        self.faults = faults
+        self.period_ns = period_ns
+        self.nominal_tension = nominal_tension  # T = -m u [N], the fail-safe
+        self.limits = limits  # a TensionLimits (clamp)
+        self._sensor_rng = _generator(faults.seed, 0)
+        self._drop_rng = _generator(faults.seed, 1)
+        self._queue: deque = deque([None] * faults.delay_periods)
+        self._delivered = nominal_tension  # last command through drop and delay
+        self._output = nominal_tension  # actuator output T [N]
+        h = period_ns / NS_PER_S
+        tau = faults.actuator_time_constant
+        self._lag = None if tau == 0.0 else -math.expm1(-h / tau)
+        self._max_change = None if faults.actuator_rate_limit == 0.0 \
+            else faults.actuator_rate_limit * h
+        self._windows = tuple((round(f.start * NS_PER_S), round(f.end * NS_PER_S), f)
+                              for f in faults.schedule)
+        self.counts = dict.fromkeys(EVENTS, 0)
+
+    def measure(self, state: Sequence[float]) -> tuple:
+        """The published state for the true ``state``; draws once per call when noisy."""
+        f = self.faults
+        if not f.sensor_faults:
+            return tuple(state)
+        noise = self._sensor_rng.standard_normal(len(STATE_NAMES)).tolist() \
+            if any(f.sensor_noise_std) else ZEROS
+        out = []
+        for x, b, s, n, q in zip(state, f.sensor_bias, f.sensor_noise_std, noise,
+                                 f.sensor_quantum):
+            y = x + b + s * n
+            out.append(math.floor(y / q + 0.5) * q if q > 0.0 else y)
+        return tuple(out)
+
+    def scheduled(self, stamp_ns: int, kind: str) -> Optional[ScheduledFault]:
+        for start, end, f in self._windows:
+            if f.kind == kind and start <= stamp_ns < end:
+                return f
+        return None
+
+    def command_path(self, requested: float, stamp_ns: int) -> tuple[float, bool, frozenset]:
+        """(T held over the step from the state at ``stamp_ns`` [N], clamped, events)."""
+        f = self.faults
+        events = set()
+        arriving: Optional[float] = requested
+        if f.drop_probability > 0.0 and self._drop_rng.random() < f.drop_probability:
+            arriving = None
+            events.add(DROPPED)
+        if f.delay_periods:
+            self._queue.append(arriving)
+            arriving = self._queue.popleft()
+        if arriving is None:
+            events.add(HELD)
+        else:
+            self._delivered = arriving
+        target = self._delivered
+        if self.scheduled(stamp_ns, SILENT) is not None:
+            target = self.nominal_tension
+            events.add(SILENCED)
+        output = target
+        if self._lag is not None:
+            output = self._output + self._lag * (target - self._output)
+        if self._max_change is not None:
+            change = output - self._output
+            if abs(change) > self._max_change:
+                output = self._output + math.copysign(self._max_change, change)
+                events.add(RATE_LIMITED)
+        stuck = self.scheduled(stamp_ns, STUCK)
+        if stuck is not None:
+            output = stuck.tension
+            events.add(STUCK_EVENT)
+        applied, clamped = self.limits.clamp(output)
+        self._output = applied
+        for event in events:
+            self.counts[event] += 1
+        return applied, clamped, frozenset(events)
