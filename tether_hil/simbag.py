@@ -1,8 +1,8 @@
 """Write an offline closed-loop run as a bag, laid out as the recorder writes a HIL run.
 
 Per step: /clock, tether/state_true, tether/state (measured), then the tension command
-answering it, all logged at the simulation time of the state, as the plant publishes them, so ``tether-hil bag check`` and ``plot`` treat
-``simulate --bag`` and ``run`` bags alike.
+answering it, all logged at the simulation time of the state, as the plant publishes them,
+so ``tether-hil bag check`` and ``plot`` treat ``simulate --bag`` and ``run`` bags alike.
 """
 from __future__ import annotations
 

@@ -156,13 +156,17 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
              ) -> None:
     """Spin the node ``make_node()`` on a SingleThreadedExecutor until shutdown.
 
-    A ConfigError is logged as one line and exits with ``EXIT_CONFIG``; a NodeStopped
-    raised from a callback exits with its code.
+    A ConfigError (also rcl refusing the arguments or the params file) is logged as one
+    line and exits with ``EXIT_CONFIG``; a NodeStopped raised from a callback exits with its
+    code.
     """
     node = None
     code = 0
     try:
-        rclpy.init(args=args)
+        try:
+            rclpy.init(args=args)
+        except _rclpy.RCLError as err:  # rcl could not parse the arguments or params file
+            raise ConfigError(f'cannot start: {err}') from None
         node = make_node()
         executor = SingleThreadedExecutor()
         executor.add_node(node)

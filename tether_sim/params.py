@@ -329,6 +329,12 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
         if not isinstance(params, dict):
             raise ValueError(f'params file {str(p)!r}: {section}.{ROS_PARAMETERS} must be a '
                              'mapping of parameter names to values')
+        for name, value in params.items():
+            kinds = {type(v).__name__ for v in value} if isinstance(value, list) else set()
+            if len(kinds) > 1:  # rcl refuses such a file ("Sequence should be of same type")
+                raise ValueError(f'params file {str(p)!r}: {section}.{name} = {value!r} mixes '
+                                 f'{" and ".join(sorted(kinds))}; ROS needs one type per list '
+                                 '(write 0.0, not 0, in a list of floats)')
         sections[section] = params
     return sections
 

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from tether_controller.params import load_controller_config
 from tether_controller.law import derive
@@ -18,9 +19,22 @@ ORBITS = 0.5  # 543 steps at the default 5 s period
 RUN_TIMEOUT_S = 300
 
 
-def hil_run(bag_dir: Path, *extra: str) -> dict:
+FAULTS = {  # every fault type, the scheduled windows inside the 2715 s run
+    'sensor_bias': [0.001, 0.0, 0.0, 0.0, 0.5, 0.0],
+    'sensor_noise_std': [0.002, 1.0e-6, 0.002, 1.0e-6, 1.0, 0.001],
+    'sensor_quantum': [0.0, 0.0, 0.0, 0.0, 0.1, 0.0],
+    'fault_seed': 7,
+    'command_delay_periods': 2,
+    'command_drop_probability': 0.1,
+    'actuator_time_constant': 10.0,
+    'actuator_rate_limit': 2.0,
+    'scheduled_faults': ['controller_silent 500 800', 'tension_stuck -30 1500 1700'],
+}
+
+
+def hil_run(bag_dir: Path, *extra: str, params: Path = CONFIG) -> dict:
     done = subprocess.run([sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file',
-                           str(CONFIG), '--orbits', str(ORBITS), '--bag', str(bag_dir),
+                           str(params), '--orbits', str(ORBITS), '--bag', str(bag_dir),
                            '--json', *extra], capture_output=True, text=True,
                           timeout=RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stdout + done.stderr
@@ -61,3 +75,26 @@ def test_two_lockstep_runs_record_identical_messages(tmp_path):
         assert Path(params['tether_recorder'].pop('bag_path')).name == name
     assert params_a == params_b
     assert a.law == b.law
+
+
+def test_faulted_lockstep_run_equals_offline_simulation(tmp_path):
+    """Every fault type at once: the plant node and simulate share the fault code and seed."""
+    doc = yaml.safe_load(CONFIG.read_text())
+    doc['tether_plant']['ros__parameters'].update(FAULTS)
+    params = tmp_path / 'faulted.yaml'
+    params.write_text(yaml.safe_dump(doc))
+    result = hil_run(tmp_path / 'run', params=params)
+    assert all(line.startswith('PASS') for line in result['checks']), result['checks']
+    assert any(line.startswith('PASS command-path replay') and '60 silent, 40 stuck' in line
+               for line in result['checks']), result['checks']
+    assert 'controller_silent 500 800' in result['plant.faults']
+    assert int(result['plant.fault_dropped_steps']) > 0
+    plant = load_plant_config(params)
+    steps = steps_for_orbits(plant, ORBITS)
+    recorded = load_run(tmp_path / 'run')
+    offline = simulate(plant, derive(load_controller_config(params)), steps)
+    assert np.array_equal(recorded.true_states, offline.states)  # bit for bit
+    assert np.array_equal(recorded.states, offline.measured)
+    assert not np.array_equal(offline.states, offline.measured)  # the sensor faults act
+    assert np.array_equal(recorded.commands[:steps], offline.commanded)
+    assert np.array_equal(recorded.applied[1:], offline.applied)

@@ -12,6 +12,7 @@ from tether_sim.plant import Plant
 
 STEPS = 50
 TIMEOUT_S = 30.0
+WARN = 1
 
 
 def scripted_tension(k: int) -> float:
@@ -152,3 +153,43 @@ def test_wait_for_subscribers_and_stop_after_steps(driver, start_node, params_fi
     assert stamps[0] == 0
     assert max(stamps) == 20 * 5 * messages.NS_PER_S
     assert 'stopped after 20 steps' in plant.output()
+
+
+def test_silent_controller_lockstep_steps_fail_safe_and_recovers(driver, start_node,
+                                                                 params_file):
+    """After lockstep_timeout of wall time without an answer the plant steps under the
+    nominal tension (no hang), flags it, and returns to lockstep with the next command."""
+    path = params_file(plant={'lockstep_timeout': 0.3})
+    nominal = -load_plant_config(path).system.nominal_tension_magnitude()
+    commands = driver.publisher(messages.COMMAND_TOPIC)
+    period = 5 * messages.NS_PER_S
+    states: dict[int, float] = {}  # stamp -> applied T of the step that led there
+    answer_all = [False]  # at first only the states before 5 periods
+
+    def answer(msg: JointState) -> None:
+        stamp, _, applied = messages.msg_to_state(msg)
+        states[stamp] = applied
+        if answer_all[0] or stamp < 5 * period:
+            commands.publish(messages.command_to_msg(-40.0, stamp))
+
+    driver.subscribe(messages.STATE_TOPIC, answer)
+    plant = start_node('plant', path)
+    driver.spin_until(lambda: 5 * period in states, TIMEOUT_S, 'five answered steps')
+    level, message, values = driver.status(
+        'tether_plant', lambda lvl, msg, v: v['fail_safe'] == 'True', TIMEOUT_S,
+        'fail_safe True')
+    assert level == WARN and 'fail-safe' in message
+    driver.spin_until(lambda: 8 * period in states, TIMEOUT_S, 'fail-safe steps')
+    assert states[period] == -40.0
+    assert states[6 * period] == states[7 * period] == nominal  # stepped, not hung
+    answer_all[0] = True
+    driver.diagnostics.clear()
+    _, _, values = driver.status('tether_plant', lambda lvl, msg, v: v['fail_safe'] == 'False',
+                                 TIMEOUT_S, 'fail_safe False')
+    fail_safe_steps = int(values['lockstep_fail_safe_steps'])
+    assert fail_safe_steps >= 3
+    driver.spin_until(lambda: max(states) >= (8 + fail_safe_steps) * period, TIMEOUT_S,
+                      'lockstep again')
+    assert states[max(states)] == -40.0
+    out = plant.output()
+    assert 'lockstep_timeout' in out and 'leaving fail-safe' in out

@@ -3,9 +3,13 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 from sensor_msgs.msg import JointState
 
+from tether_hil.bag import read_bag
+from tether_hil.replay import check_run, load_run
 from tether_sim import messages
+from tether_sim.params import load_plant_config
 
 TIMEOUT_S = 30.0
 OK, WARN = 0, 1
@@ -50,3 +54,72 @@ def test_fail_safe_without_commands_and_recovery(driver, start_node, params_file
     assert int(values['accepted_commands']) > 0
     out = plant.output()
     assert 'fail-safe: no fresh tension command' in out and 'leaving fail-safe' in out
+
+
+def test_controller_killed_and_restarted_mid_run(driver, start_node, params_file, tmp_path):
+    """Plant, controller and recorder as processes; the controller is SIGKILLed mid-run.
+
+    The plant goes fail-safe once the last command is older than command_timeout, keeps
+    stepping and recording, and leaves fail-safe when the restarted controller answers;
+    the bag is intact (every replay check passes) and records the episode.
+    """
+    timeout_s, period_ns = 30.0, 5 * messages.NS_PER_S
+    path = params_file(plant={'mode': 'realtime', 'time_scale': TIME_SCALE,
+                              'command_timeout': timeout_s, 'wait_for_subscribers': 2})
+    commands: list[int] = []
+    driver.subscribe(messages.COMMAND_TOPIC,
+                     lambda m: commands.append(messages.stamp_to_ns(m.header.stamp)))
+    bag_dir = tmp_path / 'bag'
+    recorder = start_node('recorder', path, '-p', f'bag_path:={bag_dir}',
+                          '-p', 'use_sim_time:=true')
+    controller = start_node('controller', path)
+    plant = start_node('plant', path)
+    driver.spin_until(lambda: len(commands) > 20, TIMEOUT_S, 'the loop running')
+    driver.diagnostics.clear()  # before the kill: the fail-safe report can come fast
+    controller.popen.kill()
+    controller.popen.wait(TIMEOUT_S)
+    level, _, values = driver.status('tether_plant', lambda lvl, msg, v: v['fail_safe'] == 'True',
+                                     TIMEOUT_S, 'fail_safe True')
+    last_command = max(commands)
+    entered = int(values['stamp_ns'])
+    assert level == WARN
+    start_node('controller', path)
+    driver.diagnostics.clear()
+    level, _, values = driver.status('tether_plant', lambda lvl, msg, v: v['fail_safe'] == 'False',
+                                     TIMEOUT_S, 'fail_safe False after the restart')
+    resumed = int(values['stamp_ns'])
+    driver.spin_until(lambda: max(commands) > resumed + 10 * period_ns, TIMEOUT_S,
+                      'control after the restart')
+    assert plant.stop() == 0 and recorder.stop() == 0
+
+    run = load_run(bag_dir)
+    findings = check_run(run)
+    assert all(f.ok for f in findings), [f.line() for f in findings]
+    assert run.state_stamps_ns[-1] > resumed  # recorded through the gap and after it
+    gap = (run.command_stamps_ns > last_command) & (run.command_stamps_ns < entered)
+    assert not gap.any()  # no command while the controller was dead
+    k = int(np.searchsorted(run.state_stamps_ns, entered))
+    assert run.requested[k + 1] == run.requested[k + 2] == nominal_tension(path)
+    # The last command the plant held (the one it requested over the step before; the
+    # driver may have seen a later one the kill cut off on its way to the plant) covers
+    # the steps starting up to command_timeout after its state, and no more.
+    held = run.command_stamps_ns[run.commands == run.requested[k]]
+    assert held.size == 1
+    assert timeout_s * messages.NS_PER_S < entered - int(held[0]) \
+        <= timeout_s * messages.NS_PER_S + period_ns
+    plant_levels = [(values['fail_safe'], level) for name, level, _, values in
+                    diagnostics_in(bag_dir) if name == 'tether_plant']
+    assert ('True', WARN) in plant_levels
+    assert plant_levels.index(('True', WARN)) < len(plant_levels) - 1 - \
+        plant_levels[::-1].index(('False', OK))  # an OK report after the fail-safe one
+
+
+def nominal_tension(path) -> float:
+    return -load_plant_config(path).system.nominal_tension_magnitude()
+
+
+def diagnostics_in(bag_dir) -> list:
+    return [entry for m in read_bag(bag_dir).messages
+            if m.topic == messages.DIAGNOSTICS_TOPIC
+            for entry in messages.diagnostics_values(
+                messages.deserialize(m.data, messages.DIAGNOSTICS_TOPIC))]

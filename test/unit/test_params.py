@@ -28,12 +28,13 @@ def test_integers_are_accepted_for_floats_and_exponents_without_dot(tmp_path):
     path = write(tmp_path, '/**:\n  ros__parameters:\n    subsatellite_mass: 400\n'
                            '    gravitational_parameter: 3.986004418e14\n'
                            'tether_plant:\n  ros__parameters:\n'
-                           '    initial_offset: [0.1, 0, 0, 0, 0, 0]\n')
+                           '    initial_offset: [0, 0, 0, 0, 5, 0]\n')  # all int: rcl's rule
     plant = load_plant_config(path)
     assert plant.system.subsatellite_mass == 400.0
     assert isinstance(plant.system.subsatellite_mass, float)
     assert plant.system.gravitational_parameter == 3.986004418e14
-    assert plant.initial_offset == (0.1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert plant.initial_offset == (0.0, 0.0, 0.0, 0.0, 5.0, 0.0)
+    assert all(isinstance(v, float) for v in plant.initial_offset)
 
 
 BAD_FILES = {
