@@ -499,7 +499,8 @@ def _check_topics(topics: Sequence[TopicSpec]) -> None:
             raise ValueError(f'type {t.type_name} is given with two different definitions')
 
 
-def _prepare_directory(directory: Path, overwrite: bool) -> None:
+def check_target(directory: Path, overwrite: bool) -> None:
+    """ValueError unless a bag may be written to ``directory`` (checked, nothing touched)."""
     if directory.exists() and not directory.is_dir():
         raise ValueError(f'bag path {directory} exists and is not a directory')
     if directory.is_dir() and any(directory.iterdir()):
@@ -510,6 +511,11 @@ def _prepare_directory(directory: Path, overwrite: bool) -> None:
         if foreign:
             raise ValueError(f'refusing to overwrite {directory}: it holds files that are '
                              f'not part of a bag ({", ".join(foreign)})')
+
+
+def _prepare_directory(directory: Path, overwrite: bool) -> None:
+    check_target(directory, overwrite)
+    if directory.is_dir() and any(directory.iterdir()):
         shutil.rmtree(directory)
     directory.mkdir(parents=True, exist_ok=True)
 

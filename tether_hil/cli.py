@@ -60,11 +60,22 @@ def cmd_law(args: argparse.Namespace) -> int:
     return 0
 
 
+def warn(lines: Sequence[str]) -> None:
+    for line in lines:
+        print(f'tether-hil: warning: {line}', file=sys.stderr)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from tether_hil.simulate import simulate, steps_for_orbits, summarize, terminal_progress
+    from tether_hil.simulate import (domain_warnings, simulate, steps_for_orbits, summarize,
+                                     terminal_progress)
 
     plant_config = load_plant_config(args.params_file)
     law = load_law(args.params_file)
+    warn(domain_warnings(plant_config, law))
+    if args.bag is not None:
+        from tether_hil.bag import check_target
+
+        check_target(args.bag, args.overwrite)  # before the simulation, not after it
     steps = steps_for_orbits(plant_config, args.orbits)
     traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
     summary = summarize(traj, law)
@@ -90,13 +101,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from tether_hil import run
-    from tether_hil.simulate import steps_for_orbits
+    from tether_hil.simulate import domain_warnings, steps_for_orbits
 
     plant_config = load_plant_config(args.params_file)
     overrides = {k: v for k, v in (('mode', args.mode), ('time_scale', args.time_scale))
                  if v is not None}
     plant_config = dataclasses.replace(plant_config, **overrides)  # validates them
-    load_law(args.params_file)  # refuse a law that cannot work before anything starts
+    # refuse a law that cannot work before anything starts
+    warn(domain_warnings(plant_config, load_law(args.params_file)))
     steps = steps_for_orbits(plant_config, args.orbits)
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if bag_dir.exists() and any(bag_dir.iterdir()) and not args.overwrite:

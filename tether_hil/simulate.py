@@ -16,7 +16,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from tether_controller.law import TensionLaw
+from tether_controller.law import TensionLaw, swing_form
 from tether_controller.safe import safe_command
 from tether_sim.model import OMEGA_PHI, PHI, STATE_NAMES
 from tether_sim.plant import NS_PER_S, Plant
@@ -66,6 +66,39 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
         progress(steps, steps)
     stamps = np.arange(steps + 1, dtype=np.int64) * plant.period_ns
     return Trajectory(stamps, states, commanded, applied, clamped, measured)
+
+
+def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
+    """Why the initial state lies outside the region the law was derived for (empty: inside).
+
+    The derivation assumes an unsaturated tension near the equilibrium, so two signs that
+    the run will not show the law's predicted behaviour: the first command is clamped to
+    the band, or the quadratic feedback m u~ swings the tension out of the band over one
+    libration at the initial amplitude A0 (:func:`tether_controller.law.swing_form`; laws
+    with u~ = 0 or a scheduled u~ do not swing out).
+    """
+    x0 = Plant(config).state
+    out = []
+    tension, clamped = law.command(x0)
+    if clamped:
+        out.append(f'initial_offset: the law asks for -T = {-law.tension(x0):.4g} N at the '
+                   f'initial state, outside the band [{law.limits.tension_min:g}, '
+                   f'{law.limits.tension_max:g}] N, so the loop starts saturated')
+    a0 = float(amplitude(np.array([x0]), law.a1)[0])
+    p, s = swing_form(law.quadratic, law.a1)
+    mass, nominal = law.system.subsatellite_mass, law.system.nominal_tension_magnitude()
+    pull, slack = mass * (s - p), mass * (p + s)  # max -T above, below nominal per A^2
+    if law.schedule is None and (pull > 0.0 or slack > 0.0):
+        room = min((law.limits.tension_max - nominal) / pull if pull > 0.0 else math.inf,
+                   (nominal - law.limits.tension_min) / slack if slack > 0.0 else math.inf)
+        if a0 ** 2 > room:
+            out.append(f'initial_offset: out-of-plane amplitude {math.degrees(a0):.3g} deg '
+                       f'exceeds {math.degrees(math.sqrt(room)):.3g} deg, where the quadratic '
+                       f'feedback m u~ swings -T over '
+                       f'[{nominal - slack * a0 ** 2:.4g}, {nominal + pull * a0 ** 2:.4g}] N '
+                       'in a libration, beyond the band: the law saturates and its predicted '
+                       'decay does not hold')
+    return out
 
 
 def amplitude(states: np.ndarray, a1: float) -> np.ndarray:

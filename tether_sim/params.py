@@ -312,8 +312,11 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
         raise ValueError(f'params file {str(p)!r}: cannot read it ({err.strerror})') from err
     try:
         doc = yaml.load(text, Loader=_RosYamlLoader)
-    except yaml.YAMLError as err:
-        raise ValueError(f'params file {str(p)!r}: YAML syntax error: {err}') from err
+    except yaml.YAMLError as err:  # one line: where and what, as the YAML parser says
+        mark = getattr(err, 'problem_mark', None)
+        where = '' if mark is None else f' at line {mark.line + 1}, column {mark.column + 1}'
+        what = getattr(err, 'problem', None) or str(err).replace('\n', ' ')
+        raise ValueError(f'params file {str(p)!r}: YAML syntax error{where}: {what}') from err
     if not isinstance(doc, dict):
         raise ValueError(f'params file {str(p)!r}: expected a mapping of node sections, '
                          f'got {type(doc).__name__}')

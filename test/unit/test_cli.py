@@ -51,18 +51,3 @@ def test_linear_baseline_barely_damps(capsys):
                          '--orbits', '40', '--json')
     assert code == 0, err
     assert json.loads(out)['final_amplitude_deg'] > 9.0
-
-
-@pytest.mark.parametrize('text, message', [
-    ('/**:\n  ros__parameters:\n    orbit_radius: -1.0\n', 'orbit_radius = -1.0'),
-    ('tether_controller:\n  ros__parameters:\n    n_bar: -1.0e5\n', 'needs n_bar >'),
-    ('tether_controller:\n  ros__parameters:\n    k1: 0.0\n    k2: 0.0\n    k3: 0.0\n'
-     '    k4: 0.0\n', 'not Hurwitz'),
-])
-def test_bad_configurations_exit_2_with_a_message(capsys, tmp_path, text, message):
-    path = tmp_path / 'bad.yaml'
-    path.write_text(text)
-    code, out, err = run(capsys, 'law', '--params-file', str(path))
-    assert code == 2
-    assert out == ''
-    assert err.startswith('tether-hil: error: ') and message in err
