@@ -14,8 +14,8 @@ an accepted one swaps the law in a single assignment. ``use_sim_time`` (declared
 only stamps ``/diagnostics``; every other timing is wall time.
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
-law, lambda, predicted decay, counts and the last compute time; WARN when a fail-safe
-command went out since the previous report.
+law, lambda, predicted decay, counts, the reason of the last fail-safe and the last compute
+time; WARN when a fail-safe command went out since the previous report.
 """
 from __future__ import annotations
 
@@ -54,6 +54,7 @@ class ControllerNode(Node):
             raise ConfigError(str(err)) from None
         self.states = 0
         self.fail_safes = 0
+        self.last_fail_safe = ''  # the reason of the latest one (the log is throttled)
         self._fail_safes_reported = 0
         self.clamp_count = 0
         self.compute_us = 0.0
@@ -80,6 +81,7 @@ class ControllerNode(Node):
             tension, why = law.nominal_tension(), str(err)
         if why is not None:
             self.fail_safes += 1
+            self.last_fail_safe = f't = {stamp / messages.NS_PER_S:g} s: {why}'
             self.get_logger().warning(
                 f'fail-safe #{self.fail_safes}: sending the nominal tension {tension:.6g} N '
                 f'for t = {stamp / messages.NS_PER_S:g} s: {why}',
@@ -120,6 +122,7 @@ class ControllerNode(Node):
             'states': self.states,
             'clamp_count': self.clamp_count,
             'fail_safe_count': self.fail_safes,
+            'last_fail_safe': self.last_fail_safe,
             'last_compute_us': f'{self.compute_us:.1f}',
         }
         if self.fail_safes > self._fail_safes_reported:

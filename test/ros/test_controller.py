@@ -13,6 +13,7 @@ from tether_sim import messages
 from tether_sim.params import PlantConfig, load_plant_config
 
 TIMEOUT_S = 30.0
+WARN = 1
 PERIOD_NS = 5 * messages.NS_PER_S
 
 
@@ -61,7 +62,7 @@ def test_commands_are_the_pure_law_bit_for_bit(driver, start_node, params_file):
     assert controller.stop() == 0  # SIGINT: a clean exit
 
 
-def test_non_finite_state_gets_the_nominal_tension(driver, start_node, params_file):
+def test_non_finite_or_implausible_state_gets_the_nominal_tension(driver, start_node, params_file):
     path = params_file()
     law = derive(ControllerConfig.from_values(controller_values(path)))
     controller = start_node('controller', path)
@@ -73,11 +74,20 @@ def test_non_finite_state_gets_the_nominal_tension(driver, start_node, params_fi
     malformed = JointState(name=['phi'], position=[0.1])
     malformed.header.stamp = messages.ns_to_stamp(4 * PERIOD_NS)
     assert rig.ask(malformed) == (4 * PERIOD_NS, law.nominal_tension())
-    _, _, values = driver.status('tether_controller',
-                                 lambda lvl, msg, v: v['fail_safe_count'] == '2', TIMEOUT_S,
-                                 'fail_safe_count 2')
-    assert values['states'] == '2'
-    assert 'fail-safe #1' in controller.output()
+    implausible = [(5, 0, 1.49), (6, 4, -5.0)]  # |phi| at the 85 deg limit, l < 0
+    for k, index, value in implausible:
+        bad = list(state)
+        bad[0], bad[index] = 0.0, value
+        assert rig.ask(messages.state_to_msg(bad, k * PERIOD_NS, -40.0)) == \
+            (k * PERIOD_NS, law.nominal_tension())
+    level, message, values = driver.status(
+        'tether_controller', lambda lvl, msg, v: v['fail_safe_count'] == '4', TIMEOUT_S,
+        'fail_safe_count 4')
+    assert level == WARN and 'fail-safe' in message
+    assert values['states'] == '4'
+    assert values['last_fail_safe'] == 't = 30 s: state: length = -5.0 m: a tether needs ' \
+        'length > 0'
+    assert 'fail-safe #1' in controller.output()  # (the log is throttled)
 
 
 def test_run_time_law_change(driver, start_node, params_file):

@@ -17,7 +17,13 @@ TIMEOUT_S = 30.0
     ('shared', {'subsatellite_mass': -500.0}, 'subsatellite_mass', 'must be a finite number > 0'),
     ('plant', {'mode': 'turbo'}, 'mode', 'must be one of lockstep, realtime'),
     ('plant', {'initial_offset': [0.1, 0.0]}, 'initial_offset', 'needs 6 numbers'),
-], ids=['unknown', 'wrong-type', 'out-of-range', 'bad-choice', 'short-array'])
+    ('plant', {'scheduled_faults': ['controller_silent 9 3']}, 'scheduled_faults[0]',
+     'needs 0 <= t_start < t_end'),
+    ('plant', {'command_drop_probability': 1.0}, 'command_drop_probability',
+     'must be in [0, 1)'),
+    ('plant', {'sensor_bias': [0.1, 0, 0, 0, 0, 0]}, 'cannot start', 'same type'),
+], ids=['unknown', 'wrong-type', 'out-of-range', 'bad-choice', 'short-array',
+        'scheduled-fault', 'fault-range', 'mixed-list-rcl'])
 def test_bad_params_file_exits_naming_the_parameter(start_node, params_file, section,
                                                     values, named, rule):
     plant = start_node('plant', params_file(**{section: values}))
@@ -56,3 +62,15 @@ def test_run_time_changes_are_checked(driver, start_node, params_file):
     (good,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=3)])
     assert good.successful, good.reason
     assert plant.running()
+
+
+@pytest.mark.parametrize('values, rule', [
+    ({'k1': 0.0, 'k2': 0.0, 'k3': 0.0, 'k4': 0.0, 'closed_loop_poles': None}, 'not Hurwitz'),
+    ({'n_bar': -1.0e5, 'decay_per_orbit': None}, 'needs n_bar >'),
+], ids=['non-hurwitz', 'lambda-positive'])
+def test_controller_refuses_a_law_that_cannot_work(start_node, params_file, values, rule):
+    controller = start_node('controller', params_file(controller=values))
+    assert controller.wait(EXIT_TIMEOUT_S) == 2
+    out = controller.output()
+    assert 'invalid parameters' in out and rule in out, out
+    assert 'Traceback' not in out
