@@ -180,6 +180,26 @@ def cmd_bag_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from tether_hil.robustness import markdown, robustness
+
+    plant_config = load_plant_config(args.params_file)
+    law = load_law(args.params_file)
+    if args.output is not None and args.output.exists() and not args.overwrite:
+        raise ValueError(f'{args.output} exists; pass --overwrite to replace it')
+    rows = robustness(plant_config, law, args.orbits, args.target_deg,
+                      lambda name: print(f'robustness: {name}', file=sys.stderr))
+    text = markdown(rows, args.orbits, args.target_deg, args.source or str(args.params_file))
+    if args.output is None:
+        print(text, end='')
+    else:
+        partial = args.output.with_name(args.output.name + '.partial')
+        partial.write_text(text)
+        partial.replace(args.output)  # the whole table or nothing
+        print(f'wrote {args.output}', file=sys.stderr)
+    return 0
+
+
 def finite_float(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):
@@ -222,6 +242,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help='bag folder (default: bags/runs/run_<UTC time>)')
     p.add_argument('--overwrite', action='store_true', help='replace an existing bag folder')
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser('robustness', help='the law under each injected fault: a Markdown table')
+    with_params(p)
+    p.add_argument('--orbits', type=finite_float, required=True, help='orbits per case')
+    p.add_argument('--target-deg', type=finite_float, default=2.0,
+                   help='amplitude [deg] whose first crossing is reported (default 2)')
+    p.add_argument('-o', '--output', type=Path, default=None,
+                   help='Markdown file to write (default: stdout)')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing output file')
+    p.add_argument('--source', default=None,
+                   help='how to name the params file in the table (default: its path)')
+    p.set_defaults(func=cmd_robustness)
 
     bag = sub.add_parser('bag', help='inspect, check, recover and plot bags')
     bag_sub = bag.add_subparsers(dest='bag_command', required=True)
