@@ -46,7 +46,7 @@ from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARE
                                recorded_values, resolve)
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
-PARAMETER_POLL_PERIOD_S = 0.2  # [s] wall clock
+PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock: a short run must not end before the fetch
 REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by then is resent
 SUBSCRIPTION_DEPTH = 1000  # keep-last depth of the recording subscriptions
 EXIT_CONFIG = 2
