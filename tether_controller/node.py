@@ -1,9 +1,11 @@
 """The controller node ``tether_controller``: the derived tension law on ROS topics.
 
 Each ``tether/state`` gets exactly one ``tether/tension_command`` with the state's stamp:
-``law.command(state)`` (clamped to the tension band), or the fail-safe nominal tension
-``-m u`` when the state is malformed or non-finite or the law gives a non-finite tension
-(a throttled warning and a counter say so; a non-finite tension is never sent).
+:func:`tether_controller.safe.safe_command` (the law, clamped to the tension band), or the
+fail-safe nominal tension ``-m u`` when the message is malformed, the state non-finite or
+implausible (``check_state``: |phi| at the singular limit, l <= 0) or the law gives a
+non-finite tension (a throttled warning and a counter say so; a non-finite or out-of-band
+tension is never sent).
 
 Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at start-up
 (bad values exit with status 2). At run time a change is checked as a whole new set
@@ -12,8 +14,8 @@ an accepted one swaps the law in a single assignment. ``use_sim_time`` (declared
 only stamps ``/diagnostics``; every other timing is wall time.
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
-law, lambda, predicted decay, counts and the last compute time; WARN when a fail-safe
-command went out since the previous report.
+law, lambda, predicted decay, counts, the reason of the last fail-safe and the last compute
+time; WARN when a fail-safe command went out since the previous report.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ from sensor_msgs.msg import JointState
 
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+from tether_controller.safe import safe_command
 from tether_sim import messages
 from tether_sim.node import (ConfigError, declare_spec_parameters, rejected, run_node,
                              spec_values)
@@ -51,6 +54,7 @@ class ControllerNode(Node):
             raise ConfigError(str(err)) from None
         self.states = 0
         self.fail_safes = 0
+        self.last_fail_safe = ''  # the reason of the latest one (the log is throttled)
         self._fail_safes_reported = 0
         self.clamp_count = 0
         self.compute_us = 0.0
@@ -70,15 +74,17 @@ class ControllerNode(Node):
         start = time.perf_counter()
         try:
             stamp, state, _ = messages.msg_to_state(msg)
-            tension, clamped = law.command(state)
+            tension, clamped, why = safe_command(law, state)
             self.clamp_count += clamped
         except ValueError as err:
             stamp = messages.stamp_to_ns(msg.header.stamp)
-            tension = law.nominal_tension()
+            tension, why = law.nominal_tension(), str(err)
+        if why is not None:
             self.fail_safes += 1
+            self.last_fail_safe = f't = {stamp / messages.NS_PER_S:g} s: {why}'
             self.get_logger().warning(
                 f'fail-safe #{self.fail_safes}: sending the nominal tension {tension:.6g} N '
-                f'for t = {stamp / messages.NS_PER_S:g} s: {err}',
+                f'for t = {stamp / messages.NS_PER_S:g} s: {why}',
                 throttle_duration_sec=WARN_THROTTLE_S)
         command = messages.command_to_msg(tension, stamp)
         self.compute_us = (time.perf_counter() - start) * 1e6  # parse, law, message
@@ -116,6 +122,7 @@ class ControllerNode(Node):
             'states': self.states,
             'clamp_count': self.clamp_count,
             'fail_safe_count': self.fail_safes,
+            'last_fail_safe': self.last_fail_safe,
             'last_compute_us': f'{self.compute_us:.1f}',
         }
         if self.fail_safes > self._fail_safes_reported:

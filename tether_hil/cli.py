@@ -67,11 +67,22 @@ def cmd_law(args: argparse.Namespace) -> int:
     return 0
 
 
+def warn(lines: Sequence[str]) -> None:
+    for line in lines:
+        print(f'tether-hil: warning: {line}', file=sys.stderr)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from tether_hil.simulate import simulate, steps_for_orbits, summarize, terminal_progress
+    from tether_hil.simulate import (domain_warnings, simulate, steps_for_orbits, summarize,
+                                     terminal_progress)
 
     plant_config = load_plant_config(args.params_file)
     law = load_law(args.params_file)
+    warn(domain_warnings(plant_config, law))
+    if args.bag is not None:
+        from tether_hil.bag import check_target
+
+        check_target(args.bag, args.overwrite)  # before the simulation, not after it
     steps = steps_for_orbits(plant_config, args.orbits)
     traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
     summary = summarize(traj, law)
@@ -97,13 +108,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from tether_hil import run
-    from tether_hil.simulate import steps_for_orbits
+    from tether_hil.simulate import domain_warnings, steps_for_orbits
 
     plant_config = load_plant_config(args.params_file)
     overrides = {k: v for k, v in (('mode', args.mode), ('time_scale', args.time_scale))
                  if v is not None}
     plant_config = dataclasses.replace(plant_config, **overrides)  # validates them
-    load_law(args.params_file)  # refuse a law that cannot work before anything starts
+    # refuse a law that cannot work before anything starts
+    warn(domain_warnings(plant_config, load_law(args.params_file)))
     steps = steps_for_orbits(plant_config, args.orbits)
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if bag_dir.exists() and any(bag_dir.iterdir()) and not args.overwrite:
@@ -306,6 +318,26 @@ def positive_int(text: str) -> int:
     return value
 
 
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from tether_hil.robustness import markdown, robustness
+
+    plant_config = load_plant_config(args.params_file)
+    law = load_law(args.params_file)
+    if args.output is not None and args.output.exists() and not args.overwrite:
+        raise ValueError(f'{args.output} exists; pass --overwrite to replace it')
+    rows = robustness(plant_config, law, args.orbits, args.target_deg,
+                      lambda name: print(f'robustness: {name}', file=sys.stderr))
+    text = markdown(rows, args.orbits, args.target_deg, args.source or str(args.params_file))
+    if args.output is None:
+        print(text, end='')
+    else:
+        partial = args.output.with_name(args.output.name + '.partial')
+        partial.write_text(text)
+        partial.replace(args.output)  # the whole table or nothing
+        print(f'wrote {args.output}', file=sys.stderr)
+    return 0
+
+
 def finite_float(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):
@@ -389,6 +421,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help='worker processes (default: up to 2, the cores available)')
     p.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
     p.set_defaults(func=cmd_roa)
+
+    p = sub.add_parser('robustness', help='the law under each injected fault: a Markdown table')
+    with_params(p)
+    p.add_argument('--orbits', type=finite_float, required=True, help='orbits per case')
+    p.add_argument('--target-deg', type=finite_float, default=2.0,
+                   help='amplitude [deg] whose first crossing is reported (default 2)')
+    p.add_argument('-o', '--output', type=Path, default=None,
+                   help='Markdown file to write (default: stdout)')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing output file')
+    p.add_argument('--source', default=None,
+                   help='how to name the params file in the table (default: its path)')
+    p.set_defaults(func=cmd_robustness)
 
     bag = sub.add_parser('bag', help='inspect, check, recover and plot bags')
     bag_sub = bag.add_subparsers(dest='bag_command', required=True)

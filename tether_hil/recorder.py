@@ -1,12 +1,14 @@
 """The recorder node ``tether_recorder``: the rig's topics into a rosbag2 MCAP bag.
 
-It records ``tether/state``, ``tether/tension_command``, ``/diagnostics`` and ``/clock`` as
-raw CDR (``raw=True`` subscriptions: exactly the bytes on the wire) with
+It records ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
+``/diagnostics`` and ``/clock`` as raw CDR (``raw=True`` subscriptions: exactly the bytes on
+the wire) with
 
 * log time = receive time on the node clock [ns] (simulation time under use_sim_time),
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
-* every rig topic subscribed at start (reliable, volatile: what the rig's publishers offer;
-  /clock best effort), so no message published after the recorder is up is missed, where
+* every rig topic subscribed at start (``tether/state`` once the parameters are in, see
+  below; reliable, transient-local where the rig offers it; /clock best effort), so no
+  message published after the recorder is up is missed, where
   subscribing on discovery lost the first commands of a lockstep run; a topic enters the bag with
   its first message, with the publishers' offered QoS and type hash from discovery;
 * MCAP metadata ``tether_hil.parameters`` (the full parameter sets of ``tether_plant``,
@@ -14,7 +16,12 @@ raw CDR (``raw=True`` subscriptions: exactly the bytes on the wire) with
   ``tether_hil.law`` (the law derived from the controller's values). The bag is opened at
   start, so no message waits for the other nodes; these records are written when both nodes
   have answered, or at shutdown with what was fetched (a warning names the missing nodes).
-  They are a snapshot: later parameter changes are not recorded.
+  They are a snapshot: later parameter changes are not recorded. ``tether/state`` alone is
+  subscribed only once both nodes have answered (or after ``PARAMETER_WAIT_S``, with a
+  warning): the plant holds its first state until its ``wait_for_subscribers`` have
+  subscribed, so a run that counts the recorder there (``tether-hil run``) cannot end before
+  the records are in the bag; the transient-local history of the plant's publisher still
+  delivers any state published before that subscription.
 
 SIGINT and SIGTERM finalise the bag: rclpy's own handlers (installed by ``rclpy.init`` for
 both signals) shut the context down, ``spin`` returns, and ``finally`` closes the bag.
@@ -45,7 +52,8 @@ from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARE
                                recorded_values, resolve)
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
-PARAMETER_POLL_PERIOD_S = 0.2  # [s] wall clock
+PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock
+PARAMETER_WAIT_S = 5.0  # [s] wall clock: subscribe to the states without parameters after it
 REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by then is resent
 SUBSCRIPTION_DEPTH = 1000  # keep-last depth of the recording subscriptions
 EXIT_CONFIG = 2
@@ -143,6 +151,8 @@ class Recorder(Node):
                                     overwrite=self.config.overwrite)
         try:  # a signal during start-up (main has no node to close yet) still finalises
             wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
+            self._deferred = self.resolve_topic_name(messages.STATE_TOPIC)
+            self._started_at = time.monotonic()
             self._subscribe_all()
             self._parameter_poll = self.create_timer(PARAMETER_POLL_PERIOD_S,
                                                      self._poll_parameters, clock=wall)
@@ -154,26 +164,30 @@ class Recorder(Node):
             raise
 
     def _subscribe_all(self) -> None:
-        """Subscribe to every rig topic at once, so nothing published after start is missed.
+        """Subscribe to every rig topic but ``tether/state`` (see the module docstring) at
+        once, so nothing published after start is missed."""
+        for topic in self._types:
+            if topic != self._deferred:
+                self._subscribe(topic)
 
-        State and command are requested as the rig offers them (reliable, transient-local:
-        see :func:`tether_sim.messages.rig_qos`), so the first messages survive a match that
-        completes after the loop started. /clock is requested best effort and volatile,
-        which matches any clock publisher (simulators often publish it best effort; the
-        states carry the same times), /diagnostics reliable and volatile. A topic joins the
-        bag with its first message, when its publishers' offered QoS and type hash are known.
-        """
-        durable = {self.resolve_topic_name(t) for t in (messages.STATE_TOPIC,
-                                                        messages.COMMAND_TOPIC)}
-        clock = self.resolve_topic_name(messages.CLOCK_TOPIC)
-        for topic, msg_type in self._types.items():
-            request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                                 reliability=ReliabilityPolicy.BEST_EFFORT if topic == clock
-                                 else ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
-                                 else DurabilityPolicy.VOLATILE)
-            self._recording[topic] = self.create_subscription(
-                msg_type, topic, self._writer_for(topic), request, raw=True)
+    def _subscribe(self, topic: str) -> None:
+        """The states and the command are requested as the rig offers them (reliable,
+        transient-local: see :func:`tether_sim.messages.rig_qos`), so the first messages
+        survive a match that completes after the loop started. /clock is requested best
+        effort and volatile, which matches any clock publisher (simulators often publish it
+        best effort; the states carry the same times), /diagnostics reliable and volatile. A
+        topic joins the bag with its first message, when its publishers' offered QoS and
+        type hash are known."""
+        durable = {self.resolve_topic_name(t) for t in (
+            messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC)}
+        clock = topic == self.resolve_topic_name(messages.CLOCK_TOPIC)
+        request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                             reliability=ReliabilityPolicy.BEST_EFFORT if clock
+                             else ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
+                             else DurabilityPolicy.VOLATILE)
+        self._recording[topic] = self.create_subscription(
+            self._types[topic], topic, self._writer_for(topic), request, raw=True)
 
     def _add_topic(self, topic: str) -> None:
         expected = self._type_names[topic]
@@ -206,6 +220,18 @@ class Recorder(Node):
         if all(f.values is not None for f in self._fetches):
             self._parameter_poll.cancel()
             self._write_parameters()
+            self._subscribe_deferred()
+        elif time.monotonic() - self._started_at > PARAMETER_WAIT_S \
+                and self._deferred not in self._recording:
+            missing = ', '.join(f.remote for f in self._fetches if f.values is None)
+            self.get_logger().warning(f'no parameters from {missing} after '
+                                      f'{PARAMETER_WAIT_S:g} s; recording '
+                                      f'{self._deferred} without waiting for them')
+            self._subscribe_deferred()
+
+    def _subscribe_deferred(self) -> None:
+        if self._deferred not in self._recording:
+            self._subscribe(self._deferred)
 
     def _write_parameters(self) -> None:
         """The tether_hil.parameters and tether_hil.law records, from what was fetched."""
@@ -251,6 +277,11 @@ def main(args: Optional[list[str]] = None) -> None:
         sys.exit(EXIT_CONFIG)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A SIGINT/SIGTERM during start-up shuts the context down under the constructor,
+        # which then fails in rcl; it has closed (finalised) the bag it opened.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.close()
