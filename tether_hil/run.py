@@ -4,8 +4,10 @@ The run is checked before anything starts (the same loaders as the nodes), then 
 nodes start with one params file on an isolated ROS domain: the recorder, the controller,
 then the plant, which holds its first state until both have subscribed and exits after the
 requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag.
-If a node dies, hangs (no bag growth for ``STALL_S``) or the user presses Ctrl-C, the others
-are stopped the same way and the run says which node failed and why.
+If a node dies, hangs or the user presses Ctrl-C, the others are stopped the same way and
+the run says which node failed and why. A hung controller shows as the plant's lockstep
+fail-safe (a state unanswered for ``lockstep_timeout``, which the plant logs); a hung
+recorder, or a loop that stands still, as a bag that stops growing for ``STALL_S``.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ NODES = (  # name, module; started in this order, stopped in reverse
 )
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
 STALL_S = 30.0  # no new bag bytes for this long: the loop hangs
+UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
 MIN_LOCKSTEP_RATE = 200.0  # [steps/s] for the deadline; measured rates are ~1,000-2,000
@@ -126,6 +129,11 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
             if died:
                 p = died[0]
                 reason = f'{p.name} exited early with status {p.popen.returncode}:\n{p.tail()}'
+                break
+            controller = procs[1]
+            if UNANSWERED_MARK in plant.tail():
+                reason = (f'{controller.name} does not answer (running, but no command for '
+                          f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
                 break
             now = time.monotonic()
             size = bag_bytes(bag_dir)

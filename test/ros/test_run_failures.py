@@ -1,0 +1,100 @@
+"""tether-hil run when things go wrong: a node dies, hangs, or the user presses Ctrl-C.
+
+Each time the run must stop, say which node failed and why, exit 3, and leave a readable
+bag. The run's node processes are found among the children of the ``tether-hil run``
+process (each in its own session, so a signal to the run reaches only the run).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tether_hil.bag import read_bag
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+ORBITS = 50  # ~50 s in lockstep: long enough to fail in the middle
+TIMEOUT_S = 120.0
+
+
+def children(pid: int) -> dict[str, int]:
+    """Node module -> pid of the processes whose parent is ``pid``."""
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
+            argv = (entry / 'cmdline').read_bytes().split(b'\0')
+        except (OSError, IndexError, ValueError):
+            continue  # gone meanwhile
+        if ppid == pid and b'-m' in argv:
+            found[argv[argv.index(b'-m') + 1].decode()] = int(entry.name)
+    return found
+
+
+def start_run(bag_dir: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file',
+                             str(CONFIG), '--orbits', str(ORBITS), '--bag', str(bag_dir),
+                             '--no-plot'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def wait_running(run: subprocess.Popen, bag_dir: Path) -> dict[str, int]:
+    """The node pids, once the loop has written some data."""
+    deadline = time.monotonic() + TIMEOUT_S
+    while time.monotonic() < deadline:
+        mcap = list(bag_dir.glob('*.mcap'))
+        nodes = children(run.pid)
+        if len(nodes) == 3 and mcap and mcap[0].stat().st_size > 100_000:
+            return nodes
+        assert run.poll() is None, run.communicate()
+        time.sleep(0.1)
+    run.kill()
+    pytest.fail(f'the run did not get going within {TIMEOUT_S} s')
+
+
+def finish(run: subprocess.Popen) -> tuple[int, str]:
+    try:
+        out, err = run.communicate(timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        run.kill()
+        pytest.fail(f'tether-hil run still running {TIMEOUT_S} s after the fault')
+    return run.returncode, out + err
+
+
+@pytest.mark.parametrize('fault, says', [
+    ('kill controller', 'controller exited early with status -9'),
+    ('stop controller', 'controller does not answer'),
+    ('ctrl-c', 'interrupted (Ctrl-C)'),
+])
+def test_the_run_stops_says_why_and_leaves_a_bag(tmp_path, fault, says):
+    bag_dir = tmp_path / 'run'
+    run = start_run(bag_dir)
+    nodes = wait_running(run, bag_dir)
+    controller = nodes['tether_controller.node']
+    if fault == 'kill controller':
+        os.kill(controller, signal.SIGKILL)
+    elif fault == 'stop controller':
+        os.kill(controller, signal.SIGSTOP)
+    else:
+        run.send_signal(signal.SIGINT)
+    try:
+        code, output = finish(run)
+    finally:
+        if fault == 'stop controller':  # the run SIGINTs, then SIGKILLs it: make sure
+            try:
+                os.kill(controller, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    assert code == 3, output
+    assert says in output
+    assert not [pid for pid in nodes.values() if Path(f'/proc/{pid}').exists()]  # all ended
+    recorded = read_bag(bag_dir)  # finalised: the seeking reader opens it
+    counts = {name: t.message_count for name, t in recorded.topics.items()}
+    assert counts['/tether/state'] > 100, counts
