@@ -1,6 +1,6 @@
 """A bag as one figure: phi's decay against the law's prediction, theta, l and T.
 
-Pure Python (no rclpy): states are deserialized with rosbags' Jazzy typestore. Time is the
+Pure Python (no ROS client library): states are deserialized with rosbags' Jazzy typestore. Time is the
 states' header stamp (simulation time), shown in orbits t Omega / (2 pi).
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Parameters of the recorder node ``tether_recorder`` (pure: no rclpy)."""
+"""Parameters of the recorder node ``tether_recorder`` (pure: no ROS client library)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

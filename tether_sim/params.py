@@ -295,8 +295,8 @@ def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) ->
 def recorded_values(recorded: Mapping[str, Any], specs: Sequence[ParamSpec]) -> dict[str, Any]:
     """Resolve a node's full parameter set as fetched from it or recorded in a bag.
 
-    rclpy adds its own parameters (use_sim_time, ...), which are dropped; None (NOT_SET)
-    stands for an optional parameter left unset.
+    The ROS client library adds its own parameters (use_sim_time, ...), which are dropped;
+    None (NOT_SET) stands for an optional parameter left unset.
     """
     names = {s.name for s in specs}
     return resolve(specs, {k: v for k, v in recorded.items() if k in names and v is not None},
