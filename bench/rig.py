@@ -48,6 +48,7 @@ COMMAND_TOPIC = '/' + messages.COMMAND_TOPIC
 LOG_STAMP = r'\[INFO\] \[(\d+\.\d+)\] \[{node}\]: {text}'
 RSS_PERIOD_S = 5.0
 DRAIN_S = 1.0  # after the plant stops: time for its last diagnostics to arrive
+EVENTS_RUNNER = str(BENCH_DIR / 'events_node.py')
 MODULES = {'recorder': 'tether_hil.recorder', 'controller': 'tether_controller.node',
            'plant': 'tether_sim.node'}
 
@@ -179,18 +180,19 @@ def plant_params(base: Path, work: Path, **plant: object) -> Path:
 
 
 def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
-              bag_dir: Optional[Path], sim_time: bool = True, listeners: int = 0
-              ) -> list[Child]:
+              bag_dir: Optional[Path], sim_time: bool = True, listeners: int = 0,
+              events: bool = False) -> list[Child]:
     """Recorder (when ``bag_dir``), controller, plant; in that order, as tether-hil run.
 
     The plant waits for the recorder and the controller, plus ``listeners`` more
-    subscriptions to ``tether/state`` (the monitor's).
+    subscriptions to ``tether/state`` (the monitor's). ``events``: each node under
+    bench/events_node.py (rclpy's EventsExecutor), a what-if.
     """
     names = (['recorder'] if bag_dir is not None else []) + ['controller', 'plant']
     plant = ['-p', f'wait_for_subscribers:={len(names) - 1 + listeners}', *plant_extra]
-    return [start(n, ['-m', MODULES[n]] + node_args(n, params, bag_dir,
-                                                    plant if n == 'plant' else (), sim_time),
-                  log_dir) for n in names]
+    runner = [EVENTS_RUNNER] if events else ['-m']
+    return [start(n, runner + [MODULES[n]] + node_args(
+        n, params, bag_dir, plant if n == 'plant' else (), sim_time), log_dir) for n in names]
 
 
 def stop_rig(children: Sequence[Child]) -> None:
@@ -277,10 +279,12 @@ def rate_from_states(times_ns: np.ndarray, warmup: int, steps: int
 
 
 class RssSampler:
-    """VmRSS of named processes every ``RSS_PERIOD_S``; ``pids()`` is asked each time."""
+    """VmRSS of named processes every ``period_s``; ``pids()`` is asked each time."""
 
-    def __init__(self, pids: Callable[[], dict[str, int]]) -> None:
+    def __init__(self, pids: Callable[[], dict[str, int]], period_s: float = RSS_PERIOD_S
+                 ) -> None:
         self._pids = pids
+        self._period_s = period_s
         self._t0 = time.monotonic()
         self._next = self._t0
         self.samples: dict[str, list[tuple[float, int]]] = {}
@@ -289,7 +293,7 @@ class RssSampler:
         now = time.monotonic()
         if now < self._next:
             return
-        self._next = now + RSS_PERIOD_S
+        self._next = now + self._period_s
         for name, pid in self._pids().items():
             rss = rss_bytes(pid)
             if rss is not None:
@@ -297,9 +301,12 @@ class RssSampler:
 
 
 def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
-             clock: bool, record: bool) -> LoopResult:
-    """bench/pingpong.py, optionally with /clock + use_sim_time and the real recorder."""
-    script = str(BENCH_DIR / 'pingpong.py')
+             clock: bool, record: bool, events: bool = False) -> LoopResult:
+    """bench/pingpong.py, optionally with /clock + use_sim_time and the real recorder.
+
+    ``events``: both ends under bench/events_node.py (rclpy's EventsExecutor).
+    """
+    script = ([EVENTS_RUNNER] if events else []) + [str(BENCH_DIR / 'pingpong.py')]
     flags = ['--clock'] if clock else []
     children: list[Child] = []
     bag_dir = work / 'bag'
@@ -307,10 +314,10 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
         if record:
             children.append(start('recorder', ['-m', MODULES['recorder']] + node_args(
                 'recorder', params, bag_dir, sim_time=clock), work / 'logs'))
-        children.append(start('pong', [script, 'pong', '--lifetime',
+        children.append(start('pong', [*script, 'pong', '--lifetime',
                                        str(STARTUP_TIMEOUT_S + timeout)] + flags,
                               work / 'logs'))
-        ping = start('ping', [script, 'ping', '--steps', str(steps), '--warmup', str(warmup),
+        ping = start('ping', [*script, 'ping', '--steps', str(steps), '--warmup', str(warmup),
                               '--timeout', str(timeout), '--subscribers', str(1 + record)]
                      + flags, work / 'logs')
         children.append(ping)
@@ -322,7 +329,8 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
     finally:
         stop_rig(children)
     result = json.loads(ping.output().splitlines()[-1])
-    what = 'ping-pong' + (' + /clock' if clock else '') + (' + recorder' if record else '')
+    what = 'ping-pong' + (' + /clock' if clock else '') + (' + recorder' if record else '') \
+        + (', EventsExecutor' if events else '')
     out = LoopResult(what, result['steps'] / result['seconds'], result['steps'],
                      result['seconds'], [result['rtt_us'][k] for k in ('p50', 'p99', 'max')],
                      cpu_per_step(before, after, steps))
@@ -333,8 +341,8 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
 
 
 def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bool,
-                   timeout: float, sample_rss: bool = False, sim_time: bool = True
-                   ) -> LoopResult:
+                   timeout: float, sample_rss: bool = False, sim_time: bool = True,
+                   events: bool = False, rss_period_s: float = RSS_PERIOD_S) -> LoopResult:
     """Plant + controller (+ recorder) in lockstep for ``warmup + steps`` steps.
 
     With the recorder, the rate comes from the bag's state publish times; without, from the
@@ -350,10 +358,10 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     children: list[Child] = []
     try:
         children = start_rig(params, work / 'logs', ['-p', f'stop_after_steps:={total}'],
-                             bag_dir, sim_time, listeners=1)
+                             bag_dir, sim_time, listeners=1, events=events)
         plant = children[-1]
         pids = {c.name: c.pid for c in children}
-        sampler = RssSampler(lambda: pids)
+        sampler = RssSampler(lambda: pids, rss_period_s)
         idle = sampler if sample_rss else (lambda: None)
         monitor.spin_until(lambda: bool(states.stamps), STARTUP_TIMEOUT_S, 'state 0',
                            children, idle)
@@ -377,7 +385,7 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     done = int(last[1]['step']) - int(first[1]['step'])
     cpu = cpu_per_step(before, after, done)
     what = 'plant + controller' + (' + recorder' if record else '') + \
-        ('' if sim_time else ', use_sim_time off')
+        ('' if sim_time else ', use_sim_time off') + (', EventsExecutor' if events else '')
     if bag_dir is None:
         wall = last[0] - first[0]
         if done <= 0 or wall <= 0.0:
@@ -390,7 +398,7 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
 
 
 def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: float,
-                 sample_rss: bool = False) -> LoopResult:
+                 sample_rss: bool = False, rss_period_s: float = RSS_PERIOD_S) -> LoopResult:
     """``tether-hil run`` in lockstep for ``warmup + steps`` steps; the rate from its bag.
 
     Its exit status 1 (the run finished, a replay check failed) still gives a valid
@@ -413,7 +421,7 @@ def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: flo
                 continue
             out.update({names[a]: pid for a in argv if a in names})
         return out
-    sampler = RssSampler(pids)
+    sampler = RssSampler(pids, rss_period_s)
     try:
         wait_children(lambda: cli.exited() is not None, STARTUP_TIMEOUT_S + timeout,
                       'tether-hil run to finish', [],

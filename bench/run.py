@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import shutil
 import subprocess
@@ -21,12 +22,14 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable
 
 import numpy as np
 
-import common
-from common import REPO, BenchError, Spread
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
+
+import common  # noqa: E402
+from common import REPO, BenchError, Spread  # noqa: E402
 
 common.isolate()  # before rclpy is imported by rig: this process joins the children's domain
 
@@ -53,8 +56,9 @@ class Plan:
     micro_number: int
     micro_repeat: int
     offline_steps: int
-    long_steps: Optional[int]  # None: no long run
+    long_steps: int
     long_warmup_s: float
+    rss_period_s: float
 
 
 CLI_ROW = 'tether-hil run'
@@ -71,17 +75,23 @@ LOOPS: dict[str, Callable[..., rig.LoopResult]] = {  # (params, work, steps, war
     RIG_ROW: lambda *a: rig.lockstep_nodes(*a[:4], True, a[4]),
     'plant + controller + recorder, use_sim_time off': lambda *a: rig.lockstep_nodes(
         *a[:4], True, a[4], sim_time=False),
+    'ping-pong, EventsExecutor': lambda *a: rig.pingpong(*a, clock=False, record=False,
+                                                         events=True),
+    'ping-pong + /clock, EventsExecutor': lambda *a: rig.pingpong(*a, clock=True,
+                                                                  record=False, events=True),
+    'plant + controller, EventsExecutor': lambda *a: rig.lockstep_nodes(
+        *a[:4], False, a[4], events=True),
     CLI_ROW: lambda *a: rig.lockstep_cli(*a),
 }
 
 QUICK = Plan(repeats=1, loop_rows=(FLOOR_ROW, RIG_ROW, CLI_ROW), loop_steps=1000,
              loop_warmup=200, loop_timeout_s=60.0,
-             realtime_s=5.0, micro_number=2000, micro_repeat=3, offline_steps=5000,
-             long_steps=None, long_warmup_s=0.0)
+             realtime_s=3.0, micro_number=2000, micro_repeat=3, offline_steps=5000,
+             long_steps=2000, long_warmup_s=0.5, rss_period_s=0.25)
 FULL = Plan(repeats=3, loop_rows=tuple(LOOPS), loop_steps=10_000, loop_warmup=1000,
             loop_timeout_s=300.0,
             realtime_s=60.0, micro_number=20_000, micro_repeat=7, offline_steps=100_000,
-            long_steps=1_000_000, long_warmup_s=120.0)
+            long_steps=1_000_000, long_warmup_s=120.0, rss_period_s=rig.RSS_PERIOD_S)
 
 
 def say(text: str) -> None:
@@ -99,6 +109,11 @@ class Report:
         self.sections: list[str] = []
         self.failures: list[str] = []
         self.targets: list[tuple[str, str, str, str]] = []  # target, measured, verdict, why
+        self.figures: dict[str, dict[str, float]] = {}  # group -> name -> median (> 0)
+
+    def figure(self, group: str, name: str, value: float) -> None:
+        """A figure that is positive by nature (a rate, a time, a size), for --json."""
+        self.figures.setdefault(group, {})[name] = float(value)
 
     def run(self, title: str, body: Callable[[], str]) -> None:
         say(f'{title} (load average {load()})')
@@ -147,12 +162,14 @@ def loops(plan: Plan, params: Path, work: Path, report: Report) -> str:
         cpu = {k: float(np.median([x.cpu_us_per_step[k] for x in res]))
                for k in res[0].cpu_us_per_step}
         notes = sorted({x.note for x in res if x.note})
+        report.figure('lockstep', f'{name}: steps/s', rate.median)
         rows.append([name, rate.fmt(), f'{rate.median / floor.median:.2f}',
                      us3(list(periods)) if periods is not None else 'n/a',
                      ', '.join(f'{k} {v:,.0f}' for k, v in cpu.items()) or 'n/a',
                      '; '.join(notes)])
     official = CLI_ROW if use_cli else RIG_ROW
     ratio = Spread.of([x.steps_per_s for x in results[official]]).median / floor.median
+    report.figure('lockstep', 'ratio', ratio)
     report.target('lockstep: tether-hil run / bare rclpy ping-pong >= 0.8',
                   f'{ratio:.2f}', ratio >= TARGET_RATIO,
                   'see "Lockstep loop": CPU per step; /clock and the recorder' if
@@ -196,6 +213,8 @@ LOOP_NOTES = """\
 def offline(plan: Plan, params: Path, report: Report) -> str:
     result = micro.offline(params, plan.offline_steps, plan.micro_repeat)
     median = result.steps_per_s.median
+    report.figure('offline', 'steps/s', median)
+    report.figure('offline', 'orbits/min', result.orbits_per_min.median)
     report.target('offline simulate >= 50,000 steps/s (one core)', f'{median:,.0f}',
                   median >= TARGET_OFFLINE,
                   '' if median >= TARGET_OFFLINE else 'see "Offline simulation": profile')
@@ -211,9 +230,12 @@ def offline(plan: Plan, params: Path, report: Report) -> str:
             + table(['function', 'calls', 'own s', 'share', 'cumulative s'], rows))
 
 
-def step_costs(plan: Plan, params: Path) -> str:
+def step_costs(plan: Plan, params: Path, report: Report) -> str:
     costs = micro.step_costs(params, plan.micro_number, plan.micro_repeat)
     written = micro.bag_write(plan.micro_repeat)
+    for name, spread in costs.items():
+        report.figure('step_costs', f'{name} [us]', spread.median)
+    report.figure('step_costs', 'BagWriter.write [us]', written.us_per_message.median)
     rows = [[f'`{name}`', spread.fmt(2)] for name, spread in costs.items()]
     rows.append(['`BagWriter.write` (one state message)', written.us_per_message.fmt(2)])
     return (f'Microseconds per call: {plan.micro_number:,} calls per repeat, '
@@ -242,6 +264,11 @@ def realtime(plan: Plan, params: Path, work: Path, report: Report) -> str:
                          Spread.of([x.late for x in res]).fmt(),
                          Spread.of([x.steps / x.seconds for x in res]).fmt()])
         rate = np.median([x.steps / x.seconds for x in res])
+        label = f'{period * 1e3:g} ms'
+        report.figure('realtime', f'{label}: steps/s', rate)
+        for i, q in enumerate(('p50', 'p99', 'max')):
+            report.figure('realtime', f'{label}: plant publish period {q} [ms]',
+                          np.median([x.source_period_us[i] / 1e3 for x in res]))
         report.target(f'realtime {period * 1e3:g} ms: keeps the rate',
                       f'{rate:,.0f} steps/s of {1 / period:,.0f}', rate >= 0.99 / period,
                       '' if rate >= 0.99 / period else 'see "Real-time period keeping"')
@@ -262,13 +289,13 @@ def realtime(plan: Plan, params: Path, work: Path, report: Report) -> str:
 # --- 5: scale and memory ----------------------------------------------------------------
 
 def long_run(plan: Plan, params: Path, work: Path, report: Report) -> str:
-    assert plan.long_steps is not None
-    timeout = plan.long_steps / 100.0  # 100 steps/s would be a broken rig
+    timeout = max(60.0, plan.long_steps / 100.0)  # 100 steps/s would be a broken rig
     if rig.cli_has_run():
-        res = rig.lockstep_cli(params, work / 'long', plan.long_steps, 0, timeout, True)
+        res = rig.lockstep_cli(params, work / 'long', plan.long_steps, 0, timeout, True,
+                               plan.rss_period_s)
     else:
         res = rig.lockstep_nodes(params, work / 'long', plan.long_steps, 0, True, timeout,
-                                 True)
+                                 True, rss_period_s=plan.rss_period_s)
     rows, worst = [], 0.0
     for name, samples in res.rss.items():
         t = np.array([s[0] for s in samples])
@@ -279,14 +306,18 @@ def long_run(plan: Plan, params: Path, work: Path, report: Report) -> str:
         growth = rss[after][-1] - rss[after][0]
         slope = np.polyfit(t[after] / 3600.0, rss[after] / MB, 1)[0]
         worst = max(worst, growth)
+        report.figure('memory', f'{name}: RSS at end [MB]', rss[-1] / MB)
         rows.append([name, f'{rss[after][0] / MB:.1f}', f'{rss[after][-1] / MB:.1f}',
                      f'{rss.max() / MB:.1f}', f'{growth / MB:+.2f}', f'{slope:+.2f}'])
     report.target('long run: RSS growth after warm-up < 10 MB per process',
                   f'{worst / MB:+.2f} MB (worst)', worst < TARGET_RSS_GROWTH)
     bag_bytes = res.bag_bytes or 0
+    report.figure('memory', 'steps/s', res.steps_per_s)
+    report.figure('memory', 'bag bytes per step', bag_bytes / res.steps)
+    report.figure('memory', 'bag write [kB/s]', bag_bytes / res.wall_s / 1e3)
     return (f'{res.what}, lockstep, {res.steps:,} steps in {res.wall_s / 60:.1f} min '
             f'({res.steps_per_s:,.0f} steps/s; state period p50 / p99 / max '
-            f'{us3(res.period_us or [])} us). VmRSS every {rig.RSS_PERIOD_S:g} s; '
+            f'{us3(res.period_us or [])} us). VmRSS every {plan.rss_period_s:g} s; '
             f'warm-up = the first {plan.long_warmup_s:g} s.\n\n'
             + table(['process', 'RSS after warm-up [MB]', 'RSS at end [MB]', 'max [MB]',
                      'growth after warm-up [MB]', 'slope [MB/h]'], rows)
@@ -309,7 +340,7 @@ def interpreter_ms(code: str, repeat: int) -> Spread:
     return Spread.of(times)
 
 
-def startup(plan: Plan, params: Path, work: Path) -> str:
+def startup(plan: Plan, params: Path, work: Path, report: Report) -> str:
     n = plan.repeats
     res = [rig.startup(params, work / f'startup{r}') for r in range(n)]
     labels = {
@@ -318,7 +349,11 @@ def startup(plan: Plan, params: Path, work: Path) -> str:
         'first_state': 'first state published (its DDS source time)',
         'first_command': 'first command applied (plant: "stopped after 1 steps")',
     }
-    rows = [[text, Spread.of([r[key] for r in res]).fmt()] for key, text in labels.items()]
+    rows = []
+    for key, text in labels.items():
+        spread = Spread.of([r[key] for r in res])
+        report.figure('startup', f'{key} [ms]', spread.median)
+        rows.append([text, spread.fmt()])
     rows += [
         ['in-process `derive()` of the default law',
          micro.derivation_ms(params, plan.micro_repeat).fmt(2)],
@@ -352,9 +387,11 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true',
                         help='small counts, no long run: a smoke test in under a minute')
-    parser.add_argument('--output', type=Path, default=None,
+    parser.add_argument('-o', '--output', type=Path, default=None,
                         help='report file (default: BENCHMARKS.md at the repository root; '
                              'with --quick, a file in the temporary directory)')
+    parser.add_argument('--json', type=Path, default=None,
+                        help='also write the median figures, group -> name -> value, here')
     parser.add_argument('--params-file', type=Path, default=common.DEFAULT_PARAMS,
                         help='the rig configuration (default: config/default.yaml)')
     args = parser.parse_args()
@@ -369,11 +406,10 @@ def main() -> int:
     report = Report()
     report.run('Lockstep loop vs raw rclpy', lambda: loops(plan, params, work, report))
     report.run('Offline simulation speed', lambda: offline(plan, params, report))
-    report.run('Per-step costs', lambda: step_costs(plan, params))
+    report.run('Per-step costs', lambda: step_costs(plan, params, report))
     report.run('Real-time period keeping', lambda: realtime(plan, params, work, report))
-    if plan.long_steps is not None:
-        report.run('Scale and memory', lambda: long_run(plan, params, work, report))
-    report.run('Start-up', lambda: startup(plan, params, work))
+    report.run('Scale and memory', lambda: long_run(plan, params, work, report))
+    report.run('Start-up', lambda: startup(plan, params, work, report))
     targets = table(['target', 'measured (median)', 'verdict', 'where to look'],
                     [list(t) for t in report.targets])
     failures = ''.join(f'* {f}\n' for f in report.failures)
@@ -382,6 +418,10 @@ def main() -> int:
             + '\n'.join(report.sections) + '\n' + FINDINGS.read_text())
     output.write_text(text)
     say(f'wrote {output}')
+    if args.json is not None:
+        args.json.write_text(json.dumps({'mode': 'quick' if args.quick else 'full',
+                                         'failures': report.failures,
+                                         'figures': report.figures}, indent=1))
     if report.failures:
         say(f'{len(report.failures)} benchmark(s) failed; logs kept in {work}')
         return 1
