@@ -1,6 +1,6 @@
 """Run every tether_hil benchmark and write BENCHMARKS.md.
 
-    ./dev python bench/run.py            # full figures into BENCHMARKS.md (~45 min)
+    ./dev python bench/run.py            # full figures into BENCHMARKS.md (~40 min)
     ./dev python bench/run.py --quick    # smoke run (< 1 min) into a temporary file
 
 Each figure is min / median / max over its repeats; nothing is asserted about absolute
@@ -149,10 +149,22 @@ def loops(plan: Plan, params: Path, work: Path, report: Report) -> str:
     names = [n for n in plan.loop_rows if use_cli or n != CLI_ROW]
     args = (params, plan.loop_steps, plan.loop_warmup, plan.loop_timeout_s)
     results: dict[str, list[rig.LoopResult]] = {name: [] for name in names}
+    errors: dict[str, str] = {}  # what-if rows that failed: reported, the others still run
+    official = CLI_ROW if use_cli else RIG_ROW
     for r in range(plan.repeats):  # interleaved, so a change of machine load hits every row
         for i, name in enumerate(names):
+            if name in errors:
+                continue
             say(f'  loop {name}, repeat {r + 1}/{plan.repeats}')
-            results[name].append(LOOPS[name](args[0], work / f'loop{i}_{r}', *args[1:]))
+            try:
+                results[name].append(LOOPS[name](args[0], work / f'loop{i}_{r}', *args[1:]))
+            except BenchError as err:
+                if name in (FLOOR_ROW, official):
+                    raise
+                errors[name] = str(err).splitlines()[0]
+                say(f'  loop {name} failed: {errors[name]}')
+    for name in errors:
+        del results[name]
     floor = Spread.of([x.steps_per_s for x in results[FLOOR_ROW]])
     rows = []
     for name, res in results.items():
@@ -167,7 +179,6 @@ def loops(plan: Plan, params: Path, work: Path, report: Report) -> str:
                      us3(list(periods)) if periods is not None else 'n/a',
                      ', '.join(f'{k} {v:,.0f}' for k, v in cpu.items()) or 'n/a',
                      '; '.join(notes)])
-    official = CLI_ROW if use_cli else RIG_ROW
     ratio = Spread.of([x.steps_per_s for x in results[official]]).median / floor.median
     report.figure('lockstep', 'ratio', ratio)
     report.target('lockstep: tether-hil run / bare rclpy ping-pong >= 0.8',
@@ -185,6 +196,8 @@ def loops(plan: Plan, params: Path, work: Path, report: Report) -> str:
             + table(['loop', 'steps/s (min / **median** / max)', 'ratio to ping-pong',
                      'period p50 / p99 / max [us]', 'CPU per step [us] (median)', 'notes'],
                     rows)
+            + ''.join(f'\n**{name} failed** (row left out): {err}\n'
+                      for name, err in errors.items())
             + '\n' + LOOP_NOTES)
 
 
@@ -200,6 +213,11 @@ LOOP_NOTES = """\
   counts (no recorder) or from the bag's state publish times. **use_sim_time off** is a
   what-if with parameters only: controller and recorder on the wall clock, so no node
   takes `/clock` (the plant still publishes it and the recorder still records it).
+* **EventsExecutor**: a what-if with the same code: each process under
+  `bench/events_node.py`, which puts rclpy's C++ `rclpy.experimental.EventsExecutor` in
+  place of `SingleThreadedExecutor` (floor and rig alike). Without the recorder: its raw
+  subscriptions fail under that executor here (`SystemError: null argument to internal
+  routine` in `spin_once`).
 * period: round trip (ping-pong) or state-to-state publish interval (from the bag).
   CPU per step: user + system time of each process over the timed steps (/proc/PID/stat),
   DDS threads included. In lockstep the loop's processes mostly take turns, so the period
@@ -377,7 +395,7 @@ def header(plan: Plan, quick: bool, started: str, load_start: str) -> str:
              ['mode', 'quick (smoke figures)' if quick else 'full'],
              ['1-minute load average at the start', load_start]]
     return ('# Benchmarks\n\n'
-            'Written by `./dev python bench/run.py` (full, ~45 min; `--quick` for a '
+            'Written by `./dev python bench/run.py` (full, ~40 min; `--quick` for a '
             'smoke run in under a minute). Figures are **min / median / max** over '
             'the repeats given in each section; the median is in bold.\n\n'
             + table(['machine', ''], rows))
