@@ -48,7 +48,7 @@ COMMAND_TOPIC = '/' + messages.COMMAND_TOPIC
 LOG_STAMP = r'\[INFO\] \[(\d+\.\d+)\] \[{node}\]: {text}'
 RSS_PERIOD_S = 5.0
 DRAIN_S = 1.0  # after the plant stops: time for its last diagnostics to arrive
-EVENTS_RUNNER = str(BENCH_DIR / 'events_node.py')
+WHATIF = str(BENCH_DIR / 'whatif.py')
 MODULES = {'recorder': 'tether_hil.recorder', 'controller': 'tether_controller.node',
            'plant': 'tether_sim.node'}
 
@@ -181,17 +181,28 @@ def plant_params(base: Path, work: Path, **plant: object) -> Path:
 
 def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
               bag_dir: Optional[Path], sim_time: bool = True, listeners: int = 0,
-              events: bool = False) -> list[Child]:
+              events: bool = False, profile_dir: Optional[Path] = None, bare: bool = False
+              ) -> list[Child]:
     """Recorder (when ``bag_dir``), controller, plant; in that order, as tether-hil run.
 
     The plant waits for the recorder and the controller, plus ``listeners`` more
-    subscriptions to ``tether/state`` (the monitor's). ``events``: each node under
-    bench/events_node.py (rclpy's EventsExecutor), a what-if.
+    subscriptions to ``tether/state`` (the monitor's). ``events``, ``bare``: each node under
+    bench/whatif.py with ``--events`` (rclpy's EventsExecutor), ``--bare`` (no QoS event
+    handlers), what-ifs. ``profile_dir``: every node
+    under ``python -m cProfile -o profile_dir/NAME.prof`` (written when it exits).
     """
     names = (['recorder'] if bag_dir is not None else []) + ['controller', 'plant']
     plant = ['-p', f'wait_for_subscribers:={len(names) - 1 + listeners}', *plant_extra]
-    runner = [EVENTS_RUNNER] if events else ['-m']
-    return [start(n, runner + [MODULES[n]] + node_args(
+
+    def runner(name: str) -> list[str]:
+        if events or bare:
+            return [WHATIF] + ['--events'] * events + ['--bare'] * bare
+        if profile_dir is not None:
+            return ['-m', 'cProfile', '-o', str(profile_dir / f'{name}.prof'), '-m']
+        return ['-m']
+    if profile_dir is not None:
+        profile_dir.mkdir(parents=True, exist_ok=True)
+    return [start(n, runner(n) + [MODULES[n]] + node_args(
         n, params, bag_dir, plant if n == 'plant' else (), sim_time), log_dir) for n in names]
 
 
@@ -301,13 +312,15 @@ class RssSampler:
 
 
 def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
-             clock: bool, record: bool, events: bool = False) -> LoopResult:
+             clock: bool, record: bool, events: bool = False, bare: bool = False
+             ) -> LoopResult:
     """bench/pingpong.py, optionally with /clock + use_sim_time and the real recorder.
 
-    ``events``: both ends under bench/events_node.py (rclpy's EventsExecutor).
+    ``events``: both ends under bench/whatif.py --events (rclpy's EventsExecutor); ``bare``:
+    no QoS event handlers (pingpong.py --bare).
     """
-    script = ([EVENTS_RUNNER] if events else []) + [str(BENCH_DIR / 'pingpong.py')]
-    flags = ['--clock'] if clock else []
+    script = ([WHATIF, '--events'] if events else []) + [str(BENCH_DIR / 'pingpong.py')]
+    flags = ['--clock'] * clock + ['--bare'] * bare
     children: list[Child] = []
     bag_dir = work / 'bag'
     try:
@@ -330,7 +343,7 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
         stop_rig(children)
     result = json.loads(ping.output().splitlines()[-1])
     what = 'ping-pong' + (' + /clock' if clock else '') + (' + recorder' if record else '') \
-        + (', EventsExecutor' if events else '')
+        + (', EventsExecutor' if events else '') + (', no QoS event handlers' if bare else '')
     out = LoopResult(what, result['steps'] / result['seconds'], result['steps'],
                      result['seconds'], [result['rtt_us'][k] for k in ('p50', 'p99', 'max')],
                      cpu_per_step(before, after, steps))
@@ -342,7 +355,8 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
 
 def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bool,
                    timeout: float, sample_rss: bool = False, sim_time: bool = True,
-                   events: bool = False, rss_period_s: float = RSS_PERIOD_S) -> LoopResult:
+                   events: bool = False, rss_period_s: float = RSS_PERIOD_S,
+                   profile_dir: Optional[Path] = None, bare: bool = False) -> LoopResult:
     """Plant + controller (+ recorder) in lockstep for ``warmup + steps`` steps.
 
     With the recorder, the rate comes from the bag's state publish times; without, from the
@@ -358,7 +372,8 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     children: list[Child] = []
     try:
         children = start_rig(params, work / 'logs', ['-p', f'stop_after_steps:={total}'],
-                             bag_dir, sim_time, listeners=1, events=events)
+                             bag_dir, sim_time, listeners=1, events=events,
+                             profile_dir=profile_dir, bare=bare)
         plant = children[-1]
         pids = {c.name: c.pid for c in children}
         sampler = RssSampler(lambda: pids, rss_period_s)
@@ -385,7 +400,8 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     done = int(last[1]['step']) - int(first[1]['step'])
     cpu = cpu_per_step(before, after, done)
     what = 'plant + controller' + (' + recorder' if record else '') + \
-        ('' if sim_time else ', use_sim_time off') + (', EventsExecutor' if events else '')
+        ('' if sim_time else ', use_sim_time off') + (', EventsExecutor' if events else '') \
+        + (', no QoS event handlers' if bare else '')
     if bag_dir is None:
         wall = last[0] - first[0]
         if done <= 0 or wall <= 0.0:

@@ -81,6 +81,12 @@ LOOPS: dict[str, Callable[..., rig.LoopResult]] = {  # (params, work, steps, war
                                                                   record=False, events=True),
     'plant + controller, EventsExecutor': lambda *a: rig.lockstep_nodes(
         *a[:4], False, a[4], events=True),
+    'ping-pong, no QoS event handlers': lambda *a: rig.pingpong(*a, clock=False, record=False,
+                                                                bare=True),
+    'plant + controller, no QoS event handlers': lambda *a: rig.lockstep_nodes(
+        *a[:4], False, a[4], bare=True),
+    'plant + controller + recorder, no QoS event handlers': lambda *a: rig.lockstep_nodes(
+        *a[:4], True, a[4], bare=True),
     CLI_ROW: lambda *a: rig.lockstep_cli(*a),
 }
 
@@ -214,10 +220,15 @@ LOOP_NOTES = """\
   what-if with parameters only: controller and recorder on the wall clock, so no node
   takes `/clock` (the plant still publishes it and the recorder still records it).
 * **EventsExecutor**: a what-if with the same code: each process under
-  `bench/events_node.py`, which puts rclpy's C++ `rclpy.experimental.EventsExecutor` in
+  `bench/whatif.py --events`, which puts rclpy's C++ `rclpy.experimental.EventsExecutor` in
   place of `SingleThreadedExecutor` (floor and rig alike). Without the recorder: its raw
   subscriptions fail under that executor here (`SystemError: null argument to internal
   routine` in `spin_once`).
+* **no QoS event handlers**: a what-if with the same code: `bench/whatif.py --bare`
+  (`pingpong.py --bare`) creates every publisher and subscription with
+  `event_callbacks=...EventCallbacks(use_default_callbacks=False)`, so rclpy adds no
+  incompatible-QoS/-type handlers, each a waitable that SingleThreadedExecutor walks on
+  every wait.
 * period: round trip (ping-pong) or state-to-state publish interval (from the bag).
   CPU per step: user + system time of each process over the timed steps (/proc/PID/stat),
   DDS threads included. In lockstep the loop's processes mostly take turns, so the period
