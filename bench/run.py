@@ -399,10 +399,10 @@ def startup(plan: Plan, params: Path, work: Path, report: Report) -> str:
 
 # --- the document -----------------------------------------------------------------------
 
-def header(plan: Plan, quick: bool, started: str, load_start: str) -> str:
+def header(plan: Plan, quick: bool, started: str, commit: str, load_start: str) -> str:
     facts = common.machine()
     rows = [[k, v] for k, v in facts.items()]
-    rows += [['date (UTC)', started], ['git commit', common.git_commit()],
+    rows += [['date (UTC)', started], ['git commit (at the start)', commit],
              ['mode', 'quick (smoke figures)' if quick else 'full'],
              ['1-minute load average at the start', load_start]]
     return ('# Benchmarks\n\n'
@@ -429,7 +429,7 @@ def main() -> int:
                              if args.quick else REPO / 'BENCHMARKS.md')
     params = args.params_file.resolve()
     started = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M')
-    load_start = load()
+    load_start, commit = load(), common.git_commit()
     work = Path(tempfile.mkdtemp(prefix='tether_bench_'))
     say(f'{"quick" if args.quick else "full"} run, work folder {work}, report {output}')
     report = Report()
@@ -442,7 +442,7 @@ def main() -> int:
     targets = table(['target', 'measured (median)', 'verdict', 'where to look'],
                     [list(t) for t in report.targets])
     failures = ''.join(f'* {f}\n' for f in report.failures)
-    text = (header(plan, args.quick, started, load_start) + '\n## Targets\n\n' + targets
+    text = (header(plan, args.quick, started, commit, load_start) + '\n## Targets\n\n' + targets
             + (f'\n**Benchmarks that failed:**\n\n{failures}' if failures else '') + '\n'
             + '\n'.join(report.sections) + '\n' + FINDINGS.read_text())
     output.write_text(text)
