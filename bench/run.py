@@ -1,6 +1,6 @@
 """Run every tether_hil benchmark and write BENCHMARKS.md.
 
-    ./dev python bench/run.py            # full figures into BENCHMARKS.md (~40 min)
+    ./dev python bench/run.py            # full figures into BENCHMARKS.md (~45 min)
     ./dev python bench/run.py --quick    # smoke run (< 1 min) into a temporary file
 
 Each figure is min / median / max over its repeats; nothing is asserted about absolute
@@ -406,7 +406,7 @@ def header(plan: Plan, quick: bool, started: str, commit: str, load_start: str) 
              ['mode', 'quick (smoke figures)' if quick else 'full'],
              ['1-minute load average at the start', load_start]]
     return ('# Benchmarks\n\n'
-            'Written by `./dev python bench/run.py` (full, ~40 min; `--quick` for a '
+            'Written by `./dev python bench/run.py` (full, ~45 min; `--quick` for a '
             'smoke run in under a minute). Figures are **min / median / max** over '
             'the repeats given in each section; the median is in bold.\n\n'
             + table(['machine', ''], rows))
