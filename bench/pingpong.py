@@ -26,7 +26,6 @@ import time
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -46,39 +45,24 @@ def state_template() -> JointState:
     return messages.state_to_msg((0.17, 0.0, 0.0, 0.0, 20_000.0, 0.0), 0, -40.0)
 
 
-def event_options(bare: bool) -> dict:
-    """``create_publisher``/``create_subscription`` keywords: with ``bare``, no QoS event
-    handlers (rclpy adds incompatible-QoS and -type handlers by default, each a waitable in
-    every wait set)."""
-    if not bare:
-        return {}
-    return {'publisher': {'event_callbacks': PublisherEventCallbacks(
-                use_default_callbacks=False)},
-            'subscription': {'event_callbacks': SubscriptionEventCallbacks(
-                use_default_callbacks=False)}}
-
-
 def set_stamp(msg: JointState, k: int) -> None:
     msg.header.stamp.sec = k // messages.NS_PER_S
     msg.header.stamp.nanosec = k % messages.NS_PER_S
 
 
-def run_pong(lifetime: float, clock: bool, bare: bool) -> int:
+def run_pong(lifetime: float, clock: bool) -> int:
     context = Context()
     rclpy.init(context=context)
     node = Node('bench_pong', context=context,
                 parameter_overrides=[Parameter('use_sim_time', value=clock)])
     reply = messages.command_to_msg(-40.0, 0)
-    events = event_options(bare)
-    pub = node.create_publisher(JointState, PONG_TOPIC, messages.rig_qos(),
-                                **events.get('publisher', {}))
+    pub = node.create_publisher(JointState, PONG_TOPIC, messages.rig_qos())
 
     def answer(msg: JointState) -> None:
         reply.header.stamp = msg.header.stamp
         pub.publish(reply)
 
-    node.create_subscription(JointState, PING_TOPIC, answer, messages.rig_qos(publisher=False),
-                             **events.get('subscription', {}))
+    node.create_subscription(JointState, PING_TOPIC, answer, messages.rig_qos(publisher=False))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     deadline = time.monotonic() + lifetime
@@ -95,21 +79,16 @@ def run_pong(lifetime: float, clock: bool, bare: bool) -> int:
 
 
 class Ping:
-    def __init__(self, node: Node, steps: int, warmup: int, clock: bool, bare: bool
-                 ) -> None:
-        events = event_options(bare)
+    def __init__(self, node: Node, steps: int, warmup: int, clock: bool) -> None:
         self.total = warmup + steps
         self.warmup = warmup
         self.msg = state_template()
         self.clock_msg = Clock()
-        self.pub = node.create_publisher(JointState, PING_TOPIC, messages.rig_qos(),
-                                         **events.get('publisher', {}))
-        self.clock_pub = node.create_publisher(Clock, messages.CLOCK_TOPIC, messages.rig_qos(),
-                                               **events.get('publisher', {})) \
-            if clock else None
+        self.pub = node.create_publisher(JointState, PING_TOPIC, messages.rig_qos())
+        self.clock_pub = node.create_publisher(Clock, messages.CLOCK_TOPIC,
+                                               messages.rig_qos()) if clock else None
         node.create_subscription(JointState, PONG_TOPIC, self.on_pong,
-                                 messages.rig_qos(publisher=False),
-                                 **events.get('subscription', {}))
+                                 messages.rig_qos(publisher=False))
         self.k = 0
         self.resends = 0
         self.sent_at = 0.0
@@ -149,12 +128,11 @@ class Ping:
             self.send()
 
 
-def run_ping(steps: int, warmup: int, timeout: float, clock: bool, subscribers: int,
-             bare: bool) -> int:
+def run_ping(steps: int, warmup: int, timeout: float, clock: bool, subscribers: int) -> int:
     context = Context()
     rclpy.init(context=context)
     node = Node('bench_ping', context=context)
-    ping = Ping(node, steps, warmup, clock, bare)
+    ping = Ping(node, steps, warmup, clock)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
@@ -194,20 +172,17 @@ def main() -> int:
     p = sub.add_parser('pong', help='answer every ping')
     p.add_argument('--lifetime', type=float, required=True, help='exit after this many s')
     p.add_argument('--clock', action='store_true', help='run with use_sim_time')
-    p.add_argument('--bare', action='store_true', help='no QoS event handlers')
     p = sub.add_parser('ping', help='send pings, time the round trips, print JSON')
     p.add_argument('--steps', type=int, required=True, help='timed round trips')
     p.add_argument('--warmup', type=int, required=True, help='untimed round trips first')
     p.add_argument('--timeout', type=float, required=True, help='give up after this many s')
     p.add_argument('--clock', action='store_true', help='publish /clock before each ping')
-    p.add_argument('--bare', action='store_true', help='no QoS event handlers')
     p.add_argument('--subscribers', type=int, default=1,
                    help='start once this many subscriptions match tether/state')
     args = parser.parse_args()
     if args.role == 'pong':
-        return run_pong(args.lifetime, args.clock, args.bare)
-    return run_ping(args.steps, args.warmup, args.timeout, args.clock, args.subscribers,
-                    args.bare)
+        return run_pong(args.lifetime, args.clock)
+    return run_ping(args.steps, args.warmup, args.timeout, args.clock, args.subscribers)
 
 
 if __name__ == '__main__':

@@ -316,11 +316,12 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
              ) -> LoopResult:
     """bench/pingpong.py, optionally with /clock + use_sim_time and the real recorder.
 
-    ``events``: both ends under bench/whatif.py --events (rclpy's EventsExecutor); ``bare``:
-    no QoS event handlers (pingpong.py --bare).
+    ``events``, ``bare``: both ends under bench/whatif.py with ``--events`` (rclpy's
+    EventsExecutor), ``--bare`` (no QoS event handlers).
     """
-    script = ([WHATIF, '--events'] if events else []) + [str(BENCH_DIR / 'pingpong.py')]
-    flags = ['--clock'] * clock + ['--bare'] * bare
+    what_if = ['--events'] * events + ['--bare'] * bare
+    script = ([WHATIF, *what_if] if what_if else []) + [str(BENCH_DIR / 'pingpong.py')]
+    flags = ['--clock'] if clock else []
     children: list[Child] = []
     bag_dir = work / 'bag'
     try:

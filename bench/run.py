@@ -225,7 +225,7 @@ LOOP_NOTES = """\
   subscriptions fail under that executor here (`SystemError: null argument to internal
   routine` in `spin_once`).
 * **no QoS event handlers**: a what-if with the same code: `bench/whatif.py --bare`
-  (`pingpong.py --bare`) creates every publisher and subscription with
+  creates every publisher and subscription (ping-pong and nodes alike) with
   `event_callbacks=...EventCallbacks(use_default_callbacks=False)`, so rclpy adds no
   incompatible-QoS/-type handlers, each a waitable that SingleThreadedExecutor walks on
   every wait.
