@@ -8,7 +8,7 @@ the receive callback; no physics, no conversion. ``--clock`` adds what the rig a
 wire: ping publishes ``/clock`` before each state and pong runs with ``use_sim_time``.
 On the rig's topics the real recorder can listen in (``--subscribers 2`` waits for it).
 
-    python bench/pingpong.py pong --lifetime 120 [--clock]
+    python bench/pingpong.py pong --lifetime 120 [--clock]  # exits when ping has left
     python bench/pingpong.py ping --steps 20000 --warmup 500 --timeout 120 [--clock]
 
 ``ping`` prints ``warm`` when the warm-up is done, then one JSON line: steps, seconds,
@@ -26,7 +26,7 @@ import time
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -39,6 +39,7 @@ PONG_TOPIC = messages.COMMAND_TOPIC
 RESEND_AFTER_S = 0.075  # the plant's lockstep re-send interval
 MATCH_TIMEOUT_S = 30.0
 SPIN_TIMEOUT_S = 0.05
+PING_CHECK_S = 0.2  # pong: how often it looks whether ping is still there
 
 
 def state_template() -> JointState:
@@ -66,10 +67,18 @@ def run_pong(lifetime: float, clock: bool) -> int:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     deadline = time.monotonic() + lifetime
+    next_check, ping_seen = 0.0, False
     try:
         while context.ok() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-    except KeyboardInterrupt:
+            now = time.monotonic()
+            if now >= next_check:  # leave once ping has come and gone: no SIGINT needed
+                next_check = now + PING_CHECK_S
+                present = node.count_publishers(PING_TOPIC) > 0
+                if ping_seen and not present:
+                    break
+                ping_seen = ping_seen or present
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         executor.shutdown()

@@ -47,6 +47,7 @@ STATE_TOPIC = '/' + messages.STATE_TOPIC
 COMMAND_TOPIC = '/' + messages.COMMAND_TOPIC
 LOG_STAMP = r'\[INFO\] \[(\d+\.\d+)\] \[{node}\]: {text}'
 RSS_PERIOD_S = 5.0
+PONG_EXIT_S = 5.0  # for pong to notice that ping has left (a SIGINT after that)
 DRAIN_S = 1.0  # after the plant stops: time for its last diagnostics to arrive
 WHATIF = str(BENCH_DIR / 'whatif.py')
 MODULES = {'recorder': 'tether_hil.recorder', 'controller': 'tether_controller.node',
@@ -328,9 +329,9 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
         if record:
             children.append(start('recorder', ['-m', MODULES['recorder']] + node_args(
                 'recorder', params, bag_dir, sim_time=clock), work / 'logs'))
-        children.append(start('pong', [*script, 'pong', '--lifetime',
-                                       str(STARTUP_TIMEOUT_S + timeout)] + flags,
-                              work / 'logs'))
+        pong = start('pong', [*script, 'pong', '--lifetime', str(STARTUP_TIMEOUT_S + timeout)]
+                     + flags, work / 'logs')
+        children.append(pong)
         ping = start('ping', [*script, 'ping', '--steps', str(steps), '--warmup', str(warmup),
                               '--timeout', str(timeout), '--subscribers', str(1 + record)]
                      + flags, work / 'logs')
@@ -340,6 +341,9 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
         before = cpu_of(children)
         wait_children(lambda: not ping.running(), timeout, f'{steps} round trips', children)
         after = cpu_of(children)
+        deadline = time.monotonic() + PONG_EXIT_S  # pong leaves by itself once ping has gone
+        while pong.running() and time.monotonic() < deadline:
+            time.sleep(POLL_S)
     finally:
         stop_rig(children)
     result = json.loads(ping.output().splitlines()[-1])
