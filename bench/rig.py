@@ -47,7 +47,9 @@ STATE_TOPIC = '/' + messages.STATE_TOPIC
 COMMAND_TOPIC = '/' + messages.COMMAND_TOPIC
 LOG_STAMP = r'\[INFO\] \[(\d+\.\d+)\] \[{node}\]: {text}'
 RSS_PERIOD_S = 5.0
+PONG_EXIT_S = 5.0  # for pong to notice that ping has left (a SIGINT after that)
 DRAIN_S = 1.0  # after the plant stops: time for its last diagnostics to arrive
+WHATIF = str(BENCH_DIR / 'whatif.py')
 MODULES = {'recorder': 'tether_hil.recorder', 'controller': 'tether_controller.node',
            'plant': 'tether_sim.node'}
 
@@ -179,18 +181,30 @@ def plant_params(base: Path, work: Path, **plant: object) -> Path:
 
 
 def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
-              bag_dir: Optional[Path], sim_time: bool = True, listeners: int = 0
+              bag_dir: Optional[Path], sim_time: bool = True, listeners: int = 0,
+              events: bool = False, profile_dir: Optional[Path] = None, bare: bool = False
               ) -> list[Child]:
     """Recorder (when ``bag_dir``), controller, plant; in that order, as tether-hil run.
 
     The plant waits for the recorder and the controller, plus ``listeners`` more
-    subscriptions to ``tether/state`` (the monitor's).
+    subscriptions to ``tether/state`` (the monitor's). ``events``, ``bare``: each node under
+    bench/whatif.py with ``--events`` (rclpy's EventsExecutor), ``--bare`` (no QoS event
+    handlers), what-ifs. ``profile_dir``: every node
+    under ``python -m cProfile -o profile_dir/NAME.prof`` (written when it exits).
     """
     names = (['recorder'] if bag_dir is not None else []) + ['controller', 'plant']
     plant = ['-p', f'wait_for_subscribers:={len(names) - 1 + listeners}', *plant_extra]
-    return [start(n, ['-m', MODULES[n]] + node_args(n, params, bag_dir,
-                                                    plant if n == 'plant' else (), sim_time),
-                  log_dir) for n in names]
+
+    def runner(name: str) -> list[str]:
+        if events or bare:
+            return [WHATIF] + ['--events'] * events + ['--bare'] * bare
+        if profile_dir is not None:
+            return ['-m', 'cProfile', '-o', str(profile_dir / f'{name}.prof'), '-m']
+        return ['-m']
+    if profile_dir is not None:
+        profile_dir.mkdir(parents=True, exist_ok=True)
+    return [start(n, runner(n) + [MODULES[n]] + node_args(
+        n, params, bag_dir, plant if n == 'plant' else (), sim_time), log_dir) for n in names]
 
 
 def stop_rig(children: Sequence[Child]) -> None:
@@ -277,10 +291,12 @@ def rate_from_states(times_ns: np.ndarray, warmup: int, steps: int
 
 
 class RssSampler:
-    """VmRSS of named processes every ``RSS_PERIOD_S``; ``pids()`` is asked each time."""
+    """VmRSS of named processes every ``period_s``; ``pids()`` is asked each time."""
 
-    def __init__(self, pids: Callable[[], dict[str, int]]) -> None:
+    def __init__(self, pids: Callable[[], dict[str, int]], period_s: float = RSS_PERIOD_S
+                 ) -> None:
         self._pids = pids
+        self._period_s = period_s
         self._t0 = time.monotonic()
         self._next = self._t0
         self.samples: dict[str, list[tuple[float, int]]] = {}
@@ -289,7 +305,7 @@ class RssSampler:
         now = time.monotonic()
         if now < self._next:
             return
-        self._next = now + RSS_PERIOD_S
+        self._next = now + self._period_s
         for name, pid in self._pids().items():
             rss = rss_bytes(pid)
             if rss is not None:
@@ -297,9 +313,15 @@ class RssSampler:
 
 
 def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
-             clock: bool, record: bool) -> LoopResult:
-    """bench/pingpong.py, optionally with /clock + use_sim_time and the real recorder."""
-    script = str(BENCH_DIR / 'pingpong.py')
+             clock: bool, record: bool, events: bool = False, bare: bool = False
+             ) -> LoopResult:
+    """bench/pingpong.py, optionally with /clock + use_sim_time and the real recorder.
+
+    ``events``, ``bare``: both ends under bench/whatif.py with ``--events`` (rclpy's
+    EventsExecutor), ``--bare`` (no QoS event handlers).
+    """
+    what_if = ['--events'] * events + ['--bare'] * bare
+    script = ([WHATIF, *what_if] if what_if else []) + [str(BENCH_DIR / 'pingpong.py')]
     flags = ['--clock'] if clock else []
     children: list[Child] = []
     bag_dir = work / 'bag'
@@ -307,10 +329,10 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
         if record:
             children.append(start('recorder', ['-m', MODULES['recorder']] + node_args(
                 'recorder', params, bag_dir, sim_time=clock), work / 'logs'))
-        children.append(start('pong', [script, 'pong', '--lifetime',
-                                       str(STARTUP_TIMEOUT_S + timeout)] + flags,
-                              work / 'logs'))
-        ping = start('ping', [script, 'ping', '--steps', str(steps), '--warmup', str(warmup),
+        pong = start('pong', [*script, 'pong', '--lifetime', str(STARTUP_TIMEOUT_S + timeout)]
+                     + flags, work / 'logs')
+        children.append(pong)
+        ping = start('ping', [*script, 'ping', '--steps', str(steps), '--warmup', str(warmup),
                               '--timeout', str(timeout), '--subscribers', str(1 + record)]
                      + flags, work / 'logs')
         children.append(ping)
@@ -319,10 +341,14 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
         before = cpu_of(children)
         wait_children(lambda: not ping.running(), timeout, f'{steps} round trips', children)
         after = cpu_of(children)
+        deadline = time.monotonic() + PONG_EXIT_S  # pong leaves by itself once ping has gone
+        while pong.running() and time.monotonic() < deadline:
+            time.sleep(POLL_S)
     finally:
         stop_rig(children)
     result = json.loads(ping.output().splitlines()[-1])
-    what = 'ping-pong' + (' + /clock' if clock else '') + (' + recorder' if record else '')
+    what = 'ping-pong' + (' + /clock' if clock else '') + (' + recorder' if record else '') \
+        + (', EventsExecutor' if events else '') + (', no QoS event handlers' if bare else '')
     out = LoopResult(what, result['steps'] / result['seconds'], result['steps'],
                      result['seconds'], [result['rtt_us'][k] for k in ('p50', 'p99', 'max')],
                      cpu_per_step(before, after, steps))
@@ -333,8 +359,9 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
 
 
 def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bool,
-                   timeout: float, sample_rss: bool = False, sim_time: bool = True
-                   ) -> LoopResult:
+                   timeout: float, sample_rss: bool = False, sim_time: bool = True,
+                   events: bool = False, rss_period_s: float = RSS_PERIOD_S,
+                   profile_dir: Optional[Path] = None, bare: bool = False) -> LoopResult:
     """Plant + controller (+ recorder) in lockstep for ``warmup + steps`` steps.
 
     With the recorder, the rate comes from the bag's state publish times; without, from the
@@ -350,10 +377,11 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     children: list[Child] = []
     try:
         children = start_rig(params, work / 'logs', ['-p', f'stop_after_steps:={total}'],
-                             bag_dir, sim_time, listeners=1)
+                             bag_dir, sim_time, listeners=1, events=events,
+                             profile_dir=profile_dir, bare=bare)
         plant = children[-1]
         pids = {c.name: c.pid for c in children}
-        sampler = RssSampler(lambda: pids)
+        sampler = RssSampler(lambda: pids, rss_period_s)
         idle = sampler if sample_rss else (lambda: None)
         monitor.spin_until(lambda: bool(states.stamps), STARTUP_TIMEOUT_S, 'state 0',
                            children, idle)
@@ -377,7 +405,8 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     done = int(last[1]['step']) - int(first[1]['step'])
     cpu = cpu_per_step(before, after, done)
     what = 'plant + controller' + (' + recorder' if record else '') + \
-        ('' if sim_time else ', use_sim_time off')
+        ('' if sim_time else ', use_sim_time off') + (', EventsExecutor' if events else '') \
+        + (', no QoS event handlers' if bare else '')
     if bag_dir is None:
         wall = last[0] - first[0]
         if done <= 0 or wall <= 0.0:
@@ -390,7 +419,7 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
 
 
 def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: float,
-                 sample_rss: bool = False) -> LoopResult:
+                 sample_rss: bool = False, rss_period_s: float = RSS_PERIOD_S) -> LoopResult:
     """``tether-hil run`` in lockstep for ``warmup + steps`` steps; the rate from its bag.
 
     Its exit status 1 (the run finished, a replay check failed) still gives a valid
@@ -413,7 +442,7 @@ def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: flo
                 continue
             out.update({names[a]: pid for a in argv if a in names})
         return out
-    sampler = RssSampler(pids)
+    sampler = RssSampler(pids, rss_period_s)
     try:
         wait_children(lambda: cli.exited() is not None, STARTUP_TIMEOUT_S + timeout,
                       'tether-hil run to finish', [],
