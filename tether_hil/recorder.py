@@ -55,7 +55,11 @@ REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
 PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock
 PARAMETER_WAIT_S = 5.0  # [s] wall clock: subscribe to the states without parameters after it
 REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by then is resent
-SUBSCRIPTION_DEPTH = 1000  # keep-last depth of the recording subscriptions
+# Keep-last depth of the recording subscriptions: how far the recorder may fall behind the
+# loop (a chunk compressed, a busy machine) before the oldest unread message is dropped.
+# With 1,000 a 10^6-step lockstep run lost 1,210 states in 121 bursts; the memory is only
+# taken while behind (~300 bytes a message).
+SUBSCRIPTION_DEPTH = 100_000
 EXIT_CONFIG = 2
 
 

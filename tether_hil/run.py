@@ -3,7 +3,8 @@
 The run is checked before anything starts (the same loaders as the nodes), then the three
 nodes start with one params file on an isolated ROS domain: the recorder, the controller,
 then the plant, which holds its first state until both have subscribed and exits after the
-requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag.
+requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag,
+once the bag has stopped growing (it has written what it received).
 If a node dies, hangs or the user presses Ctrl-C, the others are stopped the same way and
 the run says which node failed and why. A hung controller shows as the plant's lockstep
 fail-safe (a state unanswered for ``lockstep_timeout``, which the plant logs); a hung
@@ -28,6 +29,8 @@ NODES = (  # name, module; started in this order, stopped in reverse
     ('plant', 'tether_sim.node'),
 )
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
+DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
+DRAIN_MAX_S = 60.0
 STALL_S = 30.0  # no new bag bytes for this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
 POLL_S = 0.2
@@ -80,6 +83,16 @@ def node_args(name: str, params_file: Path, bag_dir: Path, steps: int, mode: Opt
 
 def bag_bytes(bag_dir: Path) -> int:
     return sum(p.stat().st_size for p in bag_dir.glob('*.mcap')) if bag_dir.is_dir() else 0
+
+
+def drain(bag_dir: Path) -> None:
+    """Wait until the recorder has written what it has received: the bag stops growing for
+    ``DRAIN_QUIET_S`` (it flushes every 0.5 s), at most ``DRAIN_MAX_S``."""
+    size, since, start = bag_bytes(bag_dir), time.monotonic(), time.monotonic()
+    while time.monotonic() - since < DRAIN_QUIET_S and time.monotonic() - start < DRAIN_MAX_S:
+        time.sleep(POLL_S)
+        if bag_bytes(bag_dir) != size:
+            size, since = bag_bytes(bag_dir), time.monotonic()
 
 
 def stop(procs: Sequence[Proc]) -> dict:
@@ -151,7 +164,10 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
     except KeyboardInterrupt:
         reason = 'interrupted (Ctrl-C)'
     finally:
-        codes = stop(list(reversed(procs)))
+        codes = stop(list(reversed(procs[1:])))  # plant, controller: nothing new to record
+        if procs:
+            drain(bag_dir)  # before the recorder's SIGINT, which drops what it has not read
+        codes |= stop(procs[:1])
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
 
 
