@@ -3,7 +3,8 @@
     ros2 launch tether_hil tether_hil.launch.py params_file:=/path/to/params.yaml
 
 The same three processes that ``tether-hil run`` starts; the controller and the recorder run
-on the plant's simulation clock (/clock).
+on the plant's simulation clock (/clock), and the plant holds its first state until both
+have subscribed (the recorder subscribes once it has the other nodes' parameters).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
@@ -25,7 +26,8 @@ def generate_launch_description():
         DeclareLaunchArgument('bag_path', default_value='tether_hil_bag',
                               description='folder of the rosbag2 MCAP bag to write'),
         Node(package='tether_hil', executable='plant', name='tether_plant',
-             parameters=[params_file], output='screen'),
+             parameters=[params_file, {'wait_for_subscribers': 2}],  # controller, recorder
+             output='screen'),
         Node(package='tether_hil', executable='controller', name='tether_controller',
              parameters=[params_file, sim_time], output='screen'),
         Node(package='tether_hil', executable='recorder', name='tether_recorder',
