@@ -6,9 +6,12 @@ then the plant, which holds its first state until both have subscribed and exits
 requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag,
 once the bag has stopped growing (it has written what it received).
 If a node dies, hangs or the user presses Ctrl-C, the others are stopped the same way and
-the run says which node failed and why. A hung controller shows as the plant's lockstep
-fail-safe (a state unanswered for ``lockstep_timeout``, which the plant logs); a hung
-recorder, or a loop that stands still, as a bag that stops growing for ``STALL_S``.
+the run says which node failed and why. A node stopped by a signal (SIGSTOP, Ctrl-Z in
+its terminal, a debugger) shows in /proc; a controller that runs but does not answer, as
+the plant's lockstep fail-safe (a state unanswered for ``lockstep_timeout``, which the
+plant logs); a hung recorder, or a loop that stands still, as a bag that stops growing for
+``STALL_S`` (a plant that deadlocks while the controller still publishes its diagnostics
+is caught only by the overall deadline).
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
 DRAIN_MAX_S = 60.0
 STALL_S = 30.0  # no new bag bytes for this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
+STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a tracer
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
 MIN_LOCKSTEP_RATE = 200.0  # [steps/s] for the deadline; measured rates are ~1,000-2,000
@@ -83,6 +87,14 @@ def node_args(name: str, params_file: Path, bag_dir: Path, steps: int, mode: Opt
 
 def bag_bytes(bag_dir: Path) -> int:
     return sum(p.stat().st_size for p in bag_dir.glob('*.mcap')) if bag_dir.is_dir() else 0
+
+
+def process_state(pid: int) -> str:
+    """The state letter of /proc/PID/stat (R, S, D, T, t, Z, ...); '' if unreadable."""
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ''
 
 
 def drain(bag_dir: Path) -> None:
@@ -142,6 +154,12 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
             if died:
                 p = died[0]
                 reason = f'{p.name} exited early with status {p.popen.returncode}:\n{p.tail()}'
+                break
+            frozen = [p for p in procs if process_state(p.popen.pid) in STOPPED_STATES]
+            if frozen:
+                p = frozen[0]
+                reason = (f'{p.name} is stopped (SIGSTOP, Ctrl-Z or a debugger): the loop '
+                          f'cannot go on.\n{p.name} log:\n{p.tail(3)}')
                 break
             controller = procs[1]
             if UNANSWERED_MARK in plant.tail():

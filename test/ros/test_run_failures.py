@@ -68,28 +68,24 @@ def finish(run: subprocess.Popen) -> tuple[int, str]:
     return run.returncode, out + err
 
 
-@pytest.mark.parametrize('fault, says', [
-    ('kill controller', 'controller exited early with status -9'),
-    ('stop controller', 'controller does not answer'),
-    ('ctrl-c', 'interrupted (Ctrl-C)'),
-])
-def test_the_run_stops_says_why_and_leaves_a_bag(tmp_path, fault, says):
+@pytest.mark.parametrize('fault, node, says', [
+    (signal.SIGKILL, 'tether_controller.node', 'controller exited early with status -9'),
+    (signal.SIGSTOP, 'tether_controller.node', 'controller is stopped'),
+    (signal.SIGSTOP, 'tether_sim.node', 'plant is stopped'),
+    (signal.SIGINT, None, 'interrupted (Ctrl-C)'),
+], ids=['kill controller', 'stop controller', 'stop plant', 'ctrl-c'])
+def test_the_run_stops_says_why_and_leaves_a_bag(tmp_path, fault, node, says):
     bag_dir = tmp_path / 'run'
     run = start_run(bag_dir)
     nodes = wait_running(run, bag_dir)
-    controller = nodes['tether_controller.node']
-    if fault == 'kill controller':
-        os.kill(controller, signal.SIGKILL)
-    elif fault == 'stop controller':
-        os.kill(controller, signal.SIGSTOP)
-    else:
-        run.send_signal(signal.SIGINT)
+    target = run.pid if node is None else nodes[node]
+    os.kill(target, fault)
     try:
         code, output = finish(run)
     finally:
-        if fault == 'stop controller':  # the run SIGINTs, then SIGKILLs it: make sure
+        if fault == signal.SIGSTOP:  # the run SIGINTs, then SIGKILLs it: make sure
             try:
-                os.kill(controller, signal.SIGKILL)
+                os.kill(target, signal.SIGKILL)
             except ProcessLookupError:
                 pass
     assert code == 3, output
