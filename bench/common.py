@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import platform
-import signal
 import subprocess
 import sys
 import time
@@ -89,14 +88,7 @@ class Child:
 
     def stop(self) -> Optional[int]:
         """SIGINT, then SIGKILL after ``STOP_GRACE_S``; the exit status."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout=STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(timeout=STOP_GRACE_S)
-        return self.popen.returncode
+        return rosenv.stop_process(self.popen, STOP_GRACE_S)
 
 
 def start(name: str, args: Sequence[str], log_dir: Path) -> Child:

@@ -7,7 +7,6 @@ other: localhost, a ROS_DOMAIN_ID reserved for this session, logs in a temporary
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -66,14 +65,7 @@ class NodeProcess:
 
     def stop(self) -> Optional[int]:
         """SIGINT, then SIGKILL after ``STOP_GRACE_S``; the exit status."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout=STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(timeout=STOP_GRACE_S)
-        return self.popen.returncode
+        return rosenv.stop_process(self.popen, STOP_GRACE_S)
 
 
 @pytest.fixture

@@ -20,6 +20,8 @@ import atexit
 import contextlib
 import os
 import shutil
+import signal
+import subprocess
 import tempfile
 from typing import Mapping, Optional
 
@@ -64,3 +66,16 @@ def isolated_env(base: Mapping[str, str] = os.environ) -> dict[str, str]:
 
 
 __all__ = ['isolated_env', 'session_domain_id', 'session_log_dir', 'BOOTSTRAP_FLAG']
+
+
+def stop_process(popen: subprocess.Popen, grace_s: float) -> Optional[int]:
+    """End a node process we started: SIGINT (a clean ROS shutdown, as Ctrl-C), then
+    SIGKILL if it is still running after ``grace_s`` [s]; its exit status."""
+    if popen.poll() is None:
+        popen.send_signal(signal.SIGINT)
+        try:
+            popen.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            popen.kill()
+            popen.wait(timeout=grace_s)
+    return popen.returncode

@@ -16,7 +16,6 @@ is caught only by the overall deadline).
 from __future__ import annotations
 
 import datetime
-import signal
 import subprocess
 import sys
 import time
@@ -109,15 +108,7 @@ def drain(bag_dir: Path) -> None:
 
 def stop(procs: Sequence[Proc]) -> dict:
     """SIGINT each process still running (in the given order), then SIGKILL after a deadline."""
-    for p in procs:
-        if p.popen.poll() is None:
-            p.popen.send_signal(signal.SIGINT)
-            try:
-                p.popen.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                p.popen.kill()
-                p.popen.wait(STOP_TIMEOUT_S)
-    return {p.name: p.popen.returncode for p in procs}
+    return {p.name: rosenv.stop_process(p.popen, STOP_TIMEOUT_S) for p in procs}
 
 
 def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float,
