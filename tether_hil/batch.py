@@ -22,9 +22,9 @@ import numpy as np
 
 from tether_controller.law import LawBank, remainder_array
 from tether_hil.simulate import Progress
-from tether_sim.integrator import substeps_for
+from tether_sim.integrator import rk4_hold, substeps_for
 from tether_sim.model import (LENGTH, OMEGA_PHI, PHI, PHI_LIMIT, STATE_NAMES, THETA,
-                              check_state, rhs)
+                              check_state)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
@@ -45,8 +45,6 @@ class Batch:
     tension_min: np.ndarray  # (n,) smallest applied -T [N]
     tension_max: np.ndarray  # (n,) largest applied -T [N]
     clamped_steps: np.ndarray  # (n,) steps whose command was clamped
-    theta_max: np.ndarray  # (n,) max |theta~| over the run [rad]
-    length_max: np.ndarray  # (n,) max |l~| over the run [m]
     tail_amplitude_max: np.ndarray  # (n,) max A over the last tail_steps states [rad]
     tail_theta_max: np.ndarray  # (n,) max |theta~| over them [rad]
     tail_length_max: np.ndarray  # (n,) max |l~| over them [m]
@@ -58,8 +56,7 @@ class Batch:
 
 _REDUCTIONS = {  # name: (initial value, combine)
     'tension_min': (math.inf, np.minimum), 'tension_max': (-math.inf, np.maximum),
-    'clamped_steps': (0, np.add), 'theta_max': (0.0, np.maximum),
-    'length_max': (0.0, np.maximum), 'tail_amplitude_max': (0.0, np.maximum),
+    'clamped_steps': (0, np.add), 'tail_amplitude_max': (0.0, np.maximum),
     'tail_theta_max': (0.0, np.maximum), 'tail_length_max': (0.0, np.maximum),
 }
 
@@ -92,7 +89,6 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
     period = round(config.control_period * NS_PER_S) / NS_PER_S  # as the plant holds it
     substeps = substeps_for(sys_, period)
     h = period / substeps
-    hh = 0.5 * h
     r0, om, inv_mass = sys_.orbit_radius, sys_.orbit_rate, 1.0 / sys_.subsatellite_mass
     theta_eq, ls, a1 = eq[THETA], sys_.nominal_length, bank.laws[0].a1
 
@@ -112,14 +108,7 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
             tension, clamped = bank.command(s)
             good_t = np.isfinite(tension)
             a = np.where(good_t, tension, 0.0) * inv_mass
-            x = s
-            for _ in range(substeps):
-                k1 = rhs(x, a, r0, om, np)
-                k2 = rhs(tuple(si + hh * ki for si, ki in zip(x, k1)), a, r0, om, np)
-                k3 = rhs(tuple(si + hh * ki for si, ki in zip(x, k2)), a, r0, om, np)
-                k4 = rhs(tuple(si + h * ki for si, ki in zip(x, k3)), a, r0, om, np)
-                x = tuple(si + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-                          for si, d1, d2, d3, d4 in zip(x, k1, k2, k3, k4))
+            x = rk4_hold(s, a, h, substeps, r0, om, np)
             finite = np.logical_and.reduce([np.isfinite(xi) for xi in x])
             code = np.select([~good_t, ~finite, np.abs(x[PHI]) >= PHI_LIMIT,
                               x[LENGTH] <= 0.0],
@@ -138,17 +127,16 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
                 if not active.size:
                     break
             s = x
-            dth = np.abs(remainder_array(s[THETA] - theta_eq, 2.0 * math.pi))
-            dl = np.abs(s[LENGTH] - ls)
             values = {'tension_min': -tension, 'tension_max': -tension,
-                      'clamped_steps': clamped, 'theta_max': dth, 'length_max': dl}
+                      'clamped_steps': clamped}
             if k >= steps - tail_steps or (k + 1) % sample_every == 0:
                 amp = np.hypot(s[PHI], s[OMEGA_PHI] / a1)
                 if (k + 1) % sample_every == 0:
                     amplitude[active, (k + 1) // sample_every] = amp
                 if k >= steps - tail_steps:
-                    values |= {'tail_amplitude_max': amp, 'tail_theta_max': dth,
-                               'tail_length_max': dl}
+                    values |= {'tail_amplitude_max': amp, 'tail_length_max': np.abs(
+                        s[LENGTH] - ls), 'tail_theta_max': np.abs(remainder_array(
+                            s[THETA] - theta_eq, 2.0 * math.pi))}
             for name, v in values.items():
                 acc[name] = _REDUCTIONS[name][1](acc[name], v)
             if progress is not None and k % report_every == 0:

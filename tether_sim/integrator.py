@@ -14,6 +14,7 @@ rtol 1e-12.
 from __future__ import annotations
 
 import math
+from types import ModuleType
 
 from tether_sim.model import STATE_NAMES, TetherSystem, check_state, rhs
 
@@ -29,6 +30,23 @@ def substeps_for(system: TetherSystem, control_period: float) -> int:
     """Number of RK4 steps per control period (see the module docstring)."""
     rate_bound = RATE_BOUND_PER_OMEGA * system.orbit_rate
     return max(1, math.ceil(control_period * rate_bound / MAX_PHASE_PER_STEP))
+
+
+def rk4_hold(x: tuple, accel, h: float, substeps: int, r0: float, omega: float,
+             fn: ModuleType = math) -> tuple:
+    """``substeps`` classical RK4 steps of size ``h`` [s] from ``x`` with the tension
+    acceleration T/m [m/s^2] held; ``fn`` = math for floats, numpy for arrays of states
+    (the same operations, so a batch row follows the scalar run)."""
+    hh = 0.5 * h
+    s = x
+    for _ in range(substeps):
+        k1 = rhs(s, accel, r0, omega, fn)
+        k2 = rhs(tuple(si + hh * ki for si, ki in zip(s, k1)), accel, r0, omega, fn)
+        k3 = rhs(tuple(si + hh * ki for si, ki in zip(s, k2)), accel, r0, omega, fn)
+        k4 = rhs(tuple(si + h * ki for si, ki in zip(s, k3)), accel, r0, omega, fn)
+        s = tuple(si + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+                  for si, d1, d2, d3, d4 in zip(s, k1, k2, k3, k4))
+    return s
 
 
 class ZohIntegrator:
@@ -52,17 +70,8 @@ class ZohIntegrator:
         if not math.isfinite(tension):
             raise ValueError(f'tension = {tension!r} N is not finite')
         check_state(x, 'initial state')
-        a = tension * self._inv_mass
-        h, r0, om = self._h, self._r0, self._omega
-        hh = 0.5 * h
-        s = tuple(float(v) for v in x)
-        for _ in range(self.substeps):
-            k1 = rhs(s, a, r0, om)
-            k2 = rhs(tuple(si + hh * ki for si, ki in zip(s, k1)), a, r0, om)
-            k3 = rhs(tuple(si + hh * ki for si, ki in zip(s, k2)), a, r0, om)
-            k4 = rhs(tuple(si + h * ki for si, ki in zip(s, k3)), a, r0, om)
-            s = tuple(si + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-                      for si, d1, d2, d3, d4 in zip(s, k1, k2, k3, k4))
+        s = rk4_hold(tuple(float(v) for v in x), tension * self._inv_mass, self._h,
+                     self.substeps, self._r0, self._omega)
         try:
             check_state(s, 'integrated state')
         except ValueError as err:
@@ -70,4 +79,4 @@ class ZohIntegrator:
         return s
 
 
-__all__ = ['STATE_NAMES', 'ZohIntegrator', 'UnphysicalStateError', 'substeps_for']
+__all__ = ['STATE_NAMES', 'ZohIntegrator', 'rk4_hold', 'UnphysicalStateError', 'substeps_for']
