@@ -192,6 +192,9 @@ class FaultConfig:
         return out + [f.text() for f in self.schedule]
 
 
+NO_EVENTS: frozenset = frozenset()
+
+
 def _generator(seed: int, stream: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
 
@@ -218,14 +221,17 @@ class FaultInjector:
         self._windows = tuple((round(f.start * NS_PER_S), round(f.end * NS_PER_S), f)
                               for f in faults.schedule)
         self.counts = dict.fromkeys(EVENTS, 0)
+        # what the configuration switches on, decided once: both calls run every period
+        self._sensor, self._noisy = faults.sensor_faults, any(faults.sensor_noise_std)
+        self._command = faults.command_faults
 
     def measure(self, state: Sequence[float]) -> tuple:
         """The published state for the true ``state``; draws once per call when noisy."""
         f = self.faults
-        if not f.sensor_faults:
+        if not self._sensor:
             return tuple(state)
         noise = self._sensor_rng.standard_normal(len(STATE_NAMES)).tolist() \
-            if any(f.sensor_noise_std) else ZEROS
+            if self._noisy else ZEROS
         out = []
         for x, b, s, n, q in zip(state, f.sensor_bias, f.sensor_noise_std, noise,
                                  f.sensor_quantum):
@@ -241,6 +247,10 @@ class FaultInjector:
 
     def command_path(self, requested: float, stamp_ns: int) -> tuple[float, bool, frozenset]:
         """(T held over the step from the state at ``stamp_ns`` [N], clamped, events)."""
+        if not self._command:  # the path below reduces to the band's clamp
+            applied, clamped = self.limits.clamp(requested)
+            self._delivered, self._output = requested, applied
+            return applied, clamped, NO_EVENTS
         f = self.faults
         events = set()
         arriving: Optional[float] = requested
