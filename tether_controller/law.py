@@ -318,8 +318,8 @@ class Schedule:
             'schedule_knee_amplitude_deg': math.degrees(math.sqrt(knee)),
             'schedule_fallback_amplitude_deg': (math.degrees(math.sqrt(min(fallback)))
                                                 if fallback else None),
-            'schedule_rate_per_orbit': -self.lambda_per_n_bar * self.sign * n_a2
-            * self.a1 ** 3 * 2.0 * math.pi / orbit_rate,
+            'schedule_rate_per_orbit': decay_per_orbit(self.lambda_per_n_bar * self.sign
+                                                       * n_a2, self.a1, orbit_rate),
             'u_at_n_bar_0': list(self.u_at_0),
             'u_per_n_bar': list(self.u_per_n_bar),
         }

@@ -108,6 +108,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from tether_hil import run
+    from tether_hil.bag import check_target
     from tether_hil.simulate import domain_warnings, steps_for_orbits
 
     plant_config = load_plant_config(args.params_file)
@@ -118,9 +119,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     warn(domain_warnings(plant_config, load_law(args.params_file)))
     steps = steps_for_orbits(plant_config, args.orbits)
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
-    if bag_dir.exists() and any(bag_dir.iterdir()) and not args.overwrite:
-        raise ValueError(f'bag folder {bag_dir} exists and is not empty; pass --overwrite '
-                         'to replace it')
+    check_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
     if plant_config.mode == 'lockstep':
         expected = steps / run.MIN_LOCKSTEP_RATE
     else:
@@ -149,7 +148,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.no_plot:
         from tether_hil.plot import plot_bag
 
-        png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'))
+        png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'),
+                       recorded=report['recorded'])
         print(f'plot: {png}', file=sys.stderr if args.json else sys.stdout)
     passed = all(f.ok for f in report['checks'])
     return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)

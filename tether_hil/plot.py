@@ -1,13 +1,13 @@
 """A bag as one figure: phi's decay against the law's prediction, theta, l and T.
 
-Pure Python (no ROS client library): states are deserialized with rosbags' Jazzy typestore. Time is the
-states' header stamp (simulation time), shown in orbits t Omega / (2 pi).
+Pure Python (no ROS client library): states are deserialized with rosbags' Jazzy typestore.
+Time is the states' header stamp (simulation time), shown in orbits t Omega / (2 pi).
 """
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import matplotlib
 import numpy as np
@@ -66,9 +66,12 @@ def series(recorded: bag.Bag) -> dict[str, Any]:
             'law': law}
 
 
-def plot_bag(directory: str | Path, out_png: str | Path) -> Path:
-    """Draw the bag at ``directory`` into ``out_png``; returns the PNG's path."""
-    recorded = bag.read_bag(directory)
+def plot_bag(directory: str | Path, out_png: str | Path,
+             recorded: Optional[bag.Bag] = None) -> Path:
+    """Draw the bag at ``directory`` (``recorded``, when the caller has read it already)
+    into ``out_png``; returns the PNG's path."""
+    if recorded is None:
+        recorded = bag.read_bag(directory)
     s = series(recorded)
     law = s['law']
     x = s['orbits']

@@ -195,7 +195,8 @@ def last_status(bag_messages, node_name: str) -> dict[str, str]:
 
 
 def report(bag_dir: Path, outcome: RunOutcome) -> dict:
-    """Summary (as ``simulate``), loop statistics and replay checks of a finished run."""
+    """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
+    the bag read (``recorded``), for a plot."""
     from tether_hil.bag import read_bag
     from tether_hil.replay import check_run, configs, run_from_messages, trajectory
     from tether_hil.simulate import summarize
@@ -210,4 +211,4 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     loop |= {f'controller.{k}': v
              for k, v in last_status(b.messages, CONTROLLER_NODE).items()}
     return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
-            'checks': check_run(rec)}
+            'checks': check_run(rec), 'recorded': b}
