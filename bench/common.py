@@ -32,19 +32,6 @@ class BenchError(RuntimeError):
     """A benchmark could not produce its figure; the message says why."""
 
 
-def isolate() -> dict[str, str]:
-    """Apply :func:`tether_hil.rosenv.isolated_env` to this process (before rclpy starts).
-
-    Children get the same environment, so they and this process's monitor node find each
-    other and nothing else.
-    """
-    env = rosenv.isolated_env(os.environ)
-    for key in set(os.environ) - set(env):
-        del os.environ[key]
-    os.environ.update(env)
-    return env
-
-
 # --- child processes ------------------------------------------------------------------
 
 @dataclass

@@ -20,8 +20,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
 
 import common  # noqa: E402
+from tether_hil import rosenv  # noqa: E402
 
-common.isolate()  # before rclpy is imported by rig
+rosenv.isolate_this_process()  # before rclpy is imported by rig
 
 import rig  # noqa: E402
 

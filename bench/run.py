@@ -29,9 +29,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
 
 import common  # noqa: E402
+from tether_hil import rosenv  # noqa: E402
 from common import REPO, BenchError, Spread  # noqa: E402
 
-common.isolate()  # before rclpy is imported by rig: this process joins the children's domain
+rosenv.isolate_this_process()  # before rig imports rclpy: this process joins the children's domain
 
 import micro  # noqa: E402
 import rig  # noqa: E402

@@ -11,20 +11,18 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Optional
+from typing import Callable, Iterator, Optional
 
 import pytest
 
 from tether_hil import rosenv
 
 STOP_GRACE_S = 5.0  # SIGINT, then SIGKILL after this long
+PROGRAM_STOP_GRACE_S = 90.0  # a program stopping its own nodes (15 s each) and its bag
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    env = rosenv.isolated_env(os.environ)
-    for key in set(os.environ) - set(env):
-        del os.environ[key]
-    os.environ.update(env)
+    rosenv.isolate_this_process()
 
 
 def pytest_report_header(config: pytest.Config) -> list[str]:
@@ -66,6 +64,26 @@ class NodeProcess:
     def stop(self) -> Optional[int]:
         """SIGINT, then SIGKILL after ``STOP_GRACE_S``; the exit status."""
         return rosenv.stop_process(self.popen, STOP_GRACE_S)
+
+
+@pytest.fixture
+def run_program() -> Callable[..., subprocess.CompletedProcess]:
+    """``run_program(args, timeout)``: run a program to its end, output captured.
+
+    On a timeout, Ctrl-C or a test failure meanwhile it gets SIGINT first, so a program
+    that starts node processes of its own (``tether-hil run``, the benchmarks) stops them,
+    and SIGKILL only after ``PROGRAM_STOP_GRACE_S``.
+    """
+    def run(args: list[str], timeout: float) -> subprocess.CompletedProcess:
+        popen = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+        try:
+            out, err = popen.communicate(timeout=timeout)
+        except BaseException:
+            rosenv.stop_process(popen, PROGRAM_STOP_GRACE_S)
+            raise
+        return subprocess.CompletedProcess(args, popen.returncode, out, err)
+    return run
 
 
 @pytest.fixture

@@ -65,7 +65,14 @@ def isolated_env(base: Mapping[str, str] = os.environ) -> dict[str, str]:
     return env
 
 
-__all__ = ['isolated_env', 'session_domain_id', 'session_log_dir', 'BOOTSTRAP_FLAG']
+def isolate_this_process() -> dict[str, str]:
+    """Apply :func:`isolated_env` to ``os.environ`` (before rclpy starts here), so this
+    process and every child it starts find each other and nothing else; the environment."""
+    env = isolated_env(os.environ)
+    for key in set(os.environ) - set(env):
+        del os.environ[key]
+    os.environ.update(env)
+    return env
 
 
 def stop_process(popen: subprocess.Popen, grace_s: float) -> Optional[int]:
@@ -79,3 +86,7 @@ def stop_process(popen: subprocess.Popen, grace_s: float) -> Optional[int]:
             popen.kill()
             popen.wait(timeout=grace_s)
     return popen.returncode
+
+
+__all__ = ['isolated_env', 'isolate_this_process', 'stop_process', 'session_domain_id',
+           'session_log_dir', 'BOOTSTRAP_FLAG']
