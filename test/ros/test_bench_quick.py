@@ -4,7 +4,6 @@ Nothing here judges a speed: the figures only have to exist, be finite and be po
 """
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -17,14 +16,13 @@ GROUPS = {  # --json group -> the BENCHMARKS.md section it backs
     'memory': 'Scale and memory',
     'startup': 'Start-up',
 }
-RUN_TIMEOUT_S = 600  # generous: the machine may be shared; the quick mode takes < 1 min
+RUN_TIMEOUT_S = 240  # generous (the quick mode takes < 1 min), inside pytest's 300 s
 
 
-def test_quick_benchmarks_report_every_group(tmp_path):
+def test_quick_benchmarks_report_every_group(tmp_path, run_program):
     report, figures = tmp_path / 'BENCHMARKS.md', tmp_path / 'figures.json'
-    done = subprocess.run([sys.executable, str(BENCH), '--quick', '--output', str(report),
-                           '--json', str(figures)], capture_output=True, text=True,
-                          timeout=RUN_TIMEOUT_S)
+    done = run_program([sys.executable, str(BENCH), '--quick', '--output', str(report),
+                        '--json', str(figures)], RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stdout + done.stderr[-4000:]
     result = json.loads(figures.read_text())
     assert result['failures'] == []

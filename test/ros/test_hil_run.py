@@ -1,6 +1,5 @@
 """tether-hil run end to end: three processes over DDS, the bag, the verdict."""
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -16,7 +15,7 @@ from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 ORBITS = 0.5  # 543 steps at the default 5 s period
-RUN_TIMEOUT_S = 300
+RUN_TIMEOUT_S = 120  # per run (~5 s here); two runs fit in pytest's 300 s per test
 
 
 FAULTS = {  # every fault type, the scheduled windows inside the 2715 s run
@@ -32,17 +31,16 @@ FAULTS = {  # every fault type, the scheduled windows inside the 2715 s run
 }
 
 
-def hil_run(bag_dir: Path, *extra: str, params: Path = CONFIG) -> dict:
-    done = subprocess.run([sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file',
-                           str(params), '--orbits', str(ORBITS), '--bag', str(bag_dir),
-                           '--json', *extra], capture_output=True, text=True,
-                          timeout=RUN_TIMEOUT_S)
+def hil_run(run_program, bag_dir: Path, *extra: str, params: Path = CONFIG) -> dict:
+    done = run_program([sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file',
+                        str(params), '--orbits', str(ORBITS), '--bag', str(bag_dir),
+                        '--json', *extra], RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stdout + done.stderr
     return json.loads(done.stdout)
 
 
-def test_lockstep_run_equals_offline_simulation(tmp_path):
-    result = hil_run(tmp_path / 'run')
+def test_lockstep_run_equals_offline_simulation(tmp_path, run_program):
+    result = hil_run(run_program, tmp_path / 'run')
     assert all(line.startswith('PASS') for line in result['checks']), result['checks']
     plant = load_plant_config(CONFIG)
     steps = steps_for_orbits(plant, ORBITS)
@@ -64,9 +62,9 @@ def test_lockstep_run_equals_offline_simulation(tmp_path):
     assert np.array_equal(recorded.applied[1:], offline.applied)
 
 
-def test_two_lockstep_runs_record_identical_messages(tmp_path):
-    hil_run(tmp_path / 'a', '--no-plot')
-    hil_run(tmp_path / 'b', '--no-plot')
+def test_two_lockstep_runs_record_identical_messages(tmp_path, run_program):
+    hil_run(run_program, tmp_path / 'a', '--no-plot')
+    hil_run(run_program, tmp_path / 'b', '--no-plot')
     a, b = read_bag(tmp_path / 'a'), read_bag(tmp_path / 'b')
     # Wall-clock artefacts differ: re-sends of a state whose answer was slow, receive
     # times, the rates on /diagnostics. Everything the loop computed is identical.
@@ -81,13 +79,13 @@ def test_two_lockstep_runs_record_identical_messages(tmp_path):
     assert a.law == b.law
 
 
-def test_faulted_lockstep_run_equals_offline_simulation(tmp_path):
+def test_faulted_lockstep_run_equals_offline_simulation(tmp_path, run_program):
     """Every fault type at once: the plant node and simulate share the fault code and seed."""
     doc = yaml.safe_load(CONFIG.read_text())
     doc['tether_plant']['ros__parameters'].update(FAULTS)
     params = tmp_path / 'faulted.yaml'
     params.write_text(yaml.safe_dump(doc))
-    result = hil_run(tmp_path / 'run', params=params)
+    result = hil_run(run_program, tmp_path / 'run', params=params)
     assert all(line.startswith('PASS') for line in result['checks']), result['checks']
     assert any(line.startswith('PASS command-path replay') and '60 silent, 40 stuck' in line
                for line in result['checks']), result['checks']

@@ -1,8 +1,6 @@
 """Plant and controller nodes in lockstep: the HIL loop reproduces the offline simulation."""
 from __future__ import annotations
 
-import time
-
 from sensor_msgs.msg import JointState
 
 from tether_controller.law import derive
@@ -33,10 +31,7 @@ def test_lockstep_loop_is_the_offline_simulation(driver, start_node, params_file
     driver.spin_until(lambda: 0 in seen, TIMEOUT_S, 'the initial state')
     start_node('controller', path)
     driver.spin_until(lambda: len(seen) > 10, TIMEOUT_S, 'the loop to start')
-    t0, k0 = time.monotonic(), max(seen)
     driver.spin_until(lambda: max(seen) >= STEPS, TIMEOUT_S, f'{STEPS} steps')
-    rate = (max(seen) - k0) / (time.monotonic() - t0)
-    print(f'lockstep plant <-> controller: {rate:.0f} steps/s, {len(seen)} states observed')
     checked = [k for k in sorted(seen) if k <= STEPS]
     assert len(checked) > STEPS // 2
     mismatched = [k for k in checked if seen[k] != tuple(offline.states[k])]
@@ -55,29 +50,3 @@ def test_unphysical_state_stops_the_plant(driver, start_node, params_file):
     assert 'integration stopped at step 0' in message and 'singular' in message
     assert plant.wait(TIMEOUT_S) == 1
     assert 'Traceback' not in plant.output()
-
-
-def test_lockstep_loop_rate(driver, start_node, params_file):
-    """Steps per wall second of plant + controller alone (this process only reads
-    /diagnostics) over three diagnostics periods. The bound is far below the measured
-    1,000-2,500 steps/s but far above what stepping on re-sends would give (< 40/s)."""
-    path = params_file()
-    start_node('controller', path)
-    start_node('plant', path)
-    driver.status('tether_plant', lambda lvl, msg, v: int(v['step']) > 100, TIMEOUT_S,
-                  'the loop running')
-    reports: list[tuple[float, dict]] = []
-
-    def fresh_report() -> None:
-        driver.diagnostics.clear()
-        _, _, values = driver.status('tether_plant', lambda lvl, msg, v: True, TIMEOUT_S,
-                                     'a fresh report')
-        reports.append((time.monotonic(), values))
-    for _ in range(4):
-        fresh_report()
-    (t0, first), (t1, last) = reports[0], reports[-1]
-    rate = (int(last['step']) - int(first['step'])) / (t1 - t0)
-    print(f'lockstep plant <-> controller, unobserved: {rate:.0f} steps/s over {t1 - t0:.1f} '
-          f's (plant: {", ".join(v["steps_per_wall_s"] for _, v in reports[1:])}), '
-          f'{last["resends"]} re-sends after {last["step"]} steps')
-    assert rate > 100.0

@@ -48,8 +48,9 @@ def test_lockstep_matches_the_pure_plant(driver, start_node, params_file):
     assert plant.clamp_count > 0
 
 
-def test_lockstep_rate(driver, start_node, params_file):
-    """Throughput of plant + a minimal answering node, reported in the test output."""
+def test_lockstep_steps_one_period_per_answer(driver, start_node, params_file):
+    """Answered by a minimal node, the plant steps exactly one period per command (its
+    throughput is a benchmark: bench/run.py)."""
     steps = 2000
     commands = driver.publisher(messages.COMMAND_TOPIC)
     stamps: list[int] = []
@@ -63,13 +64,10 @@ def test_lockstep_rate(driver, start_node, params_file):
     driver.subscribe(messages.STATE_TOPIC, answer)
     start_node('plant', params_file())
     driver.spin_until(lambda: len(stamps) >= 10, TIMEOUT_S, 'the loop to start')
-    t0, n0 = time.monotonic(), len(stamps)
+    n0 = len(stamps)
     driver.spin_until(lambda: len(stamps) >= n0 + steps, TIMEOUT_S, f'{steps} more steps')
-    rate = (len(stamps) - n0) / (time.monotonic() - t0)
-    print(f'lockstep plant <-> test node: {rate:.0f} steps/s')
     period = stamps[1] - stamps[0]
     assert all(b - a == period for a, b in zip(stamps, stamps[1:]))
-    assert rate > 100.0
 
 
 def test_unanswered_state_is_re_sent(driver, start_node, params_file):

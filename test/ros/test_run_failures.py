@@ -15,11 +15,13 @@ from pathlib import Path
 
 import pytest
 
+from tether_hil import rosenv
 from tether_hil.bag import read_bag
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 ORBITS = 50  # ~50 s in lockstep: long enough to fail in the middle
 TIMEOUT_S = 120.0
+STOP_GRACE_S = 90.0  # the run stops its three nodes (up to 15 s each) and drains the bag
 
 
 def children(pid: int) -> dict[str, int]:
@@ -55,7 +57,6 @@ def wait_running(run: subprocess.Popen, bag_dir: Path) -> dict[str, int]:
             return nodes
         assert run.poll() is None, run.communicate()
         time.sleep(0.1)
-    run.kill()
     pytest.fail(f'the run did not get going within {TIMEOUT_S} s')
 
 
@@ -63,7 +64,6 @@ def finish(run: subprocess.Popen) -> tuple[int, str]:
     try:
         out, err = run.communicate(timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired:
-        run.kill()
         pytest.fail(f'tether-hil run still running {TIMEOUT_S} s after the fault')
     return run.returncode, out + err
 
@@ -76,14 +76,18 @@ def finish(run: subprocess.Popen) -> tuple[int, str]:
 ], ids=['kill controller', 'stop controller', 'stop plant', 'ctrl-c'])
 def test_the_run_stops_says_why_and_leaves_a_bag(tmp_path, fault, node, says):
     bag_dir = tmp_path / 'run'
-    run = start_run(bag_dir)
-    nodes = wait_running(run, bag_dir)
-    target = run.pid if node is None else nodes[node]
-    os.kill(target, fault)
+    run, target = start_run(bag_dir), None
     try:
+        nodes = wait_running(run, bag_dir)
+        target = run.pid if node is None else nodes[node]
+        os.kill(target, fault)
         code, output = finish(run)
     finally:
-        if fault == signal.SIGSTOP:  # the run SIGINTs, then SIGKILLs it: make sure
+        # SIGINT, never SIGKILL, so that the run stops the nodes it started (SIGKILL after
+        # the grace); a stopped node gets SIGKILL from the run, and here in case the run
+        # failed to: it never reacts to SIGINT.
+        rosenv.stop_process(run, STOP_GRACE_S)
+        if fault == signal.SIGSTOP and target is not None:
             try:
                 os.kill(target, signal.SIGKILL)
             except ProcessLookupError:
