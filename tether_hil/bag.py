@@ -1,6 +1,7 @@
 """rosbag2-compatible MCAP bags of the rig: writer, reader, crash recovery and summary.
 
-Pure Python (no ROS client library): the caller hands in CDR bytes, type names and ros2msg definitions.
+Pure Python (no ROS client library): the caller hands in CDR bytes, type names and ros2msg
+definitions.
 
 A bag is a directory ``DIR`` holding ``metadata.yaml`` and ``DIR_0.mcap``, laid out as
 rosbag2 Jazzy writes them: metadata version 9, storage ``mcap``, MCAP profile ``ros2``,
