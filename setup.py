@@ -8,8 +8,9 @@ PACKAGE = 'tether_hil'
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=find_packages(include=['tether_sim', 'tether_controller', 'tether_hil',
-                                    'tether_sim.*', 'tether_controller.*', 'tether_hil.*']),
+    packages=find_packages(include=['tether_rig', 'tether_sim', 'tether_controller', 'tether_hil',
+                                    'tether_rig.*', 'tether_sim.*', 'tether_controller.*',
+                                    'tether_hil.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

@@ -21,7 +21,7 @@ from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil import bag
 from tether_hil.simulate import simulate
-from tether_sim import messages
+from tether_rig import messages
 from tether_sim.params import load_plant_config
 from tether_sim.plant import Plant
 

@@ -3,7 +3,7 @@
 Two processes, as in the rig: ``ping`` publishes a state-shaped JointState (stamp k) on
 ``tether/state`` and waits for ``pong``'s command-shaped JointState stamped k on
 ``tether/tension_command`` before it sends k + 1. The rig's topics, message type and QoS
-(:func:`tether_sim.messages.rig_qos`), SingleThreadedExecutor, the next message sent from
+(:func:`tether_rig.messages.rig_qos`), SingleThreadedExecutor, the next message sent from
 the receive callback; no physics, no conversion. ``--clock`` adds what the rig adds on the
 wire: ping publishes ``/clock`` before each state and pong runs with ``use_sim_time``.
 On the rig's topics the real recorder can listen in (``--subscribers 2`` waits for it).
@@ -32,7 +32,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from tether_sim import messages
+from tether_rig import messages
 
 PING_TOPIC = messages.STATE_TOPIC
 PONG_TOPIC = messages.COMMAND_TOPIC

@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from common import (BENCH_DIR, NS_PER_S, BenchError, Child, cpu_seconds, descendants,
                     rss_bytes, start, stop_all)
 from tether_hil import bag
-from tether_sim import messages
+from tether_rig import messages
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, ROS_PARAMETERS,
                                load_plant_config, read_params_file)
 

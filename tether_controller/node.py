@@ -32,9 +32,9 @@ from sensor_msgs.msg import JointState
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
-from tether_sim import messages
-from tether_sim.node import (ConfigError, declare_spec_parameters, rejected, run_node,
-                             spec_values)
+from tether_rig import messages
+from tether_rig.errors import ConfigError
+from tether_sim.node import declare_spec_parameters, rejected, run_node, spec_values
 from tether_sim.params import CONTROLLER_NODE, SHARED_PARAMS
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS

@@ -47,7 +47,8 @@ from tether_controller.law import derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag
 from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
-from tether_sim import messages
+from tether_hil import bag_topics
+from tether_rig import messages
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARED_PARAMS,
                                recorded_values, resolve)
 
@@ -176,7 +177,7 @@ class Recorder(Node):
 
     def _subscribe(self, topic: str) -> None:
         """The states and the command are requested as the rig offers them (reliable,
-        transient-local: see :func:`tether_sim.messages.rig_qos`), so the first messages
+        transient-local: see :func:`tether_rig.messages.rig_qos`), so the first messages
         survive a match that completes after the loop started. /clock is requested best
         effort and volatile, which matches any clock publisher (simulators often publish it
         best effort; the states carry the same times), /diagnostics reliable and volatile. A
@@ -203,8 +204,8 @@ class Recorder(Node):
         self.writer.add_topic(bag.TopicSpec(
             name=topic, type_name=expected,
             definition=messages.message_definition(self._types[topic]),
-            qos_yaml=bag.qos_yaml([messages.bag_qos(i.qos_profile) for i in infos]
-                                  or [messages.bag_qos(messages.rig_qos())]),
+            qos_yaml=bag.qos_yaml([bag_topics.bag_qos(i.qos_profile) for i in infos]
+                                  or [bag_topics.bag_qos(messages.rig_qos())]),
             type_hash=hashes[0] if hashes else ''))
         self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
 

@@ -1,7 +1,7 @@
 """Replay checks on a recorded run: recompute what the nodes did and compare.
 
 A run is read from a bag into plain arrays (:class:`RunRecord`) through
-:mod:`tether_sim.messages`, the one message-conversion module, and checked with the pure
+:mod:`tether_rig.messages`, the one message-conversion module, and checked with the pure
 core:
 
 * controller replay: each recorded command equals
@@ -99,7 +99,7 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     counted in ``repeated_commands``; the same stamp with other values stays in, for the
     continuity checks to flag.
     """
-    from tether_sim import messages as msgs
+    from tether_rig import messages as msgs
 
     state_topic, command_topic = msgs.STATE_TOPIC.lstrip('/'), msgs.COMMAND_TOPIC.lstrip('/')
     true_topic = msgs.STATE_TRUE_TOPIC.lstrip('/')

@@ -182,7 +182,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
 
 def last_status(bag_messages, node_name: str) -> dict[str, str]:
     """The values of ``node_name``'s last /diagnostics status in the bag."""
-    from tether_sim import messages
+    from tether_rig import messages
 
     found: dict[str, str] = {}
     for m in bag_messages:

@@ -13,14 +13,15 @@ from tether_controller.law import TensionLaw
 from tether_hil.bag import BagWriter, law_metadata, parameters_metadata, LAW_RECORD, \
     PARAMETERS_RECORD
 from tether_hil.simulate import Trajectory
-from tether_sim import messages
+from tether_hil import bag_topics
+from tether_rig import messages
 
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                      parameters: Mapping[str, Mapping[str, Any]],
                      overwrite: bool = False) -> Path:
     qos = messages.rig_qos()
-    topics = [messages.bag_topic(t, qos) for t in (
+    topics = [bag_topics.bag_topic(t, qos) for t in (
         messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
         messages.COMMAND_TOPIC)]
     metadata = {PARAMETERS_RECORD: parameters_metadata(parameters),

@@ -37,11 +37,9 @@ from types import ModuleType
 
 import numpy as np
 
+from tether_rig.names import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI,  # noqa: F401
+                              STATE_NAMES, THETA)
 from tether_sim import jet
-
-# The state order, used everywhere: arrays, messages, bags, parameters.
-STATE_NAMES = ('phi', 'omega_phi', 'theta', 'omega_theta', 'length', 'length_rate')
-PHI, OMEGA_PHI, THETA, OMEGA_THETA, LENGTH, LENGTH_RATE = range(6)
 
 EQUILIBRIA = ('outward', 'inward')  # x0 (theta = 0, above) and x~0 (theta = pi, below)
 PHI_LIMIT = math.radians(85.0)  # the angles are singular at |phi| = 90 deg (1 / cos phi)

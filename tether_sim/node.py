@@ -1,7 +1,7 @@
 """The plant node ``tether_plant``: :class:`tether_sim.plant.Plant` on ROS topics.
 
 Thin wiring only: parameters come from the table in :mod:`tether_sim.params`, the physics
-from :mod:`tether_sim.plant`, the wire format from :mod:`tether_sim.messages`.
+from :mod:`tether_sim.plant`, the wire format from :mod:`tether_rig.messages`.
 
 Start and stop: the first state goes out once ``wait_for_subscribers`` subscriptions match
 ``tether/state`` (checked every ``START_CHECK_S``), so the controller and the recorder see
@@ -86,7 +86,8 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from tether_sim import messages
+from tether_rig import messages
+from tether_rig.errors import ConfigError
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
@@ -105,10 +106,6 @@ WARN_THROTTLE_S = 2.0
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
-
-
-class ConfigError(Exception):
-    """Parameters the node cannot run with; the message names parameter, value and rule."""
 
 
 class NodeStopped(Exception):

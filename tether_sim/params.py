@@ -20,12 +20,8 @@ import yaml
 
 from tether_sim.model import EQUILIBRIA, STATE_NAMES, TetherSystem
 
-SHARED_SECTION = '/**'
-ROS_PARAMETERS = 'ros__parameters'
-PLANT_NODE = 'tether_plant'
-CONTROLLER_NODE = 'tether_controller'
-RECORDER_NODE = 'tether_recorder'
-NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)
+from tether_rig.names import (CONTROLLER_NODE, NODE_NAMES, PLANT_NODE,  # noqa: F401
+                              RECORDER_NODE, ROS_PARAMETERS, SHARED_SECTION)
 
 MODES = ('lockstep', 'realtime')
 

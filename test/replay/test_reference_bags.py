@@ -78,7 +78,7 @@ def test_clean_copy_passes(tmp_path, capsys):
 
 
 def test_changed_command_fails_controller_replay(tmp_path, capsys):
-    from tether_sim import messages
+    from tether_rig import messages
 
     def edit(i, m):
         if m.topic == '/tether/tension_command' and m.log_time_ns == 500 * 5 * 10**9:

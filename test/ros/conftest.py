@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from tether_sim import messages
+from tether_rig import messages
 
 RIG_PARAMS = Path(__file__).with_name('rig.yaml')
 START_TIMEOUT_S = 30.0  # a node process: Python start-up, imports, derivation, discovery

@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig, controller_values
-from tether_sim import messages
+from tether_rig import messages
 from tether_sim.params import PlantConfig, load_plant_config
 
 TIMEOUT_S = 30.0

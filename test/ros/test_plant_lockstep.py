@@ -6,7 +6,7 @@ import time
 
 from sensor_msgs.msg import JointState
 
-from tether_sim import messages
+from tether_rig import messages
 from tether_sim.params import load_plant_config
 from tether_sim.plant import Plant
 

@@ -5,7 +5,7 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from tether_sim import messages
+from tether_rig import messages
 
 EXIT_TIMEOUT_S = 30.0
 TIMEOUT_S = 30.0

@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 
 from tether_hil.bag import read_bag
 from tether_hil.replay import check_run, load_run
-from tether_sim import messages
+from tether_rig import messages
 from tether_sim.params import load_plant_config
 
 TIMEOUT_S = 30.0

@@ -28,7 +28,7 @@ from rosgraph_msgs.msg import Clock
 from tether_controller.params import CONTROLLER_PARAMS
 from tether_hil import bag
 from tether_hil.recorder import declare, law_summary
-from tether_sim import messages
+from tether_rig import messages
 from tether_sim.params import CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS
 
 START_TIMEOUT_S = 30.0

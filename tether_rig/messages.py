@@ -35,7 +35,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from tether_sim.model import STATE_NAMES
+from tether_rig.names import STATE_NAMES
 
 STATE_TOPIC = 'tether/state'
 STATE_TRUE_TOPIC = 'tether/state_true'
@@ -242,28 +242,3 @@ def rig_qos(publisher: bool = True):
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if publisher
                       else DurabilityPolicy.VOLATILE)
-
-
-def bag_qos(qos):
-    """An rclpy QoS profile in rosbag2's vocabulary (a :class:`tether_hil.bag.QosProfile`)."""
-    from tether_hil.bag import QosProfile
-
-    def policy(value) -> str:
-        return value.name.lower()
-
-    return QosProfile(
-        reliability=policy(qos.reliability), durability=policy(qos.durability),
-        history=policy(qos.history), depth=int(qos.depth),
-        deadline_ns=qos.deadline.nanoseconds, lifespan_ns=qos.lifespan.nanoseconds,
-        liveliness=policy(qos.liveliness),
-        liveliness_lease_duration_ns=qos.liveliness_lease_duration.nanoseconds,
-        avoid_ros_namespace_conventions=bool(qos.avoid_ros_namespace_conventions))
-
-
-def bag_topic(topic: str, qos):
-    """The :class:`tether_hil.bag.TopicSpec` of one rig topic offered with ``qos``."""
-    from tether_hil.bag import TopicSpec, qos_yaml
-
-    msg_type = message_type(topic)
-    return TopicSpec(name='/' + topic.lstrip('/'), type_name=type_name(msg_type),
-                     definition=message_definition(msg_type), qos_yaml=qos_yaml([bag_qos(qos)]))

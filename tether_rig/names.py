@@ -1,0 +1,14 @@
+"""Names of the rig's contract: the state order, the nodes and the params-file sections."""
+from __future__ import annotations
+
+# The state order, used everywhere: arrays, messages, bags, parameters.
+STATE_NAMES = ('phi', 'omega_phi', 'theta', 'omega_theta', 'length', 'length_rate')
+PHI, OMEGA_PHI, THETA, OMEGA_THETA, LENGTH, LENGTH_RATE = range(6)
+
+PLANT_NODE = 'tether_plant'
+CONTROLLER_NODE = 'tether_controller'
+RECORDER_NODE = 'tether_recorder'
+NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)
+
+SHARED_SECTION = '/**'  # params-file section that every node reads
+ROS_PARAMETERS = 'ros__parameters'
