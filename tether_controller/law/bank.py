@@ -1,0 +1,87 @@
+"""The law on arrays: :class:`LawBank` evaluates many trajectories at once (Monte Carlo,
+tuning, region of attraction), each under one of several derived laws.
+
+It reads the same named :class:`tether_controller.law.tension_law.Coefficients` as the
+scalar :meth:`TensionLaw.tension` and mirrors its expression (eq. (7) plus m u~) operation
+for operation, so IEEE arithmetic gives the same bits elementwise; theta~ is wrapped by
+:func:`remainder_array`, which equals ``math.remainder``.
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+if TYPE_CHECKING:  # the law module builds banks; a bank only reads laws
+    from tether_controller.law.tension_law import Coefficients, TensionLaw
+
+TWO_PI = 2.0 * math.pi  # as the scalar law wraps theta~
+
+
+def remainder_array(x: np.ndarray, y: float) -> np.ndarray:
+    """math.remainder(x, y) on an array, exactly (fmod is exact, and so is the +-y shift by
+    Sterbenz's lemma); an exact tie |x| = (k + 1/2) y may differ in sign from it."""
+    r = np.fmod(x, y)
+    half = 0.5 * y
+    return np.where(r > half, r - y, np.where(r < -half, r + y, r))
+
+
+class LawBank:
+    """Tensions of many trajectories at once, trajectory i under ``laws[which[i]]``.
+
+    Mirrors :meth:`TensionLaw._evaluate` operation for operation (IEEE arithmetic gives the
+    same bits elementwise; remainder by :func:`remainder_array`), so a batch run follows
+    the scalar one. All laws must share the system and the tension limits.
+    """
+
+    def __init__(self, laws: Sequence[TensionLaw], which: np.ndarray) -> None:
+        self.laws = tuple(laws)
+        self.which = np.asarray(which, dtype=np.intp)
+        if not self.laws:
+            raise ValueError('LawBank needs at least one law')
+        first = self.laws[0]
+        for law in self.laws[1:]:
+            if law.system != first.system or law.limits != first.limits:
+                raise ValueError('LawBank: the laws must share the system and tension limits')
+        if self.which.size and not 0 <= self.which.min() <= self.which.max() < len(laws):
+            raise ValueError(f'LawBank: law index out of range 0..{len(laws) - 1}')
+        # the first law's m, u, theta_eq, l_star and inv_a1: the system's, so every law's
+        self.shared: Coefficients = first.coefficients
+        table = np.array([(c.k1, c.k2, c.k3, c.k4, c.u20, c.u11, c.u02, c.du20, c.du11, c.du02)
+                          for c in (law.coefficients for law in self.laws)])
+        # per trajectory: k1..k4, u20, u11, u02, du20, du11, du02
+        self.columns = tuple(table[self.which].T)
+        self.scheduled = tuple((law.schedule, np.flatnonzero(self.which == j))
+                               for j, law in enumerate(self.laws) if law.schedule is not None)
+        self.limits = first.limits
+
+    def take(self, keep: np.ndarray) -> 'LawBank':
+        """The bank for the trajectories ``keep`` (indices or a mask), in that order."""
+        return LawBank(self.laws, self.which[keep])
+
+    def tension(self, x) -> np.ndarray:
+        """Unclamped T [N] for six state arrays (absolute theta and l)."""
+        c = self.shared
+        k1, k2, k3, k4, u20, u11, u02, du20, du11, du02 = self.columns
+        phi, wphi, th, wth, ln, v = x
+        if self.scheduled:
+            u20, u11, u02 = u20.copy(), u11.copy(), u02.copy()
+            for schedule, rows in self.scheduled:
+                r = wphi[rows] * c.inv_a1
+                n = schedule.n_bar_array(phi[rows] * phi[rows] + r * r)
+                u20[rows] = u20[rows] + n * du20[rows]
+                u11[rows] = u11[rows] + n * du11[rows]
+                u02[rows] = u02[rows] + n * du02[rows]
+        dth = remainder_array(th - c.theta_eq, TWO_PI)
+        return c.m * (-c.u - k1 * dth - k2 * wth - k3 * (ln - c.l_star) - k4 * v
+                      + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
+
+    def command(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(T clamped to the limits [N], clamped mask), as TensionLimits.clamp elementwise;
+        a non-finite T stays NaN (the scalar command raises): the caller masks it."""
+        t = self.tension(x)
+        lo, hi = -self.limits.tension_max, -self.limits.tension_min
+        with np.errstate(invalid='ignore'):
+            clamped = (t < lo) | (t > hi)
+        return np.where(np.isfinite(t), np.clip(t, lo, hi), np.nan), clamped
