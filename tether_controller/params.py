@@ -23,9 +23,10 @@ DEFAULT_RUPP = (6.0, 4.0)
 DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
 DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
 
-# The laws that use each parameter that is unset by default. Set for another law it is
-# refused, as it would be silently ignored (like k1..k4 beside closed_loop_poles); linear
-# keeps accepting (and ignoring) n_bar and decay_per_orbit, as it always has.
+# The laws that use each parameter. Set for another law to anything but its default (None,
+# or 0 for m_bar and p_bar) it is refused, as it would be silently ignored (like k1..k4
+# beside closed_loop_poles); linear keeps accepting (and ignoring) n_bar, decay_per_orbit,
+# m_bar and p_bar, as it always has.
 USED_BY = {  # ControllerConfig field -> laws
     'gains': ('centre_manifold', 'linear', 'scheduled'),
     'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled'),
@@ -35,6 +36,8 @@ USED_BY = {  # ControllerConfig field -> laws
     'rupp_b': ('rupp',),
     'schedule_fraction': ('scheduled',),
     'n_bar_max': ('scheduled',),
+    'm_bar': ('centre_manifold', 'linear', 'scheduled'),
+    'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
 WHY_UNUSED = {
     'rupp': 'its K is (0, 0, rupp_a Omega^2, rupp_b Omega) and u~ = 0',
@@ -145,17 +148,14 @@ class ControllerConfig:
         """A parameter the law does not use must stay unset (see ``USED_BY``)."""
         why = f' ({WHY_UNUSED[self.law]})' if self.law in WHY_UNUSED else ''
         for name, laws in USED_BY.items():
-            value = getattr(self, name)
-            if value is not None and self.law not in laws:
+            value, unset = getattr(self, name), UNSET[name]
+            if value != unset and self.law not in laws:
                 shown = list(value) if isinstance(value, tuple) else value
-                raise ValueError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: not '
-                                 f'used by law {self.law!r}{why}; only by {", ".join(laws)}: '
-                                 'unset it')
-        if self.law == 'rupp':
-            for name in ('m_bar', 'p_bar'):
-                if getattr(self, name) != 0.0:
-                    raise ValueError(f'{name} = {getattr(self, name)!r}: must be 0 for law '
-                                     f"'rupp'{why}")
+                users = ', '.join(laws)
+                rule = (f'not used by law {self.law!r}{why}; only by {users}: unset it'
+                        if unset is None else
+                        f'must be {unset:g} for law {self.law!r}{why}; only {users} use it')
+                raise ValueError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: {rule}')
 
     @property
     def poles(self) -> tuple[float, ...]:
@@ -173,10 +173,8 @@ class ControllerConfig:
     def with_law(self, law: str, **changes: Any) -> 'ControllerConfig':
         """This configuration under ``law``, the parameters ``law`` does not use unset,
         then ``changes`` applied (all validated again)."""
-        cleared: dict[str, Any] = {name: None for name, laws in USED_BY.items()
+        cleared: dict[str, Any] = {name: UNSET[name] for name, laws in USED_BY.items()
                                    if law not in laws}
-        if law == 'rupp':
-            cleared |= {'m_bar': 0.0, 'p_bar': 0.0}
         return dataclasses.replace(self, law=law, **(cleared | changes))
 
     @property
@@ -208,6 +206,10 @@ class ControllerConfig:
                    rupp_a=values['rupp_a'], rupp_b=values['rupp_b'],
                    schedule_fraction=values['schedule_fraction'],
                    n_bar_max=values['n_bar_max'])
+
+
+# each field's unset value: its default (None, or 0.0 for m_bar and p_bar); see USED_BY
+UNSET = {f.name: f.default for f in dataclasses.fields(ControllerConfig)}
 
 
 def controller_values(path: str | Path) -> dict[str, Any]:

@@ -34,13 +34,26 @@ def run(capsys, *argv):
     return code, out, err
 
 
+EDGE_OFFSETS = np.array([  # from the equilibrium: where a mirrored operation could slip
+    [0.0, 0.0, 3.5, 0.0, 0.0, 0.0],  # theta~ past +pi: wrapped to -2.78
+    [0.0, 0.0, -3.5, 1e-4, -50.0, -1.0],  # past -pi
+    [0.1, 1e-4, 4.0 * math.pi + 0.3, 0.0, 300.0, 0.5],  # two turns
+    [0.05, -2e-4, -7.0, -1e-4, 0.0, 0.0],
+    [0.7, 0.0, 0.0, 0.0, 0.0, 0.0],  # 40 deg: past the schedule's fallback (n_bar = 0)
+    [1.2, 2e-3, 0.3, 1e-3, -8000.0, 10.0],  # 69 deg, every term large
+    [0.0, 2.5e-3, 0.0, 0.0, 0.0, 0.0],  # A (62 deg) from omega_phi alone
+    [-0.3, -2e-4, 0.0, 0.0, 0.0, 0.0],  # 18 deg: between the knee and the fallback
+])
+
+
 def random_states(n: int, seed: int) -> np.ndarray:
-    """States around the equilibrium, out to 30 deg and 8 km, with rates to match."""
+    """States around the equilibrium, out to 30 deg and 8 km, with rates to match, then the
+    edge states of ``EDGE_OFFSETS``."""
     eq = load_plant_config(DEFAULT).system.equilibrium_state()
     scale = np.array([0.5, 1.5e-3, 0.5, 1.5e-3, 8000.0, 10.0])
     states = eq + np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 6)) * scale
     states[:5] = eq  # A^2 = 0: the schedule's n_bar_max branch without a division
-    return states
+    return np.vstack([states, eq + EDGE_OFFSETS])
 
 
 @pytest.mark.parametrize('law_name', LAWS)

@@ -8,6 +8,7 @@ import pytest
 from tether_controller.law import MONOMIALS, XI, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.simulate import simulate, steps_for_orbits, summarize
+from tether_rig.errors import ConfigError
 from tether_sim.model import OMEGA_PHI, PHI, TetherSystem, rhs
 from tether_sim.params import PlantConfig, TensionLimits
 
@@ -192,3 +193,17 @@ def test_command_is_clamped_and_finite():
     x[PHI] = math.nan
     with pytest.raises(ValueError, match='not finite'):
         law.command(x)
+
+
+def test_a_non_finite_coefficient_is_refused_by_name():
+    law = derive(case()[2])
+    assert law.coefficients.k1 == law.gains[0] and law.coefficients.u02 == law.quadratic[2]
+    with pytest.raises(RuntimeError, match='non-finite coefficient: u11 = nan'):
+        dataclasses.replace(law.coefficients, u11=math.nan)
+
+
+def test_refusals_are_the_projects_config_error():
+    """The tools map only the project's errors to exit 2 (ConfigError is a ValueError)."""
+    for opts, message in REFUSALS.values():
+        with pytest.raises(ConfigError, match=message):
+            derive(case(**opts)[2])
