@@ -38,7 +38,7 @@ from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.batch import FAILURES, Batch, run_batch
 from tether_hil.compare import COLOURS
-from tether_hil.simulate import steps_for_orbits
+from tether_hil.simulate import amplitude, steps_for_orbits
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA
 from tether_sim.params import PlantConfig
 
@@ -142,7 +142,7 @@ class RoaResult:
 
     def summary(self, a1: float) -> dict:
         """Per law: verdict fractions, A0 radius, per-bin converged fraction; throughput."""
-        a0 = np.degrees(np.hypot(self.offsets[:, PHI], self.offsets[:, OMEGA_PHI] / a1))
+        a0 = np.degrees(amplitude(self.offsets, a1))
         edges = np.arange(0.0, self.settings.max_phi_deg + BIN_DEG, BIN_DEG)
         index = np.clip(np.digitize(a0, edges) - 1, 0, edges.size - 2)
         laws = {}

@@ -106,13 +106,28 @@ def amplitude(states: np.ndarray, a1: float) -> np.ndarray:
     return np.hypot(states[:, PHI], states[:, OMEGA_PHI] / a1)
 
 
-def fitted_decay_per_orbit(stamps_ns: np.ndarray, states: np.ndarray, a1: float,
-                           orbit_period: float) -> float:
-    """Least-squares slope of 1/A^2 [rad^-2] against time in orbits."""
-    orbits = stamps_ns / NS_PER_S / orbit_period
-    if orbits.size < 3 or orbits[-1] <= orbits[0]:
+def settled(orbits: np.ndarray, settle_orbits: float = 0.0) -> np.ndarray:
+    """Mask of the samples from ``settle_orbits`` after the first one on (time in orbits);
+    ValueError if they are too few to fit a rate (3 samples over a time span)."""
+    keep = orbits >= orbits[0] + settle_orbits
+    kept = orbits[keep]
+    if kept.size < 3 or kept[-1] <= kept[0]:
         raise ValueError('too short a run to fit a decay rate')
-    return float(np.polyfit(orbits, 1.0 / amplitude(states, a1) ** 2, 1)[0])
+    return keep
+
+
+def fitted_slope(orbits: np.ndarray, amp: np.ndarray, settle_orbits: float = 0.0) -> float:
+    """Least-squares slope of 1/A^2 [rad^-2 per orbit] against time in orbits, from
+    ``settle_orbits`` after the first sample on (amplitudes ``amp`` [rad])."""
+    keep = settled(orbits, settle_orbits)
+    return float(np.polyfit(orbits[keep], 1.0 / amp[keep] ** 2, 1)[0])
+
+
+def fitted_decay_per_orbit(stamps_ns: np.ndarray, states: np.ndarray, a1: float,
+                           orbit_period: float, settle_orbits: float = 0.0) -> float:
+    """:func:`fitted_slope` of a trajectory's states [rad^-2 per orbit]."""
+    return fitted_slope(stamps_ns / NS_PER_S / orbit_period, amplitude(states, a1),
+                        settle_orbits)
 
 
 CLOCK_GRID = 2001  # points of the log-A^2 grid that integrates the amplitude clock
@@ -157,9 +172,7 @@ def fitted_over_predicted(stamps_ns: np.ndarray, states: np.ndarray, law: Tensio
     """Least-squares slope of the amplitude clock against time in orbits, from
     ``settle_orbits`` on: 1 when the run decays as predicted (None: no decay predicted)."""
     orbits = stamps_ns / NS_PER_S / law.system.orbit_period
-    keep = orbits >= orbits[0] + settle_orbits
-    if np.count_nonzero(keep) < 3:
-        raise ValueError('too short a run to fit a decay rate')
+    keep = settled(orbits, settle_orbits)
     clock = amplitude_clock(law, amplitude(states[keep], law.a1) ** 2)
     return None if clock is None else float(np.polyfit(orbits[keep], clock, 1)[0])
 

@@ -35,8 +35,8 @@ from tether_controller.law import LawBank, TensionLaw, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.batch import run_batch
 from tether_hil.replay import DECAY_RTOL
-from tether_hil.simulate import (Progress, amplitude, simulate, steps_for_orbits,
-                                 summarize)
+from tether_hil.simulate import (Progress, fitted_decay_per_orbit, fitted_slope, simulate,
+                                 steps_for_orbits, summarize)
 from tether_sim.model import LENGTH, PHI, STATE_NAMES, THETA
 from tether_sim.params import (CONTROLLER_NODE, ROS_PARAMETERS, PlantConfig,
                                read_params_file)
@@ -110,12 +110,6 @@ class Verdict:
     reason: str  # why not, or 'ok'
     fitted_over_predicted: tuple[float, ...]  # per offset (NaN if the run failed)
     tension_range_N: tuple[float, float]  # applied -T over all offsets
-
-
-def fitted_slope(orbits: np.ndarray, amp: np.ndarray, settle: float) -> float:
-    """Least-squares slope of 1/A^2 [rad^-2 per orbit] from ``settle`` orbits on."""
-    keep = orbits >= settle
-    return float(np.polyfit(orbits[keep], 1.0 / amp[keep] ** 2, 1)[0])
 
 
 def judge(laws: Sequence[TensionLaw], plant: PlantConfig, settings: TuneSettings,
@@ -257,8 +251,8 @@ def confirm(plant: PlantConfig, law: TensionLaw, settings: TuneSettings,
         config = dataclasses.replace(plant, initial_offset=offset)
         traj = simulate(config, law, steps_for_orbits(config, settings.orbits))
         summary = summarize(traj, law)
-        orbits = traj.stamps_ns / 1e9 / plant.system.orbit_period
-        fitted = fitted_slope(orbits, amplitude(traj.states, law.a1), settings.settle_orbits)
+        fitted = fitted_decay_per_orbit(traj.stamps_ns, traj.states, law.a1,
+                                        plant.system.orbit_period, settings.settle_orbits)
         ratio = fitted / law.predicted_decay_per_orbit
         if traj.clamped.any() or abs(ratio - 1.0) > DECAY_RTOL:
             raise RuntimeError(f'the scalar run from {label} does not confirm the batch '
