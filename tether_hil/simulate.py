@@ -146,8 +146,9 @@ def lambda_at(law: TensionLaw, a2: np.ndarray) -> np.ndarray:
 def amplitude_clock(law: TensionLaw, a2: np.ndarray) -> Optional[np.ndarray]:
     """Predicted time [orbits] to decay to each A^2, up to a constant; None if no decay.
 
-    The averaged reduced dynamics (law.py, step 4) is d(A^2)/dt = lambda(A^2) a1^3 A^4, so
-    A^2 is reached at clock(A^2) = integral of d(s) / (-lambda(s) a1^3 s^2) over [A^2, ...].
+    The averaged reduced dynamics (:mod:`tether_controller.law.derivation`, step 4) is
+    d(A^2)/dt = lambda(A^2) a1^3 A^4, so A^2 is reached at clock(A^2) = integral of
+    d(s) / (-lambda(s) a1^3 s^2) over [A^2, ...].
     For a constant lambda this is 1 / (A^2 D) with D the predicted decay per orbit, so the
     slope of clock(A^2(t)) against t in orbits is (fitted slope of 1/A^2) / D; law
     scheduled is integrated on a log grid (``CLOCK_GRID``) over the range of ``a2``. None
