@@ -39,6 +39,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
 from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, STATE_NAMES,
                               THETA, TetherSystem, taylor2)
@@ -229,9 +230,9 @@ class Schedule:
         p1, q1, r1 = 0.5 * (dalpha + dgamma), 0.5 * (dalpha - dgamma), 0.5 * dbeta
         qa = q1 * q1 + r1 * r1 - p1 * p1
         if not qa > 1e-12 * (q1 * q1 + r1 * r1):
-            raise ValueError('law scheduled: the n_bar part of u~ does not change sign over '
-                             'a libration, so its swing cannot be bounded on both sides '
-                             f'(u_per_n_bar = {list(self.u_per_n_bar)!r})')
+            raise ConfigError('law scheduled: the n_bar part of u~ does not change sign over '
+                              'a libration, so its swing cannot be bounded on both sides '
+                              f'(u_per_n_bar = {list(self.u_per_n_bar)!r})')
         # per side (pull: max(-q) = -P + S; slack: max(q) = P + S):
         # (P0, P1, y = limit / m, Q0 Q1 + R0 R1, Q0^2 + R0^2, qa)
         sides = tuple((flip * p0, flip * p1, limit / self.mass, q0 * q1 + r0 * r1,
@@ -453,13 +454,13 @@ class LawBank:
         self.laws = tuple(laws)
         self.which = np.asarray(which, dtype=np.intp)
         if not self.laws:
-            raise ValueError('LawBank needs at least one law')
+            raise ConfigError('LawBank needs at least one law')
         first = self.laws[0]
         for law in self.laws[1:]:
             if law.system != first.system or law.limits != first.limits:
-                raise ValueError('LawBank: the laws must share the system and tension limits')
+                raise ConfigError('LawBank: the laws must share the system and tension limits')
         if self.which.size and not 0 <= self.which.min() <= self.which.max() < len(laws):
-            raise ValueError(f'LawBank: law index out of range 0..{len(laws) - 1}')
+            raise ConfigError(f'LawBank: law index out of range 0..{len(laws) - 1}')
         self.head = first._consts[:4]  # m, u, theta_eq, l*: the system's
         table = np.array([law._consts[4:11] + (law._consts[11:14] if law.schedule
                                                else (0.0, 0.0, 0.0)) for law in self.laws])
@@ -528,9 +529,9 @@ def check_hurwitz(a_minus: np.ndarray, gains, source: str = '') -> tuple[np.ndar
     if source:
         k = f'{source} ({k})'
     if failed or np.max(eig.real) >= 0.0:
-        raise ValueError(f'A^- is not Hurwitz for {k}: Routh-Hurwitz (eq. 9) fails at '
-                         f'{"; ".join(failed) or "none"}, eigenvalues '
-                         + ', '.join(f'{e:.4g}' for e in eig))
+        raise ConfigError(f'A^- is not Hurwitz for {k}: Routh-Hurwitz (eq. 9) fails at '
+                          f'{"; ".join(failed) or "none"}, eigenvalues '
+                          + ', '.join(f'{e:.4g}' for e in eig))
     return eig, routh
 
 
@@ -577,9 +578,9 @@ def derive(config: ControllerConfig) -> TensionLaw:
         if not lam < 0.0:
             bound = -lam0 / slope
             side = '<' if slope > 0.0 else '>'
-            raise ValueError(f'lambda = {lam:.6g} >= 0 with n_bar = {n_bar:.6g}: phi would '
-                             f'not decay; the centre-manifold law needs n_bar {side} '
-                             f'{bound:.6g}')
+            raise ConfigError(f'lambda = {lam:.6g} >= 0 with n_bar = {n_bar:.6g}: phi would '
+                              f'not decay; the centre-manifold law needs n_bar {side} '
+                              f'{bound:.6g}')
     return TensionLaw(config=config, a1=exp.a1, gains=gains, a_minus=a_minus,
                       eigenvalues=eig, routh=routh, n_bar=n_bar, eta=eta,
                       quadratic=tuple(float(c) for c in u), lam=lam,
@@ -604,16 +605,16 @@ def derive_schedule(config: ControllerConfig, a1: float, manifold) -> Schedule:
     sign = -1.0 if slope > 0.0 else 1.0
     lam_cap = lam0 + slope * sign * n_bar_max
     if not lam_cap < 0.0:
-        raise ValueError(f'law scheduled: lambda = {lam_cap:.6g} >= 0 at n_bar = '
-                         f'{sign * n_bar_max:.6g}: n_bar_max = {n_bar_max!r} is too small to '
-                         f'decay (lambda = 0 at n_bar = {-lam0 / slope:.6g})')
+        raise ConfigError(f'law scheduled: lambda = {lam_cap:.6g} >= 0 at n_bar = '
+                          f'{sign * n_bar_max:.6g}: n_bar_max = {n_bar_max!r} is too small to '
+                          f'decay (lambda = 0 at n_bar = {-lam0 / slope:.6g})')
     nominal = sys_.nominal_tension_magnitude()
     room = (lim.tension_max - nominal, nominal - lim.tension_min)
     for side, r in zip(SIDES, room):
         if not r > 0.0:
-            raise ValueError(f'law scheduled: the tension band [{lim.tension_min:g}, '
-                             f'{lim.tension_max:g}] N leaves no room to {side} beyond the '
-                             f'nominal {nominal:.6g} N')
+            raise ConfigError(f'law scheduled: the tension band [{lim.tension_min:g}, '
+                              f'{lim.tension_max:g}] N leaves no room to {side} beyond the '
+                              f'nominal {nominal:.6g} N')
     return Schedule(a1=a1, mass=sys_.subsatellite_mass, fraction=fraction,
                     n_bar_max=n_bar_max, sign=sign, u_at_0=tuple(float(c) for c in u0),
                     u_per_n_bar=tuple(float((c1 - c0) / n_bar_max) for c0, c1 in zip(u0, u1)),

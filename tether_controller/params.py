@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
+from tether_rig.errors import ConfigError
 from tether_sim.model import TetherSystem
 from tether_sim.params import (CONTROLLER_NODE, SHARED_PARAMS, ParamSpec, TensionLimits,
                                limits_from_values, node_values, read_params_file,
@@ -98,22 +99,22 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
-            raise ValueError(f'law = {self.law!r}: must be one of {", ".join(LAWS)}')
+            raise ConfigError(f'law = {self.law!r}: must be one of {", ".join(LAWS)}')
         self._refuse_unused()
         if self.gains is not None and self.closed_loop_poles is not None:
-            raise ValueError('k1..k4 and closed_loop_poles are both set: give one of them')
+            raise ConfigError('k1..k4 and closed_loop_poles are both set: give one of them')
         if self.gains is not None:
             for i, k in enumerate(self.gains, start=1):
                 require_finite(f'k{i}', k)
         if self.closed_loop_poles is not None:
             poles = self.closed_loop_poles
             if len(poles) != 4:
-                raise ValueError(f'closed_loop_poles = {list(poles)!r}: needs 4 values')
+                raise ConfigError(f'closed_loop_poles = {list(poles)!r}: needs 4 values')
             for i, p in enumerate(poles):
                 require_finite(f'closed_loop_poles[{i}]', p)
                 if p >= 0.0:
-                    raise ValueError(f'closed_loop_poles[{i}] = {p!r}: must be < 0 '
-                                     '(A^- must be Hurwitz)')
+                    raise ConfigError(f'closed_loop_poles[{i}] = {p!r}: must be < 0 '
+                                      '(A^- must be Hurwitz)')
         for name in ('m_bar', 'p_bar'):
             require_finite(name, getattr(self, name))
         if self.n_bar is not None:
@@ -121,24 +122,24 @@ class ControllerConfig:
         if self.decay_per_orbit is not None:
             require_finite('decay_per_orbit', self.decay_per_orbit)
             if self.decay_per_orbit <= 0.0:
-                raise ValueError(f'decay_per_orbit = {self.decay_per_orbit!r}: must be > 0 '
-                                 '(1/A^2 must grow for phi to decay)')
+                raise ConfigError(f'decay_per_orbit = {self.decay_per_orbit!r}: must be > 0 '
+                                  '(1/A^2 must grow for phi to decay)')
         if self.law == 'centre_manifold' and self.n_bar is not None \
                 and self.decay_per_orbit is not None:
-            raise ValueError('n_bar and decay_per_orbit are both set: give one of them')
+            raise ConfigError('n_bar and decay_per_orbit are both set: give one of them')
         for name in ('rupp_a', 'rupp_b'):
             if getattr(self, name) is not None:
                 require_finite(name, getattr(self, name))  # Hurwitz is checked by derive
         if self.schedule_fraction is not None:
             require_finite('schedule_fraction', self.schedule_fraction)
             if not 0.0 < self.schedule_fraction <= 1.0:
-                raise ValueError(f'schedule_fraction = {self.schedule_fraction!r}: must be in '
-                                 '(0, 1] (a share of the tension band)')
+                raise ConfigError(f'schedule_fraction = {self.schedule_fraction!r}: must be in '
+                                  '(0, 1] (a share of the tension band)')
         if self.n_bar_max is not None:
             require_finite('n_bar_max', self.n_bar_max)
             if self.n_bar_max <= 0.0:
-                raise ValueError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
-                                 '|n_bar|; the sign is the one that makes lambda < 0)')
+                raise ConfigError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
+                                  '|n_bar|; the sign is the one that makes lambda < 0)')
         require_holds_nominal(self.system, self.limits)
 
     def _refuse_unused(self) -> None:
@@ -148,14 +149,14 @@ class ControllerConfig:
             value = getattr(self, name)
             if value is not None and self.law not in laws:
                 shown = list(value) if isinstance(value, tuple) else value
-                raise ValueError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: not '
-                                 f'used by law {self.law!r}{why}; only by {", ".join(laws)}: '
-                                 'unset it')
+                raise ConfigError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: not '
+                                  f'used by law {self.law!r}{why}; only by {", ".join(laws)}: '
+                                  'unset it')
         if self.law == 'rupp':
             for name in ('m_bar', 'p_bar'):
                 if getattr(self, name) != 0.0:
-                    raise ValueError(f'{name} = {getattr(self, name)!r}: must be 0 for law '
-                                     f"'rupp'{why}")
+                    raise ConfigError(f'{name} = {getattr(self, name)!r}: must be 0 for law '
+                                      f"'rupp'{why}")
 
     @property
     def poles(self) -> tuple[float, ...]:
@@ -197,7 +198,7 @@ class ControllerConfig:
         ks = [values[f'k{i}'] for i in range(1, 5)]
         if any(k is not None for k in ks) and any(k is None for k in ks):
             missing = [f'k{i}' for i, k in enumerate(ks, start=1) if k is None]
-            raise ValueError(f'k1..k4 must be given together: {", ".join(missing)} missing')
+            raise ConfigError(f'k1..k4 must be given together: {", ".join(missing)} missing')
         poles = values['closed_loop_poles']
         return cls(system=system_from_values(values), limits=limits_from_values(values),
                    law=values['law'],

@@ -20,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, remainder_array
 from tether_hil.simulate import Progress
 from tether_sim.integrator import rk4_hold, substeps_for
@@ -74,14 +75,14 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
     offsets = np.asarray(offsets, dtype=float)
     n = offsets.shape[0]
     if offsets.shape != (n, len(STATE_NAMES)) or bank.which.shape != (n,):
-        raise ValueError(f'offsets {offsets.shape} and bank ({bank.which.size} rows) must '
-                         f'be ({n}, {len(STATE_NAMES)}) and ({n},)')
+        raise ConfigError(f'offsets {offsets.shape} and bank ({bank.which.size} rows) must '
+                          f'be ({n}, {len(STATE_NAMES)}) and ({n},)')
     if bank.laws[0].system != sys_:
-        raise ValueError('the laws were derived for another system than the plant simulates')
+        raise ConfigError('the laws were derived for another system than the plant simulates')
     if steps < 1 or sample_every < 1 or not 0 <= tail_steps <= steps:
-        raise ValueError(f'steps = {steps}, sample_every = {sample_every}, tail_steps = '
-                         f'{tail_steps}: need steps >= 1, sample_every >= 1, '
-                         '0 <= tail_steps <= steps')
+        raise ConfigError(f'steps = {steps}, sample_every = {sample_every}, tail_steps = '
+                          f'{tail_steps}: need steps >= 1, sample_every >= 1, '
+                          '0 <= tail_steps <= steps')
     eq = sys_.equilibrium_state()
     x0 = eq + offsets
     for i, x in enumerate(x0):

@@ -17,10 +17,11 @@ from typing import Callable, Optional
 import matplotlib
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
-from tether_hil.simulate import (Progress, Trajectory, amplitude, simulate, steps_for_orbits,
-                                 summarize)
+from tether_hil.simulate import (Progress, Trajectory, amplitude, fitted_over_predicted,
+                                 simulate, steps_for_orbits, summarize)
 from tether_sim.model import LENGTH, THETA
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
@@ -41,8 +42,8 @@ def comparison_configs(base: ControllerConfig,
            for law in ('linear', 'rupp', 'centre_manifold', 'scheduled')}
     if tuned is not None:
         if tuned.system != base.system or tuned.limits != base.limits:
-            raise ValueError('the tuned params file has other physics or tension limits '
-                             'than the compared one')
+            raise ConfigError('the tuned params file has other physics or tension limits '
+                              'than the compared one')
         out['tuned'] = tuned
     return {law: out[law] for law in LAW_ORDER if law in out}
 
@@ -89,7 +90,7 @@ def run_one(name: str, law: TensionLaw, plant: PlantConfig, steps: int,
            'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, plant)))),
            'length_max_percent': float(100.0 * np.max(np.abs(
                traj.states[:, LENGTH] / plant.system.nominal_length - 1.0))),
-           'fitted_over_predicted': summary['fitted_over_predicted']}
+           'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law)}
     return Run(name, law, traj, row)
 
 

@@ -12,6 +12,7 @@ from typing import Any, Optional
 import matplotlib
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_hil import bag
 from tether_hil.replay import run_from_messages
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
@@ -39,16 +40,16 @@ def series(recorded: bag.Bag) -> dict[str, Any]:
     """
     law = recorded.law
     if law is None:
-        raise ValueError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
-                         'recorder never reached the controller): nothing to compare with')
+        raise ConfigError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
+                          'recorder never reached the controller): nothing to compare with')
     controller = recorded.parameters.get(CONTROLLER_NODE)
     if controller is None:
-        raise ValueError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '
-                         'l* is unknown')
+        raise ConfigError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '
+                          'l* is unknown')
     run = run_from_messages(recorded.parameters,
                             ((m.topic, m.data) for m in recorded.messages))
     if run.states.shape[0] == 0:
-        raise ValueError(f'bag {recorded.directory} has no message on {STATE_TOPIC}')
+        raise ConfigError(f'bag {recorded.directory} has no message on {STATE_TOPIC}')
     t = run.state_stamps_ns / NS_PER_S
     phi, omega_phi, theta, _, length, _ = run.truth.T  # true states (faults: not measured)
     tension = run.applied

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from tether_rig.errors import ConfigError
 from tether_sim.params import ParamSpec
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
@@ -24,10 +25,10 @@ class RecorderConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.bag_path, str) or not self.bag_path.strip():
-            raise ValueError(f'bag_path = {self.bag_path!r}: required, the directory of the '
-                             'bag to write (-p bag_path:=DIR)')
+            raise ConfigError(f'bag_path = {self.bag_path!r}: required, the directory of the '
+                              'bag to write (-p bag_path:=DIR)')
         if not isinstance(self.overwrite, bool):
-            raise ValueError(f'overwrite = {self.overwrite!r}: must be true or false')
+            raise ConfigError(f'overwrite = {self.overwrite!r}: must be true or false')
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'RecorderConfig':

@@ -31,10 +31,12 @@ from typing import Any, Iterable, Mapping, Optional
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, MANIFOLD_LAWS, ControllerConfig
 from tether_controller.safe import safe_command
-from tether_hil.simulate import Trajectory, fitted_decay_per_orbit, fitted_over_predicted
+from tether_hil.simulate import (Trajectory, fitted_decay_per_orbit, fitted_over_predicted,
+                                 steps_for_orbits)
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS,
@@ -79,13 +81,13 @@ class Finding:
 def configs(run: RunRecord) -> tuple[PlantConfig, TensionLaw]:
     for node in (PLANT_NODE, CONTROLLER_NODE):
         if node not in run.parameters:
-            raise ValueError(f'the bag records no parameters of {node}')
+            raise ConfigError(f'the bag records no parameters of {node}')
     plant = PlantConfig.from_values(
         recorded_values(run.parameters[PLANT_NODE], SHARED_PARAMS + PLANT_PARAMS))
     controller = ControllerConfig.from_values(
         recorded_values(run.parameters[CONTROLLER_NODE], SHARED_PARAMS + CONTROLLER_PARAMS))
     if controller.system != plant.system:
-        raise ValueError('the plant and the controller recorded different physics')
+        raise ConfigError('the plant and the controller recorded different physics')
     return plant, derive(controller)
 
 
@@ -296,6 +298,12 @@ def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Fi
                    f'recomputed bit for bit ({counts})')
 
 
+def steps_recorded(run: RunRecord, plant: PlantConfig) -> int:
+    """Control periods between the first and the last recorded state."""
+    return round((run.state_stamps_ns[-1] - run.state_stamps_ns[0])
+                 / (plant.control_period * 1e9))
+
+
 def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
     lim = plant.limits
     applied = -run.applied[1:]  # the first state has no step behind it
@@ -317,9 +325,11 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
     elif plant.faults.active():
         out.append(Finding('decay', True, 'not checked: faults injected ('
                            + '; '.join(plant.faults.active()) + ')'))
-    elif orbits < MIN_DECAY_ORBITS:
-        out.append(Finding('decay', True, f'not checked: {orbits:.2f} orbits recorded, '
-                           f'fewer than {MIN_DECAY_ORBITS:g}'))
+    elif steps_recorded(run, plant) < steps_for_orbits(plant, MIN_DECAY_ORBITS):
+        out.append(Finding('decay', True, f'not checked: {steps_recorded(run, plant)} steps '
+                           f'({orbits:.4g} orbits) recorded, fewer than the '
+                           f'{steps_for_orbits(plant, MIN_DECAY_ORBITS)} of '
+                           f'{MIN_DECAY_ORBITS:g} orbits'))
     elif law.schedule is None:
         fitted = fitted_decay_per_orbit(run.state_stamps_ns - run.state_stamps_ns[0],
                                         run.truth, law.a1, plant.system.orbit_period)

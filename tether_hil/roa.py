@@ -34,6 +34,7 @@ from typing import Callable, Optional, Sequence
 import matplotlib
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.batch import FAILURES, Batch, run_batch
@@ -68,20 +69,20 @@ class RoaSettings:
     def __post_init__(self) -> None:
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) \
                 or self.samples < 1:
-            raise ValueError(f'samples = {self.samples!r}: must be an integer >= 1')
+            raise ConfigError(f'samples = {self.samples!r}: must be an integer >= 1')
         if not (math.isfinite(self.orbits) and self.orbits >= 1.0):
-            raise ValueError(f'orbits = {self.orbits!r}: must be >= 1 (the tail is one orbit)')
+            raise ConfigError(f'orbits = {self.orbits!r}: must be >= 1 (the tail is one orbit)')
         if not 0.0 < self.max_phi_deg < 85.0:
-            raise ValueError(f'max_phi_deg = {self.max_phi_deg!r}: must be in (0, 85)')
+            raise ConfigError(f'max_phi_deg = {self.max_phi_deg!r}: must be in (0, 85)')
         if not 0.0 <= self.max_theta_deg < 180.0:
-            raise ValueError(f'max_theta_deg = {self.max_theta_deg!r}: must be in [0, 180)')
+            raise ConfigError(f'max_theta_deg = {self.max_theta_deg!r}: must be in [0, 180)')
         if not 0.0 <= self.max_length < 1.0:
-            raise ValueError(f'max_length = {self.max_length!r}: must be in [0, 1) (l > 0)')
+            raise ConfigError(f'max_length = {self.max_length!r}: must be in [0, 1) (l > 0)')
         if not 0.0 < self.ratio < 1.0:
-            raise ValueError(f'ratio = {self.ratio!r}: must be in (0, 1)')
+            raise ConfigError(f'ratio = {self.ratio!r}: must be in (0, 1)')
         for name in ('floor_deg', 'theta_tol_deg', 'length_tol'):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
-                raise ValueError(f'{name} = {getattr(self, name)!r}: must be > 0')
+                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be > 0')
 
 
 def sample_offsets(settings: RoaSettings, plant: PlantConfig, a1: float) -> np.ndarray:
@@ -172,7 +173,7 @@ def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings:
              jobs: int = 1, report: Callable[[str], None] = lambda line: None) -> RoaResult:
     """Run every law on the same sampled offsets, split over ``jobs`` processes."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f'jobs = {jobs!r}: must be an integer >= 1')
+        raise ConfigError(f'jobs = {jobs!r}: must be an integer >= 1')
     names = tuple(configs)
     a1 = derive(next(iter(configs.values()))).a1
     offsets = sample_offsets(settings, plant, a1)

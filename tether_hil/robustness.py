@@ -12,6 +12,8 @@ settings, all with ``fault_seed`` = ``SEED``. Columns, from the true states:
 * fitted decay: the least-squares slope of 1/A^2 [rad^-2 per orbit] over the run, and the
   nominal case's slope divided by it ("x slower"; below 1: faster);
 * orbits to A <= target: the first time the amplitude falls to ``target_deg``;
+* where the in-plane loop was lost, neither the decay nor the orbits to target mean
+  anything: they are None ("-" in the table);
 * the range of the applied tension -T [N] and the share of clamped commands.
 """
 from __future__ import annotations
@@ -49,8 +51,8 @@ class Case:
 class Row:
     case: str
     damps: bool
-    fitted_decay_per_orbit: float
-    slowdown: float  # nominal slope / this slope
+    fitted_decay_per_orbit: Optional[float]  # None: in-plane loop lost
+    slowdown: Optional[float]  # nominal slope / this slope; None: in-plane loop lost
     station_kept: bool
     theta_last_deg: float  # max |theta~| over the last orbit
     length_last_m: float  # max |l - l*| over the last orbit
@@ -99,11 +101,11 @@ def row(name: str, traj: Trajectory, law: TensionLaw, config: PlantConfig,
         traj.states[last, THETA] - theta_eq + math.pi, 2.0 * math.pi) - math.pi))))
     length = float(np.max(np.abs(traj.states[last, LENGTH] - config.system.nominal_length)))
     kept = theta <= THETA_HELD_DEG and length <= LENGTH_HELD * config.system.nominal_length
-    return Row(name, bool(amp[-1] < 0.5 * amp[0]) and kept, slope,
-               (nominal_slope if nominal_slope is not None else slope) / slope, kept, theta,
-               length,
-               float(orbits[below[0]]) if below.size else None, math.degrees(amp[0]),
-               math.degrees(amp[-1]),
+    slowdown = (nominal_slope if nominal_slope is not None else slope) / slope
+    return Row(name, bool(amp[-1] < 0.5 * amp[0]) and kept, slope if kept else None,
+               slowdown if kept else None, kept, theta, length,
+               float(orbits[below[0]]) if below.size and kept else None,
+               math.degrees(amp[0]), math.degrees(amp[-1]),
                float(np.min(-traj.applied)), float(np.max(-traj.applied)),
                float(np.mean(traj.clamped)))
 
@@ -122,6 +124,13 @@ def robustness(config: PlantConfig, law: TensionLaw, orbits: float, target_deg: 
     return rows
 
 
+def _cell(value: Optional[float], spec: str, kept: bool, absent: str = 'never') -> str:
+    """A number of the table; '-' where the in-plane loop was lost."""
+    if not kept:
+        return '-'
+    return absent if value is None else format(value, spec)
+
+
 def markdown(rows: list[Row], orbits: float, target_deg: float, source: str) -> str:
     head = (f'# Robustness to injected faults\n\nProduced by `tether-hil robustness '
             f'--params-file {source} --orbits {orbits:g}`: {orbits:g} orbits from A0 = '
@@ -133,8 +142,9 @@ def markdown(rows: list[Row], orbits: float, target_deg: float, source: str) -> 
             '|---|---|---|---|---|---|---|---|---|\n')
     lines = [f'| {r.case} | '
              f'{"yes" if r.damps else "no" if r.station_kept else "no, in-plane lost"} | '
-             f'{r.fitted_decay_per_orbit:.4g} | {r.slowdown:.3g} | '
-             f'{"never" if r.orbits_to_target is None else f"{r.orbits_to_target:.1f}"} | '
+             f'{_cell(r.fitted_decay_per_orbit, ".4g", r.station_kept)} | '
+             f'{_cell(r.slowdown, ".3g", r.station_kept)} | '
+             f'{_cell(r.orbits_to_target, ".1f", r.station_kept)} | '
              f'{r.final_amplitude_deg:.3g} | {r.theta_last_deg:.3g}, {r.length_last_m:.4g} | '
              f'{r.tension_min_N:.1f}..{r.tension_max_N:.1f} | '
              f'{r.clamped_fraction:.1%} |' for r in rows]

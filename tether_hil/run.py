@@ -9,21 +9,25 @@ If a node dies, hangs or the user presses Ctrl-C, the others are stopped the sam
 the run says which node failed and why. A node stopped by a signal (SIGSTOP, Ctrl-Z in
 its terminal, a debugger) shows in /proc; a controller that runs but does not answer, as
 the plant's lockstep fail-safe (a state unanswered for ``lockstep_timeout``, which the
-plant logs); a hung recorder, or a loop that stands still, as a bag that stops growing for
-``STALL_S`` (a plant that deadlocks while the controller still publishes its diagnostics
-is caught only by the overall deadline).
+plant logs); a hung recorder, or a loop that stands still, as a bag whose last state
+does not advance for ``STALL_S`` (:class:`RecordedProgress`; ``STARTUP_GRACE_S`` for the
+first one). There is no deadline on the whole run: a slow machine never fails a healthy run.
 """
 from __future__ import annotations
 
 import datetime
+import io
 import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
+
+import yaml
 
 from tether_hil import rosenv
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.recorder'),
@@ -33,12 +37,14 @@ NODES = (  # name, module; started in this order, stopped in reverse
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
 DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
 DRAIN_MAX_S = 60.0
-STALL_S = 30.0  # no new bag bytes for this long: the loop hangs
+STALL_S = 30.0  # the recorded simulation time stands still this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
 STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a tracer
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
-MIN_LOCKSTEP_RATE = 200.0  # [steps/s] for the deadline; measured rates are ~1,000-2,000
+OVERRIDES_FILE = 'overrides.yaml'  # in the log folder
+MCAP_MAGIC_SIZE = 8
+RunProgress = Callable[[float, Optional[int]], None]  # (wall_s, step or None)
 
 
 @dataclass
@@ -68,20 +74,119 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
     return root / f'run_{stamp}'
 
 
-def node_args(name: str, params_file: Path, bag_dir: Path, steps: int, mode: Optional[str],
-              time_scale: Optional[float], overwrite: bool) -> list[str]:
-    args = ['--ros-args', '--params-file', str(params_file)]
-    if name == 'plant':
-        args += ['-p', f'stop_after_steps:={steps}', '-p', 'wait_for_subscribers:=2']
-        if mode is not None:
-            args += ['-p', f'mode:={mode}']
-        if time_scale is not None:
-            args += ['-p', f'time_scale:={time_scale!r}']
-    else:
-        args += ['-p', 'use_sim_time:=true']
-    if name == 'recorder':
-        args += ['-p', f'bag_path:={bag_dir}', '-p', f'overwrite:={str(overwrite).lower()}']
-    return args
+def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
+                   time_scale: Optional[float] = None, overwrite: bool = False,
+                   ) -> dict[str, dict[str, Any]]:
+    """The parameters a run sets on each node, by node name: they win over the user's file.
+
+    ``-p name:=value`` would not: rclpy stores it under ``/**``, which a node's own section
+    of the params file overrides. A node-scoped params file loaded after the user's does.
+    """
+    plant: dict[str, Any] = {'stop_after_steps': int(steps), 'wait_for_subscribers': 2}
+    if mode is not None:
+        plant['mode'] = mode
+    if time_scale is not None:
+        plant['time_scale'] = float(time_scale)
+    return {PLANT_NODE: plant,
+            CONTROLLER_NODE: {'use_sim_time': True},
+            RECORDER_NODE: {'use_sim_time': True, 'bag_path': str(bag_dir),
+                            'overwrite': bool(overwrite)}}
+
+
+def write_overrides(path: Path, overrides: Mapping[str, Mapping[str, Any]]) -> Path:
+    """Write ``overrides`` (:func:`node_overrides`) as a node-scoped ROS 2 params file."""
+    path.write_text(yaml.safe_dump({node: {ROS_PARAMETERS: dict(values)}
+                                    for node, values in overrides.items()}, sort_keys=True))
+    return path
+
+
+def node_args(params_file: Path, overrides_file: Path) -> list[str]:
+    """The ROS arguments of every node of a run: the user's params file, then the run's
+    overrides (:func:`write_overrides`), which rcl applies last, so they win."""
+    return ['--ros-args', '--params-file', str(params_file),
+            '--params-file', str(overrides_file)]
+
+
+class RecordedProgress:
+    """How far a run has got: the last state in its growing bag, reading only what is new.
+
+    The recorder closes an MCAP chunk every 0.5 s; each poll parses the complete top-level
+    records appended since the last one (a partial record at the end waits for the next).
+    """
+
+    def __init__(self, bag_dir: Path, period_s: float) -> None:
+        self.bag_dir = bag_dir
+        self.period_ns = round(period_s * 1e9)
+        self.step: Optional[int] = None  # of the last recorded state
+        self._offset = MCAP_MAGIC_SIZE
+        self._state_channels: set[int] = set()
+
+    def poll(self) -> Optional[int]:
+        """The step of the last state recorded so far (None before the first)."""
+        files = sorted(self.bag_dir.glob('*.mcap'))
+        if not files:
+            return self.step
+        with open(files[0], 'rb') as f:
+            f.seek(self._offset)
+            while True:
+                head = f.read(9)
+                if len(head) < 9:
+                    break
+                length = int.from_bytes(head[1:], 'little')
+                body = f.read(length)
+                if len(body) < length:
+                    break
+                self._offset += 9 + length
+                self._record(head[0], body)
+        return self.step
+
+    def _record(self, opcode: int, body: bytes) -> None:
+        from mcap.data_stream import ReadDataStream
+        from mcap.opcode import Opcode
+        from mcap.records import Channel, Chunk
+        from mcap.stream_reader import breakup_chunk
+
+        from tether_rig import messages
+
+        if opcode == Opcode.CHANNEL:
+            records = [Channel.read(ReadDataStream(io.BytesIO(body)))]
+        elif opcode == Opcode.CHUNK:
+            records = breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(body))))
+        else:
+            return
+        last = None
+        for record in records:
+            if isinstance(record, Channel) and \
+                    record.topic.lstrip('/') == messages.STATE_TOPIC:
+                self._state_channels.add(record.id)
+            elif getattr(record, 'channel_id', None) in self._state_channels:
+                last = record.data
+        if last is not None:
+            stamp_ns, _, _ = messages.msg_to_state(messages.deserialize(
+                last, messages.STATE_TOPIC))
+            self.step = stamp_ns // self.period_ns
+
+
+def terminal_run_progress(steps: int, steps_per_orbit: float, stream=None):
+    """A progress line on a terminal: steps, orbits, steps/s and ETA (None off a terminal)."""
+    stream = sys.stderr if stream is None else stream
+    if not stream.isatty():
+        return None
+    first: list[tuple[float, int]] = []
+
+    def show(wall_s: float, step: Optional[int]) -> None:
+        if step is None:
+            stream.write(f'\rrun: starting ({wall_s:.0f} s)')
+        else:
+            first[:] = first or [(wall_s, step)]
+            t0, k0 = first[0]
+            rate = (step - k0) / (wall_s - t0) if wall_s > t0 and step > k0 else 0.0
+            eta = f'{(steps - step) / rate:.0f} s' if rate > 0.0 else '?'
+            stream.write(f'\rrun: step {step}/{steps} ({step / steps_per_orbit:.2f}/'
+                         f'{steps / steps_per_orbit:.2f} orbits), {rate:.0f} steps/s, '
+                         f'ETA {eta}   ')
+        stream.flush()
+    return show
 
 
 def bag_bytes(bag_dir: Path) -> int:
@@ -111,12 +216,23 @@ def stop(procs: Sequence[Proc]) -> dict:
     return {p.name: rosenv.stop_process(p.popen, STOP_TIMEOUT_S) for p in procs}
 
 
-def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float,
+def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
-            overwrite: bool = False, progress=None) -> RunOutcome:
-    """Start the three nodes, wait for the plant to finish ``steps``, stop everything."""
+            overwrite: bool = False, progress: Optional[RunProgress] = None,
+            domain_id: Optional[int] = None, stall_s: float = STALL_S) -> RunOutcome:
+    """Start the three nodes, wait for the plant to finish ``steps``, stop everything.
+
+    The overrides (:func:`node_overrides`) are written to ``log_dir/overrides.yaml``;
+    ``progress(wall_s, step)`` is called on each poll (step None before the first state);
+    ``domain_id`` replaces the isolated ROS_DOMAIN_ID; no new state for ``stall_s`` [s]
+    (``STARTUP_GRACE_S`` before the first) stops the run as hung.
+    """
     env = rosenv.isolated_env()
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
     log_dir.mkdir(parents=True, exist_ok=True)
+    overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
+        bag_dir, steps, mode, time_scale, overwrite))
     procs: list[Proc] = []
     start = time.monotonic()
     reason, ok = '', False
@@ -125,13 +241,12 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
             log_path = log_dir / f'{name}.log'
             with open(log_path, 'wb') as log:
                 popen = subprocess.Popen(
-                    [sys.executable, '-m', module] + node_args(
-                        name, params_file, bag_dir, steps, mode, time_scale, overwrite),
+                    [sys.executable, '-m', module] + node_args(params_file, overrides),
                     env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                     start_new_session=True)  # Ctrl-C reaches us, and we stop them in order
             procs.append(Proc(name, popen, log_path))
-        deadline = start + STARTUP_GRACE_S + expected_wall_s
-        last_size, last_growth = -1, time.monotonic()
+        recorded = RecordedProgress(bag_dir, control_period_s)
+        last_step, last_growth = None, time.monotonic()
         while True:
             time.sleep(POLL_S)
             plant = procs[-1]
@@ -157,19 +272,16 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
                 reason = (f'{controller.name} does not answer (running, but no command for '
                           f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
                 break
-            now = time.monotonic()
-            size = bag_bytes(bag_dir)
-            if size != last_size:
-                last_size, last_growth = size, now
-            elif now - last_growth > STALL_S and now - start > STARTUP_GRACE_S:
-                reason = (f'no progress for {STALL_S:g} s (the bag stopped growing): a node '
-                          f'hangs.\nplant log:\n{plant.tail()}')
-                break
-            if now > deadline:
-                reason = f'the run did not finish within {deadline - start:.0f} s'
+            now, step = time.monotonic(), recorded.poll()
+            if step != last_step:
+                last_step, last_growth = step, now
+            elif now - last_growth > (stall_s if step is not None else STARTUP_GRACE_S):
+                reason = (f'no progress for {now - last_growth:.0f} s (no new state recorded'
+                          f'{"" if step is None else f" after step {step}"}): a node hangs.'
+                          f'\nplant log:\n{plant.tail()}')
                 break
             if progress is not None:
-                progress(now - start, expected_wall_s)
+                progress(now - start, step)
     except KeyboardInterrupt:
         reason = 'interrupted (Ctrl-C)'
     finally:
@@ -180,8 +292,21 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
 
 
-def last_status(bag_messages, node_name: str) -> dict[str, str]:
-    """The values of ``node_name``'s last /diagnostics status in the bag."""
+def typed_value(text: str) -> Any:
+    """A /diagnostics value (always a string) as the bool, int or float it spells."""
+    if text in ('True', 'False', 'true', 'false'):
+        return text in ('True', 'true')
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def last_status(bag_messages, node_name: str) -> dict[str, Any]:
+    """The values of ``node_name``'s last /diagnostics status in the bag, typed
+    (:func:`typed_value`); ``message`` is the status message."""
     from tether_rig import messages
 
     found: dict[str, str] = {}
@@ -190,7 +315,8 @@ def last_status(bag_messages, node_name: str) -> dict[str, str]:
             for name, _, message, values in messages.diagnostics_values(
                     messages.deserialize(m.data, messages.DIAGNOSTICS_TOPIC)):
                 if name == node_name:
-                    found = dict(values, message=message)
+                    found = {k: typed_value(v) for k, v in values.items()} | {
+                        'message': message}
     return found
 
 

@@ -16,7 +16,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from tether_controller.law import TensionLaw, swing_form
+from tether_rig.errors import ConfigError
+from tether_controller.law import TensionLaw
 from tether_controller.safe import safe_command
 from tether_sim.model import OMEGA_PHI, PHI, STATE_NAMES
 from tether_sim.plant import NS_PER_S, Plant
@@ -37,17 +38,32 @@ class Trajectory:
     measured: Optional[np.ndarray] = None  # (N + 1, 6) what the controller saw; None: states
 
 
+MIN_STEPS = 2  # three states: the shortest run a decay can be fitted to
+MAX_STEPS = 10_000_000  # ~1.2 GB of trajectory offline (121 bytes per step), ~1.3 GB of bag
+
+
 def steps_for_orbits(config: PlantConfig, orbits: float) -> int:
-    if not (math.isfinite(orbits) and orbits > 0.0):
-        raise ValueError(f'orbits = {orbits!r}: must be a finite number > 0')
-    return max(1, round(orbits * config.system.orbit_period / config.control_period))
+    """Control periods in ``orbits`` orbits; ConfigError outside [MIN_STEPS, MAX_STEPS]."""
+    per_orbit = config.system.orbit_period / config.control_period
+    if not (isinstance(orbits, (int, float)) and math.isfinite(orbits) and orbits > 0.0):
+        raise ConfigError(f'orbits = {orbits!r}: must be a finite number > 0')
+    steps = round(orbits * per_orbit)
+    if steps < MIN_STEPS:
+        raise ConfigError(f'orbits = {orbits:g}: must be at least {MIN_STEPS / per_orbit:.3g} '
+                          f'({MIN_STEPS} control periods of {config.control_period:g} s, the '
+                          'shortest run a decay can be fitted to)')
+    if steps > MAX_STEPS:
+        raise ConfigError(f'orbits = {orbits:g}: must be at most {MAX_STEPS / per_orbit:.6g} '
+                          f'({MAX_STEPS:,} control periods of {config.control_period:g} s, '
+                          'the longest run the tools hold in memory)')
+    return steps
 
 
 def simulate(config: PlantConfig, law: TensionLaw, steps: int,
              progress: Optional[Progress] = None) -> Trajectory:
     """Run ``steps`` control periods of plant + law; RuntimeError if the plant fails."""
     if law.system != config.system:
-        raise ValueError('the law was derived for another system than the plant simulates')
+        raise ConfigError('the law was derived for another system than the plant simulates')
     plant = Plant(config)
     states = np.empty((steps + 1, len(STATE_NAMES)))
     measured = np.empty_like(states)
@@ -68,14 +84,17 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
     return Trajectory(stamps, states, commanded, applied, clamped, measured)
 
 
+PROBE_ORBITS = 1.0  # of closed loop run by domain_warnings: a libration and more
+
+
 def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
     """Why the initial state lies outside the region the law was derived for (empty: inside).
 
     The derivation assumes an unsaturated tension near the equilibrium, so two signs that
     the run will not show the law's predicted behaviour: the first command is clamped to
-    the band, or the quadratic feedback m u~ swings the tension out of the band over one
-    libration at the initial amplitude A0 (:func:`tether_controller.law.swing_form`; laws
-    with u~ = 0 or a scheduled u~ do not swing out).
+    the band, or the closed loop saturates during its first ``PROBE_ORBITS`` (the whole
+    loop is run: the in-plane feedback answers the quadratic term m u~, so an open-loop
+    bound on the swing of u~ alone overstates the tension by far).
     """
     x0 = Plant(config).state
     out = []
@@ -84,20 +103,21 @@ def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
         out.append(f'initial_offset: the law asks for -T = {-law.tension(x0):.4g} N at the '
                    f'initial state, outside the band [{law.limits.tension_min:g}, '
                    f'{law.limits.tension_max:g}] N, so the loop starts saturated')
-    a0 = float(amplitude(np.array([x0]), law.a1)[0])
-    p, s = swing_form(law.quadratic, law.a1)
-    mass, nominal = law.system.subsatellite_mass, law.system.nominal_tension_magnitude()
-    pull, slack = mass * (s - p), mass * (p + s)  # max -T above, below nominal per A^2
-    if law.schedule is None and (pull > 0.0 or slack > 0.0):
-        room = min((law.limits.tension_max - nominal) / pull if pull > 0.0 else math.inf,
-                   (nominal - law.limits.tension_min) / slack if slack > 0.0 else math.inf)
-        if a0 ** 2 > room:
-            out.append(f'initial_offset: out-of-plane amplitude {math.degrees(a0):.3g} deg '
-                       f'exceeds {math.degrees(math.sqrt(room)):.3g} deg, where the quadratic '
-                       f'feedback m u~ swings -T over '
-                       f'[{nominal - slack * a0 ** 2:.4g}, {nominal + pull * a0 ** 2:.4g}] N '
-                       'in a libration, beyond the band: the law saturates and its predicted '
-                       'decay does not hold')
+    steps = max(MIN_STEPS, round(PROBE_ORBITS * config.system.orbit_period
+                                 / config.control_period))
+    try:
+        probe = simulate(config, law, steps)
+    except RuntimeError as err:
+        return out + [f'initial_offset: the closed loop fails within {PROBE_ORBITS:g} '
+                      f'orbit(s): {err}']
+    if probe.clamped.any():
+        asked = [-law.tension(x) for x in probe.measured[:-1][probe.clamped]]
+        a0 = math.degrees(float(amplitude(probe.states[:1], law.a1)[0]))
+        out.append(f'initial_offset: from an out-of-plane amplitude of {a0:.3g} deg the law '
+                   f'asks for -T in [{min(asked):.4g}, {max(asked):.4g}] N on '
+                   f'{np.mean(probe.clamped):.1%} of the steps of the first '
+                   f'{PROBE_ORBITS:g} orbit(s), beyond the band: the law saturates and its '
+                   'predicted decay does not hold')
     return out
 
 
@@ -111,7 +131,7 @@ def fitted_decay_per_orbit(stamps_ns: np.ndarray, states: np.ndarray, a1: float,
     """Least-squares slope of 1/A^2 [rad^-2] against time in orbits."""
     orbits = stamps_ns / NS_PER_S / orbit_period
     if orbits.size < 3 or orbits[-1] <= orbits[0]:
-        raise ValueError('too short a run to fit a decay rate')
+        raise ConfigError('too short a run to fit a decay rate')
     return float(np.polyfit(orbits, 1.0 / amplitude(states, a1) ** 2, 1)[0])
 
 
@@ -159,13 +179,33 @@ def fitted_over_predicted(stamps_ns: np.ndarray, states: np.ndarray, law: Tensio
     orbits = stamps_ns / NS_PER_S / law.system.orbit_period
     keep = orbits >= orbits[0] + settle_orbits
     if np.count_nonzero(keep) < 3:
-        raise ValueError('too short a run to fit a decay rate')
+        raise ConfigError('too short a run to fit a decay rate')
     clock = amplitude_clock(law, amplitude(states[keep], law.a1) ** 2)
     return None if clock is None else float(np.polyfit(orbits[keep], clock, 1)[0])
 
 
+SCHEDULED_KEYS = {  # law scheduled: its 1/A^2 does not grow linearly, so say what each is
+    'predicted_decay_per_orbit': 'predicted_decay_per_orbit_below_knee',
+    'fitted_decay_per_orbit': 'fitted_mean_slope_of_inverse_A2_per_orbit',
+    'fitted_over_predicted': 'fitted_over_predicted_schedule_clock',
+}
+
+
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:
-    """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``."""
+    """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``.
+
+    For law scheduled three keys are renamed (``SCHEDULED_KEYS``): its predicted decay of
+    1/A^2 holds only below the knee amplitude (n_bar = n_bar_max), the slope fitted to 1/A^2
+    over the run is a mean over an exponential decay, and the ratio compares the run with
+    the schedule's averaged prediction (:func:`amplitude_clock`), not those two numbers.
+    """
+    summary = _summary(traj, law)
+    if law.schedule is None:
+        return summary
+    return {SCHEDULED_KEYS.get(k, k): v for k, v in summary.items()}
+
+
+def _summary(traj: Trajectory, law: TensionLaw) -> dict:
     sys_ = law.system
     amp = amplitude(traj.states, law.a1)
     return {

@@ -31,15 +31,16 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 import yaml
 
+from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, TensionLaw, derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import ControllerConfig, load_controller_config
 from tether_hil.batch import run_batch
 from tether_hil.replay import DECAY_RTOL
 from tether_hil.simulate import (Progress, amplitude, simulate, steps_for_orbits,
                                  summarize)
-from tether_sim.model import LENGTH, PHI, STATE_NAMES, THETA
+from tether_sim.model import LENGTH, OMEGA_PHI, PHI, STATE_NAMES, THETA
 from tether_sim.params import (CONTROLLER_NODE, ROS_PARAMETERS, PlantConfig,
-                               read_params_file)
+                               load_plant_config, read_params_file)
 
 POLE_SCALES = (1.0, 1.5, 2.0)
 M_STEPS = (-0.5, 0.0, 0.5)
@@ -65,25 +66,25 @@ class TuneSettings:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_offset_deg) and 0.0 < self.max_offset_deg < 85.0):
-            raise ValueError(f'max_offset_deg = {self.max_offset_deg!r}: must be in (0, 85)')
+            raise ConfigError(f'max_offset_deg = {self.max_offset_deg!r}: must be in (0, 85)')
         if not self.offset_fractions or any(not 0.0 < f <= 1.0 for f in self.offset_fractions):
-            raise ValueError(f'offset_fractions = {list(self.offset_fractions)!r}: each must '
-                             'be in (0, 1]')
+            raise ConfigError(f'offset_fractions = {list(self.offset_fractions)!r}: each must '
+                              'be in (0, 1]')
         for name in ('in_plane_deg', 'length_fraction'):
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f'{name} = {getattr(self, name)!r}: must be finite')
+                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be finite')
         if not 0.0 <= self.settle_orbits < self.orbits:
-            raise ValueError(f'settle_orbits = {self.settle_orbits!r}: must be in '
-                             f'[0, orbits = {self.orbits!r})')
+            raise ConfigError(f'settle_orbits = {self.settle_orbits!r}: must be in '
+                              f'[0, orbits = {self.orbits!r})')
         if not self.pole_scales or any(not (math.isfinite(s) and s > 0.0)
                                        for s in self.pole_scales):
-            raise ValueError(f'pole_scales = {list(self.pole_scales)!r}: must be > 0')
+            raise ConfigError(f'pole_scales = {list(self.pole_scales)!r}: must be > 0')
         for name in ('m_steps', 'p_steps'):
             if not getattr(self, name) or not all(map(math.isfinite, getattr(self, name))):
-                raise ValueError(f'{name} = {list(getattr(self, name))!r}: must be finite '
-                                 'numbers, at least one')
+                raise ConfigError(f'{name} = {list(getattr(self, name))!r}: must be finite '
+                                  'numbers, at least one')
         if not self.tolerance > 1.0:
-            raise ValueError(f'tolerance = {self.tolerance!r}: must be > 1 (a ratio hi / lo)')
+            raise ConfigError(f'tolerance = {self.tolerance!r}: must be > 1 (a ratio hi / lo)')
 
 
 def probe_offsets(settings: TuneSettings, nominal_length: float) -> list[tuple[str, tuple]]:
@@ -190,7 +191,7 @@ def tune(plant: PlantConfig, start: ControllerConfig, settings: TuneSettings,
     """Search as the module docstring says, from ``start`` (a centre_manifold config);
     RuntimeError if no candidate is feasible."""
     if start.law != 'centre_manifold':
-        raise ValueError(f'tune starts from a centre_manifold law, not {start.law!r}')
+        raise ConfigError(f'tune starts from a centre_manifold law, not {start.law!r}')
     offsets = probe_offsets(settings, plant.system.nominal_length)
     shifts = [o for _, o in offsets]
     start_law = derive(start)
@@ -306,3 +307,30 @@ def write_params(source: Path, result: TuneResult, path: Path, command: str) -> 
     body = yaml.dump({name: {ROS_PARAMETERS: values} for name, values in sections.items()},
                      Dumper=_ParamsDumper, sort_keys=False, width=99)
     path.write_text('\n'.join(header) + '\n' + body)
+
+
+def centre_manifold_of(config: ControllerConfig) -> ControllerConfig:
+    """The centre-manifold law tune starts from: ``config`` itself, or its variant."""
+    return config if config.law == 'centre_manifold' else config.with_law('centre_manifold')
+
+
+def tuned_or_tune(params_file: Path, tuned_file: Optional[Path],
+                  report: Callable[[str], None] = lambda line: None,
+                  progress_for: Callable[[str], Optional[Progress]] = lambda label: None,
+                  ) -> ControllerConfig:
+    """The tuned law: from ``tuned_file``, else tuned here up to the params file's phi
+    offset (ConfigError when it has none)."""
+    if tuned_file is not None:
+        tuned = load_controller_config(tuned_file)
+        derive(tuned)
+        return tuned
+    start = load_controller_config(params_file)
+    plant = load_plant_config(params_file)
+    offset = math.degrees(math.hypot(plant.initial_offset[PHI],
+                                     plant.initial_offset[OMEGA_PHI] / derive(start).a1))
+    if not offset > 0.0:
+        raise ConfigError('the params file starts with no out-of-plane offset to tune for; '
+                          'pass --tuned FILE')
+    report(f'tuning for offsets up to {offset:.3g} deg (pass --tuned FILE to skip)')
+    return tune(plant, centre_manifold_of(start), TuneSettings(max_offset_deg=offset), report,
+                progress_for).best.config

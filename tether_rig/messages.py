@@ -35,6 +35,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from tether_rig.errors import ConfigError
 from tether_rig.names import STATE_NAMES
 
 STATE_TOPIC = 'tether/state'
@@ -63,7 +64,7 @@ def message_type(topic: str):
     for known, msg_type in MESSAGE_TYPES.items():
         if known.lstrip('/') == name:
             return msg_type
-    raise ValueError(f'{topic!r} is not a topic of the rig ({", ".join(MESSAGE_TYPES)})')
+    raise ConfigError(f'{topic!r} is not a topic of the rig ({", ".join(MESSAGE_TYPES)})')
 
 
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
@@ -72,7 +73,7 @@ LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
 
 def ns_to_stamp(stamp_ns: int) -> Time:
     if stamp_ns < 0:
-        raise ValueError(f'stamp_ns = {stamp_ns}: negative times are not representable')
+        raise ConfigError(f'stamp_ns = {stamp_ns}: negative times are not representable')
     return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
 
 
@@ -95,15 +96,15 @@ def state_to_msg(state: Iterable[float], stamp_ns: int, applied_tension: float,
 
 def _check_joint_state(msg: JointState, names: tuple, fields: tuple, what: str) -> None:
     if tuple(msg.name) != names:
-        raise ValueError(f'{what}: joint names {list(msg.name)!r}, expected {list(names)!r}')
+        raise ConfigError(f'{what}: joint names {list(msg.name)!r}, expected {list(names)!r}')
     for field in fields:
         values = getattr(msg, field)
         if len(values) != len(names):
-            raise ValueError(f'{what}: {field} has {len(values)} values, expected '
-                             f'{len(names)}')
+            raise ConfigError(f'{what}: {field} has {len(values)} values, expected '
+                              f'{len(names)}')
         bad = [f'{n}={v!r}' for n, v in zip(names, values) if not math.isfinite(v)]
         if bad:
-            raise ValueError(f'{what}: non-finite {field}: {", ".join(bad)}')
+            raise ConfigError(f'{what}: non-finite {field}: {", ".join(bad)}')
 
 
 def msg_to_state(msg: JointState) -> tuple[int, tuple, float]:
@@ -123,7 +124,7 @@ def requested_tension(msg: JointState) -> float:
 
 def command_to_msg(tension: float, stamp_ns: int) -> JointState:
     if not math.isfinite(tension):
-        raise ValueError(f'refusing to build a command with non-finite tension {tension!r}')
+        raise ConfigError(f'refusing to build a command with non-finite tension {tension!r}')
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.name = [COMMAND_JOINT]

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from types import ModuleType
 
+from tether_rig.errors import ConfigError
 from tether_sim.model import STATE_NAMES, TetherSystem, check_state, rhs
 
 MAX_PHASE_PER_STEP = 0.05  # h * rate_bound [rad]
@@ -68,7 +69,7 @@ class ZohIntegrator:
         singular (|phi| near 90 deg), has l <= 0 or is not finite.
         """
         if not math.isfinite(tension):
-            raise ValueError(f'tension = {tension!r} N is not finite')
+            raise ConfigError(f'tension = {tension!r} N is not finite')
         check_state(x, 'initial state')
         s = rk4_hold(tuple(float(v) for v in x), tension * self._inv_mass, self._h,
                      self.substeps, self._r0, self._omega)

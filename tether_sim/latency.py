@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from tether_rig.errors import ConfigError
 
 SMALLEST_S = 1e-6  # [s]: lower edge of the first bin; smaller samples count in it
 LARGEST_S = 1e3  # [s]: samples above it count in the last bin
@@ -30,7 +31,7 @@ class LatencyHistogram:
     def add(self, latency_s: float) -> None:
         """Record one latency [s]; ValueError if it is negative or not finite."""
         if not (math.isfinite(latency_s) and latency_s >= 0.0):
-            raise ValueError(f'latency = {latency_s!r} s: must be finite and >= 0')
+            raise ConfigError(f'latency = {latency_s!r} s: must be finite and >= 0')
         index = 0 if latency_s <= SMALLEST_S else min(
             _BINS - 1, int(math.log(latency_s / SMALLEST_S) / _LOG_STEP))
         self.counts[index] += 1
@@ -41,7 +42,7 @@ class LatencyHistogram:
         """The ``q``-th percentile [s] (0 < q <= 100): the geometric centre of its bin, never
         above the maximum, the maximum itself for q = 100. NaN before the first sample."""
         if not 0.0 < q <= 100.0:
-            raise ValueError(f'q = {q!r}: must be in (0, 100]')
+            raise ConfigError(f'q = {q!r}: must be in (0, 100]')
         if self.count == 0:
             return math.nan
         rank = math.ceil(q / 100.0 * self.count)  # 1-based rank of the sample

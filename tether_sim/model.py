@@ -37,6 +37,7 @@ from types import ModuleType
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_rig.names import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI,  # noqa: F401
                               STATE_NAMES, THETA)
 from tether_sim import jet
@@ -61,13 +62,13 @@ class TetherSystem:
             value = getattr(self, name)
             if (isinstance(value, bool) or not isinstance(value, (int, float))
                     or not math.isfinite(value) or value <= 0.0):
-                raise ValueError(f'{name} = {value!r}: must be a finite number > 0')
+                raise ConfigError(f'{name} = {value!r}: must be a finite number > 0')
         if self.nominal_length >= self.orbit_radius:
-            raise ValueError(f'nominal_length = {self.nominal_length!r}: must be < '
-                             f'orbit_radius = {self.orbit_radius!r}')
+            raise ConfigError(f'nominal_length = {self.nominal_length!r}: must be < '
+                              f'orbit_radius = {self.orbit_radius!r}')
         if self.equilibrium not in EQUILIBRIA:
-            raise ValueError(f'equilibrium = {self.equilibrium!r}: must be one of '
-                             f'{", ".join(EQUILIBRIA)}')
+            raise ConfigError(f'equilibrium = {self.equilibrium!r}: must be one of '
+                              f'{", ".join(EQUILIBRIA)}')
 
     @property
     def orbit_rate(self) -> float:
@@ -168,13 +169,13 @@ def jacobi_integral(system: TetherSystem, x, tension: float) -> float:
 def check_state(x, where: str = 'state') -> None:
     """Raise ValueError for a non-finite, singular (|phi| near 90 deg) or l <= 0 state."""
     if len(x) != len(STATE_NAMES):
-        raise ValueError(f'{where}: expected {len(STATE_NAMES)} values '
-                         f'({", ".join(STATE_NAMES)}), got {len(x)}')
+        raise ConfigError(f'{where}: expected {len(STATE_NAMES)} values '
+                          f'({", ".join(STATE_NAMES)}), got {len(x)}')
     for name, value in zip(STATE_NAMES, x):
         if not math.isfinite(value):
-            raise ValueError(f'{where}: {name} = {value!r} is not finite')
+            raise ConfigError(f'{where}: {name} = {value!r} is not finite')
     if abs(x[PHI]) >= PHI_LIMIT:
-        raise ValueError(f'{where}: |phi| = {math.degrees(abs(x[PHI])):.3f} deg reaches the '
-                         f'singular limit {math.degrees(PHI_LIMIT):.0f} deg of the angles')
+        raise ConfigError(f'{where}: |phi| = {math.degrees(abs(x[PHI])):.3f} deg reaches the '
+                          f'singular limit {math.degrees(PHI_LIMIT):.0f} deg of the angles')
     if x[LENGTH] <= 0.0:
-        raise ValueError(f'{where}: length = {x[LENGTH]!r} m: a tether needs length > 0')
+        raise ConfigError(f'{where}: length = {x[LENGTH]!r} m: a tether needs length > 0')

@@ -18,6 +18,7 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
+from tether_rig.errors import ConfigError
 from tether_sim.model import EQUILIBRIA, STATE_NAMES, TetherSystem
 
 from tether_rig.names import (CONTROLLER_NODE, NODE_NAMES, PLANT_NODE,  # noqa: F401
@@ -130,16 +131,16 @@ class TensionLimits:
         require_finite('tension_min', self.tension_min)
         require_finite('tension_max', self.tension_max)
         if self.tension_min < 0.0:
-            raise ValueError(f'tension_min = {self.tension_min!r}: must be >= 0 '
-                             '(a tether cannot push)')
+            raise ConfigError(f'tension_min = {self.tension_min!r}: must be >= 0 '
+                              '(a tether cannot push)')
         if self.tension_max <= self.tension_min:
-            raise ValueError(f'tension_max = {self.tension_max!r}: must be > tension_min '
-                             f'= {self.tension_min!r}')
+            raise ConfigError(f'tension_max = {self.tension_max!r}: must be > tension_min '
+                              f'= {self.tension_min!r}')
 
     def clamp(self, tension: float) -> tuple[float, bool]:
         """Clamp a command T [N] (negative = pulling) to the band; return (T, clamped)."""
         if not math.isfinite(tension):
-            raise ValueError(f'tension command {tension!r} is not finite')
+            raise ConfigError(f'tension command {tension!r} is not finite')
         lo, hi = -self.tension_max, -self.tension_min
         if tension < lo:
             return lo, True
@@ -170,25 +171,25 @@ class PlantConfig:
         if self.faults is None:
             object.__setattr__(self, 'faults', FaultConfig())
         elif not isinstance(self.faults, FaultConfig):
-            raise ValueError(f'faults = {self.faults!r}: must be a FaultConfig')
+            raise ConfigError(f'faults = {self.faults!r}: must be a FaultConfig')
         require_positive('control_period', self.control_period)
         if len(self.initial_offset) != len(STATE_NAMES):
-            raise ValueError(f'initial_offset = {list(self.initial_offset)!r}: needs '
-                             f'{len(STATE_NAMES)} numbers ({", ".join(STATE_NAMES)})')
+            raise ConfigError(f'initial_offset = {list(self.initial_offset)!r}: needs '
+                              f'{len(STATE_NAMES)} numbers ({", ".join(STATE_NAMES)})')
         for name, value in zip(STATE_NAMES, self.initial_offset):
             require_finite(f'initial_offset[{name}]', value)
         if self.mode not in MODES:
-            raise ValueError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
+            raise ConfigError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
         require_positive('time_scale', self.time_scale)
         require_positive('command_timeout', self.command_timeout)
         for name in ('stop_after_steps', 'wait_for_subscribers'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f'{name} = {value!r}: must be an integer >= 0')
+                raise ConfigError(f'{name} = {value!r}: must be an integer >= 0')
         require_finite('lockstep_timeout', self.lockstep_timeout)
         if self.lockstep_timeout < 0.0:
-            raise ValueError(f'lockstep_timeout = {self.lockstep_timeout!r}: must be >= 0 '
-                             '(0: wait forever)')
+            raise ConfigError(f'lockstep_timeout = {self.lockstep_timeout!r}: must be >= 0 '
+                              '(0: wait forever)')
         require_holds_nominal(self.system, self.limits)
         self.faults.check_tensions(self.limits.tension_min, self.limits.tension_max)
 
@@ -209,20 +210,20 @@ class PlantConfig:
 
 def require_finite(name: str, value: float) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ValueError(f'{name} = {value!r}: must be a finite number')
+        raise ConfigError(f'{name} = {value!r}: must be a finite number')
 
 
 def require_positive(name: str, value: float) -> None:
     require_finite(name, value)
     if value <= 0.0:
-        raise ValueError(f'{name} = {value!r}: must be > 0')
+        raise ConfigError(f'{name} = {value!r}: must be > 0')
 
 
 def require_holds_nominal(system: TetherSystem, limits: TensionLimits) -> None:
     """The band must contain the equilibrium tension, or no law can hold station."""
     nominal = system.nominal_tension_magnitude()
     if not limits.tension_min <= nominal <= limits.tension_max:
-        raise ValueError(
+        raise ConfigError(
             f'tension limits [{limits.tension_min!r}, {limits.tension_max!r}] N cannot hold '
             f'the nominal tension {nominal:.6g} N of the {system.equilibrium} equilibrium')
 
@@ -245,31 +246,31 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
     """Check a raw value against its spec; integers are accepted where floats are meant."""
     def number(v: Any, what: str) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f'{what} = {v!r}: must be a number')
+            raise ConfigError(f'{what} = {v!r}: must be a number')
         return float(v)
 
     if spec.kind == 'float':
         return number(value, spec.name)
     if spec.kind == 'int':
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f'{spec.name} = {value!r}: must be an integer')
+            raise ConfigError(f'{spec.name} = {value!r}: must be an integer')
         return value
     if spec.kind == 'str':
         if not isinstance(value, str):
-            raise ValueError(f'{spec.name} = {value!r}: must be a string')
+            raise ConfigError(f'{spec.name} = {value!r}: must be a string')
         return value
     if spec.kind == 'bool':
         if not isinstance(value, bool):
-            raise ValueError(f'{spec.name} = {value!r}: must be true or false')
+            raise ConfigError(f'{spec.name} = {value!r}: must be true or false')
         return value
     if spec.kind == 'float_array':
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise ValueError(f'{spec.name} = {value!r}: must be a list of numbers')
+            raise ConfigError(f'{spec.name} = {value!r}: must be a list of numbers')
         return [number(v, f'{spec.name}[{i}]') for i, v in enumerate(value)]
     if spec.kind == 'str_array':
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
                 or not all(isinstance(v, str) for v in value):
-            raise ValueError(f'{spec.name} = {value!r}: must be a list of strings')
+            raise ConfigError(f'{spec.name} = {value!r}: must be a list of strings')
         return list(value)
     raise AssertionError(f'unknown parameter kind {spec.kind!r}')
 
@@ -282,8 +283,8 @@ def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) ->
     known = {s.name: s for s in specs}
     unknown = sorted(set(given) - set(known))
     if unknown:
-        raise ValueError(f'{where}: unknown parameter(s) {", ".join(unknown)}; '
-                         f'known: {", ".join(sorted(known))}')
+        raise ConfigError(f'{where}: unknown parameter(s) {", ".join(unknown)}; '
+                          f'known: {", ".join(sorted(known))}')
     return {name: coerce(s, given[name]) if name in given else s.default
             for name, s in known.items()}
 
@@ -305,35 +306,35 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     try:
         text = p.read_text()
     except OSError as err:
-        raise ValueError(f'params file {str(p)!r}: cannot read it ({err.strerror})') from err
+        raise ConfigError(f'params file {str(p)!r}: cannot read it ({err.strerror})') from err
     try:
         doc = yaml.load(text, Loader=_RosYamlLoader)
     except yaml.YAMLError as err:  # one line: where and what, as the YAML parser says
         mark = getattr(err, 'problem_mark', None)
         where = '' if mark is None else f' at line {mark.line + 1}, column {mark.column + 1}'
         what = getattr(err, 'problem', None) or str(err).replace('\n', ' ')
-        raise ValueError(f'params file {str(p)!r}: YAML syntax error{where}: {what}') from err
+        raise ConfigError(f'params file {str(p)!r}: YAML syntax error{where}: {what}') from err
     if not isinstance(doc, dict):
-        raise ValueError(f'params file {str(p)!r}: expected a mapping of node sections, '
-                         f'got {type(doc).__name__}')
+        raise ConfigError(f'params file {str(p)!r}: expected a mapping of node sections, '
+                          f'got {type(doc).__name__}')
     sections: dict[str, dict[str, Any]] = {}
     for section, body in doc.items():
         if section not in (SHARED_SECTION,) + NODE_NAMES:
-            raise ValueError(f'params file {str(p)!r}: unknown section {section!r}; '
-                             f'expected {", ".join((SHARED_SECTION,) + NODE_NAMES)}')
+            raise ConfigError(f'params file {str(p)!r}: unknown section {section!r}; '
+                              f'expected {", ".join((SHARED_SECTION,) + NODE_NAMES)}')
         if not isinstance(body, dict) or set(body) != {ROS_PARAMETERS}:
-            raise ValueError(f'params file {str(p)!r}: section {section!r} must contain '
-                             f'exactly one key {ROS_PARAMETERS!r}')
+            raise ConfigError(f'params file {str(p)!r}: section {section!r} must contain '
+                              f'exactly one key {ROS_PARAMETERS!r}')
         params = body[ROS_PARAMETERS] or {}
         if not isinstance(params, dict):
-            raise ValueError(f'params file {str(p)!r}: {section}.{ROS_PARAMETERS} must be a '
-                             'mapping of parameter names to values')
+            raise ConfigError(f'params file {str(p)!r}: {section}.{ROS_PARAMETERS} must be a '
+                              'mapping of parameter names to values')
         for name, value in params.items():
             kinds = {type(v).__name__ for v in value} if isinstance(value, list) else set()
             if len(kinds) > 1:  # rcl refuses such a file ("Sequence should be of same type")
-                raise ValueError(f'params file {str(p)!r}: {section}.{name} = {value!r} mixes '
-                                 f'{" and ".join(sorted(kinds))}; ROS needs one type per list '
-                                 '(write 0.0, not 0, in a list of floats)')
+                raise ConfigError(f'params file {str(p)!r}: {section}.{name} = {value!r} mixes '
+                                  f'{" and ".join(sorted(kinds))}; ROS needs one type per list '
+                                  '(write 0.0, not 0, in a list of floats)')
         sections[section] = params
     return sections
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.model import check_state
@@ -35,7 +36,7 @@ class Plant:
         self.config = config
         self.period_ns = round(config.control_period * NS_PER_S)
         if self.period_ns <= 0:
-            raise ValueError(f'control_period = {config.control_period!r} s is below 1 ns')
+            raise ConfigError(f'control_period = {config.control_period!r} s is below 1 ns')
         self.integrator = ZohIntegrator(config.system, self.period_ns / NS_PER_S)
         x0 = config.system.equilibrium_state() + np.asarray(config.initial_offset)
         check_state(x0, 'initial state (equilibrium + initial_offset)')

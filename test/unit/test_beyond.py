@@ -10,7 +10,8 @@ import pytest
 from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig, controller_values, load_controller_config
 from tether_hil.batch import run_batch
-from tether_hil.cli import main, run_parameters
+from tether_hil.cli import main
+from tether_hil.commands.simulate import run_parameters
 from tether_hil.compare import orbits_to, theta_offset_deg
 from tether_hil.replay import DECAY_RTOL, RunRecord, check_run
 from tether_hil.simulate import (amplitude, fitted_over_predicted, simulate, steps_for_orbits)

@@ -1,0 +1,75 @@
+"""``tether-hil bag info|check|recover|plot``: inspect, check, recover and plot bags.
+
+As ros2bag's ``command/bag.py``: one verb with sub-verbs, each a function below.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from tether_hil.commands.common import (EXIT_CHECK_FAILED, bag_library, check_output_file,
+                                        print_result)
+
+HELP = 'inspect, check, recover and plot bags'
+
+
+def info(args: argparse.Namespace) -> int:
+    from tether_hil.bag import info as bag_info
+
+    print_result(bag_info(args.directory), args.json, f'bag {args.directory}')
+    return 0
+
+
+def check(args: argparse.Namespace) -> int:
+    from tether_hil.replay import check_run, load_run
+
+    findings = check_run(load_run(args.directory))
+    for finding in findings:
+        print(finding.line())
+    failed = [f for f in findings if not f.ok]
+    print(f'{len(findings) - len(failed)} passed, {len(failed)} failed')
+    return EXIT_CHECK_FAILED if failed else 0
+
+
+def recover(args: argparse.Namespace) -> int:
+    from tether_hil.bag import recover as bag_recover
+
+    report = bag_recover(args.directory)
+    print_result(dataclasses.asdict(report), args.json, f'recovered {args.directory}')
+    return 0
+
+
+def plot(args: argparse.Namespace) -> int:
+    from tether_hil.plot import plot_bag
+
+    check_output_file(args.output, '-o')
+    plot_bag(args.directory, args.output)
+    print(f'wrote {args.output}')
+    return 0
+
+
+SUB_VERBS = {  # name: (function, help)
+    'info': (info, 'topics, counts, parameters, law'),
+    'check': (check, 'replay checks; exit 0 only if all hold'),
+    'recover': (recover, 'make a killed recording readable'),
+    'plot': (plot, 'amplitude, theta, length and tension over orbits'),
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest='bag_command', required=True)
+    for name, (func, text) in SUB_VERBS.items():
+        p = sub.add_parser(name, help=text)
+        p.add_argument('directory', type=Path)
+        if name == 'plot':
+            p.add_argument('-o', '--output', type=Path, required=True,
+                           help='PNG file to write')
+        else:
+            p.add_argument('--json', action='store_true', help='machine-readable output')
+        p.set_defaults(bag_main=func)
+
+
+def main(args: argparse.Namespace) -> int:
+    with bag_library():
+        return args.bag_main(args)

@@ -1,0 +1,167 @@
+"""What the verbs share: options, output, progress and the checks of output paths."""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
+
+from tether_rig.errors import ConfigError
+
+EXIT_CHECK_FAILED = 1  # a replay check failed
+EXIT_USAGE = 2  # bad input: the project's own errors (TetherHilError)
+EXIT_FAILURE = 3  # a solver or plant failure, a node that died or hung
+
+
+def finite_float(text: str) -> float:
+    """An option's float: any Python float syntax, finite."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'{text!r} is not a finite number')
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{text!r} must be an integer >= 1')
+    return value
+
+
+def add_params_options(parser: argparse.ArgumentParser) -> None:
+    """--params-file and --json, which every verb but ``bag`` takes."""
+    parser.add_argument('--params-file', type=Path, default=None,
+                        help='ROS 2 params file (default: the package\'s config/default.yaml)')
+    parser.add_argument('--json', action='store_true', help='machine-readable output (JSON)')
+
+
+def add_tuned_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--tuned', type=Path, default=None,
+                        help='params file of the tuned law (from tether-hil tune)')
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays, tuples and paths as JSON types (a
+    non-finite float as null)."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, 'tolist'):  # numpy scalar or array
+        return jsonable(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # JSON has no NaN or infinity
+    return value
+
+
+def json_text(result: Mapping[str, Any]) -> str:
+    return json.dumps(jsonable(result), indent=2, sort_keys=True)
+
+
+def print_json(result: Mapping[str, Any]) -> None:
+    print(json_text(result))
+
+
+def print_result(result: Mapping[str, Any], as_json: bool, title: str) -> None:
+    """``result`` as JSON, or as a titled table of ``key  value`` lines."""
+    if as_json:
+        print_json(result)
+        return
+    print(title)
+    width = max(len(k) for k in result)
+    for key, value in jsonable(result).items():
+        if isinstance(value, float):
+            value = f'{value:.6g}'
+        elif isinstance(value, (list, dict)):
+            value = json.dumps(value)
+        print(f'  {key:<{width}}  {value}')
+
+
+def warn(lines: Sequence[str]) -> None:
+    for line in lines:
+        print(f'tether-hil: warning: {line}', file=sys.stderr)
+
+
+def say(command: str) -> Callable[[str], None]:
+    """A report-line printer for long work: progress goes to stderr, results to stdout."""
+    return lambda line: print(f'{command}: {line}', file=sys.stderr, flush=True)
+
+
+def progress_for(command: str):
+    """A per-label progress callback factory for long batch and scalar runs (stderr)."""
+    from tether_hil.simulate import terminal_progress
+
+    return lambda label: terminal_progress(f'{command}: {label}')
+
+
+def default_params_file() -> Path:
+    """config/default.yaml from the installed share directory, else from the source tree."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        return Path(get_package_share_directory('tether_hil')) / 'config' / 'default.yaml'
+    except (PackageNotFoundError, OSError):  # not installed, or no ament index at all
+        source = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+        if not source.is_file():
+            raise ConfigError('tether_hil is not in the ament index (AMENT_PREFIX_PATH) and '
+                              f'{source} does not exist: pass --params-file') from None
+        return source
+
+
+def check_folder(folder: Path, what: str) -> None:
+    """ConfigError unless files can be created in ``folder`` (probed, nothing left)."""
+    if not folder.is_dir():
+        raise ConfigError(f'{what}: folder {folder} does not exist'
+                          if not folder.exists() else f'{what}: {folder} is not a folder')
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError as err:
+        raise ConfigError(f'{what}: cannot write in {folder} ({err.strerror})') from None
+
+
+def check_output_file(path: Path, what: str, overwrite: Optional[bool] = None) -> None:
+    """ConfigError unless ``path`` can be written, before the work that produces it.
+
+    ``overwrite`` None: an existing file is replaced (figures); False: refused.
+    """
+    if path.is_dir():
+        raise ConfigError(f'{what}: {path} is a folder, not a file')
+    if path.exists() and overwrite is False:
+        raise ConfigError(f'{what}: {path} exists; pass --overwrite to replace it')
+    check_folder(path.parent, what)
+
+
+@contextlib.contextmanager
+def bag_library() -> Iterator[None]:
+    """Refusals of :mod:`tether_hil.bag` (a damaged bag, a taken path) as ConfigError.
+
+    The bag module still raises a bare ValueError for them; until it raises ConfigError
+    itself, this is the one place that says so.
+    """
+    try:
+        yield
+    except ValueError as err:
+        if isinstance(err, ConfigError):
+            raise
+        raise ConfigError(str(err)) from err
+
+
+def check_bag_target(directory: Path, overwrite: bool, what: str = '--bag') -> None:
+    """ConfigError unless a bag may be written to ``directory`` (its parent must exist)."""
+    from tether_hil.bag import check_target
+
+    check_folder(directory.parent, what)
+    with bag_library():
+        check_target(directory, overwrite)

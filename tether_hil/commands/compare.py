@@ -1,0 +1,42 @@
+"""``tether-hil compare``: one initial condition under every law, table and figure."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tether_hil.commands.common import (add_params_options, add_tuned_option,
+                                        check_output_file, finite_float, print_json,
+                                        progress_for, say)
+
+HELP = ('one initial condition under linear, rupp, centre_manifold, tuned and scheduled: '
+        'table and figure')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_params_options(parser)
+    add_tuned_option(parser)
+    parser.add_argument('--orbits', type=finite_float, required=True, help='orbits to simulate')
+    parser.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
+
+
+def main(args: argparse.Namespace) -> int:
+    from tether_controller.params import load_controller_config
+    from tether_hil.compare import comparison_configs, compare, plot, table_lines
+    from tether_hil.simulate import steps_for_orbits
+    from tether_hil.tune import tuned_or_tune
+    from tether_sim.params import load_plant_config
+
+    plant_config = load_plant_config(args.params_file)
+    steps_for_orbits(plant_config, args.orbits)  # refuse a bad horizon before any work
+    check_output_file(args.output, '-o')
+    base = load_controller_config(args.params_file)
+    configs = comparison_configs(base, tuned_or_tune(args.params_file, args.tuned,
+                                                     say('compare'), progress_for('compare')))
+    runs = compare(plant_config, configs, args.orbits, progress_for('compare'))
+    plot(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
+    if args.json:
+        print_json({'runs': [r.row for r in runs], 'figure': str(args.output)})
+    else:
+        print('\n'.join(table_lines(runs)))
+        print(f'wrote {args.output}')
+    return 0

@@ -1,0 +1,68 @@
+"""``tether-hil roa``: region of attraction of each law, by vectorised Monte Carlo."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tether_hil.commands.common import (add_params_options, add_tuned_option,
+                                        check_output_file, finite_float, positive_int,
+                                        print_json, progress_for, say)
+
+HELP = 'region of attraction of each law by vectorised Monte Carlo over initial offsets'
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_params_options(parser)
+    add_tuned_option(parser)
+    parser.add_argument('--samples', type=positive_int, required=True,
+                        help='initial offsets (each law runs all of them)')
+    parser.add_argument('--orbits', type=finite_float, default=10.0,
+                        help='horizon of each run [orbits] (default 10)')
+    parser.add_argument('--max-phi-deg', type=finite_float, default=60.0,
+                        help='largest initial out-of-plane amplitude sampled [deg] '
+                             '(default 60)')
+    parser.add_argument('--seed', type=int, default=1, help='random seed (default 1)')
+    parser.add_argument('--jobs', type=positive_int, default=None,
+                        help='worker processes (default: up to 2, the cores available)')
+    parser.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
+
+
+def main(args: argparse.Namespace) -> int:
+    from tether_controller.law import derive
+    from tether_controller.params import load_controller_config
+    from tether_hil.compare import comparison_configs
+    from tether_hil.roa import RoaSettings, default_jobs, estimate, plot
+    from tether_hil.simulate import steps_for_orbits
+    from tether_hil.tune import tuned_or_tune
+    from tether_sim.params import load_plant_config
+
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    settings = RoaSettings(samples=args.samples, orbits=args.orbits, seed=args.seed,
+                           max_phi_deg=args.max_phi_deg)
+    plant_config = load_plant_config(args.params_file)
+    steps_for_orbits(plant_config, args.orbits)  # refuse a bad horizon before any work
+    check_output_file(args.output, '-o')
+    base = load_controller_config(args.params_file)
+    report = say('roa')
+    tuned = None if args.tuned is None else tuned_or_tune(args.params_file, args.tuned,
+                                                          report, progress_for('roa'))
+    configs = comparison_configs(base, tuned)
+    report(f'{len(configs)} laws x {args.samples} samples, {args.orbits:g} orbits, '
+           f'{jobs} process(es)')
+    result = estimate(plant_config, configs, settings, jobs=jobs, report=report)
+    a1 = derive(base).a1
+    plot(result, plant_config, a1, args.output,
+         f'{args.params_file}: converged within {args.orbits:g} orbits')
+    summary = result.summary(a1)
+    if args.json:
+        print_json(summary | {'figure': str(args.output)})
+        return 0
+    print(f'{"law":<16} {"converged":>9} {"not conv.":>9} {"failed":>7} {"radius":>8}')
+    for name, row in summary['laws'].items():
+        print(f'{name:<16} {100 * row["converged"]:>8.1f}% '
+              f'{100 * row["not converged"]:>8.1f}% {100 * row["failed"]:>6.1f}% '
+              f'{row["radius_deg"]:>6.1f}°')
+    print(f'{summary["trajectories"]} trajectories x {summary["steps"]} steps in '
+          f'{summary["wall_s"]:.1f} s on {summary["jobs"]} process(es) '
+          f'({summary["trajectory_steps_per_s"]:.3g} trajectory-steps/s); wrote {args.output}')
+    return 0

@@ -1,0 +1,59 @@
+"""``tether-hil robustness``: the law under each injected fault, as a Markdown table."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from tether_hil.commands.common import (add_params_options, check_output_file, finite_float,
+                                        json_text, print_json)
+
+HELP = 'the law under each injected fault: a Markdown table (--json: the rows)'
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_params_options(parser)
+    parser.add_argument('--orbits', type=finite_float, required=True, help='orbits per case')
+    parser.add_argument('--target-deg', type=finite_float, default=2.0,
+                        help='amplitude [deg] whose first crossing is reported (default 2)')
+    parser.add_argument('-o', '--output', type=Path, default=None,
+                        help='file to write, Markdown (or JSON with --json) (default: stdout)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing output file')
+    parser.add_argument('--source', default=None,
+                        help='how to name the params file in the table (default: its path)')
+
+
+def main(args: argparse.Namespace) -> int:
+    from tether_controller.law import derive
+    from tether_controller.params import load_controller_config
+    from tether_hil.robustness import SEED, markdown, robustness
+    from tether_hil.simulate import steps_for_orbits
+    from tether_sim.params import load_plant_config
+
+    plant_config = load_plant_config(args.params_file)
+    law = derive(load_controller_config(args.params_file))
+    steps_for_orbits(plant_config, args.orbits)  # refuse a bad horizon before any work
+    if args.output is not None:
+        check_output_file(args.output, '-o', overwrite=args.overwrite)
+    rows = robustness(plant_config, law, args.orbits, args.target_deg,
+                      lambda name: print(f'robustness: {name}', file=sys.stderr))
+    source = args.source or str(args.params_file)
+    if args.json:
+        result = {'params_file': source, 'orbits': args.orbits, 'target_deg': args.target_deg,
+                  'fault_seed': SEED, 'rows': [dataclasses.asdict(r) for r in rows]}
+        if args.output is None:
+            print_json(result)
+            return 0
+        text = json_text(result) + '\n'
+    else:
+        text = markdown(rows, args.orbits, args.target_deg, source)
+        if args.output is None:
+            print(text, end='')
+            return 0
+    partial = args.output.with_name(args.output.name + '.partial')
+    partial.write_text(text)
+    partial.replace(args.output)  # the whole table or nothing
+    print(f'wrote {args.output}', file=sys.stderr)
+    return 0

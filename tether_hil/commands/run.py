@@ -1,0 +1,131 @@
+"""``tether-hil run``: the HIL run, plant, controller and recorder as processes."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tether_hil.commands.common import (EXIT_FAILURE, add_params_options, bag_library,
+                                        check_bag_target, check_output_file, finite_float,
+                                        print_result, warn)
+from tether_sim.params import MODES
+
+HELP = 'the HIL run: plant, controller and recorder as processes'
+RUN_ORBITS = 10.0  # default: ~15 s in lockstep, phi from 10 deg to about 3 deg
+DOMAIN_IDS = range(0, 233)  # ROS_DOMAIN_ID values DDS accepts (0..232)
+STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
+
+
+def domain_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if value not in DOMAIN_IDS:
+        raise argparse.ArgumentTypeError(f'{value} must be in 0..{DOMAIN_IDS[-1]}')
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_params_options(parser)
+    parser.add_argument('--orbits', type=finite_float, default=RUN_ORBITS,
+                        help=f'orbits to run (default {RUN_ORBITS:g})')
+    parser.add_argument('--plot', type=Path, default=None, metavar='PNG',
+                        help='plot of the run (default: <bag folder>.png)')
+    parser.add_argument('--no-plot', action='store_true', help='do not plot the run')
+    parser.add_argument('--mode', choices=MODES, default=None,
+                        help='override the plant\'s mode (default: the params file\'s)')
+    parser.add_argument('--time-scale', type=finite_float, default=None,
+                        help='realtime mode: simulated seconds per wall-clock second')
+    parser.add_argument('--bag', type=Path, default=None,
+                        help='bag folder (default: bags/runs/run_<UTC time>, relative to the '
+                             'current folder)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing bag folder')
+    parser.add_argument('--domain-id', type=domain_id, default=None, metavar='N',
+                        help='ROS_DOMAIN_ID of the run (default: one reserved for it), e.g. '
+                             'to watch it with ros2 topic echo')
+
+
+def check_run_config(params_file: Path, overrides: dict) -> tuple:
+    """(plant config, law) as the nodes will see them: each node's section of the file with
+    the run's overrides on top, every section checked (the recorder's too)."""
+    from tether_controller.law import derive
+    from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+    from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
+    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARED_SECTION
+    from tether_sim.params import (PLANT_PARAMS, SHARED_PARAMS, PlantConfig,
+                                   read_params_file, resolve)
+
+    sections = read_params_file(params_file)
+    values = {}
+    for node, specs in ((PLANT_NODE, PLANT_PARAMS), (CONTROLLER_NODE, CONTROLLER_PARAMS),
+                        (RECORDER_NODE, RECORDER_PARAMS)):
+        names = {s.name for s in SHARED_PARAMS + specs}
+        given = {**sections.get(SHARED_SECTION, {}), **sections.get(node, {}),
+                 **{k: v for k, v in overrides[node].items() if k in names}}
+        values[node] = resolve(SHARED_PARAMS + specs, given, f'node {node}')
+    RecorderConfig.from_values(values[RECORDER_NODE])
+    plant = PlantConfig.from_values(values[PLANT_NODE])
+    return plant, derive(ControllerConfig.from_values(values[CONTROLLER_NODE]))
+
+
+def main(args: argparse.Namespace) -> int:
+    from tether_hil import run, rosenv
+    from tether_hil.simulate import domain_warnings, steps_for_orbits
+
+    bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
+    if args.bag is None:
+        bag_dir.parent.mkdir(parents=True, exist_ok=True)
+
+    def overrides(steps: int) -> dict:
+        return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite)
+
+    # the step count needs the physics, which no override changes
+    plant_config, law = check_run_config(args.params_file, overrides(1))
+    steps = steps_for_orbits(plant_config, args.orbits)
+    check_run_config(args.params_file, overrides(steps))
+    check_bag_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
+    if not args.no_plot and args.plot is not None:
+        check_output_file(args.plot, '--plot')
+    warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
+    domain = rosenv.session_domain_id() if args.domain_id is None else args.domain_id
+    stall_s = run.STALL_S
+    if plant_config.mode == 'realtime':
+        stall_s = max(stall_s, STALL_PERIODS * plant_config.control_period
+                      / plant_config.time_scale)
+    steps_per_orbit = plant_config.system.orbit_period / plant_config.control_period
+    print(f'run: {steps} steps ({steps / steps_per_orbit:.4g} orbits) in {plant_config.mode} '
+          f'mode on ROS_DOMAIN_ID {domain}, bag {bag_dir}', file=sys.stderr)
+    progress = run.terminal_run_progress(steps, steps_per_orbit)
+    outcome = run.execute(args.params_file, bag_dir, steps, plant_config.control_period,
+                          log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
+                          mode=args.mode, time_scale=args.time_scale,
+                          overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
+                          progress=progress)
+    if progress is not None:
+        print(file=sys.stderr)  # end the progress line
+    print(f'run: {outcome.reason.splitlines()[0]} after {outcome.wall_s:.1f} s; exit '
+          'codes ' + ', '.join(f'{k} {v}' for k, v in outcome.exit_codes.items()),
+          file=sys.stderr)
+    if not outcome.ok:
+        print(outcome.reason, file=sys.stderr)
+    if not (bag_dir / 'metadata.yaml').exists():
+        raise RuntimeError(f'the run left no bag in {bag_dir}; node logs in '
+                           f'{bag_dir.name}.logs')
+    with bag_library():
+        report = run.report(bag_dir, outcome)
+    lines = [f.line() for f in report['checks']]
+    result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain}
+    print_result(result | {'checks': lines} if args.json else result, args.json,
+                 f'HIL run, bag {bag_dir}')
+    if not args.json:
+        print('\n'.join(lines))
+    if not args.no_plot:
+        from tether_hil.plot import plot_bag
+
+        png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'),
+                       recorded=report['recorded'])
+        print(f'plot: {png}', file=sys.stderr if args.json else sys.stdout)
+    passed = all(f.ok for f in report['checks'])
+    return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)

@@ -1,0 +1,52 @@
+"""``tether-hil simulate``: the closed loop offline (the nodes' code), summarised."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tether_hil.commands.common import (add_params_options, check_bag_target, finite_float,
+                                        print_result, warn)
+
+HELP = 'run the closed loop offline and summarise it'
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_params_options(parser)
+    parser.add_argument('--orbits', type=finite_float, required=True, help='orbits to simulate')
+    parser.add_argument('--bag', type=Path, default=None, help='also write the run as a bag here')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing bag folder')
+
+
+def run_parameters(params_file: Path) -> dict[str, dict]:
+    """Each node's resolved parameters, as a bag records them."""
+    from tether_controller.params import controller_values
+    from tether_sim.params import plant_values
+    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+
+    return {PLANT_NODE: plant_values(params_file),
+            CONTROLLER_NODE: controller_values(params_file)}
+
+
+def main(args: argparse.Namespace) -> int:
+    from tether_controller.law import derive
+    from tether_controller.params import load_controller_config
+    from tether_hil.simulate import (domain_warnings, simulate, steps_for_orbits, summarize,
+                                     terminal_progress)
+    from tether_sim.params import load_plant_config
+
+    plant_config = load_plant_config(args.params_file)
+    law = derive(load_controller_config(args.params_file))
+    steps = steps_for_orbits(plant_config, args.orbits)
+    if args.bag is not None:
+        check_bag_target(args.bag, args.overwrite)  # before the simulation, not after it
+    warn(domain_warnings(plant_config, law))
+    traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
+    summary = summarize(traj, law)
+    if args.bag is not None:
+        from tether_hil.simbag import write_trajectory
+
+        summary['bag'] = str(write_trajectory(args.bag, traj, law, run_parameters(
+            args.params_file), overwrite=args.overwrite).parent)
+    print_result(summary, args.json, f'closed loop from {args.params_file}')
+    return 0
