@@ -69,7 +69,7 @@ class ZohIntegrator:
         singular (|phi| near 90 deg), has l <= 0 or is not finite.
         """
         if not math.isfinite(tension):
-            raise ConfigError(f'tension = {tension!r} N is not finite')
+            raise ConfigError(f'tension = {float(tension)!r} N is not finite')
         check_state(x, 'initial state')
         s = rk4_hold(tuple(float(v) for v in x), tension * self._inv_mass, self._h,
                      self.substeps, self._r0, self._omega)

@@ -173,9 +173,9 @@ def check_state(x, where: str = 'state') -> None:
                           f'({", ".join(STATE_NAMES)}), got {len(x)}')
     for name, value in zip(STATE_NAMES, x):
         if not math.isfinite(value):
-            raise ConfigError(f'{where}: {name} = {value!r} is not finite')
+            raise ConfigError(f'{where}: {name} = {float(value)!r} is not finite')
     if abs(x[PHI]) >= PHI_LIMIT:
         raise ConfigError(f'{where}: |phi| = {math.degrees(abs(x[PHI])):.3f} deg reaches the '
                           f'singular limit {math.degrees(PHI_LIMIT):.0f} deg of the angles')
     if x[LENGTH] <= 0.0:
-        raise ConfigError(f'{where}: length = {x[LENGTH]!r} m: a tether needs length > 0')
+        raise ConfigError(f'{where}: length = {float(x[LENGTH])!r} m: a tether needs length > 0')

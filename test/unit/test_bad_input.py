@@ -144,7 +144,8 @@ def test_initial_offset_outside_the_domain_warns_with_the_reason(capsys, tmp_pat
     assert len(warnings) == 2, err
     assert 'initial_offset: the law asks for -T = 145.8 N' in warnings[0]
     assert 'outside the band [5, 100] N' in warnings[0]
-    assert re.search(r'amplitude 20.1 deg exceeds 11.4 deg.*the law saturates', warnings[1])
+    assert re.search(r'amplitude of 20.1 deg the law asks for -T in \[-97.97, 145.8\] N on '
+                     r'19.5% of the steps of the first 1 orbit.*the law saturates', warnings[1])
     code, _, err = run(capsys, 'simulate', '--params-file', str(CONFIG), '--orbits', '0.2')
     assert code == 0 and 'warning' not in err  # the default 10 deg is inside
 

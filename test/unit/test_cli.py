@@ -67,3 +67,286 @@ def test_runs_without_a_sourced_workspace(capsys, monkeypatch, tmp_path, ament_p
     code, out, err = run(capsys, 'simulate', '--orbits', '0.01', '--bag', str(tmp_path / 'b'))
     assert code == 0, err
     assert (tmp_path / 'b' / 'metadata.yaml').is_file()
+
+
+# --- issue 11: the CLI does what it says -------------------------------------------------
+
+def write_params(tmp_path, text: str, name: str = 'p.yaml') -> Path:
+    """config/default.yaml with ``text`` appended (extra node sections)."""
+    path = tmp_path / name
+    path.write_text((CONFIG / 'default.yaml').read_text() + '\n' + text)
+    return path
+
+
+def test_run_overrides_are_a_node_scoped_params_file_after_the_users(tmp_path):
+    """-p would land under /** and lose to the file's node sections: the overrides go in a
+    params file of their own, node by node, loaded after the user's."""
+    import yaml
+
+    from tether_hil import run as run_module
+
+    overrides = run_module.node_overrides(tmp_path / 'bag', 2172, 'realtime', 500.0, True)
+    path = run_module.write_overrides(tmp_path / 'overrides.yaml', overrides)
+    doc = yaml.safe_load(path.read_text())
+    assert doc['tether_plant']['ros__parameters'] == {
+        'stop_after_steps': 2172, 'wait_for_subscribers': 2, 'mode': 'realtime',
+        'time_scale': 500.0}
+    assert doc['tether_recorder']['ros__parameters'] == {
+        'use_sim_time': True, 'bag_path': str(tmp_path / 'bag'), 'overwrite': True}
+    assert doc['tether_controller']['ros__parameters'] == {'use_sim_time': True}
+    user = tmp_path / 'user.yaml'
+    args = run_module.node_args(user, path)
+    assert args == ['--ros-args', '--params-file', str(user), '--params-file', str(path)]
+    assert '-p' not in args
+
+
+@pytest.fixture
+def no_nodes(monkeypatch):
+    """Fail the test if ``run`` gets as far as starting its nodes."""
+    from tether_hil import run as run_module
+
+    def refuse(*args, **kwargs):
+        raise AssertionError('the nodes were started')
+    monkeypatch.setattr(run_module, 'execute', refuse)
+
+
+def test_run_checks_the_recorder_section_before_starting(capsys, tmp_path, no_nodes):
+    bad = write_params(tmp_path, 'tether_recorder:\n  ros__parameters:\n    bag_pth: x\n')
+    code, out, err = run(capsys, 'run', '--params-file', str(bad), '--orbits', '0.1',
+                         '--bag', str(tmp_path / 'b'), '--no-plot')
+    assert code == 2 and out == ''
+    assert err.startswith('tether-hil: error: node tether_recorder: unknown parameter(s) '
+                          'bag_pth'), err
+
+
+def test_run_file_cannot_override_the_run_options(capsys, tmp_path, no_nodes):
+    """The recorder section's bag_path and overwrite do not decide what run writes: a bag
+    path the options name is checked, not the file's."""
+    taken = tmp_path / 'taken'
+    taken.mkdir()
+    (taken / 'other.txt').write_text('not a bag')
+    path = write_params(tmp_path, 'tether_recorder:\n  ros__parameters:\n'
+                        f'    bag_path: {tmp_path / "elsewhere"}\n    overwrite: true\n')
+    code, _, err = run(capsys, 'run', '--params-file', str(path), '--orbits', '0.1',
+                       '--bag', str(taken), '--no-plot')
+    assert code == 2 and 'exists and is not empty' in err, err
+
+
+@pytest.mark.parametrize('orbits, says', [
+    ('1e9', 'orbits = 1e+09: must be at most 9206.11 (10,000,000 control periods of 5 s'),
+    ('1e-9', 'orbits = 1e-09: must be at least 0.00184 (2 control periods of 5 s'),
+])
+def test_run_refuses_orbits_out_of_bounds_before_the_nodes(capsys, tmp_path, no_nodes,
+                                                           orbits, says):
+    code, out, err = run(capsys, 'run', '--orbits', orbits, '--bag', str(tmp_path / 'b'))
+    assert code == 2 and out == ''
+    assert err.startswith(f'tether-hil: error: {says}'), err
+    assert len(err.splitlines()) == 1
+    code, _, err = run(capsys, 'simulate', '--orbits', orbits)
+    assert code == 2 and says in err
+
+
+def test_run_says_its_domain_and_takes_domain_id(capsys, tmp_path, monkeypatch):
+    from tether_hil import run as run_module
+
+    seen = {}
+
+    def fake_execute(*args, **kwargs):
+        seen.update(kwargs)
+        raise KeyboardInterrupt  # stop here: only the start-up is under test
+    monkeypatch.setattr(run_module, 'execute', fake_execute)
+    code, _, err = run(capsys, 'run', '--orbits', '0.1', '--bag', str(tmp_path / 'b'),
+                       '--domain-id', '42')
+    assert code == 130
+    assert seen['domain_id'] == 42
+    assert 'on ROS_DOMAIN_ID 42' in err
+    with pytest.raises(SystemExit):
+        main(['run', '--domain-id', '300'])
+    assert 'must be in 0..232' in capsys.readouterr().err
+
+
+def read_only_folder(tmp_path: Path) -> Path:
+    """A folder this process cannot create files in (root ignores modes: /sys)."""
+    folder = tmp_path / 'ro'
+    folder.mkdir()
+    folder.chmod(0o555)
+    try:
+        (folder / 'probe').touch()
+    except OSError:
+        return folder
+    (folder / 'probe').unlink()
+    return Path('/sys')
+
+
+@pytest.mark.parametrize('where', ['missing', 'read-only'])
+@pytest.mark.parametrize('argv, option', [
+    (['compare', '--orbits', '1', '-o', '{}/c.png'], '-o'),
+    (['roa', '--samples', '4', '--orbits', '1', '-o', '{}/r.png'], '-o'),
+    (['tune', '--max-offset-deg', '10', '-o', '{}/t.yaml'], '-o'),
+    (['robustness', '--orbits', '1', '-o', '{}/r.md'], '-o'),
+    (['simulate', '--orbits', '1', '--bag', '{}/b'], '--bag'),
+    (['run', '--orbits', '1', '--bag', '{}/b'], '--bag'),
+    (['run', '--orbits', '1', '--bag', '@/b', '--plot', '{}/p.png'], '--plot'),
+    (['bag', 'plot', '@', '-o', '{}/p.png'], '-o'),
+], ids=lambda v: v[0] if isinstance(v, list) else None)
+def test_output_paths_are_checked_before_the_work(capsys, tmp_path, monkeypatch, no_nodes,
+                                                  argv, option, where):
+    import importlib
+
+    def no_work(*args, **kwargs):
+        raise AssertionError('the work started')
+    modules = [importlib.import_module(f'tether_hil.{name}')  # all imported, then patched
+               for name in ('simulate', 'robustness', 'compare', 'tune', 'roa')]
+    for module in modules:  # every way to start the work
+        for attr in ('simulate', 'run_batch', 'estimate'):
+            if hasattr(module, attr):
+                monkeypatch.setattr(module, attr, no_work)
+    folder = tmp_path / 'missing' / 'dir' if where == 'missing' else read_only_folder(tmp_path)
+    argv = [a.replace('{}', str(folder)).replace('@', str(tmp_path)) for a in argv]
+    code, out, err = run(capsys, *argv)
+    assert code == 2, err
+    assert err.startswith(f'tether-hil: error: {option}: '), err
+    assert len(err.splitlines()) == 1
+    assert ('does not exist' if where == 'missing' else 'cannot write in') in err
+
+
+def test_tune_refuses_an_existing_output_without_overwrite(capsys, tmp_path):
+    existing = tmp_path / 'tuned.yaml'
+    existing.write_text('keep me')
+    code, _, err = run(capsys, 'tune', '--max-offset-deg', '10', '-o', str(existing))
+    assert code == 2 and f'{existing} exists; pass --overwrite' in err
+    assert existing.read_text() == 'keep me'
+
+
+def test_only_the_projects_errors_exit_2(capsys, monkeypatch):
+    """A ValueError that is not the project's own is a bug: it keeps its traceback."""
+    import tether_hil.commands.law as law_verb
+
+    def broken(args):
+        raise ValueError('a bug')
+    monkeypatch.setattr(law_verb, 'main', broken)
+    with pytest.raises(ValueError, match='a bug'):
+        main(['law'])
+
+
+def test_law_state_is_what_the_controller_sends_fail_safe_included(capsys):
+    """phi = 1.6 rad is past the 85 deg singular limit: the controller sends the nominal
+    tension -m u, not the clamped -100 N of the bare law; -1.2e-05 is a number."""
+    code, out, err = run(capsys, 'law', '--json', '--state', '1.6', '-1.2e-05', '0', '0',
+                         '20000', '-1e-3')
+    assert code == 0, err
+    result = json.loads(out)
+    assert result['tension_N'] == pytest.approx(-40.03, abs=0.01)
+    assert result['tension_N'] == result['nominal_tension_N']
+    assert 'singular limit' in result['fail_safe']
+    assert result['state']['omega_phi'] == -1.2e-05
+    code, out, _ = run(capsys, 'law', '--json', '--state', str(math.radians(5)), '0', '0', '0',
+                       '20000', '0')
+    assert json.loads(out)['fail_safe'] is None
+
+
+def test_messages_show_numbers_not_numpy_reprs():
+    import numpy as np
+
+    from tether_sim.model import check_state
+
+    with pytest.raises(ValueError) as err:
+        check_state(np.array([0.1, 0.0, 0.0, 0.0, -5.0, 0.0]))
+    assert 'length = -5.0 m' in str(err.value) and 'np.' not in str(err.value)
+    with pytest.raises(ValueError) as err:
+        check_state(np.array([0.1, np.nan, 0.0, 0.0, 1.0, 0.0]))
+    assert 'omega_phi = nan is not finite' in str(err.value)
+
+
+def test_scheduled_summary_names_what_its_numbers_are(capsys):
+    code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG / 'scheduled.yaml'),
+                         '--orbits', '3', '--json')
+    assert code == 0, err
+    s = json.loads(out)
+    assert not {'predicted_decay_per_orbit', 'fitted_decay_per_orbit',
+                'fitted_over_predicted'} & set(s)
+    assert s['predicted_decay_per_orbit_below_knee'] > 10 * s[
+        'fitted_mean_slope_of_inverse_A2_per_orbit']
+    assert s['fitted_over_predicted_schedule_clock'] == pytest.approx(1.0, abs=0.1)
+
+
+def test_tuned_config_does_not_warn_when_its_prediction_holds(capsys):
+    code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG / 'tuned.yaml'),
+                         '--orbits', '10', '--json')
+    assert code == 0, err
+    s = json.loads(out)
+    assert s['clamped_fraction'] == 0.0
+    assert s['fitted_over_predicted'] == pytest.approx(1.0, abs=0.1)
+    assert 'warning' not in err, err
+
+
+def test_robustness_json_is_json_and_lost_rows_show_dashes(capsys):
+    from tether_hil.robustness import Row, markdown
+
+    code, out, err = run(capsys, 'robustness', '--orbits', '3', '--json')
+    assert code == 0, err
+    result = json.loads(out)
+    assert result['rows'][0]['case'] == 'no fault'
+    assert result['rows'][0]['station_kept'] is True
+    lost = Row('actuator lag tau = 300 s', False, None, None, False, 40.0, 900.0, None, 10.0,
+               3.0, 5.0, 100.0, 0.98)
+    line = markdown([lost], 40.0, 2.0, 'p.yaml').splitlines()[-1]
+    assert line.startswith('| actuator lag tau = 300 s | no, in-plane lost | - | - | - | ')
+
+
+def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():
+    import dataclasses
+
+    from tether_controller.law import derive
+    from tether_controller.params import load_controller_config
+    from tether_hil.robustness import row
+    from tether_hil.simulate import simulate, steps_for_orbits
+    from tether_sim.params import load_plant_config
+
+    plant = load_plant_config(CONFIG / 'default.yaml')
+    law = derive(load_controller_config(CONFIG / 'default.yaml'))
+    off = dataclasses.replace(plant, initial_offset=(0.01, 0.0, 0.5, 0.0, 0.0, 0.0))
+    traj = simulate(off, law, steps_for_orbits(off, 1.5))  # theta~ 29 deg: not yet held
+    r = row('far in-plane', traj, law, off, None, 2.0)
+    assert not r.station_kept
+    assert (r.fitted_decay_per_orbit, r.slowdown, r.orbits_to_target) == (None, None, None)
+
+
+def test_run_progress_shows_steps_orbits_rate_and_eta():
+    import io
+
+    from tether_hil.run import terminal_run_progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    assert terminal_run_progress(100, 10.0, io.StringIO()) is None  # off a terminal
+    tty = Tty()
+    show = terminal_run_progress(1000, 100.0, tty)
+    show(1.0, None)
+    show(2.0, 0)
+    show(4.0, 500)
+    last = tty.getvalue().split('\r')[-1]
+    assert 'step 500/1000' in last and '(5.00/10.00 orbits)' in last
+    assert '250 steps/s' in last and 'ETA 2 s' in last
+
+
+def test_recorded_progress_follows_a_growing_bag(capsys, tmp_path):
+    """The run's stall detector: the step of the last state in the bag, read incrementally,
+    also from a file cut in the middle of a record."""
+    from tether_hil.run import RecordedProgress
+
+    code, _, err = run(capsys, 'simulate', '--orbits', '0.1', '--bag', str(tmp_path / 'b'))
+    assert code == 0, err
+    mcap = next((tmp_path / 'b').glob('*.mcap'))
+    data = mcap.read_bytes()
+    growing = tmp_path / 'g'
+    growing.mkdir()
+    partial = growing / mcap.name
+    partial.write_bytes(data[:len(data) // 3])
+    progress = RecordedProgress(growing, 5.0)
+    early = progress.poll()
+    assert early is None or 0 <= early < 109
+    partial.write_bytes(data)
+    assert progress.poll() == 109  # round(0.1 orbits / 5 s)
+    assert RecordedProgress(tmp_path / 'b', 5.0).poll() == 109
