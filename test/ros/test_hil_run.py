@@ -44,14 +44,14 @@ def test_lockstep_run_equals_offline_simulation(tmp_path, run_program):
     assert all(line.startswith('PASS') for line in result['checks']), result['checks']
     plant = load_plant_config(CONFIG)
     steps = steps_for_orbits(plant, ORBITS)
-    assert result['plant.step'] == str(steps)
-    assert result['plant.bad_commands'] == '0'
-    assert result['plant.accepted_commands'] == str(steps)  # no command lost
+    assert result['plant.step'] == steps  # typed values, not strings
+    assert result['plant.bad_commands'] == 0
+    assert result['plant.accepted_commands'] == steps  # no command lost
     # a state re-sent while its answer was on the way gets a second, identical answer,
     # which the plant ignores as stale
-    assert result['plant.stale_commands'] == str(result['repeated_commands'])
-    assert result['plant.rtt_count'] == str(steps)  # a round trip per step
-    p50, p99, top = (float(result[f'plant.rtt_{k}_ms']) for k in ('p50', 'p99', 'max'))
+    assert result['plant.stale_commands'] == result['repeated_commands']
+    assert result['plant.rtt_count'] == steps  # a round trip per step
+    p50, p99, top = (result[f'plant.rtt_{k}_ms'] for k in ('p50', 'p99', 'max'))
     assert 0.0 < p50 <= p99 <= top
     assert (tmp_path / 'run.png').stat().st_size > 10_000  # the plot, beside the bag
     recorded = load_run(tmp_path / 'run')
