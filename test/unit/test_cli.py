@@ -350,3 +350,27 @@ def test_recorded_progress_follows_a_growing_bag(capsys, tmp_path):
     partial.write_bytes(data)
     assert progress.poll() == 109  # round(0.1 orbits / 5 s)
     assert RecordedProgress(tmp_path / 'b', 5.0).poll() == 109
+
+
+def test_run_report_values_are_typed():
+    from tether_hil.run import typed_value
+
+    assert [typed_value(v) for v in ('False', 'True', '2172', '-598600.08', 'nan', 'lockstep')
+            ][:4] == [False, True, 2172, -598600.08]
+    assert math.isnan(typed_value('nan')) and typed_value('lockstep') == 'lockstep'
+
+
+def test_a_run_of_the_requested_2_orbits_gets_its_decay_checked(capsys, tmp_path):
+    """2 orbits are 2172 steps of 5 s, 1.9995 orbits: the decay check needs 2 orbits' steps,
+    not 2.000 orbits of time."""
+    code, _, err = run(capsys, 'simulate', '--orbits', '2', '--bag', str(tmp_path / 'b'))
+    assert code == 0, err
+    code, out, err = run(capsys, 'bag', 'check', str(tmp_path / 'b'))
+    assert code == 0, out + err
+    decay = [line for line in out.splitlines() if ' decay' in line]
+    assert decay and 'not checked' not in decay[0] and 'fitted' in decay[0], out
+    code, _, err = run(capsys, 'simulate', '--orbits', '1.99', '--bag', str(tmp_path / 'c'))
+    assert code == 0, err
+    _, out, _ = run(capsys, 'bag', 'check', str(tmp_path / 'c'))
+    assert 'not checked: 2162 steps (1.99 orbits) recorded, fewer than the 2172 of 2 orbits' \
+        in out
