@@ -1,7 +1,9 @@
 """``tether-hil run``: plant, controller and recorder as separate processes, like a launch file.
 
 The run is checked before anything starts (the same loaders as the nodes), then the three
-nodes start with one params file on an isolated ROS domain: the recorder, the controller,
+nodes start with the user's params file and the run's overrides (:func:`node_overrides`, a
+node-scoped params file loaded after it, so they win) on an isolated ROS domain (or the one
+given): the recorder, the controller,
 then the plant, which holds its first state until both have subscribed and exits after the
 requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag,
 once the bag has stopped growing (it has written what it received).
