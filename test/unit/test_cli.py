@@ -1,6 +1,8 @@
-"""tether-hil law / simulate: output keys, exit codes, the default case (no rclpy)."""
+"""The tether-hil verbs: output keys, exit codes, refusals before work, the default case
+(no rclpy: run's nodes are replaced by test doubles where a verb would start them)."""
 import json
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -374,3 +376,73 @@ def test_a_run_of_the_requested_2_orbits_gets_its_decay_checked(capsys, tmp_path
     _, out, _ = run(capsys, 'bag', 'check', str(tmp_path / 'c'))
     assert 'not checked: 2162 steps (1.99 orbits) recorded, fewer than the 2172 of 2 orbits' \
         in out
+
+
+class FakeClock:
+    """time.monotonic and time.sleep of the run module, without waiting."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def monotonic(self):
+        return self.now
+
+    def sleep(self, seconds):
+        self.now += seconds
+
+
+class FakeNode:
+    """A node process that finishes (status 0) at ``ends_at`` fake seconds, or never."""
+
+    def __init__(self, clock, ends_at):
+        self.clock, self.ends_at, self.returncode = clock, ends_at, None
+        self.pid = os.getpid()  # a running process for /proc
+
+    def poll(self):
+        if self.returncode is None and self.clock.now >= self.ends_at:
+            self.returncode = 0
+        return self.returncode
+
+    def send_signal(self, sig):
+        self.returncode = -sig
+
+    def wait(self, timeout=None):
+        return self.returncode
+
+    kill = send_signal
+
+
+@pytest.mark.parametrize('rate, stalls_at, ok', [
+    (5.0, None, True),  # 5 steps/s: 40x slower than the old 200 steps/s deadline assumed
+    (5.0, 400, False),  # the loop stands still after step 400
+])
+def test_the_run_is_judged_by_its_progress_not_a_fixed_rate(tmp_path, monkeypatch, rate,
+                                                            stalls_at, ok):
+    from tether_hil import run as run_module
+
+    clock = FakeClock()
+    steps = 1000
+    monkeypatch.setattr(run_module.time, 'monotonic', clock.monotonic)
+    monkeypatch.setattr(run_module.time, 'sleep', clock.sleep)
+    nodes = iter([math.inf, math.inf, 10.0 + steps / rate])  # recorder, controller, plant
+    monkeypatch.setattr(run_module.subprocess, 'Popen',
+                        lambda *args, **kwargs: FakeNode(clock, next(nodes)))
+
+    class Recorded:
+        def __init__(self, bag_dir, period_s):
+            pass
+
+        def poll(self):
+            if clock.now < 10.0:
+                return None  # start-up
+            step = min(steps, int((clock.now - 10.0) * rate))
+            return step if stalls_at is None else min(step, stalls_at)
+    monkeypatch.setattr(run_module, 'RecordedProgress', Recorded)
+    outcome = run_module.execute(tmp_path / 'cfg.yaml', tmp_path / 'bag', steps, 5.0,
+                                 log_dir=tmp_path / 'logs')
+    assert outcome.ok is ok, outcome.reason
+    if ok:
+        assert outcome.reason == 'plant finished' and outcome.wall_s > steps / 200.0 + 60.0
+    else:
+        assert outcome.reason.startswith('no progress for 30 s (no new state recorded after '
+                                         'step 400): a node hangs'), outcome.reason
