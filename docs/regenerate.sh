@@ -4,7 +4,8 @@
 # region-of-attraction estimate (docs/roa.png + table). Run from the repository root.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-./dev tether-hil tune --params-file config/default.yaml --max-offset-deg 10 -o config/tuned.yaml
+./dev tether-hil tune --params-file config/default.yaml --max-offset-deg 10 \
+    -o config/tuned.yaml --overwrite
 ./dev tether-hil compare --params-file config/default.yaml --tuned config/tuned.yaml \
     --orbits 40 -o docs/compare.png | tee docs/compare.txt
 ./dev tether-hil roa --params-file config/default.yaml --tuned config/tuned.yaml \

@@ -8,6 +8,7 @@ from pathlib import Path
 from tether_hil.commands.common import (EXIT_FAILURE, add_params_options, bag_library,
                                         check_bag_target, check_output_file, finite_float,
                                         print_result, warn)
+from tether_rig.errors import ConfigError
 from tether_sim.params import MODES
 
 HELP = 'the HIL run: plant, controller and recorder as processes'
@@ -76,7 +77,11 @@ def main(args: argparse.Namespace) -> int:
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if args.bag is None:
-        bag_dir.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            bag_dir.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise ConfigError(f'cannot create {bag_dir.parent} for the bag ({err.strerror}); '
+                              'pass --bag DIR') from None
 
     def overrides(steps: int) -> dict:
         return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite)
