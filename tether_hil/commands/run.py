@@ -54,18 +54,18 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     from tether_controller.law import derive
     from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
     from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
-    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARED_SECTION
-    from tether_sim.params import (PLANT_PARAMS, SHARED_PARAMS, PlantConfig,
-                                   read_params_file, resolve)
+    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+    from tether_sim.params import (PLANT_PARAMS, SHARED_PARAMS, PlantConfig, node_values,
+                                   read_params_file)
 
     sections = read_params_file(params_file)
     values = {}
     for node, specs in ((PLANT_NODE, PLANT_PARAMS), (CONTROLLER_NODE, CONTROLLER_PARAMS),
                         (RECORDER_NODE, RECORDER_PARAMS)):
-        names = {s.name for s in SHARED_PARAMS + specs}
-        given = {**sections.get(SHARED_SECTION, {}), **sections.get(node, {}),
-                 **{k: v for k, v in overrides[node].items() if k in names}}
-        values[node] = resolve(SHARED_PARAMS + specs, given, f'node {node}')
+        known = {s.name for s in SHARED_PARAMS + specs}  # not rcl's own (use_sim_time)
+        ran = {**sections.get(node, {}),
+               **{k: v for k, v in overrides[node].items() if k in known}}
+        values[node] = node_values({**sections, node: ran}, node, SHARED_PARAMS + specs)
     RecorderConfig.from_values(values[RECORDER_NODE])
     plant = PlantConfig.from_values(values[PLANT_NODE])
     return plant, derive(ControllerConfig.from_values(values[CONTROLLER_NODE]))
