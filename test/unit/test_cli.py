@@ -164,7 +164,7 @@ def test_run_says_its_domain_and_takes_domain_id(capsys, tmp_path, monkeypatch):
     assert 'on ROS_DOMAIN_ID 42' in err
     with pytest.raises(SystemExit):
         main(['run', '--domain-id', '300'])
-    assert 'must be in 0..232' in capsys.readouterr().err
+    assert "'300' must be an integer in 0..232" in capsys.readouterr().err
 
 
 def read_only_folder(tmp_path: Path) -> Path:

@@ -28,14 +28,22 @@ def finite_float(text: str) -> float:
     return value
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text!r} must be an integer >= 1')
-    return value
+def bounded_int(low: int, high: Optional[int] = None) -> Callable[[str], int]:
+    """An option's integer in ``low..high`` (no upper bound when ``high`` is None)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(
+                f'{text!r} must be an integer >= {low}' if high is None
+                else f'{text!r} must be an integer in {low}..{high}')
+        return value
+    return parse
+
+
+positive_int = bounded_int(1)
 
 
 def add_params_options(parser: argparse.ArgumentParser) -> None:

@@ -6,25 +6,15 @@ import sys
 from pathlib import Path
 
 from tether_hil.commands.common import (EXIT_FAILURE, add_params_options, bag_library,
-                                        check_bag_target, check_output_file, finite_float,
-                                        print_result, warn)
+                                        bounded_int, check_bag_target, check_output_file,
+                                        finite_float, print_result, warn)
 from tether_rig.errors import ConfigError
 from tether_sim.params import MODES
 
 HELP = 'the HIL run: plant, controller and recorder as processes'
 RUN_ORBITS = 10.0  # default: ~15 s in lockstep, phi from 10 deg to about 3 deg
-DOMAIN_IDS = range(0, 233)  # ROS_DOMAIN_ID values DDS accepts (0..232)
+MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
-
-
-def domain_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-    if value not in DOMAIN_IDS:
-        raise argparse.ArgumentTypeError(f'{value} must be in 0..{DOMAIN_IDS[-1]}')
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'current folder)')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag folder')
-    parser.add_argument('--domain-id', type=domain_id, default=None, metavar='N',
+    parser.add_argument('--domain-id', type=bounded_int(0, MAX_DOMAIN_ID), default=None,
+                        metavar='N',
                         help='ROS_DOMAIN_ID of the run (default: one reserved for it), e.g. '
                              'to watch it with ros2 topic echo')
 
