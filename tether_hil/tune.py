@@ -38,7 +38,7 @@ from tether_hil.batch import run_batch
 from tether_hil.replay import DECAY_RTOL
 from tether_hil.simulate import (Progress, fitted_decay_per_orbit, fitted_slope, simulate,
                                  steps_for_orbits, summarize)
-from tether_sim.model import LENGTH, PHI, STATE_NAMES, THETA
+from tether_sim.model import LENGTH, OMEGA_PHI, PHI, STATE_NAMES, THETA
 from tether_sim.params import (CONTROLLER_NODE, ROS_PARAMETERS, PlantConfig,
                                load_plant_config, read_params_file)
 
