@@ -175,12 +175,30 @@ def type_name(msg_type) -> str:
 
 
 def message_definition(msg_type) -> str:
-    """ros2msg schema text with nested definitions, as rosbag2 writes it into MCAP."""
+    """ros2msg schema text with nested definitions, as rosbag2 writes it into MCAP.
+
+    Each ``.msg`` file is read from ``share/<pkg>/msg`` of the prefix that holds the
+    message package's Python code (``<prefix>/lib/pythonX.Y/site-packages/<pkg>``: the ROS
+    wheels' venv, /opt/ros/<distro>, a colcon install), so the text describes the very
+    classes that serialise the messages and no ``AMENT_PREFIX_PATH`` is needed (a colcon
+    ``install/setup.bash`` sourced over the venv drops the venv from it). A package laid
+    out otherwise is looked up in the ament index.
+    """
+    import importlib.util
+
     from ament_index_python.packages import get_package_share_directory
+
+    def share(pkg: str) -> Path:
+        spec = importlib.util.find_spec(pkg)
+        for location in (spec.submodule_search_locations or []) if spec else []:
+            parents = Path(location).resolve().parents
+            if len(parents) > 3 and (parents[3] / 'share' / pkg / 'package.xml').is_file():
+                return parents[3] / 'share' / pkg
+        return Path(get_package_share_directory(pkg))
 
     def msg_file(full_name: str) -> str:
         pkg, _, name = full_name.split('/')
-        return (Path(get_package_share_directory(pkg)) / 'msg' / f'{name}.msg').read_text()
+        return (share(pkg) / 'msg' / f'{name}.msg').read_text()
 
     root = type_name(msg_type)
     text = msg_file(root)
