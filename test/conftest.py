@@ -1,14 +1,23 @@
-"""Session-wide ROS isolation and node subprocesses for the whole suite.
+"""Session-wide ROS isolation, test tiers, a leak check and node subprocesses for the suite.
 
 ``pytest_configure`` applies :func:`tether_hil.rosenv.isolated_env` to ``os.environ``
 before any test runs, so rclpy in this process and every node it starts discover only each
 other: localhost, a ROS_DOMAIN_ID reserved for this session, logs in a temporary folder.
+
+Tiers: every test gets the marker of its directory (``unit``, ``ros``, ``replay``) and the
+tests in ``SLOW`` get ``slow`` (pytest.ini describes them). Leaks: the session puts a token
+in ``SESSION_VAR`` of the environment every process it starts inherits; at the end, any
+process still running with that token, or below this one, fails the session, named, and
+is then killed.
 """
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator, Optional
@@ -20,9 +29,122 @@ from tether_hil import rosenv
 STOP_GRACE_S = 5.0  # SIGINT, then SIGKILL after this long
 PROGRAM_STOP_GRACE_S = 90.0  # a program stopping its own nodes (15 s each) and its bag
 
+TEST_ROOT = Path(__file__).resolve().parent
+TIERS = ('unit', 'ros', 'replay')  # directory under test/ = marker
+# Tests that take over ~20 s on 2 idle cores (./dev test --durations=0), as
+# 'path under test/::name' (a whole module: the path alone; parameters included).
+SLOW = frozenset({
+    'unit/test_paper.py::test_eom_structure',
+})
+SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
+SESSION_TOKEN = uuid.uuid4().hex
+# Helpers the Python runtime starts for itself and ends with the interpreter.
+RUNTIME_HELPERS = ('multiprocessing.resource_tracker', 'multiprocessing.forkserver')
+LEAK_WAIT_S = 10.0  # a process stopping by itself (its parent stopped) may take this long
+
 
 def pytest_configure(config: pytest.Config) -> None:
     rosenv.isolate_this_process()
+    os.environ[SESSION_VAR] = ':'.join(
+        [t for t in os.environ.get(SESSION_VAR, '').split(':') if t] + [SESSION_TOKEN])
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark each test with its directory's tier, and ``slow`` when listed in ``SLOW``; a
+    ``SLOW`` entry that matches no test of a collected module is an error (renamed test)."""
+    modules, matched = set(), set()
+    for item in items:
+        try:
+            rel = item.path.resolve().relative_to(TEST_ROOT)
+        except ValueError:
+            continue
+        if rel.parts[0] in TIERS:
+            item.add_marker(rel.parts[0])
+        module = rel.as_posix()
+        modules.add(module)
+        keys = {module, f'{module}::{item.name}', f'{module}::{item.originalname}'} & SLOW
+        if keys:
+            item.add_marker('slow')
+            matched |= keys
+    stale = sorted(s for s in SLOW - matched if s.split('::')[0] in modules)
+    if stale:
+        raise pytest.UsageError(f'test/conftest.py SLOW names tests that do not exist: {stale}')
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    missing = sorted(s for s in SLOW if not (TEST_ROOT / s.split('::')[0]).is_file())
+    if missing:
+        raise pytest.UsageError(f'test/conftest.py SLOW names missing test files: {missing}')
+
+
+def _processes() -> dict[int, tuple[int, str, bool]]:
+    """pid -> (ppid, command line, started by this session) of every readable process."""
+    out = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+            cmdline = (entry / 'cmdline').read_bytes()
+            environ = (entry / 'environ').read_bytes()
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        fields = stat[stat.rindex(')') + 2:].split()
+        if fields[0] == 'Z' or not cmdline:  # a zombie, or a kernel thread
+            continue
+        ours = any(var.startswith(f'{SESSION_VAR}='.encode())
+                   and SESSION_TOKEN in var.decode(errors='replace').split('=', 1)[1].split(':')
+                   for var in environ.split(b'\0'))
+        out[int(entry.name)] = (int(fields[1]), cmdline.replace(b'\0', b' ').decode(
+            errors='replace').strip(), ours)
+    return out
+
+
+def left_running() -> dict[int, str]:
+    """pid -> command line of each process the session started that still runs: those
+    carrying the session's token and this process's descendants (runtime helpers aside)."""
+    procs = _processes()
+    me = os.getpid()
+
+    def below_me(pid: int) -> bool:
+        seen = set()
+        while pid > 1 and pid not in seen:
+            seen.add(pid)
+            pid = procs[pid][0] if pid in procs else 0
+            if pid == me:
+                return True
+        return False
+
+    return {pid: args for pid, (_, args, ours) in procs.items()
+            if pid != me and (ours or below_me(pid))
+            and not any(helper in args for helper in RUNTIME_HELPERS)}
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """Fail the session, naming them, if processes it started are still running."""
+    deadline = time.monotonic() + LEAK_WAIT_S
+    leaked = left_running()
+    while leaked and time.monotonic() < deadline:
+        time.sleep(0.2)
+        leaked = left_running()
+    if not leaked:
+        return
+    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+    lines = [f'{len(leaked)} process(es) started by this test session still running '
+             f'{LEAK_WAIT_S:g} s after the last test (killed now):'] + [
+        f'  pid {pid}: {args}' for pid, args in sorted(leaked.items())]
+    if reporter is not None:
+        reporter.write_sep('=', 'processes left behind', red=True, bold=True)
+        for line in lines:
+            reporter.write_line(line, red=True)
+    else:
+        print('\n'.join(lines), file=sys.stderr)
+    for pid in leaked:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 def pytest_report_header(config: pytest.Config) -> list[str]:
