@@ -31,10 +31,19 @@ PROGRAM_STOP_GRACE_S = 90.0  # a program stopping its own nodes (15 s each) and 
 
 TEST_ROOT = Path(__file__).resolve().parent
 TIERS = ('unit', 'ros', 'replay')  # directory under test/ = marker
-# Tests that take over ~20 s on 2 idle cores (./dev test --durations=0), as
-# 'path under test/::name' (a whole module: the path alone; parameters included).
+# Tests that took 10 s or more on the 2 cores at load 1-3 (./dev test --durations=0), as
+# 'path under test/::name' (name with its parameters, or without for all of them; the path
+# alone for a whole module).
 SLOW = frozenset({
     'unit/test_paper.py::test_eom_structure',
+    'ros/test_bench_quick.py',
+    'ros/test_run_failures.py::test_the_run_stops_says_why_and_leaves_a_bag[stop controller]',
+    'ros/test_run_failures.py::test_the_run_stops_says_why_and_leaves_a_bag[stop plant]',
+    'ros/test_plant_realtime.py::test_controller_killed_and_restarted_mid_run',
+    'ros/test_hil_run.py::test_two_lockstep_runs_record_identical_messages',
+    'ros/test_hil_run.py::test_lockstep_run_equals_offline_simulation',
+    'ros/test_hil_run.py::test_faulted_lockstep_run_equals_offline_simulation',
+    'ros/test_loop.py::test_lockstep_loop_is_the_offline_simulation',
 })
 SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
 SESSION_TOKEN = uuid.uuid4().hex
