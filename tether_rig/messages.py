@@ -182,19 +182,27 @@ def message_definition(msg_type) -> str:
     wheels' venv, /opt/ros/<distro>, a colcon install), so the text describes the very
     classes that serialise the messages and no ``AMENT_PREFIX_PATH`` is needed (a colcon
     ``install/setup.bash`` sourced over the venv drops the venv from it). A package laid
-    out otherwise is looked up in the ament index.
+    out otherwise is looked up in the ament index; found nowhere: RuntimeError naming it.
     """
     import importlib.util
+    import os
 
-    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
     def share(pkg: str) -> Path:
         spec = importlib.util.find_spec(pkg)
-        for location in (spec.submodule_search_locations or []) if spec else []:
+        locations = list((spec.submodule_search_locations or []) if spec else [])
+        for location in locations:
             parents = Path(location).resolve().parents
             if len(parents) > 3 and (parents[3] / 'share' / pkg / 'package.xml').is_file():
                 return parents[3] / 'share' / pkg
-        return Path(get_package_share_directory(pkg))
+        try:
+            return Path(get_package_share_directory(pkg))
+        except (PackageNotFoundError, OSError) as exc:  # OSError: AMENT_PREFIX_PATH unset
+            raise RuntimeError(
+                f'no message definitions of {pkg}: no share/{pkg} beside its Python package '
+                f'({", ".join(locations) or "not importable"}) nor in the ament index '
+                f'(AMENT_PREFIX_PATH={os.environ.get("AMENT_PREFIX_PATH", "")!r})') from exc
 
     def msg_file(full_name: str) -> str:
         pkg, _, name = full_name.split('/')
