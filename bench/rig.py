@@ -37,8 +37,9 @@ from common import (BENCH_DIR, NS_PER_S, BenchError, Child, cpu_seconds, descend
                     rss_bytes, start, stop_all)
 from tether_hil import bag
 from tether_rig import messages
-from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, ROS_PARAMETERS,
-                               load_plant_config, read_params_file)
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, ROS_PARAMETERS
+from tether_rig.params import read_params_file
+from tether_sim.params import load_plant_config
 
 SPIN_S = 0.02
 POLL_S = 0.02

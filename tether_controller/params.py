@@ -1,4 +1,7 @@
-"""Controller parameters: the ``tether_controller`` section of a params file."""
+"""Controller parameters: the ``tether_controller`` section of a params file, validated.
+
+The table (names, types, defaults) is ``tether_rig.params.CONTROLLER_PARAMS``.
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -6,22 +9,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
+from tether_rig.errors import ConfigError
+from tether_rig.names import CONTROLLER_NODE
+from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
+                               DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION, node_values,
+                               read_params_file)
 from tether_sim.model import TetherSystem
-from tether_sim.params import (CONTROLLER_NODE, SHARED_PARAMS, ParamSpec, TensionLimits,
-                               limits_from_values, node_values, read_params_file,
-                               require_finite, require_holds_nominal, system_from_values)
+from tether_sim.params import (TensionLimits, limits_from_values, require_finite,
+                               require_holds_nominal, system_from_values)
 
 LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled')
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
-DEFAULT_POLES = (-1.0, -1.5, -2.0, -2.5)  # closed-loop in-plane poles [Omega]
-DEFAULT_DECAY_PER_ORBIT = 40.0  # slope of 1/A^2 [rad^-2 per orbit]
-# Rupp's (a, b): A^- poles -1.11 +- 1.47j, -0.89 +- 1.36j [Omega] at 300 km / 20 km outward
-# (inward -0.94 +- 1.52j, -1.06 +- 1.30j), damping ratio >= 0.55; near the best slowest pole
-# of a grid over a in [3.5, 12], b in [1, 8]. (4, 3) is Hurwitz too, with a pair at 0.31
-# damping; a <= 3 (the radial gravity-gradient stiffness 3 Omega^2) is not, or barely.
-DEFAULT_RUPP = (6.0, 4.0)
-DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
-DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
 
 # The laws that use each parameter that is unset by default. Set for another law it is
 # refused, as it would be silently ignored (like k1..k4 beside closed_loop_poles); linear
@@ -40,42 +38,6 @@ WHY_UNUSED = {
     'rupp': 'its K is (0, 0, rupp_a Omega^2, rupp_b Omega) and u~ = 0',
     'scheduled': 'n_bar follows the amplitude, up to n_bar_max',
 }
-
-CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('law', 'str', 'centre_manifold',
-              'centre_manifold (Ji & Gao), linear (the linear part alone, u~ = 0), rupp '
-              '(length/length-rate baseline) or scheduled (n_bar scheduled on the amplitude)'),
-    ParamSpec('k1', 'float', None, 'K1 [1/s^2] of eq. (7), on theta~; unset: use poles'),
-    ParamSpec('k2', 'float', None, 'K2 [1/s] of eq. (7), on omega_theta'),
-    ParamSpec('k3', 'float', None, 'K3 [1/s^2] of eq. (7), on l~ = l - l*'),
-    ParamSpec('k4', 'float', None, 'K4 [1/s] of eq. (7), on v'),
-    ParamSpec('closed_loop_poles', 'float_array', None,
-              'four negative real poles of A^- [Omega], instead of k1..k4; default '
-              + ', '.join(f'{p:g}' for p in DEFAULT_POLES) + ' when neither is set'),
-    ParamSpec('m_bar', 'float', 0.0,
-              'free manifold parameter eta_1^11 of eq. (24) [s/rad]: theta~ per phi omega_phi'),
-    ParamSpec('n_bar', 'float', None,
-              'free manifold parameter eta_1^02 of eq. (24) [s^2/rad]: theta~ per omega_phi^2; '
-              'sets lambda; instead of decay_per_orbit'),
-    ParamSpec('p_bar', 'float', 0.0,
-              'free manifold parameter eta_3^02 of eq. (24) [m s^2/rad^2]: l~ per '
-              'omega_phi^2'),
-    ParamSpec('decay_per_orbit', 'float', None,
-              'target slope of 1/A^2 [rad^-2 per orbit], solved for n_bar; default '
-              f'{DEFAULT_DECAY_PER_ORBIT:g} when n_bar is not set'),
-    ParamSpec('rupp_a', 'float', None,
-              'law rupp: a of T = -m (u + Omega^2 (a l~ + b v / Omega)) [-]; default '
-              f'{DEFAULT_RUPP[0]:g}'),
-    ParamSpec('rupp_b', 'float', None, f'law rupp: b of the same law [-]; default '
-              f'{DEFAULT_RUPP[1]:g}'),
-    ParamSpec('schedule_fraction', 'float', None,
-              'law scheduled: share of the band between the nominal tension and each limit '
-              'that the quadratic swing m max|u~| may use, in (0, 1]; default '
-              f'{DEFAULT_SCHEDULE_FRACTION:g}'),
-    ParamSpec('n_bar_max', 'float', None,
-              'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '
-              f'{DEFAULT_N_BAR_MAX:g}'),
-)
 
 
 @dataclass(frozen=True)
@@ -98,22 +60,22 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
-            raise ValueError(f'law = {self.law!r}: must be one of {", ".join(LAWS)}')
+            raise ConfigError(f'law = {self.law!r}: must be one of {", ".join(LAWS)}')
         self._refuse_unused()
         if self.gains is not None and self.closed_loop_poles is not None:
-            raise ValueError('k1..k4 and closed_loop_poles are both set: give one of them')
+            raise ConfigError('k1..k4 and closed_loop_poles are both set: give one of them')
         if self.gains is not None:
             for i, k in enumerate(self.gains, start=1):
                 require_finite(f'k{i}', k)
         if self.closed_loop_poles is not None:
             poles = self.closed_loop_poles
             if len(poles) != 4:
-                raise ValueError(f'closed_loop_poles = {list(poles)!r}: needs 4 values')
+                raise ConfigError(f'closed_loop_poles = {list(poles)!r}: needs 4 values')
             for i, p in enumerate(poles):
                 require_finite(f'closed_loop_poles[{i}]', p)
                 if p >= 0.0:
-                    raise ValueError(f'closed_loop_poles[{i}] = {p!r}: must be < 0 '
-                                     '(A^- must be Hurwitz)')
+                    raise ConfigError(f'closed_loop_poles[{i}] = {p!r}: must be < 0 '
+                                      '(A^- must be Hurwitz)')
         for name in ('m_bar', 'p_bar'):
             require_finite(name, getattr(self, name))
         if self.n_bar is not None:
@@ -121,24 +83,24 @@ class ControllerConfig:
         if self.decay_per_orbit is not None:
             require_finite('decay_per_orbit', self.decay_per_orbit)
             if self.decay_per_orbit <= 0.0:
-                raise ValueError(f'decay_per_orbit = {self.decay_per_orbit!r}: must be > 0 '
-                                 '(1/A^2 must grow for phi to decay)')
+                raise ConfigError(f'decay_per_orbit = {self.decay_per_orbit!r}: must be > 0 '
+                                  '(1/A^2 must grow for phi to decay)')
         if self.law == 'centre_manifold' and self.n_bar is not None \
                 and self.decay_per_orbit is not None:
-            raise ValueError('n_bar and decay_per_orbit are both set: give one of them')
+            raise ConfigError('n_bar and decay_per_orbit are both set: give one of them')
         for name in ('rupp_a', 'rupp_b'):
             if getattr(self, name) is not None:
                 require_finite(name, getattr(self, name))  # Hurwitz is checked by derive
         if self.schedule_fraction is not None:
             require_finite('schedule_fraction', self.schedule_fraction)
             if not 0.0 < self.schedule_fraction <= 1.0:
-                raise ValueError(f'schedule_fraction = {self.schedule_fraction!r}: must be in '
-                                 '(0, 1] (a share of the tension band)')
+                raise ConfigError(f'schedule_fraction = {self.schedule_fraction!r}: must be in '
+                                  '(0, 1] (a share of the tension band)')
         if self.n_bar_max is not None:
             require_finite('n_bar_max', self.n_bar_max)
             if self.n_bar_max <= 0.0:
-                raise ValueError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
-                                 '|n_bar|; the sign is the one that makes lambda < 0)')
+                raise ConfigError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
+                                  '|n_bar|; the sign is the one that makes lambda < 0)')
         require_holds_nominal(self.system, self.limits)
 
     def _refuse_unused(self) -> None:
@@ -148,14 +110,14 @@ class ControllerConfig:
             value = getattr(self, name)
             if value is not None and self.law not in laws:
                 shown = list(value) if isinstance(value, tuple) else value
-                raise ValueError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: not '
-                                 f'used by law {self.law!r}{why}; only by {", ".join(laws)}: '
-                                 'unset it')
+                raise ConfigError(f'{"k1..k4" if name == "gains" else name} = {shown!r}: not '
+                                  f'used by law {self.law!r}{why}; only by {", ".join(laws)}: '
+                                  'unset it')
         if self.law == 'rupp':
             for name in ('m_bar', 'p_bar'):
                 if getattr(self, name) != 0.0:
-                    raise ValueError(f'{name} = {getattr(self, name)!r}: must be 0 for law '
-                                     f"'rupp'{why}")
+                    raise ConfigError(f'{name} = {getattr(self, name)!r}: must be 0 for law '
+                                      f"'rupp'{why}")
 
     @property
     def poles(self) -> tuple[float, ...]:
@@ -197,7 +159,7 @@ class ControllerConfig:
         ks = [values[f'k{i}'] for i in range(1, 5)]
         if any(k is not None for k in ks) and any(k is None for k in ks):
             missing = [f'k{i}' for i, k in enumerate(ks, start=1) if k is None]
-            raise ValueError(f'k1..k4 must be given together: {", ".join(missing)} missing')
+            raise ConfigError(f'k1..k4 must be given together: {", ".join(missing)} missing')
         poles = values['closed_loop_poles']
         return cls(system=system_from_values(values), limits=limits_from_values(values),
                    law=values['law'],
@@ -211,8 +173,7 @@ class ControllerConfig:
 
 
 def controller_values(path: str | Path) -> dict[str, Any]:
-    return node_values(read_params_file(path), CONTROLLER_NODE,
-                       SHARED_PARAMS + CONTROLLER_PARAMS)
+    return node_values(read_params_file(path), CONTROLLER_NODE)
 
 
 def load_controller_config(path: str | Path) -> ControllerConfig:

@@ -16,7 +16,8 @@ from typing import Sequence
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import load_controller_config
 from tether_sim.model import STATE_NAMES
-from tether_sim.params import CONTROLLER_NODE, MODES, PLANT_NODE, load_plant_config
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+from tether_sim.params import MODES, load_plant_config
 
 EXIT_USAGE = 2
 EXIT_FAILURE = 3

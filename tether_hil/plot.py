@@ -15,7 +15,7 @@ import numpy as np
 from tether_hil import bag
 from tether_hil.replay import run_from_messages
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
-from tether_sim.params import CONTROLLER_NODE
+from tether_rig.names import CONTROLLER_NODE
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)

@@ -44,12 +44,13 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tether_controller.law import derive
-from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
+from tether_controller.params import ControllerConfig
 from tether_hil import bag
-from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
+from tether_hil.recorder_params import RecorderConfig
 from tether_hil import bag_topics
 from tether_rig import messages
-from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARED_PARAMS,
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from tether_rig.params import (CONTROLLER_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
                                recorded_values, resolve)
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)

@@ -1,18 +1,12 @@
-"""Parameters of the recorder node ``tether_recorder`` (pure: no ROS client library)."""
+"""Parameters of the recorder node ``tether_recorder``, validated (pure: no ROS client
+library). The table is ``tether_rig.params.RECORDER_PARAMS``.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from tether_sim.params import ParamSpec
-
-RECORDER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('bag_path', 'str', '',
-              'directory of the bag to write (required); it must not exist or be empty '
-              'unless overwrite is true'),
-    ParamSpec('overwrite', 'bool', False,
-              'replace an existing bag at bag_path (only a directory holding a bag\'s files)'),
-)
+from tether_rig.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -24,14 +18,14 @@ class RecorderConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.bag_path, str) or not self.bag_path.strip():
-            raise ValueError(f'bag_path = {self.bag_path!r}: required, the directory of the '
-                             'bag to write (-p bag_path:=DIR)')
+            raise ConfigError(f'bag_path = {self.bag_path!r}: required, the directory of the '
+                              'bag to write (-p bag_path:=DIR)')
         if not isinstance(self.overwrite, bool):
-            raise ValueError(f'overwrite = {self.overwrite!r}: must be true or false')
+            raise ConfigError(f'overwrite = {self.overwrite!r}: must be true or false')
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'RecorderConfig':
         return cls(bag_path=values['bag_path'], overwrite=values['overwrite'])
 
 
-__all__ = ['RECORDER_PARAMS', 'RecorderConfig']
+__all__ = ['RecorderConfig']

@@ -32,13 +32,14 @@ from typing import Any, Iterable, Mapping, Optional
 import numpy as np
 
 from tether_controller.law import TensionLaw, derive
-from tether_controller.params import CONTROLLER_PARAMS, MANIFOLD_LAWS, ControllerConfig
+from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_hil.simulate import Trajectory, fitted_decay_per_orbit, fitted_over_predicted
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
-from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS,
-                               PlantConfig, recorded_values)
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
+from tether_sim.params import PlantConfig
 
 PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omega)
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2

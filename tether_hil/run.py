@@ -200,7 +200,7 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     from tether_hil.bag import read_bag
     from tether_hil.replay import check_run, configs, run_from_messages, trajectory
     from tether_hil.simulate import summarize
-    from tether_sim.params import CONTROLLER_NODE, PLANT_NODE
+    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 
     b = read_bag(bag_dir)
     rec = run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))

@@ -38,8 +38,9 @@ from tether_hil.replay import DECAY_RTOL
 from tether_hil.simulate import (Progress, amplitude, simulate, steps_for_orbits,
                                  summarize)
 from tether_sim.model import LENGTH, PHI, STATE_NAMES, THETA
-from tether_sim.params import (CONTROLLER_NODE, ROS_PARAMETERS, PlantConfig,
-                               read_params_file)
+from tether_rig.names import CONTROLLER_NODE, ROS_PARAMETERS
+from tether_rig.params import read_params_file
+from tether_sim.params import PlantConfig
 
 POLE_SCALES = (1.0, 1.5, 2.0)
 M_STEPS = (-0.5, 0.0, 0.5)

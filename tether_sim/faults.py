@@ -37,9 +37,19 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_sim.model import STATE_NAMES
+from tether_rig.params import shown
+from tether_sim.params import require_finite
 
 NS_PER_S = 1_000_000_000
+# Bounds (ConfigError names the reason): the delay line holds one slot per period; x / q
+# must stay finite for the quantiser; scheduled times are kept as int64 nanoseconds.
+MAX_DELAY_PERIODS = 100_000  # 139 h at the default 5 s period
+MIN_QUANTUM = 1e-9  # in each channel's SI unit (rad, rad/s, m, m/s)
+MAX_SENSOR_ERROR = 1e12  # |bias|, noise std: far beyond any state, keeps x / q finite
+MAX_FAULT_TIME = 9.2e9  # [s]: 2^63 ns
+MAX_SEED = 2 ** 63  # fault_seed is a ROS integer (int64), >= 0
 SILENT, STUCK = 'controller_silent', 'tension_stuck'
 SCHEDULED_KINDS = {SILENT: 't_start t_end', STUCK: 'T t_start t_end'}
 ZEROS = (0.0,) * len(STATE_NAMES)
@@ -50,8 +60,7 @@ EVENTS = (DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED)
 
 
 def _finite(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f'{name} = {value!r}: must be a finite number')
+    require_finite(name, value)
     return float(value)
 
 
@@ -66,16 +75,19 @@ class ScheduledFault:
 
     def __post_init__(self) -> None:
         if self.kind not in SCHEDULED_KINDS:
-            raise ValueError(f'scheduled fault kind {self.kind!r}: must be one of '
-                             f'{", ".join(SCHEDULED_KINDS)}')
+            raise ConfigError(f'scheduled fault kind {self.kind!r}: must be one of '
+                              f'{", ".join(SCHEDULED_KINDS)}')
         if not (math.isfinite(self.start) and math.isfinite(self.end)
                 and 0.0 <= self.start < self.end):
-            raise ValueError(f'{self.kind} from {self.start!r} to {self.end!r} s: needs '
-                             '0 <= t_start < t_end, finite')
+            raise ConfigError(f'{self.kind} from {self.start!r} to {self.end!r} s: needs '
+                              '0 <= t_start < t_end, finite')
+        if self.end > MAX_FAULT_TIME:
+            raise ConfigError(f'{self.kind} until {self.end!r} s: must end by '
+                              f'{MAX_FAULT_TIME:g} s (simulation time is int64 nanoseconds)')
         if (self.kind == STUCK) != (self.tension is not None):
-            raise ValueError(f'{self.kind}: a tension goes with tension_stuck only')
+            raise ConfigError(f'{self.kind}: a tension goes with tension_stuck only')
         if self.tension is not None and not math.isfinite(self.tension):
-            raise ValueError(f'tension_stuck T = {self.tension!r} N: must be finite')
+            raise ConfigError(f'tension_stuck T = {self.tension!r} N: must be finite')
 
     @classmethod
     def parse(cls, text: str, where: str = 'scheduled_faults') -> 'ScheduledFault':
@@ -84,19 +96,19 @@ class ScheduledFault:
         usage = ' or '.join(f"'{k} {a}'" for k, a in SCHEDULED_KINDS.items())
         if not words or words[0] not in SCHEDULED_KINDS \
                 or len(words) != 1 + len(SCHEDULED_KINDS[words[0]].split()):
-            raise ValueError(f'{where} = {text!r}: expected {usage} (T [N], times [s] of '
-                             'simulation time)')
+            raise ConfigError(f'{where} = {shown(text)}: expected {usage} (T [N], times [s] of '
+                              'simulation time)')
         try:
             numbers = [float(w) for w in words[1:]]
         except ValueError:
-            raise ValueError(f'{where} = {text!r}: {", ".join(words[1:])} must be numbers '
-                             f'({usage})') from None
+            raise ConfigError(f'{where} = {shown(text)}: {", ".join(words[1:])} must be numbers '
+                              f'({usage})') from None
         try:
             if words[0] == STUCK:
                 return cls(STUCK, numbers[1], numbers[2], numbers[0])
             return cls(SILENT, numbers[0], numbers[1])
         except ValueError as err:
-            raise ValueError(f'{where} = {text!r}: {err}') from None
+            raise ConfigError(f'{where} = {shown(text)}: {err}') from None
 
     def text(self) -> str:
         head = self.kind if self.tension is None else f'{self.kind} {self.tension:g}'
@@ -121,30 +133,40 @@ class FaultConfig:
         for name in ('sensor_bias', 'sensor_noise_std', 'sensor_quantum'):
             values = getattr(self, name)
             if len(values) != len(STATE_NAMES):
-                raise ValueError(f'{name} = {list(values)!r}: needs {len(STATE_NAMES)} numbers '
-                                 f'({", ".join(STATE_NAMES)})')
+                raise ConfigError(f'{name} = {list(values)!r}: needs {len(STATE_NAMES)} numbers '
+                                  f'({", ".join(STATE_NAMES)})')
             for channel, value in zip(STATE_NAMES, values):
                 _finite(f'{name}[{channel}]', value)
                 if name != 'sensor_bias' and value < 0.0:
-                    raise ValueError(f'{name}[{channel}] = {value!r}: must be >= 0')
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f'fault_seed = {self.seed!r}: must be an integer >= 0')
+                    raise ConfigError(f'{name}[{channel}] = {value!r}: must be >= 0')
+                if name != 'sensor_quantum' and abs(value) > MAX_SENSOR_ERROR:
+                    raise ConfigError(f'{name}[{channel}] = {value!r}: must be within '
+                                      f'+-{MAX_SENSOR_ERROR:g} (far beyond any state; keeps '
+                                      'the measured state and x / sensor_quantum finite)')
+                if name == 'sensor_quantum' and 0.0 < value < MIN_QUANTUM:
+                    raise ConfigError(f'{name}[{channel}] = {value!r}: must be 0 (none) or >= '
+                                      f'{MIN_QUANTUM:g} (x / q must not overflow)')
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) \
+                or not 0 <= self.seed < MAX_SEED:
+            raise ConfigError(f'fault_seed = {self.seed!r}: must be an integer in [0, 2^63) '
+                              '(a ROS int64)')
         if isinstance(self.delay_periods, bool) or not isinstance(self.delay_periods, int) \
-                or self.delay_periods < 0:
-            raise ValueError(f'command_delay_periods = {self.delay_periods!r}: must be an '
-                             'integer >= 0')
+                or not 0 <= self.delay_periods <= MAX_DELAY_PERIODS:
+            raise ConfigError(f'command_delay_periods = {self.delay_periods!r}: must be an '
+                              f'integer in [0, {MAX_DELAY_PERIODS}] (the delay line keeps one '
+                              'command per period in memory)')
         p = _finite('command_drop_probability', self.drop_probability)
         if not 0.0 <= p < 1.0:
-            raise ValueError(f'command_drop_probability = {p!r}: must be in [0, 1) (1 would '
-                             'lose every command)')
+            raise ConfigError(f'command_drop_probability = {p!r}: must be in [0, 1) (1 would '
+                              'lose every command)')
         for name in ('actuator_time_constant', 'actuator_rate_limit'):
             if _finite(name, getattr(self, name)) < 0.0:
-                raise ValueError(f'{name} = {getattr(self, name)!r}: must be >= 0 (0: none)')
+                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be >= 0 (0: none)')
         for kind in SCHEDULED_KINDS:
             windows = sorted((f.start, f.end, f.text()) for f in self.schedule if f.kind == kind)
             for (_, end, first), (start, _, second) in zip(windows, windows[1:]):
                 if start < end:
-                    raise ValueError(f'scheduled_faults: {first!r} and {second!r} overlap')
+                    raise ConfigError(f'scheduled_faults: {first!r} and {second!r} overlap')
 
     @classmethod
     def from_values(cls, values) -> 'FaultConfig':
@@ -165,9 +187,9 @@ class FaultConfig:
         """A stuck tension must be one the actuator can produce: -T in the band."""
         for f in self.schedule:
             if f.tension is not None and not tension_min <= -f.tension <= tension_max:
-                raise ValueError(f'scheduled_faults {f.text()!r}: -T = {-f.tension:g} N is '
-                                 f'outside the tension band [{tension_min:g}, '
-                                 f'{tension_max:g}] N (T < 0 pulls)')
+                raise ConfigError(f'scheduled_faults {f.text()!r}: -T = {-f.tension:g} N is '
+                                  f'outside the tension band [{tension_min:g}, '
+                                  f'{tension_max:g}] N (T < 0 pulls)')
 
     @property
     def sensor_faults(self) -> bool:

@@ -37,12 +37,20 @@ from types import ModuleType
 
 import numpy as np
 
+from tether_rig.errors import ConfigError
 from tether_rig.names import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI,  # noqa: F401
                               STATE_NAMES, THETA)
+from tether_rig.params import shown
 from tether_sim import jet
 
 EQUILIBRIA = ('outward', 'inward')  # x0 (theta = 0, above) and x~0 (theta = pi, below)
 PHI_LIMIT = math.radians(85.0)  # the angles are singular at |phi| = 90 deg (1 / cos phi)
+# Bounds of orbit_radius. The rig models an Earth orbit (the default mu is Earth's): both
+# satellites must clear Earth's equatorial radius (WGS 84), whatever mu is given; and the
+# orbit must stay inside Earth's Hill sphere (~1.5e6 km), beyond which the Sun, not Earth,
+# is the central body. The upper bound also keeps r0^3 (orbit_rate) far from overflow.
+EARTH_EQUATORIAL_RADIUS = 6_378_137.0  # [m]
+MAX_ORBIT_RADIUS = 1.5e9  # [m]
 
 
 @dataclass(frozen=True)
@@ -59,15 +67,29 @@ class TetherSystem:
         for name in ('orbit_radius', 'gravitational_parameter', 'subsatellite_mass',
                      'nominal_length'):
             value = getattr(self, name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value <= 0.0):
-                raise ValueError(f'{name} = {value!r}: must be a finite number > 0')
+            try:
+                valid = not isinstance(value, bool) and math.isfinite(value) and value > 0.0
+            except (TypeError, OverflowError):  # not a number, or an int beyond float range
+                valid = False
+            if not valid:
+                raise ConfigError(f'{name} = {shown(value)}: must be a finite number > 0')
         if self.nominal_length >= self.orbit_radius:
-            raise ValueError(f'nominal_length = {self.nominal_length!r}: must be < '
-                             f'orbit_radius = {self.orbit_radius!r}')
+            raise ConfigError(f'nominal_length = {self.nominal_length!r}: must be < '
+                              f'orbit_radius = {self.orbit_radius!r}')
         if self.equilibrium not in EQUILIBRIA:
-            raise ValueError(f'equilibrium = {self.equilibrium!r}: must be one of '
-                             f'{", ".join(EQUILIBRIA)}')
+            raise ConfigError(f'equilibrium = {self.equilibrium!r}: must be one of '
+                              f'{", ".join(EQUILIBRIA)}')
+        if self.orbit_radius > MAX_ORBIT_RADIUS:
+            raise ConfigError(f'orbit_radius = {self.orbit_radius!r} m: must be <= '
+                              f'{MAX_ORBIT_RADIUS:g} m (Earth\'s Hill sphere: beyond it Earth '
+                              'is not the central body)')
+        lowest = self.orbit_radius - (self.nominal_length if self.equilibrium == 'inward'
+                                      else 0.0)
+        if lowest <= EARTH_EQUATORIAL_RADIUS:
+            what = ('orbit_radius - nominal_length (the inward subsatellite\'s radius)'
+                    if self.equilibrium == 'inward' else 'orbit_radius')
+            raise ConfigError(f'{what} = {lowest!r} m: must exceed Earth\'s equatorial radius '
+                              f'{EARTH_EQUATORIAL_RADIUS:g} m (the rig models an Earth orbit)')
 
     @property
     def orbit_rate(self) -> float:

@@ -91,8 +91,9 @@ from tether_rig.errors import ConfigError
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
-from tether_sim.params import (PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, ParamSpec,
-                               PlantConfig, resolve)
+from tether_rig.names import PLANT_NODE
+from tether_rig.params import PLANT_PARAMS, SHARED_PARAMS, ParamSpec, resolve
+from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
 EXIT_FAILURE = 1
@@ -124,9 +125,20 @@ def declare_spec_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str,
     Types are checked here, not by rclpy (``dynamic_typing``), so a YAML ``2`` is accepted
     for a float and errors read like the offline tools'. Raises ValueError.
     """
+    def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+        return ParameterDescriptor(description=spec.description, dynamic_typing=True)
+
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
-            description=spec.description, dynamic_typing=True))
+        node.declare_parameter(spec.name, spec.default, descriptor(spec))
+
+    def keep_declared(params: list[Parameter]) -> None:
+        # A NOT_SET value (``ros2 param load`` of a ``null``) means unset, but rclpy then
+        # undeclares the parameter: declare it again, unset, so that it can be set later.
+        for spec in specs:
+            if any(p.name == spec.name for p in params) and not node.has_parameter(spec.name):
+                node.declare_parameter(spec.name, None, descriptor(spec), ignore_override=True)
+
+    node.add_post_set_parameters_callback(keep_declared)
     # rclpy silently drops overrides (params file, -p) that no one declares; the private
     # _parameter_overrides is the only way to see them, so a misspelt name fails here.
     unknown = sorted(name for name in node._parameter_overrides
@@ -141,13 +153,12 @@ def spec_values(node: Node, specs: Sequence[ParamSpec],
                 changes: Iterable[Parameter] = ()) -> dict[str, Any]:
     """The node's current values of ``specs`` with ``changes`` applied, coerced and checked.
 
-    A parameter whose default is None reads as None while it is not set.
+    An unset value (NOT_SET, or ``null`` from a params file) reads as the default: None for
+    an optional parameter (``tether_rig.params.coerce``).
     """
     current = {s.name: node.get_parameter_or(s.name).value for s in specs}
     current.update({p.name: p.value for p in changes if p.name in current})
-    given = {s.name: current[s.name] for s in specs
-             if not (current[s.name] is None and s.default is None)}
-    return resolve(specs, given, f'node {node.get_name()}')
+    return resolve(specs, current, f'node {node.get_name()}')
 
 
 def rejected(reason: str) -> SetParametersResult:

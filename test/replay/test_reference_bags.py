@@ -15,7 +15,7 @@ from rosbags.typesys import Stores, get_typestore
 from tether_hil import bag
 from tether_hil.cli import main
 from tether_hil.replay import check_run, load_run
-from tether_sim.params import CONTROLLER_NODE, PLANT_NODE
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 REFERENCE = sorted(p.parent for p in BAGS.glob('*/metadata.yaml'))

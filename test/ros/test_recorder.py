@@ -25,11 +25,11 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 
-from tether_controller.params import CONTROLLER_PARAMS
 from tether_hil import bag
 from tether_hil.recorder import declare, law_summary
 from tether_rig import messages
-from tether_sim.params import CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS
 
 START_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 20.0

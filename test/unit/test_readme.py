@@ -4,9 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from tether_controller.params import CONTROLLER_PARAMS
-from tether_hil.recorder_params import RECORDER_PARAMS
-from tether_sim.params import PLANT_PARAMS, SHARED_PARAMS
+from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS
 
 README = Path(__file__).resolve().parents[2] / 'README.md'
 TABLES = {  # heading line that opens the table -> the node's parameter table
