@@ -51,7 +51,7 @@ from tether_hil import bag_topics
 from tether_rig import messages
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 from tether_rig.params import (CONTROLLER_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
-                               recorded_values, resolve)
+                               is_client_parameter, recorded_values, resolve)
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
 PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock
@@ -78,7 +78,8 @@ def reject_unknown_overrides(node: Node) -> None:
     place that lists what was given but never declared.
     """
     declared = set(node._parameters)
-    unknown = sorted(set(node._parameter_overrides) - declared)
+    unknown = sorted(name for name in set(node._parameter_overrides) - declared
+                     if not is_client_parameter(name))  # qos_overrides: rclpy reads them
     if unknown:
         raise ValueError(f'{node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
                          f'known: {", ".join(sorted(declared))}')
@@ -141,10 +142,9 @@ class Recorder(Node):
         super().__init__(RECORDER_NODE)
         declare(self, SHARED_PARAMS + RECORDER_PARAMS)
         reject_unknown_overrides(self)
-        values = {s.name: self.get_parameter(s.name).value
-                  for s in SHARED_PARAMS + RECORDER_PARAMS}
-        resolve(SHARED_PARAMS, {s.name: values[s.name] for s in SHARED_PARAMS},
-                RECORDER_NODE)  # type-checks the shared section, which this node only carries
+        specs = SHARED_PARAMS + RECORDER_PARAMS  # the shared section is only type-checked
+        values = resolve(specs, {s.name: self.get_parameter(s.name).value for s in specs},
+                         f'node {RECORDER_NODE}')
         self.config = RecorderConfig.from_values(values)
         self._types = {self.resolve_topic_name(topic): msg_type
                        for topic, msg_type in messages.MESSAGE_TYPES.items()}

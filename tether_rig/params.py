@@ -39,6 +39,7 @@ default, None for an optional parameter.
 from __future__ import annotations
 
 import math
+import os
 import re
 import sys
 from dataclasses import dataclass
@@ -371,8 +372,12 @@ def _bounded_text(p: Path) -> str:
         raise ConfigError(f'params file {str(p)!r}: not UTF-8 text (byte {err.start})') from None
 
 
-def _events(p: Path, text: str) -> Iterator[yaml.Event]:
-    """YAML events with clear one-line errors; the depth bound is checked as they come."""
+def _events(p: Path, text: str, bounds_only: bool = False) -> Iterator[yaml.Event]:
+    """YAML events with clear one-line errors; the depth bound is checked as they come.
+
+    ``bounds_only``: only the depth bound refuses; the events end quietly at an alias or a
+    syntax error (for a caller that leaves those to rcl).
+    """
     depth = 0
     try:
         for event in yaml.parse(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):
@@ -386,11 +391,15 @@ def _events(p: Path, text: str) -> Iterator[yaml.Event]:
             elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
                 depth -= 1
             elif isinstance(event, yaml.AliasEvent):
+                if bounds_only:
+                    return
                 raise ConfigError(f'params file {str(p)!r}: alias *{event.anchor} at line '
                                   f'{event.start_mark.line + 1}: aliases and merge keys are not '
                                   'supported (rcl refuses them)')
             yield event
     except yaml.YAMLError as err:  # one line: where and what, as the YAML parser says
+        if bounds_only:
+            return
         mark = getattr(err, 'problem_mark', None)
         where = '' if mark is None else f' at line {mark.line + 1}, column {mark.column + 1}'
         what = getattr(err, 'problem', None) or str(err).replace('\n', ' ')
@@ -495,6 +504,22 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     return _parse(p, _events(p, _bounded_text(p)))
 
 
+def check_params_file(path: str | Path) -> None:
+    """ConfigError if the file breaks a bound of :func:`read_params_file` that rcl does not
+    have (size, nesting depth): the nodes call it before rcl reads the file, so that they
+    refuse what the tools refuse. Everything else is left to rcl."""
+    p = Path(path)
+    if p.is_dir() or not os.access(p, os.R_OK):
+        return  # rcl says why it cannot read it
+    for _ in _events(p, _bounded_text(p), bounds_only=True):
+        pass
+
+
+def params_file_arguments(args: Sequence[str]) -> list[str]:
+    """The ``--params-file FILE`` paths of a command line (after ``--ros-args``)."""
+    return [args[i + 1] for i in range(len(args) - 1) if args[i] == '--params-file']
+
+
 def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
                 specs: Optional[Sequence[ParamSpec]] = None) -> dict[str, Any]:
     """What ``node`` sees: ``/**`` merged with its own section, resolved against ``specs``
@@ -511,4 +536,5 @@ def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
 __all__ = ['ParamSpec', 'SHARED_PARAMS', 'FAULT_PARAMS', 'PLANT_PARAMS', 'CONTROLLER_PARAMS',
            'RECORDER_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES', 'MAX_DEPTH',
            'coerce', 'resolve', 'recorded_values', 'read_params_file', 'node_values',
+           'check_params_file', 'params_file_arguments',
            'is_unset', 'is_client_parameter', 'scalar_value', 'shown']

@@ -70,6 +70,7 @@ Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cann
 """
 from __future__ import annotations
 
+import sys
 import time
 from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence
 
@@ -92,7 +93,8 @@ from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
 from tether_rig.names import PLANT_NODE
-from tether_rig.params import PLANT_PARAMS, SHARED_PARAMS, ParamSpec, resolve
+from tether_rig.params import (PLANT_PARAMS, SHARED_PARAMS, ParamSpec, check_params_file,
+                               params_file_arguments, resolve)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
@@ -176,10 +178,12 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
     node = None
     code = 0
     try:
+        for path in params_file_arguments(sys.argv if args is None else args):
+            check_params_file(path)  # the tools' bounds (size, depth), before rcl reads it
         try:
             rclpy.init(args=args)
         except _rclpy.RCLError as err:  # rcl could not parse the arguments or params file
-            raise ConfigError(f'cannot start: {err}') from None
+            raise ConfigError('cannot start: ' + ' '.join(str(err).split())) from None  # one line
         node = make_node()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
