@@ -7,10 +7,11 @@ refusal is a :class:`~tether_rig.errors.ConfigError` naming parameter, value and
 
 Bounds beyond the physics' own (each message says why):
 
-* ``control_period`` in [``MIN_CONTROL_PERIOD``, one orbit period]: below 1 ms the
-  realtime loop cannot tick and the offline tools, which keep every step, would need
-  gigabytes for an orbit; above an orbit the zero-order hold cannot control a libration
-  of about half an orbit, and one step's RK4 substeps grow with the period.
+* ``control_period`` in [``MIN_CONTROL_PERIOD``, one orbit period], and at most
+  ``MAX_STEPS_PER_ORBIT`` periods an orbit: below 1 ms the realtime loop cannot tick, and
+  the offline tools, which keep every step (~100 bytes), would need gigabytes for an
+  orbit; above an orbit the zero-order hold cannot control a libration of about half an
+  orbit, and one step's RK4 substeps (754 an orbit) grow with the period.
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ from tether_sim.model import TetherSystem
 
 MODES = ('lockstep', 'realtime')
 MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
+MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit, see the module docstring
 
 
 @dataclass(frozen=True)
@@ -85,6 +87,11 @@ class PlantConfig:
             raise ConfigError(f'control_period = {self.control_period!r} s: must be >= '
                               f'{MIN_CONTROL_PERIOD:g} s (the realtime loop ticks at most at '
                               '1 kHz, and the offline tools keep every step in memory)')
+        if self.system.orbit_period / self.control_period > MAX_STEPS_PER_ORBIT:
+            raise ConfigError(f'control_period = {self.control_period!r} s: must be >= '
+                              f'{self.system.orbit_period / MAX_STEPS_PER_ORBIT:.6g} s, the '
+                              f'orbit period / {MAX_STEPS_PER_ORBIT:g} (the offline tools keep '
+                              'every step in memory: more steps would take gigabytes an orbit)')
         if self.control_period > self.system.orbit_period:
             raise ConfigError(f'control_period = {self.control_period!r} s: must be <= one '
                               f'orbit period ({self.system.orbit_period:.6g} s): a tension held '
@@ -170,6 +177,6 @@ def load_plant_config(path: str | Path) -> PlantConfig:
     return PlantConfig.from_values(plant_values(path))
 
 
-__all__ = ['MODES', 'MIN_CONTROL_PERIOD', 'PlantConfig', 'TensionLimits', 'plant_values',
-           'load_plant_config', 'require_finite', 'require_positive', 'require_holds_nominal',
-           'system_from_values', 'limits_from_values']
+__all__ = ['MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'PlantConfig', 'TensionLimits',
+           'plant_values', 'load_plant_config', 'require_finite', 'require_positive',
+           'require_holds_nominal', 'system_from_values', 'limits_from_values']
