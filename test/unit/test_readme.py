@@ -1,10 +1,13 @@
-"""The README's parameter tables list exactly the parameters the nodes declare."""
+"""The README's parameter tables list exactly the parameters the nodes declare, with their
+types and defaults (issue 12: the README defaults contract)."""
 import re
 from pathlib import Path
 
 import pytest
+import yaml
 
-from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS
+from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
+                               coerce, scalar_value)
 
 README = Path(__file__).resolve().parents[2] / 'README.md'
 TABLES = {  # heading line that opens the table -> the node's parameter table
@@ -37,3 +40,22 @@ def test_parameter_table_matches_the_specs(heading):
     assert set(rows) == {s.name for s in specs}
     for spec in specs:
         assert rows[spec.name][0] == spec.kind, spec.name
+
+
+def readme_default(spec, cell: str):
+    """The README's default cell as a value of ``spec``'s kind."""
+    text = cell.strip('`')
+    if text == 'unset':
+        return None
+    if text == '(required)':
+        return ''
+    if spec.kind.endswith('_array'):
+        return coerce(spec, yaml.safe_load(text))
+    return coerce(spec, scalar_value(text, quoted=False))
+
+
+@pytest.mark.parametrize('heading', list(TABLES))
+def test_parameter_defaults_match_the_specs(heading):
+    rows = table_rows(heading)
+    for spec in TABLES[heading]:
+        assert readme_default(spec, rows[spec.name][1]) == spec.default, spec.name
