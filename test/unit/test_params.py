@@ -4,7 +4,10 @@ from pathlib import Path
 
 import pytest
 
-from tether_controller.params import load_controller_config
+from tether_controller.params import controller_values, load_controller_config
+from tether_rig.errors import ConfigError
+from tether_rig.params import (check_params_file, params_file_arguments, read_params_file,
+                               scalar_value)
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -46,3 +49,85 @@ def test_controller_section_is_checked_for_unknown_names(tmp_path):
         load_controller_config(path)
     # the plant does not see the controller's section
     assert load_plant_config(path).mode == 'lockstep'
+
+
+# --- the reader follows rcl (the node side of each case: test/ros/test_params_agree.py) ---
+
+@pytest.mark.parametrize('text, value', [
+    ('1', 1), ('-0', 0), ('+5', 5), ('0x10', 16), ('010', 8), ('08', 8.0), ('1.5', 1.5),
+    ('5.', 5.0), ('.5', 0.5), ('1e30', 1e30), ('3.986004418e14', 3.986004418e14),
+    ('.inf', math.inf), ('-.Inf', -math.inf), ('inf', math.inf), ('0x1p3', 8.0),
+    ('99999999999999999999', 1e20), ('yes', True), ('Off', False), ('y', True),
+    ('6_678_137.0', '6_678_137.0'), ('1e400', '1e400'), ('1e-400', '1e-400'),
+    ('1e-310', '1e-310'), ('1' * 401, '1' * 401), ('null', 'null'), ('0x', '0x'),
+])
+def test_scalars_are_typed_as_rcl_types_them(text, value):
+    typed = scalar_value(text, quoted=False)
+    assert typed == value and type(typed) is type(value)
+    assert scalar_value(text, quoted=True) == text
+
+
+def test_nan_is_a_float():
+    assert math.isnan(scalar_value('.nan', quoted=False))
+
+
+def test_repeated_sections_merge_and_section_names_resolve(tmp_path):
+    path = write(tmp_path, 'tether_controller:\n  ros__parameters:\n    decay_per_orbit: 40.0\n'
+                           '    m_bar: 1.0\n/tether_controller:\n  ros__parameters:\n'
+                           '    decay_per_orbit: 100.0\n/*:\n  ros__parameters:\n'
+                           '    subsatellite_mass: 400.0\n---\n/**/tether_plant:\n'
+                           '  ros__parameters:\n    mode: realtime\n')
+    assert read_params_file(path) == {
+        'tether_controller': {'decay_per_orbit': 100.0, 'm_bar': 1.0},
+        '/**': {'subsatellite_mass': 400.0}, 'tether_plant': {'mode': 'realtime'}}
+
+
+def test_null_and_empty_lists_mean_unset(tmp_path):
+    path = write(tmp_path, 'tether_controller:\n  ros__parameters:\n    k1: null\n'
+                           '    n_bar: ~\n    closed_loop_poles: []\n    m_bar: null\n')
+    values = controller_values(path)
+    assert values['k1'] is None and values['n_bar'] is None
+    assert values['closed_loop_poles'] is None and values['m_bar'] == 0.0
+    assert load_controller_config(path).poles == (-1.0, -1.5, -2.0, -2.5)
+
+
+def test_rclpy_parameters_are_accepted_and_ignored(tmp_path):
+    path = write(tmp_path, '/**:\n  ros__parameters:\n    use_sim_time: true\n'
+                           '    qos_overrides:\n      /clock:\n        subscription:\n'
+                           '          depth: 10\n')
+    assert read_params_file(path)['/**']['qos_overrides./clock.subscription.depth'] == 10
+    assert load_plant_config(path).mode == 'lockstep'
+    bad = write(tmp_path, '/**:\n  ros__parameters:\n    use_sim_time: 5\n')
+    with pytest.raises(ConfigError, match='use_sim_time = 5: must be true or false'):
+        load_plant_config(bad)
+
+
+@pytest.mark.parametrize('text, message', [
+    ('/**:\n  ros__parameters:\n    a: &x 1.0\n    b: *x\n', 'alias \\*x at line 4'),
+    ('tether_plant:\n  ros__parameters:\n    mode:\n', 'no value at line 3'),
+    ('[' * 20_000 + ']' * 20_000, 'expected a mapping of node sections at line 1'),
+    ('/**:\n  ros__parameters:\n' + ''.join('  ' * (i + 2) + f'n{i}:\n' for i in range(20))
+     + '  ' * 22 + 'x: 1.0\n', 'nested deeper than 16 levels'),
+    ('/**:\n  ros__parameters:\n    a: 1.0\n' + '#' * (1 << 20), 'larger than 1048576 bytes'),
+    ('5:\n  ros__parameters:\n    a: 1.0\n', "unknown section '5'"),
+])
+def test_reader_refuses_with_one_line(tmp_path, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError, match=message) as err:
+        read_params_file(path)
+    assert '\n' not in str(err.value)
+
+
+def test_nodes_precheck_only_the_bounds_rcl_lacks(tmp_path):
+    check_params_file(write(tmp_path, '/**:\n  ros__parameters:\n    a: &x 1.0\n    b: *x\n'))
+    check_params_file(tmp_path / 'absent.yaml')  # rcl says why
+    with pytest.raises(ConfigError, match='larger than'):
+        check_params_file('/dev/zero')
+    assert params_file_arguments(['plant', '--ros-args', '--params-file', 'a.yaml', '-p',
+                                  'x:=1', '--params-file', 'b.yaml']) == ['a.yaml', 'b.yaml']
+
+
+def test_an_integer_parameter_name_is_unknown(tmp_path):
+    path = write(tmp_path, '/**:\n  ros__parameters:\n    5: 1.0\n')
+    with pytest.raises(ConfigError, match='unknown parameter\\(s\\) 5; known'):
+        load_plant_config(path)
