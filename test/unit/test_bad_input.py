@@ -32,7 +32,7 @@ PARAMS_CASES = {
     'missing file': (None, r'absent\.yaml.*cannot read it'),
     'unreadable (a directory)': ('<dir>', r'cannot read it \(Is a directory\)'),
     'yaml syntax': (section(SHARED, 'orbit_radius: [1, 2'),
-                    "YAML syntax error at line 4, column 1: did not find expected ',' or ']'"),
+                    "YAML syntax error at line 4, column 1: (did not find )?expected ',' or ']'"),
     'not a mapping': ('- 1\n- 2\n', 'expected a mapping of node sections at line 1'),
     'unknown section': (section('tether_plnt', 'mode: lockstep'),
                         "unknown section 'tether_plnt'"),
