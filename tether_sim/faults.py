@@ -40,7 +40,7 @@ import numpy as np
 from tether_rig.errors import ConfigError
 from tether_sim.model import STATE_NAMES
 from tether_rig.params import shown
-from tether_sim.params import require_finite
+from tether_sim.params import MAX_SIM_TIME, require_finite
 
 NS_PER_S = 1_000_000_000
 # Bounds (ConfigError names the reason): the delay line holds one slot per period; x / q
@@ -48,7 +48,6 @@ NS_PER_S = 1_000_000_000
 MAX_DELAY_PERIODS = 100_000  # 139 h at the default 5 s period
 MIN_QUANTUM = 1e-9  # in each channel's SI unit (rad, rad/s, m, m/s)
 MAX_SENSOR_ERROR = 1e12  # |bias|, noise std: far beyond any state, keeps x / q finite
-MAX_FAULT_TIME = 9.2e9  # [s]: 2^63 ns
 MAX_SEED = 2 ** 63  # fault_seed is a ROS integer (int64), >= 0
 SILENT, STUCK = 'controller_silent', 'tension_stuck'
 SCHEDULED_KINDS = {SILENT: 't_start t_end', STUCK: 'T t_start t_end'}
@@ -81,9 +80,9 @@ class ScheduledFault:
                 and 0.0 <= self.start < self.end):
             raise ConfigError(f'{self.kind} from {self.start!r} to {self.end!r} s: needs '
                               '0 <= t_start < t_end, finite')
-        if self.end > MAX_FAULT_TIME:
+        if self.end > MAX_SIM_TIME:
             raise ConfigError(f'{self.kind} until {self.end!r} s: must end by '
-                              f'{MAX_FAULT_TIME:g} s (simulation time is int64 nanoseconds)')
+                              f'{MAX_SIM_TIME:g} s (simulation time is int64 nanoseconds)')
         if (self.kind == STUCK) != (self.tension is not None):
             raise ConfigError(f'{self.kind}: a tension goes with tension_stuck only')
         if self.tension is not None and not math.isfinite(self.tension):

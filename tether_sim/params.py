@@ -12,6 +12,8 @@ Bounds beyond the physics' own (each message says why):
   the offline tools, which keep every step (~100 bytes), would need gigabytes for an
   orbit; above an orbit the zero-order hold cannot control a libration of about half an
   orbit, and one step's RK4 substeps (754 an orbit) grow with the period.
+* ``control_period / time_scale`` (the realtime step's wall period) in [0.1 ms, 1e6 s];
+  ``command_timeout`` up to ``MAX_SIM_TIME`` (stamps are int64 nanoseconds).
 """
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ from tether_sim.model import TetherSystem
 MODES = ('lockstep', 'realtime')
 MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
 MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit, see the module docstring
+MIN_WALL_PERIOD, MAX_WALL_PERIOD = 1e-4, 1e6  # [s]: control_period / time_scale (realtime)
+MAX_SIM_TIME = 9.2e9  # [s]: 2^63 ns, the range of the plant's int64 stamps
 
 
 @dataclass(frozen=True)
@@ -105,7 +109,16 @@ class PlantConfig:
         if self.mode not in MODES:
             raise ConfigError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
         require_positive('time_scale', self.time_scale)
+        wall = self.control_period / self.time_scale
+        if not MIN_WALL_PERIOD <= wall <= MAX_WALL_PERIOD:
+            raise ConfigError(f'time_scale = {self.time_scale!r}: control_period / time_scale = '
+                              f'{wall:.6g} s must be in [{MIN_WALL_PERIOD:g}, '
+                              f'{MAX_WALL_PERIOD:g}] s (the realtime step period: faster is a '
+                              'busy loop the rig cannot keep, slower is not a realtime run)')
         require_positive('command_timeout', self.command_timeout)
+        if self.command_timeout > MAX_SIM_TIME:
+            raise ConfigError(f'command_timeout = {self.command_timeout!r} s: must be <= '
+                              f'{MAX_SIM_TIME:g} s (simulation time is int64 nanoseconds)')
         for name in ('stop_after_steps', 'wait_for_subscribers'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:

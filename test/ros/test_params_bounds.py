@@ -60,6 +60,11 @@ BOUND_CASES = {
     'control_period 1e9': (shared('control_period: 5.0', 'control_period: 1.0e9'),
                            r'control_period = 1000000000.0 s: must be <= one orbit period '
                            r'\(5431.\d+ s\)'),
+    'time_scale 1e-300': (plant('time_scale: 1.0e-300'),
+                          r'control_period / time_scale = 5e\+300 s must be in '
+                          r'\[0.0001, 1e\+06\]'),
+    'command_timeout 1e300': (plant('command_timeout: 1.0e300'),
+                              r'command_timeout = 1e\+300 s: must be <= 9.2e\+09 s'),
     'fault_seed 2^64': (plant('fault_seed: 18446744073709551616'),
                         'fault_seed = 1.8446744073709552e\\+19: must be an integer'),
     'scheduled fault in 1e300 s': (plant('scheduled_faults: ["controller_silent 0 1e300"]'),
