@@ -3,11 +3,12 @@ import math
 from pathlib import Path
 
 import pytest
+import yaml
 
 from tether_controller.params import controller_values, load_controller_config
 from tether_rig.errors import ConfigError
-from tether_rig.params import (check_params_file, params_file_arguments, read_params_file,
-                               scalar_value)
+from tether_rig.params import (CONTROLLER_PARAMS, SHARED_PARAMS, check_params_file,
+                               params_file_arguments, read_params_file, scalar_value)
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -131,3 +132,15 @@ def test_an_integer_parameter_name_is_unknown(tmp_path):
     path = write(tmp_path, '/**:\n  ros__parameters:\n    5: 1.0\n')
     with pytest.raises(ConfigError, match='unknown parameter\\(s\\) 5; known'):
         load_plant_config(path)
+
+
+def test_a_ros2_param_dump_loads_back(tmp_path):
+    """What ``ros2 param dump /tether_controller`` writes: unset parameters as null, rclpy's
+    own parameters beside the rig's, the node's full name as section."""
+    dump = {**{s.name: s.default for s in CONTROLLER_PARAMS + SHARED_PARAMS},
+            'use_sim_time': False, 'start_type_description_service': True}
+    path = tmp_path / 'dump.yaml'
+    path.write_text(yaml.safe_dump({'/tether_controller': {'ros__parameters': dump}}))
+    assert 'k1: null' in path.read_text()
+    assert controller_values(path) == {s.name: s.default
+                                       for s in SHARED_PARAMS + CONTROLLER_PARAMS}
