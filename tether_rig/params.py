@@ -22,10 +22,11 @@ the nodes), checked case by case against a real node in ``test/ros/test_params_a
   ``strtol(s, 0)`` reads whole without overflow: int (``0x10`` is 16, ``010`` is 8); what
   ``strtod`` reads whole without overflow or underflow, and ``.inf``/``.nan``: float;
   anything else a string (``6_678_137.0``, ``1e400``, a 401-digit integer, ``null``);
-* section names as rcl and rclpy match them: ``/**`` and ``/*`` for every node,
-  ``tether_plant``, ``/tether_plant`` and ``/**/tether_plant`` for one node;
-* ``use_sim_time``, ``start_type_description_service`` and ``qos_overrides.*`` (rclpy's
-  own parameters) are accepted and type-checked as the nodes do, and ignored for physics.
+* section names as rcl and the Python client library match them: ``/**`` and ``/*`` for
+  every node, ``tether_plant``, ``/tether_plant`` and ``/**/tether_plant`` for one node;
+* ``use_sim_time``, ``start_type_description_service`` and ``qos_overrides.*`` (the client
+  library's own parameters) are accepted and type-checked as the nodes do, and ignored for
+  physics.
 
 Beyond rcl (which has no such limits): a file larger than ``MAX_FILE_BYTES`` or nested
 deeper than ``MAX_DEPTH`` is refused with the reason, and an unknown section is refused as
@@ -196,17 +197,18 @@ NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
     RECORDER_NODE: SHARED_PARAMS + RECORDER_PARAMS,
 }
 
-# rclpy's own parameters, which every node has: accepted, type-checked, no physics.
+# The ROS client library's own parameters, which every node has: accepted, type-checked,
+# no physics.
 CLIENT_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('use_sim_time', 'bool', False, 'rclpy: clock from /clock'),
+    ParamSpec('use_sim_time', 'bool', False, 'client library: clock from /clock'),
     ParamSpec('start_type_description_service', 'bool', True,
-              'rclpy: serve type descriptions'),
+              'client library: serve type descriptions'),
 )
-QOS_OVERRIDES_PREFIX = 'qos_overrides.'  # rclpy's QoS overrides, read by the node itself
+QOS_OVERRIDES_PREFIX = 'qos_overrides.'  # QoS overrides, read by the client library
 
 
 def is_client_parameter(name: str) -> bool:
-    """A parameter that rclpy itself declares or reads (not one of the rig's)."""
+    """A parameter that the client library itself declares or reads (not the rig's)."""
     return name.startswith(QOS_OVERRIDES_PREFIX) or name in {s.name for s in CLIENT_PARAMS}
 
 
@@ -523,7 +525,7 @@ def params_file_arguments(args: Sequence[str]) -> list[str]:
 def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
                 specs: Optional[Sequence[ParamSpec]] = None) -> dict[str, Any]:
     """What ``node`` sees: ``/**`` merged with its own section, resolved against ``specs``
-    (default: the node's table). rclpy's own parameters are checked, then dropped."""
+    (default: the node's table). The client library's own are checked, then dropped."""
     given = {**sections.get(SHARED_SECTION, {}), **sections.get(node, {})}
     client = {s.name: s for s in CLIENT_PARAMS}
     for name in [n for n in given if is_client_parameter(n)]:
