@@ -25,7 +25,7 @@ from typing import Any, Mapping
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE, STATE_NAMES
 from tether_rig.params import node_values, read_params_file, shown
-from tether_sim.model import TetherSystem
+from tether_sim.model import TetherSystem, check_state
 
 MODES = ('lockstep', 'realtime')
 MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
@@ -106,6 +106,12 @@ class PlantConfig:
                               f'{len(STATE_NAMES)} numbers ({", ".join(STATE_NAMES)})')
         for name, value in zip(STATE_NAMES, self.initial_offset):
             require_finite(f'initial_offset[{name}]', value)
+        start = tuple(x + dx for x, dx in zip(self.system.equilibrium_state(),
+                                              self.initial_offset))
+        try:
+            check_state(start, 'initial state (equilibrium + initial_offset)')
+        except ValueError as err:  # a parameter's fault, so a ConfigError
+            raise ConfigError(str(err)) from None
         if self.mode not in MODES:
             raise ConfigError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
         require_positive('time_scale', self.time_scale)

@@ -54,6 +54,10 @@ PARAMS_CASES = {
     'mixed list (rcl refuses it)': (section(PLANT, 'initial_offset: [0.1, 0, 0, 0, 0, 0]'),
                                     r'tether_plant.initial_offset = .* mixes float and int'),
     'short offset': (section(PLANT, 'initial_offset: [0.1, 0.0]'), 'needs 6 numbers'),
+    'offset to the singular phi': (section(PLANT, 'initial_offset: [1.6, 0.0, 0.0, 0.0, 0.0, '
+                                                  '0.0]'),
+                                   r'initial state \(equilibrium \+ initial_offset\): \|phi\| = '
+                                   '91.673 deg reaches the singular limit'),
     'zero period': (section(SHARED, 'control_period: 0'), 'control_period = 0.0: must be > 0'),
     'bad mode': (section(PLANT, 'mode: fast'), "mode = 'fast': must be one of"),
     'negative timeout': (section(PLANT, 'lockstep_timeout: -1.0'),
