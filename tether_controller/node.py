@@ -34,9 +34,9 @@ from tether_controller.params import ControllerConfig
 from tether_controller.safe import safe_command
 from tether_rig import messages
 from tether_rig.errors import ConfigError
-from tether_sim.node import declare_spec_parameters, rejected, run_node, spec_values
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS
+from tether_sim.node import declare_spec_parameters, rejected, run_node, spec_values
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time

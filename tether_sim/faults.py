@@ -38,8 +38,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from tether_rig.errors import ConfigError
-from tether_sim.model import STATE_NAMES
 from tether_rig.params import shown
+from tether_sim.model import STATE_NAMES
 from tether_sim.params import MAX_SIM_TIME, require_finite
 
 NS_PER_S = 1_000_000_000

@@ -89,12 +89,12 @@ from sensor_msgs.msg import JointState
 
 from tether_rig import messages
 from tether_rig.errors import ConfigError
-from tether_sim.faults import SILENCED, STUCK_EVENT
-from tether_sim.integrator import UnphysicalStateError
-from tether_sim.latency import LatencyHistogram
 from tether_rig.names import PLANT_NODE
 from tether_rig.params import (PLANT_PARAMS, SHARED_PARAMS, ParamSpec, check_params_file,
                                params_file_arguments, resolve)
+from tether_sim.faults import SILENCED, STUCK_EVENT
+from tether_sim.integrator import UnphysicalStateError
+from tether_sim.latency import LatencyHistogram
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
