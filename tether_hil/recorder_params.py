@@ -1,19 +1,12 @@
-"""Parameters of the recorder node ``tether_recorder`` (pure: no ROS client library)."""
+"""Parameters of the recorder node ``tether_recorder``, validated (pure: no ROS client
+library). The table is ``tether_rig.params.RECORDER_PARAMS``.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 from tether_rig.errors import ConfigError
-from tether_sim.params import ParamSpec
-
-RECORDER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('bag_path', 'str', '',
-              'directory of the bag to write (required); it must not exist or be empty '
-              'unless overwrite is true'),
-    ParamSpec('overwrite', 'bool', False,
-              'replace an existing bag at bag_path (only a directory holding a bag\'s files)'),
-)
 
 
 @dataclass(frozen=True)
@@ -35,4 +28,4 @@ class RecorderConfig:
         return cls(bag_path=values['bag_path'], overwrite=values['overwrite'])
 
 
-__all__ = ['RECORDER_PARAMS', 'RecorderConfig']
+__all__ = ['RecorderConfig']

@@ -38,9 +38,10 @@ from tether_hil.batch import run_batch
 from tether_hil.replay import DECAY_RTOL
 from tether_hil.simulate import (Progress, fitted_decay_per_orbit, fitted_slope, simulate,
                                  steps_for_orbits, summarize)
+from tether_rig.names import CONTROLLER_NODE, ROS_PARAMETERS
+from tether_rig.params import read_params_file
 from tether_sim.model import LENGTH, OMEGA_PHI, PHI, STATE_NAMES, THETA
-from tether_sim.params import (CONTROLLER_NODE, ROS_PARAMETERS, PlantConfig,
-                               load_plant_config, read_params_file)
+from tether_sim.params import PlantConfig, load_plant_config
 
 POLE_SCALES = (1.0, 1.5, 2.0)
 M_STEPS = (-0.5, 0.0, 0.5)

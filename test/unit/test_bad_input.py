@@ -32,8 +32,8 @@ PARAMS_CASES = {
     'missing file': (None, r'absent\.yaml.*cannot read it'),
     'unreadable (a directory)': ('<dir>', r'cannot read it \(Is a directory\)'),
     'yaml syntax': (section(SHARED, 'orbit_radius: [1, 2'),
-                    "YAML syntax error at line 4, column 1: expected ',' or ']'"),
-    'not a mapping': ('- 1\n- 2\n', 'expected a mapping of node sections, got list'),
+                    "YAML syntax error at line 4, column 1: (did not find )?expected ',' or ']'"),
+    'not a mapping': ('- 1\n- 2\n', 'expected a mapping of node sections at line 1'),
     'unknown section': (section('tether_plnt', 'mode: lockstep'),
                         "unknown section 'tether_plnt'"),
     'missing ros__parameters': ('/**:\n  orbit_radius: 1.0\n', 'ros__parameters'),
@@ -54,6 +54,10 @@ PARAMS_CASES = {
     'mixed list (rcl refuses it)': (section(PLANT, 'initial_offset: [0.1, 0, 0, 0, 0, 0]'),
                                     r'tether_plant.initial_offset = .* mixes float and int'),
     'short offset': (section(PLANT, 'initial_offset: [0.1, 0.0]'), 'needs 6 numbers'),
+    'offset to the singular phi': (section(PLANT, 'initial_offset: [1.6, 0.0, 0.0, 0.0, 0.0, '
+                                                  '0.0]'),
+                                   r'initial state \(equilibrium \+ initial_offset\): \|phi\| = '
+                                   '91.673 deg reaches the singular limit'),
     'zero period': (section(SHARED, 'control_period: 0'), 'control_period = 0.0: must be > 0'),
     'bad mode': (section(PLANT, 'mode: fast'), "mode = 'fast': must be one of"),
     'negative timeout': (section(PLANT, 'lockstep_timeout: -1.0'),

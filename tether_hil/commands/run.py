@@ -43,20 +43,16 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     """(plant config, law) as the nodes will see them: each node's section of the file with
     the run's overrides on top, every section checked (the recorder's too)."""
     from tether_controller.law import derive
-    from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
-    from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
+    from tether_controller.params import ControllerConfig
+    from tether_hil.recorder_params import RecorderConfig
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
-    from tether_sim.params import (PLANT_PARAMS, SHARED_PARAMS, PlantConfig, node_values,
-                                   read_params_file)
+    from tether_rig.params import node_values, read_params_file
+    from tether_sim.params import PlantConfig
 
     sections = read_params_file(params_file)
-    values = {}
-    for node, specs in ((PLANT_NODE, PLANT_PARAMS), (CONTROLLER_NODE, CONTROLLER_PARAMS),
-                        (RECORDER_NODE, RECORDER_PARAMS)):
-        known = {s.name for s in SHARED_PARAMS + specs}  # not rcl's own (use_sim_time)
-        ran = {**sections.get(node, {}),
-               **{k: v for k, v in overrides[node].items() if k in known}}
-        values[node] = node_values({**sections, node: ran}, node, SHARED_PARAMS + specs)
+    values = {node: node_values({**sections, node: {**sections.get(node, {}), **overrides[node]}},
+                                node)
+              for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)}
     RecorderConfig.from_values(values[RECORDER_NODE])
     plant = PlantConfig.from_values(values[PLANT_NODE])
     return plant, derive(ControllerConfig.from_values(values[CONTROLLER_NODE]))
