@@ -10,8 +10,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from tether_controller.law import TensionLaw
-from tether_hil.bag import BagWriter, law_metadata, parameters_metadata, LAW_RECORD, \
-    PARAMETERS_RECORD
+from tether_hil.bag import BagWriter, LAW_RECORD, PARAMETERS_RECORD, law_metadata, \
+    parameters_metadata
 from tether_hil.simulate import Trajectory
 from tether_hil import bag_topics
 from tether_rig import messages

@@ -12,3 +12,7 @@ class TetherHilError(Exception):
 
 class ConfigError(TetherHilError, ValueError):
     """Input the rig cannot run with; the message names parameter, value and rule."""
+
+
+class DamagedBagError(TetherHilError, ValueError):
+    """A bag that is cut, corrupt or edited after it was written: the bag tools exit 1."""

@@ -195,7 +195,7 @@ def test_damaged_bags_are_refused(capsys, tmp_path, case):
 
 
 def test_bag_of_an_incompatible_version_is_refused(capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr(bag, 'VERSION', '9.0.0')
+    monkeypatch.setattr(bag.format, 'VERSION', '9.0.0')
     write_bag(tmp_path / 'b')
     monkeypatch.undo()
     assert_refused(*run(capsys, 'bag', 'check', str(tmp_path / 'b')),

@@ -4,6 +4,7 @@ No rclpy: the CDR comes from rosbags' serializer.
 """
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -21,6 +22,7 @@ from rosbags.typesys import Stores, get_typestore
 import tether_hil
 from tether_hil import bag
 
+BOUND = 3  # bound copies of the version, parameters and law records in a sample bag
 TS = get_typestore(Stores.ROS2_JAZZY)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 CLOCK = 'rosgraph_msgs/msg/Clock'
@@ -120,19 +122,22 @@ def test_our_reader_round_trip(sample):
 
 def test_rosbags_reads_it(sample):
     with Reader(sample) as reader:
-        assert reader.message_count == 150
+        assert reader.message_count == 150 + BOUND  # and the bound copies of the records
         assert reader.duration == 49_000_000 + 2 + 1  # rosbags counts the end inclusively
         conns = {c.topic: c for c in reader.connections}
         assert {t: (c.msgtype, c.msgcount) for t, c in conns.items()} == {
             '/tether/state': (JOINT_STATE, 50), '/tether/tension_command': (JOINT_STATE, 50),
-            '/clock': (CLOCK, 50)}
+            '/clock': (CLOCK, 50), bag.RUN_RECORD_TOPIC: (bag.RUN_RECORD_TYPE, BOUND)}
         assert conns['/tether/state'].digest == TS.hash_rihs01(JOINT_STATE)
         assert 'float64[] position' in conns['/tether/state'].msgdef.data
         qos = conns['/clock'].ext.offered_qos_profiles[0]
         assert (qos.reliability.name, qos.depth) == ('BEST_EFFORT', 1)
         rows = [(c.topic, t, TS.deserialize_cdr(raw, c.msgtype))
                 for c, t, raw in reader.messages()]
-    assert len(rows) == 150
+    assert len(rows) == 150 + BOUND
+    bound = [json.loads(m.data) for topic, _, m in rows if topic == bag.RUN_RECORD_TOPIC]
+    assert {b['record']: b['metadata'] for b in bound}[bag.PARAMETERS_RECORD] == \
+        bag.parameters_metadata(PARAMETERS)
     commands = [m for topic, _, m in rows if topic == '/tether/tension_command']
     assert [m.effort[0] for m in commands] == [-41.0 - k for k in range(50)]
     clocks = [m.clock.sec for topic, _, m in rows if topic == '/clock']
@@ -146,11 +151,11 @@ def test_mcap_reader_finds_summary_indexes_and_records(sample):
         assert (header.profile, header.library) == ('ros2', f'tether_hil {tether_hil.__version__}')
         summary = reader.get_summary()
         stats = summary.statistics
-        assert stats.message_count == 150 and stats.channel_count == 3
-        assert stats.schema_count == 2  # JointState once for two topics
-        assert sorted(stats.channel_message_counts.values()) == [50, 50, 50]
+        assert stats.message_count == 150 + BOUND and stats.channel_count == 4
+        assert stats.schema_count == 3  # JointState once for two topics, and String
+        assert sorted(stats.channel_message_counts.values()) == [BOUND, 50, 50, 50]
         assert summary.chunk_indexes
-        assert all(len(ci.message_index_offsets) == 3 for ci in summary.chunk_indexes)
+        assert all(len(ci.message_index_offsets) == 4 for ci in summary.chunk_indexes)
         assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
         channels = list(summary.channels.values())
         assert {c.message_encoding for c in channels} == {'cdr'}
@@ -173,7 +178,8 @@ def test_metadata_yaml_is_rosbag2_version_9(sample):
     assert meta['version'] == 9
     assert (meta['storage_identifier'], meta['ros_distro']) == ('mcap', 'jazzy')
     assert meta['relative_file_paths'] == ['sample_0.mcap']
-    assert meta['message_count'] == 150 and meta['files'][0]['message_count'] == 150
+    assert meta['message_count'] == 150 + BOUND
+    assert meta['files'][0]['message_count'] == 150 + BOUND
     assert meta['starting_time']['nanoseconds_since_epoch'] == 1_000_000_000
     assert meta['duration']['nanoseconds'] == 49_000_002
     topic = meta['topics_with_message_count'][0]
@@ -198,7 +204,7 @@ def test_empty_bag_reads(tmp_path):
     assert b.messages == [] and b.start_ns is None
     assert b.parameters == {} and b.law is None
     with Reader(tmp_path / 'e') as reader:
-        assert reader.message_count == 0
+        assert reader.message_count == 1  # the version record's bound copy
 
 
 def test_refuses_non_empty_directory_unless_overwrite(sample, tmp_path):
@@ -286,13 +292,13 @@ def test_read_refuses_other_profiles(sample, tmp_path):
 
 
 def test_read_refuses_incompatible_versions(tmp_path, monkeypatch):
-    monkeypatch.setattr(bag, 'VERSION', '0.2.0')
+    monkeypatch.setattr(bag.format, 'VERSION', '0.2.0')
     write_sample(tmp_path / 'newer', n=2)
-    monkeypatch.setattr(bag, 'VERSION', '0.1.7')
+    monkeypatch.setattr(bag.format, 'VERSION', '0.1.7')
     expected = 'written by tether_hil 0.2.0, which this tether_hil 0.1.7 cannot read'
     with pytest.raises(ValueError, match=expected):
         bag.read_bag(tmp_path / 'newer')
-    monkeypatch.setattr(bag, 'VERSION', '0.2.3')  # same 0.minor: readable
+    monkeypatch.setattr(bag.format, 'VERSION', '0.2.3')  # same 0.minor: readable
     assert len(bag.read_bag(tmp_path / 'newer').messages) == 6
 
 
@@ -362,19 +368,26 @@ def test_recover_a_truncated_copy(tmp_path):
     assert recovered.end_ns == report.last_log_time_ns
     assert recovered.parameters == PARAMETERS and recovered.law == LAW
     assert recovered.version == tether_hil.__version__
+    assert json.loads(recovered.recovered['messages_kept']) == report.message_count
+    assert recovered.recovered['bytes_dropped'] == str(report.bytes_dropped)
     with Reader(cut) as reader:
-        assert reader.message_count == report.message_count
-        assert {c.topic: c.msgcount for c in reader.connections} == counts
+        counts_read = {c.topic: c.msgcount for c in reader.connections}
+    assert counts_read.pop(bag.RUN_RECORD_TOPIC) == BOUND + 1  # and the recovered mark
+    assert counts_read == counts
     meta = yaml.safe_load((cut / 'metadata.yaml').read_text())
     assert meta['rosbag2_bagfile_information']['relative_file_paths'] == ['full_0.mcap']
+    assert bag.recover(cut).healthy  # a second recover has nothing to do
+    (cut / 'full_0.mcap').write_bytes(data[:cut_size])
     with pytest.raises(ValueError, match='full_0.mcap.orig exists'):
         bag.recover(cut)
 
 
 def test_recover_a_complete_bag_keeps_everything(sample):
     before = bag.read_bag(sample)
+    files = {p.name: p.read_bytes() for p in sample.iterdir()}
     report = bag.recover(sample)
-    assert report.bytes_dropped == 0 and report.message_count == 150
+    assert report.healthy and report.original is None and report.bytes_dropped == 0
+    assert {p.name: p.read_bytes() for p in sample.iterdir()} == files  # nothing changed
     after = bag.read_bag(sample)
     assert after.messages == before.messages and after.metadata == before.metadata
 
