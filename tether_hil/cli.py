@@ -15,6 +15,8 @@ from typing import Sequence
 
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import load_controller_config
+from tether_hil.bag.format import shorten
+from tether_rig.errors import DamagedBagError
 from tether_sim.model import STATE_NAMES
 from tether_sim.params import CONTROLLER_NODE, MODES, PLANT_NODE, load_plant_config
 
@@ -163,33 +165,39 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
 
 
 def cmd_bag_check(args: argparse.Namespace) -> int:
-    from tether_hil.replay import check_run, load_run
+    from tether_hil.replay import check_bag
 
-    run = load_run(args.directory)
-    findings = check_run(run)
-    for finding in findings:
-        print(finding.line())
-    failed = [f for f in findings if not f.ok]
-    print(f'{len(findings) - len(failed)} passed, {len(failed)} failed')
-    return 1 if failed else 0
+    report = check_bag(args.directory, bag_progress('bag check'))
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2))
+    else:
+        print('\n'.join([f.line() for f in report.findings] + [report.summary_line()]))
+    return 0 if report.ok else 1
 
 
 def cmd_bag_recover(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from tether_hil.bag import recover
 
     report = recover(args.directory)
-    print_result(dataclasses.asdict(report), args.json, f'recovered {args.directory}')
+    title = (f'{args.directory} is healthy: nothing to recover, nothing changed'
+             if report.healthy else f'recovered {args.directory}')
+    print_result(report.as_dict(), args.json, title)
     return 0
 
 
 def cmd_bag_plot(args: argparse.Namespace) -> int:
     from tether_hil.plot import plot_bag
 
-    plot_bag(args.directory, args.output)
+    plot_bag(args.directory, args.output, progress=bag_progress('bag plot'))
     print(f'wrote {args.output}')
     return 0
+
+
+def bag_progress(command: str):
+    """Progress per phase of a bag tool, ``(label, unit) -> callback`` (stderr, TTY only)."""
+    from tether_hil.simulate import terminal_progress
+
+    return lambda label, unit: terminal_progress(f'{command}: {label}', unit=unit)
 
 
 def progress_for(command: str):
@@ -471,8 +479,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.params_file = default_params_file()
     try:
         return args.func(args)
+    except DamagedBagError as err:  # damaged or edited: like a failed check
+        print(f'tether-hil: error: {shorten(str(err))}', file=sys.stderr)
+        return 1
     except ValueError as err:
-        print(f'tether-hil: error: {err}', file=sys.stderr)
+        print(f'tether-hil: error: {shorten(str(err))}', file=sys.stderr)
         return EXIT_USAGE
     except RuntimeError as err:
         print(f'tether-hil: failed: {err}', file=sys.stderr)

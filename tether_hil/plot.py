@@ -13,7 +13,8 @@ import matplotlib
 import numpy as np
 
 from tether_hil import bag
-from tether_hil.replay import run_from_messages
+from tether_hil.replay import PhaseProgress, Progress, run_from_bag
+from tether_rig.errors import ConfigError
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
 from tether_sim.params import CONTROLLER_NODE
 
@@ -23,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interacti
 THETA_EQUILIBRIUM = {'outward': 0.0, 'inward': math.pi}  # [rad]
 
 
-def series(recorded: bag.Bag) -> dict[str, Any]:
+def series(recorded: bag.Bag, progress: Optional[Progress] = None) -> dict[str, Any]:
     """The plotted curves of a bag, as arrays.
 
     Returns
@@ -35,20 +36,21 @@ def series(recorded: bag.Bag) -> dict[str, Any]:
         ``length_offset_m`` (l - l*), ``pull_N`` (the applied tension as a magnitude, -T,
         from effort[2]) and the ``law`` summary.
 
-    ValueError if the bag has no states, no law record or no controller parameters.
+    ConfigError if the bag has fewer than two states, no law record or no controller
+    parameters (``progress``: of decoding the messages).
     """
     law = recorded.law
     if law is None:
-        raise ValueError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
-                         'recorder never reached the controller): nothing to compare with')
+        raise ConfigError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
+                          'recorder never reached the controller): nothing to compare with')
     controller = recorded.parameters.get(CONTROLLER_NODE)
     if controller is None:
-        raise ValueError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '
-                         'l* is unknown')
-    run = run_from_messages(recorded.parameters,
-                            ((m.topic, m.data) for m in recorded.messages))
-    if run.states.shape[0] == 0:
-        raise ValueError(f'bag {recorded.directory} has no message on {STATE_TOPIC}')
+        raise ConfigError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '
+                          'l* is unknown')
+    run = run_from_bag(recorded, progress)
+    if run.states.shape[0] < 2:
+        raise ConfigError(f'bag {recorded.directory} has {run.states.shape[0]} message(s) on '
+                          f'{STATE_TOPIC}: a plot needs two states at least')
     t = run.state_stamps_ns / NS_PER_S
     phi, omega_phi, theta, _, length, _ = run.truth.T  # true states (faults: not measured)
     tension = run.applied
@@ -67,12 +69,22 @@ def series(recorded: bag.Bag) -> dict[str, Any]:
 
 
 def plot_bag(directory: str | Path, out_png: str | Path,
-             recorded: Optional[bag.Bag] = None) -> Path:
+             recorded: Optional[bag.Bag] = None,
+             progress: Optional[PhaseProgress] = None) -> Path:
     """Draw the bag at ``directory`` (``recorded``, when the caller has read it already)
-    into ``out_png``; returns the PNG's path."""
+    into ``out_png``; returns the PNG's path. ``progress(label, unit)``: a callback per
+    phase (reading, decoding), or None. ConfigError before any work if ``out_png``'s folder
+    does not exist."""
+    out = Path(out_png)
+    if not out.parent.is_dir():
+        raise ConfigError(f'-o {out}: folder {out.parent} does not exist')
+
+    def phase(label: str, unit: str) -> Optional[Progress]:
+        return None if progress is None else progress(label, unit)
+
     if recorded is None:
-        recorded = bag.read_bag(directory)
-    s = series(recorded)
+        recorded = bag.read_bag(directory, phase('reading', 'messages'))
+    s = series(recorded, phase('decoding', 'messages'))
     law = s['law']
     x = s['orbits']
     fig, axes = plt.subplots(4, 1, sharex=True, figsize=(9.0, 10.0), constrained_layout=True)
@@ -110,7 +122,6 @@ def plot_bag(directory: str | Path, out_png: str | Path,
     for ax in axes:
         ax.grid(True, alpha=0.3)
 
-    out = Path(out_png)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out

@@ -16,6 +16,11 @@ core:
   scheduled faults, actuator, band) run on the recorded requested tensions, bit for bit;
 * continuity: state stamps advance by exactly one control period, no command answers an
   unrecorded state, no state is answered twice;
+* the run it describes: the planned length (``stop_after_steps``) against the recorded
+  one, the law record against a re-derivation from the recorded parameters, the first
+  state against equilibrium + ``initial_offset``, the mode (lockstep: every state but the
+  last answered; realtime: states paced at ``control_period / time_scale`` of wall time),
+  and the commands inside the band, clamped exactly where the law clamps;
 * physics: the applied tension stays in its band; without injected faults (with faults
   the decay is what is being measured, not a rig check), for the centre-manifold law the
   fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the
@@ -25,24 +30,33 @@ core:
 """
 from __future__ import annotations
 
+import json
 import math
-from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Optional
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, MANIFOLD_LAWS, ControllerConfig
 from tether_controller.safe import safe_command
+from tether_hil.bag.format import shorten
 from tether_hil.simulate import Trajectory, fitted_decay_per_orbit, fitted_over_predicted
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
-from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS,
-                               PlantConfig, recorded_values)
+from tether_rig.errors import ConfigError, DamagedBagError, TetherHilError
+from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, RECORDER_NODE,
+                               SHARED_PARAMS, PlantConfig, recorded_values)
+from tether_sim.model import STATE_NAMES
+from tether_sim.plant import Plant
 
 PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omega)
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
 MIN_DECAY_ORBITS = 2.0  # shorter runs are too short to fit a slope
+PACING_RANGE = (0.5, 2.0)  # realtime: median wall spacing of the states / the planned one
+Progress = Callable[[int, int], None]  # (done, total)
+PhaseProgress = Callable[[str, str], Optional[Progress]]  # (label, unit) -> progress
 
 
 @dataclass(frozen=True)
@@ -59,6 +73,9 @@ class RunRecord:
     repeated_commands: int = 0  # identical answers to those re-sends, dropped
     true_states: Optional[np.ndarray] = None  # (N, 6) tether/state_true; None: not recorded
     requested: Optional[np.ndarray] = None  # (N,) T that entered the command path [N]
+    state_publish_ns: Optional[np.ndarray] = None  # (N,) wall send time of each state
+    law_record: Optional[Mapping[str, Any]] = None  # the bag's law record, as recorded
+    recovered: Optional[Mapping[str, str]] = None  # the mark of bag recover, if any
 
     @property
     def truth(self) -> np.ndarray:
@@ -68,30 +85,54 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class Finding:
+    """One check's outcome: PASS, FAIL, SKIP (not checked, acceptable) or WARN (passed,
+    with something the user should know)."""
+
     check: str
     ok: bool
     detail: str
+    skipped: bool = False
+    warning: bool = False
+
+    @property
+    def status(self) -> str:
+        if not self.ok:
+            return 'FAIL'
+        return 'SKIP' if self.skipped else 'WARN' if self.warning else 'PASS'
 
     def line(self) -> str:
-        return f'{"PASS" if self.ok else "FAIL"} {self.check}: {self.detail}'
+        return f'{self.status} {self.check}: {self.detail}'
+
+    def as_dict(self) -> dict[str, Any]:
+        return {'check': self.check, 'status': self.status, 'ok': self.ok,
+                'detail': self.detail}
+
+
+def skip(check: str, detail: str) -> Finding:
+    return Finding(check, True, f'not checked: {detail}', skipped=True)
 
 
 def configs(run: RunRecord) -> tuple[PlantConfig, TensionLaw]:
     for node in (PLANT_NODE, CONTROLLER_NODE):
         if node not in run.parameters:
-            raise ValueError(f'the bag records no parameters of {node}')
+            raise ConfigError(f'the bag records no parameters of {node}')
     plant = PlantConfig.from_values(
         recorded_values(run.parameters[PLANT_NODE], SHARED_PARAMS + PLANT_PARAMS))
     controller = ControllerConfig.from_values(
         recorded_values(run.parameters[CONTROLLER_NODE], SHARED_PARAMS + CONTROLLER_PARAMS))
     if controller.system != plant.system:
-        raise ValueError('the plant and the controller recorded different physics')
+        raise ConfigError('the plant and the controller recorded different physics')
     return plant, derive(controller)
 
 
 def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
-                      messages: Iterable[tuple[str, bytes]]) -> RunRecord:
-    """Build a :class:`RunRecord` from (topic, CDR bytes) pairs in recorded order.
+                      messages: Iterable[Sequence], where: str = 'the bag',
+                      progress: Optional[Progress] = None, total: int = 0,
+                      **extra: Any) -> RunRecord:
+    """Build a :class:`RunRecord` from (topic, CDR bytes[, publish time ns]) in recorded
+    order; ``extra``: the record's other fields (``law_record``, ``recovered``).
+
+    A message that does not decode is a DamagedBagError naming ``where`` and the message.
 
     Topic names may be relative or fully qualified. A state re-sent by the lockstep plant
     (same stamp, same values: nobody had answered it yet) is one state, counted in
@@ -108,10 +149,25 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     truth: dict[int, tuple[tuple, float]] = {}  # stamp -> (true state, requested T)
     resent = repeated = 0
     answered: dict[int, float] = {}
-    for topic, data in messages:
+    published: list[int] = []
+    for i, item in enumerate(messages):
+        topic, data = item[0], item[1]
         name = topic.lstrip('/')
+        if progress is not None and i % 10_000 == 0:
+            progress(i, total)
+        try:
+            if name == state_topic:
+                stamp, state, tension = msgs.msg_to_state(msgs.deserialize(data, topic))
+            elif name == true_topic:
+                msg = msgs.deserialize(data, topic)
+                stamp, state, _ = msgs.msg_to_state(msg)
+                requested_t = msgs.requested_tension(msg)
+            elif name == command_topic:
+                stamp, tension = msgs.msg_to_command(msgs.deserialize(data, topic))
+        except Exception as err:  # noqa: BLE001 (whatever the decoder says, the bag is bad)
+            raise DamagedBagError(f'{where}: message {i} on {topic} does not decode: '
+                                  f'{type(err).__name__}: {shorten(str(err))}') from err
         if name == state_topic:
-            stamp, state, tension = msgs.msg_to_state(msgs.deserialize(data, topic))
             if stamps and stamps[-1] == stamp and states[-1] == state \
                     and applied[-1] == tension:
                 resent += 1
@@ -119,18 +175,18 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             stamps.append(stamp)
             states.append(state)
             applied.append(tension)
+            published.append(item[2] if len(item) > 2 else -1)
         elif name == true_topic:
-            msg = msgs.deserialize(data, topic)
-            stamp, state, _ = msgs.msg_to_state(msg)
-            truth.setdefault(stamp, (state, msgs.requested_tension(msg)))
+            truth.setdefault(stamp, (state, requested_t))
         elif name == command_topic:
-            stamp, tension = msgs.msg_to_command(msgs.deserialize(data, topic))
             if answered.get(stamp) == tension:
                 repeated += 1
                 continue
             answered[stamp] = tension
             cstamps.append(stamp)
             commands.append(tension)
+    if progress is not None:
+        progress(total, total)
     true_states = requested = None
     if truth:
         missing = ((math.nan,) * 6, math.nan)  # a state without its true state
@@ -139,15 +195,26 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
                      np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
                      np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
-                     true_states, requested)
+                     true_states, requested, np.array(published, dtype=np.int64), **extra)
 
 
-def load_run(directory) -> RunRecord:
+def run_from_bag(recorded, progress: Optional[Progress] = None) -> RunRecord:
+    """The :class:`RunRecord` of a bag read by :func:`tether_hil.bag.read_bag`."""
+    return run_from_messages(recorded.parameters,
+                             ((m.topic, m.data, m.publish_time_ns) for m in recorded.messages),
+                             str(recorded.directory), progress, len(recorded.messages),
+                             law_record=recorded.law, recovered=recorded.recovered)
+
+
+def load_run(directory, progress: Optional[PhaseProgress] = None) -> RunRecord:
     """Read a finalised bag (see :func:`tether_hil.bag.read_bag` for its errors)."""
     from tether_hil.bag import read_bag
 
-    b = read_bag(directory)
-    return run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))
+    def phase(label: str, unit: str) -> Optional[Progress]:
+        return None if progress is None else progress(label, unit)
+
+    return run_from_bag(read_bag(directory, phase('reading', 'messages')),
+                        phase('decoding', 'messages'))
 
 
 def trajectory(run: RunRecord, law: TensionLaw) -> Trajectory:
@@ -254,9 +321,10 @@ def injector(plant: PlantConfig) -> FaultInjector:
 
 def check_sensor(run: RunRecord, plant: PlantConfig) -> Finding:
     if run.true_states is None:
-        ok = not plant.faults.sensor_faults
-        return Finding('sensor replay', ok, 'not checked: no tether/state_true recorded'
-                       + ('' if ok else ', but sensor faults are configured'))
+        if not plant.faults.sensor_faults:
+            return skip('sensor replay', 'no tether/state_true recorded')
+        return Finding('sensor replay', False, 'not checked: no tether/state_true recorded, '
+                       'but sensor faults are configured')
     model = injector(plant)
     bad = [k for k in range(run.states.shape[0])
            if model.measure(tuple(run.true_states[k])) != tuple(run.states[k])]
@@ -272,9 +340,10 @@ def check_sensor(run: RunRecord, plant: PlantConfig) -> Finding:
 def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     command_faults = plant.faults.command_faults
     if run.requested is None:
-        return Finding('command-path replay', not command_faults,
-                       'not checked: no tether/state_true recorded'
-                       + (', but command faults are configured' if command_faults else ''))
+        if not command_faults:
+            return skip('command-path replay', 'no tether/state_true recorded')
+        return Finding('command-path replay', False, 'not checked: no tether/state_true '
+                       'recorded, but command faults are configured')
     if np.any(np.diff(run.state_stamps_ns) != period_ns) or \
             run.state_stamps_ns.size and run.state_stamps_ns[0] != 0:
         return Finding('command-path replay', False, 'not checked: the states do not run '
@@ -296,30 +365,44 @@ def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Fi
                    f'recomputed bit for bit ({counts})')
 
 
-def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
+def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
+    """Applied tensions and commands inside the band; the commands at a band limit are
+    exactly those the law clamps (``run`` has at least two states)."""
     lim = plant.limits
+    band = f'[{lim.tension_min:g}, {lim.tension_max:g}] N'
     applied = -run.applied[1:]  # the first state has no step behind it
-    out = []
-    if applied.size and (applied.min() < lim.tension_min or applied.max() > lim.tension_max):
-        out.append(Finding('tension limits', False,
-                           f'applied tension {applied.min():.6g}..{applied.max():.6g} N '
-                           f'leaves [{lim.tension_min:g}, {lim.tension_max:g}] N'))
-    else:
-        out.append(Finding('tension limits', True,
-                           f'{applied.min():.4g}..{applied.max():.4g} N within '
-                           f'[{lim.tension_min:g}, {lim.tension_max:g}] N'))
+    if not np.isfinite(applied).all() or applied.min() < lim.tension_min \
+            or applied.max() > lim.tension_max:
+        return Finding('tension limits', False, f'applied tension {applied.min():.6g}..'
+                       f'{applied.max():.6g} N leaves {band}')
+    pulls = -run.commands
+    outside = np.flatnonzero(~((pulls >= lim.tension_min) & (pulls <= lim.tension_max)))
+    if outside.size:
+        return Finding('tension limits', False, f'{outside.size} command(s) outside {band}; '
+                       f'first {run.commands[outside[0]]!r} N')
+    index = {int(t): k for k, t in enumerate(run.state_stamps_ns)}
+    clamped = sum(safe_command(law, tuple(run.states[index[int(t)]])).clamped
+                  for t in run.command_stamps_ns if int(t) in index)
+    at_limit = int(np.count_nonzero((pulls == lim.tension_min) | (pulls == lim.tension_max)))
+    if at_limit != clamped:
+        return Finding('tension limits', False, f'{at_limit} command(s) at a band limit, but '
+                       f'the law clamps {clamped} of the recorded states')
+    return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
+                   f'within {band}; {clamped} command(s) clamped, as the law clamps them')
+
+
+def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
+    out = [check_band(run, plant, law)]
     orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
     if law.config.law not in MANIFOLD_LAWS:
-        out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
-                           'baseline, whose slow decay (predicted '
-                           f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '
-                           'not hold it to'))
+        out.append(skip('decay', f'the {law.config.law} law is a baseline, whose slow decay '
+                        f'(predicted {law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the '
+                        'check does not hold it to'))
     elif plant.faults.active():
-        out.append(Finding('decay', True, 'not checked: faults injected ('
-                           + '; '.join(plant.faults.active()) + ')'))
+        out.append(skip('decay', 'faults injected (' + '; '.join(plant.faults.active()) + ')'))
     elif orbits < MIN_DECAY_ORBITS:
-        out.append(Finding('decay', True, f'not checked: {orbits:.2f} orbits recorded, '
-                           f'fewer than {MIN_DECAY_ORBITS:g}'))
+        out.append(skip('decay', f'{orbits:.2f} orbits recorded, fewer than '
+                        f'{MIN_DECAY_ORBITS:g}'))
     elif law.schedule is None:
         fitted = fitted_decay_per_orbit(run.state_stamps_ns - run.state_stamps_ns[0],
                                         run.truth, law.a1, plant.system.orbit_period)
@@ -331,9 +414,8 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
         ratio = fitted_over_predicted(run.state_stamps_ns - run.state_stamps_ns[0],
                                       run.truth, law)
         if ratio is None:
-            out.append(Finding('decay', True, 'not checked: the schedule predicts no decay '
-                               '(lambda >= 0 at n_bar = 0) over part of the recorded '
-                               'amplitudes'))
+            out.append(skip('decay', 'the schedule predicts no decay (lambda >= 0 at n_bar = '
+                            '0) over part of the recorded amplitudes'))
         else:
             out.append(Finding('decay', abs(ratio - 1.0) <= DECAY_RTOL,
                                f'amplitude clock runs at {ratio:.4f} x the scheduled '
@@ -341,11 +423,142 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
     return out
 
 
-def check_run(run: RunRecord) -> list[Finding]:
-    """All replay checks; ValueError if the bag lacks what they need."""
-    plant, law = configs(run)
+def check_length(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
+    """The planned length (``stop_after_steps``) against the recorded states."""
+    planned = plant.stop_after_steps
+    if planned == 0:
+        return skip('planned length', 'stop_after_steps is 0 (the run went on until it was '
+                    'shut down)')
+    orbits = planned * plant.control_period / plant.system.orbit_period
+    last = int(run.state_stamps_ns[-1]) if run.state_stamps_ns.size else None
+    if last != planned * period_ns:
+        where = 'no state' if last is None else \
+            f'the states stop at step {last / period_ns:.6g} (t = {last / 1e9:g} s)'
+        return Finding('planned length', False, f'cut short or overrun: {where} of '
+                       f'{planned} planned ({orbits:.4g} orbits)')
+    return Finding('planned length', True, f'{planned} steps recorded as planned '
+                   f'({orbits:.4g} orbits)')
+
+
+def check_law_record(run: RunRecord, law: TensionLaw) -> Finding:
+    """The law record equals the law derived again from the recorded parameters."""
+    if run.law_record is None:
+        return Finding('law record', False, 'the bag has no law record')
+    derived = json.loads(json.dumps(law.summary(), allow_nan=False))
+    differ = sorted(k for k in set(derived) | set(run.law_record)
+                    if derived.get(k) != run.law_record.get(k))
+    if differ:
+        return Finding('law record', False, f'differs from the law the recorded parameters '
+                       f'derive, in {shorten(", ".join(differ))}')
+    return Finding('law record', True, f'equals the {law.config.law} law derived from the '
+                   'recorded parameters')
+
+
+def check_start(run: RunRecord, plant: PlantConfig) -> Finding:
+    """The first true state is equilibrium + ``initial_offset`` at t = 0, bit for bit."""
+    expected = Plant(plant).state
+    first = tuple(float(v) for v in run.truth[0])
+    if int(run.state_stamps_ns[0]) != 0 or first != expected:
+        differ = [f'{n} {got!r} (expected {want!r})' for n, got, want in
+                  zip(STATE_NAMES, first, expected) if got != want]
+        return Finding('initial offset', False, f'first state at {int(run.state_stamps_ns[0])}'
+                       f' ns: {shorten("; ".join(differ) or "stamp not 0")}')
+    return Finding('initial offset', True, 'first state = equilibrium + initial_offset, '
+                   'bit for bit')
+
+
+def check_mode(run: RunRecord, plant: PlantConfig) -> Finding:
+    """lockstep: every state but the last answered; realtime: wall pacing of the states."""
+    if plant.mode == 'lockstep':
+        answered = set(run.command_stamps_ns.tolist())
+        missing = [k for k, t in enumerate(run.state_stamps_ns[:-1].tolist())
+                   if t not in answered]
+        if missing:
+            return Finding('mode', False, f'lockstep, but {len(missing)} state(s) are '
+                           f'unanswered; first: state {missing[0]}')
+        return Finding('mode', True, 'lockstep: one command per state')
+    if RECORDER_NODE not in run.parameters:
+        return skip('mode', f'{plant.mode}: an offline bag (no recorder) has no wall clock')
+    sent = run.state_publish_ns
+    if sent is None or sent.size < 3 or (sent < 0).any():
+        return Finding('mode', False, f'{plant.mode}, but the states carry no send times')
+    planned = plant.control_period / plant.time_scale
+    spacing = float(np.median(np.diff(sent))) / 1e9
+    low, high = PACING_RANGE
+    if not low * planned <= spacing <= high * planned:
+        return Finding('mode', False, f'{plant.mode}: states {spacing:.4g} s of wall time '
+                       f'apart (median), planned {planned:.4g} s')
+    return Finding('mode', True, f'{plant.mode}: states {spacing:.4g} s of wall time apart '
+                   f'(median; planned {planned:.4g} s)')
+
+
+def check_recovered(run: RunRecord) -> Finding:
+    mark = run.recovered
+    if mark is None:
+        return Finding('recovered', True, 'no: the bag is as its writer closed it')
+    return Finding('recovered', True, 'repaired by tether-hil bag recover ('
+                   f'{shorten(mark.get("messages_kept", "?"), 20)} messages kept, '
+                   f'{shorten(mark.get("bytes_dropped", "?"), 20)} bytes dropped): the run\'s '
+                   'end may be missing', warning=True)
+
+
+def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Finding]:
+    """All replay checks (``progress(done, total)`` per check); a parameter set that does
+    not configure the rig is a failed check, not an error."""
+    try:
+        plant, law = configs(run)
+    except (TetherHilError, ValueError) as err:  # the config classes raise ValueError too
+        return [check_recovered(run), Finding('parameters', False, shorten(str(err)))]
     period_ns = round(plant.control_period * 1e9)
-    return (check_continuity(run, period_ns)
-            + [check_controller(run, law), check_plant(run, plant, period_ns),
-               check_sensor(run, plant), check_command_path(run, plant, period_ns)]
-            + check_physics(run, plant, law))
+    findings = [check_recovered(run), check_length(run, plant, period_ns)]
+    findings += check_continuity(run, period_ns)
+    if run.states.shape[0] < 2:
+        return findings
+    checks: list[Callable[[], Any]] = [
+        lambda: check_law_record(run, law), lambda: check_start(run, plant),
+        lambda: check_mode(run, plant), lambda: check_controller(run, law),
+        lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),
+        lambda: check_command_path(run, plant, period_ns),
+        lambda: check_physics(run, plant, law)]
+    for k, check in enumerate(checks):
+        if progress is not None:
+            progress(k, len(checks))
+        found = check()
+        findings += found if isinstance(found, list) else [found]
+    if progress is not None:
+        progress(len(checks), len(checks))
+    return findings
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """What ``tether-hil bag check`` reports: the findings, and whether all hold."""
+
+    directory: Path
+    findings: list[Finding] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(f.ok for f in self.findings)
+
+    def counts(self) -> dict[str, int]:
+        statuses = [f.status for f in self.findings]
+        return {s.lower(): statuses.count(s) for s in ('PASS', 'FAIL', 'SKIP', 'WARN')}
+
+    def summary_line(self) -> str:
+        c = self.counts()
+        return (f'{c["pass"]} passed, {c["fail"]} failed, {c["skip"]} skipped, '
+                f'{c["warn"]} warning(s)')
+
+    def as_dict(self) -> dict[str, Any]:
+        """Typed, JSON-ready: path, ok, counts, findings (check, status, ok, detail)."""
+        return {'path': str(self.directory), 'ok': self.ok, 'counts': self.counts(),
+                'findings': [f.as_dict() for f in self.findings]}
+
+
+def check_bag(directory: str | Path, progress: Optional[PhaseProgress] = None) -> CheckReport:
+    """Read the bag at ``directory`` and run every check. ``progress(label, unit)`` gives
+    a progress callback per phase (reading, decoding, checks), or None."""
+    run = load_run(directory, progress)
+    return CheckReport(Path(directory), check_run(
+        run, None if progress is None else progress('checking', 'checks')))

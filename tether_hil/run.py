@@ -198,12 +198,12 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
     from tether_hil.bag import read_bag
-    from tether_hil.replay import check_run, configs, run_from_messages, trajectory
+    from tether_hil.replay import check_run, configs, run_from_bag, trajectory
     from tether_hil.simulate import summarize
     from tether_sim.params import CONTROLLER_NODE, PLANT_NODE
 
     b = read_bag(bag_dir)
-    rec = run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))
+    rec = run_from_bag(b)
     _, law = configs(rec)
     loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
             'repeated_commands': rec.repeated_commands}

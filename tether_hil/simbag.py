@@ -3,6 +3,8 @@
 Per step: /clock, tether/state_true, tether/state (measured), then the tension command
 answering it, all logged at the simulation time of the state, as the plant publishes them,
 so ``tether-hil bag check`` and ``plot`` treat ``simulate --bag`` and ``run`` bags alike.
+The plant's recorded ``stop_after_steps`` is the number of steps simulated (the planned
+length that ``bag check`` holds the bag to).
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from tether_hil.bag import BagWriter, LAW_RECORD, PARAMETERS_RECORD, law_metadat
 from tether_hil.simulate import Trajectory
 from tether_hil import bag_topics
 from tether_rig import messages
+from tether_sim.params import PLANT_NODE
 
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
@@ -24,7 +27,9 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
     topics = [bag_topics.bag_topic(t, qos) for t in (
         messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
         messages.COMMAND_TOPIC)]
-    metadata = {PARAMETERS_RECORD: parameters_metadata(parameters),
+    planned = dict(parameters)  # the offline run was planned for the steps it ran
+    planned[PLANT_NODE] = dict(planned[PLANT_NODE], stop_after_steps=int(traj.commanded.size))
+    metadata = {PARAMETERS_RECORD: parameters_metadata(planned),
                 LAW_RECORD: law_metadata(law.summary())}
     clock, true, state, command = (t.name for t in topics)
     measured = traj.states if traj.measured is None else traj.measured

@@ -186,7 +186,7 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
     }
 
 
-def terminal_progress(label: str, stream=None) -> Optional[Progress]:
+def terminal_progress(label: str, stream=None, unit: str = 'steps') -> Optional[Progress]:
     """A progress line on a terminal (None when not a TTY, so logs stay clean)."""
     stream = sys.stderr if stream is None else stream
     if not stream.isatty():
@@ -198,7 +198,7 @@ def terminal_progress(label: str, stream=None) -> Optional[Progress]:
         if done < total and now - last[0] < 0.25:
             return
         last[0] = now
-        stream.write(f'\r{label}: {100.0 * done / total:5.1f} % ({done}/{total} steps)')
+        stream.write(f'\r{label}: {100.0 * done / total:5.1f} % ({done}/{total} {unit})')
         if done == total:
             stream.write('\n')
         stream.flush()
