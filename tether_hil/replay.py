@@ -395,9 +395,10 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
     out = [check_band(run, plant, law)]
     orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
     if law.config.law not in MANIFOLD_LAWS:
-        out.append(skip('decay', f'the {law.config.law} law is a baseline, whose slow decay '
-                        f'(predicted {law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the '
-                        'check does not hold it to'))
+        out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
+                           'baseline, whose slow decay (predicted '
+                           f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '
+                           'not hold it to', skipped=True))
     elif plant.faults.active():
         out.append(skip('decay', 'faults injected (' + '; '.join(plant.faults.active()) + ')'))
     elif orbits < MIN_DECAY_ORBITS:

@@ -119,7 +119,8 @@ def test_truncated_bag_is_refused_with_a_hint(tmp_path, capsys):
     mcap = next(copy.glob('*.mcap'))
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
     code, out, err = check_cli(capsys, copy)
-    assert code == 2
+    assert code == 1 and out == ''  # damaged: exit 1, one line
+    assert len(err.splitlines()) == 1
     assert 'truncated' in err and 'tether-hil bag recover' in err
 
 

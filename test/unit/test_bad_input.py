@@ -112,8 +112,8 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-def assert_refused(code: int, out: str, err: str, message: str) -> None:
-    assert code == 2, err
+def assert_refused(code: int, out: str, err: str, message: str, status: int = 2) -> None:
+    assert code == status, err
     assert out == ''
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith('tether-hil: error: '), err
@@ -176,21 +176,21 @@ def other_profile(d: Path) -> None:
         writer.finish()
 
 
-BAG_CASES = {
-    'truncated': (truncated, r'truncated: run tether-hil bag recover'),
-    'corrupt': (corrupt, 'not an MCAP file'),
-    'other profile': (other_profile, "profile 'ros1', expected 'ros2'"),
-    'no metadata.yaml': (lambda d: (d / 'metadata.yaml').unlink(), 'no metadata.yaml'),
+BAG_CASES = {  # damage, message, exit status (1: damaged, 2: not a bag)
+    'truncated': (truncated, r'truncated: run tether-hil bag recover', 1),
+    'corrupt': (corrupt, 'not an MCAP file', 2),
+    'other profile': (other_profile, "profile 'ros1', expected 'ros2'", 2),
+    'no metadata.yaml': (lambda d: (d / 'metadata.yaml').unlink(), 'no metadata.yaml', 2),
 }
 
 
 @pytest.mark.parametrize('case', BAG_CASES)
 def test_damaged_bags_are_refused(capsys, tmp_path, case):
-    damage, message = BAG_CASES[case]
+    damage, message, status = BAG_CASES[case]
     damage(write_bag(tmp_path / 'b'))
     before = {p.name: p.read_bytes() for p in (tmp_path / 'b').iterdir()}
     for command in ('check', 'info'):
-        assert_refused(*run(capsys, 'bag', command, str(tmp_path / 'b')), message)
+        assert_refused(*run(capsys, 'bag', command, str(tmp_path / 'b')), message, status)
     assert {p.name: p.read_bytes() for p in (tmp_path / 'b').iterdir()} == before
 
 

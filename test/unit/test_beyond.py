@@ -144,7 +144,7 @@ def record_of(path: Path, orbits: float, law=None) -> RunRecord:
     traj = simulate(plant, law, steps_for_orbits(plant, orbits))
     return RunRecord(run_parameters(path), traj.stamps_ns, traj.states,
                      np.concatenate([[0.0], traj.applied]), traj.stamps_ns[:-1],
-                     traj.commanded)
+                     traj.commanded, law_record=json.loads(json.dumps(law.summary())))
 
 
 def test_replay_checks_pass_for_scheduled_and_check_its_decay():
