@@ -8,6 +8,7 @@ comparison, rosbags' reader. Numbers only: nothing here asserts a speed.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
@@ -75,6 +76,8 @@ def main() -> None:
         count = sum(1 for _ in reader.messages())
     rate('rosbags Reader.messages', count, nbytes, time.perf_counter() - t0)
 
+    mcap = next(root.glob('*.mcap'))
+    os.truncate(mcap, mcap.stat().st_size - 1)  # a healthy bag is left alone: cut its tail
     t0 = time.perf_counter()
     report = bag.recover(root)
     rate('recover (whole file)', report.message_count, nbytes, time.perf_counter() - t0)

@@ -165,8 +165,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             elif name == command_topic:
                 stamp, tension = msgs.msg_to_command(msgs.deserialize(data, topic))
         except Exception as err:  # noqa: BLE001 (whatever the decoder says, the bag is bad)
-            raise DamagedBagError(f'{where}: message {i} on {topic} does not decode: '
-                                  f'{type(err).__name__}: {shorten(str(err))}') from err
+            raise DamagedBagError(f'{where}: message {i} on {topic} is malformed or does not '
+                                  f'decode: {type(err).__name__}: {shorten(str(err))}') from err
         if name == state_topic:
             if stamps and stamps[-1] == stamp and states[-1] == state \
                     and applied[-1] == tension:

@@ -188,8 +188,9 @@ def test_sigkill_loses_under_a_second_and_recover_repairs(driver, recorder, tmp_
           f'lost {lost} ({lost / RATE_HZ:.2f} s), dropped {report.bytes_dropped} bytes')
     assert report.messages_per_topic == {STATE: len(stamps)}
     assert 0 <= lost <= math.ceil(RATE_HZ * 1.0)
-    with Reader(path) as reader:
-        assert reader.message_count == len(stamps)
+    with Reader(path) as reader:  # and the bound copies of the records on the writer's own
+        assert sum(c.msgcount for c in reader.connections
+                   if c.topic != bag.RUN_RECORD_TOPIC) == len(stamps)
 
 
 @pytest.mark.parametrize('args, message', [
