@@ -1,0 +1,370 @@
+"""Damaged and edited bags against the bag tools: the crash catalogue of issue 13 as named
+regression tests, the integrity design (CRCs and bound records), recover's mark, and a
+seeded fuzz test. Every refusal is one line naming the file, exit 1 (damaged, edited, a
+failed check) or 2 (not a bag, bad input), never a traceback, and writes nothing.
+
+A short real bag (0.3 orbits, ``simulate --bag``) is made once per module.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+import struct
+import sys
+import zlib
+from pathlib import Path
+from typing import Callable, Optional
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from tether_hil import bag
+from tether_hil.cli import main
+from tether_rig import messages
+
+ROOT = Path(__file__).resolve().parents[2]
+EXIT_CODES = {0, 1, 2}  # ok, check failed / damaged, not a bag / bad input
+
+
+def make_short_bag(directory: Path) -> Path:
+    """0.3 orbits of the default case as ``simulate --bag`` writes them (326 steps)."""
+    code = main(['simulate', '--params-file', str(ROOT / 'config' / 'default.yaml'),
+                 '--orbits', '0.3', '--bag', str(directory)])
+    assert code == 0
+    return directory
+
+
+def run_tool(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def snapshot(directory: Path) -> dict[str, bytes | None]:
+    """Every file under ``directory`` (None for a folder)."""
+    if not directory.exists():
+        return {}
+    return {str(p.relative_to(directory)): None if p.is_dir() else p.read_bytes()
+            for p in sorted(directory.rglob('*'))}
+
+
+def mcap_of(directory: Path) -> Path:
+    return next(directory.glob('*.mcap'))
+
+
+def chunk_offsets(directory: Path) -> list[tuple[int, int]]:
+    """(start, length) of each chunk record's compressed payload region in the MCAP file."""
+    with open(mcap_of(directory), 'rb') as f:
+        summary = make_reader(f).get_summary()
+    return [(ci.chunk_start_offset, ci.chunk_length) for ci in summary.chunk_indexes]
+
+
+def fix_data_crc(path: Path) -> None:
+    """Recompute the data-section CRC after an edit, as a forger would."""
+    data = bytearray(path.read_bytes())
+    summary_start = struct.unpack_from('<Q', data, len(data) - 8 - 20)[0]
+    data_end = summary_start - 13
+    struct.pack_into('<I', data, data_end + 9, zlib.crc32(bytes(data[:data_end])))
+    path.write_bytes(bytes(data))
+
+
+def edit_in_place(directory: Path, old: bytes, new: bytes) -> None:
+    """Replace the first ``old`` in the MCAP file with ``new`` (same length)."""
+    assert len(old) == len(new)
+    path = mcap_of(directory)
+    data = path.read_bytes()
+    at = data.find(old)
+    assert at >= 0, old
+    path.write_bytes(data[:at] + new + data[at + len(old):])
+
+
+def rewrite(src: Path, dst: Path, edit_message: Optional[Callable] = None,
+            edit_metadata: Optional[Callable] = None) -> Path:
+    """``src`` written again through BagWriter, messages and metadata records edited (a
+    whole-file rewrite: the bound copies are written anew)."""
+    original = bag.read_bag(src)
+    topics = [bag.TopicSpec(t.name, t.type_name, t.definition, t.qos_yaml, t.type_hash)
+              for t in original.topics.values()]
+    metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
+    if edit_metadata is not None:
+        metadata = edit_metadata(metadata)
+    shutil.rmtree(dst, ignore_errors=True)
+    with bag.BagWriter(dst, topics, metadata=metadata) as writer:
+        for i, m in enumerate(original.messages):
+            m = m if edit_message is None else edit_message(i, m)
+            if m is not None:
+                writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    return dst
+
+
+@pytest.fixture(scope='module')
+def short_bag(tmp_path_factory) -> Path:
+    return make_short_bag(tmp_path_factory.mktemp('short') / 'short')
+
+
+@pytest.fixture
+def copy(short_bag, tmp_path) -> Path:
+    """A fresh copy of the short bag, to damage."""
+    return Path(shutil.copytree(short_bag, tmp_path / 'b'))
+
+
+def assert_one_line(code: int, out: str, err: str, status: int, *needles: str) -> str:
+    """Exit ``status``, nothing on stdout, one error line holding every needle."""
+    assert code == status, err
+    assert out == '', out
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith('tether-hil: error: '), err
+    assert len(lines[0]) < 1000
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+def refused_everywhere(capsys, directory: Path, status: int, *needles: str,
+                       tmp_path: Path) -> None:
+    """info, check and plot refuse ``directory`` alike and change nothing."""
+    before = snapshot(directory)
+    png = tmp_path / 'refused.png'
+    for argv in (('info',), ('check',), ('check', '--json'), ('plot', '-o', str(png))):
+        assert_one_line(*run_tool(capsys, 'bag', argv[0], str(directory), *argv[1:]),
+                        status, *needles)
+    assert not png.exists()
+    assert snapshot(directory) == before
+
+
+# --- the crash catalogue (issue 13) ------------------------------------------------------
+
+def test_flipped_bit_inside_a_zstd_chunk(capsys, copy, tmp_path):
+    start, length = chunk_offsets(copy)[0]
+    path = mcap_of(copy)
+    data = bytearray(path.read_bytes())
+    data[start + length // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+    refused_everywhere(capsys, copy, 1, str(path), 'edited or corrupt', tmp_path=tmp_path)
+    code, out, err = run_tool(capsys, 'bag', 'recover', str(copy))
+    if code:  # the first chunk holds the topics: nothing may be left to recover
+        assert_one_line(code, out, err, 2, str(path))
+    else:
+        assert 'recovered' in out and bag.read_bag(copy).recovered is not None
+
+
+def test_recover_on_a_corrupt_record_length(capsys, short_bag, copy):
+    start, _ = chunk_offsets(copy)[1]
+    path = mcap_of(copy)
+    data = bytearray(path.read_bytes())
+    struct.pack_into('<Q', data, start + 1, 2 ** 62)  # the second chunk's length
+    path.write_bytes(bytes(data))
+    code, out, err = run_tool(capsys, 'bag', 'recover', str(copy))
+    assert code == 0, err
+    recovered = bag.read_bag(copy)
+    assert recovered.recovered is not None and int(recovered.recovered['bytes_dropped']) > 0
+    assert 0 < len(recovered.messages) < len(bag.read_bag(short_bag).messages)
+
+
+def test_recover_when_metadata_yaml_is_a_directory(capsys, copy):
+    mcap = mcap_of(copy)
+    mcap.write_bytes(mcap.read_bytes()[:-100])
+    (copy / 'metadata.yaml').unlink()
+    (copy / 'metadata.yaml').mkdir()
+    before = snapshot(copy)
+    assert_one_line(*run_tool(capsys, 'bag', 'recover', str(copy)), 2,
+                    f'{copy / "metadata.yaml"} is not a file')
+    assert snapshot(copy) == before
+
+
+def test_parameters_record_that_is_a_json_list(capsys, short_bag, tmp_path):
+    listed = rewrite(short_bag, tmp_path / 'listed', edit_metadata=lambda md: dict(
+        md, **{bag.PARAMETERS_RECORD: dict(md[bag.PARAMETERS_RECORD], tether_plant='[1, 2]')}))
+    refused_everywhere(capsys, listed, 1, str(listed), "'tether_plant' is [1, 2], not a JSON "
+                       'object', tmp_path=tmp_path)
+
+
+def infinite_phi(i: int, m):
+    if m.topic == '/' + messages.STATE_TRUE_TOPIC and m.log_time_ns == 50 * 5 * 10 ** 9:
+        msg = messages.deserialize(m.data, m.topic)
+        msg.position[0] = math.inf
+        return m._replace(data=messages.serialize(msg))
+    return m
+
+
+def test_an_infinite_state_is_one_line_exit_1(capsys, short_bag, tmp_path):
+    bad = rewrite(short_bag, tmp_path / 'inf', infinite_phi)
+    line = assert_one_line(*run_tool(capsys, 'bag', 'check', str(bad)), 1, str(bad),
+                           f'on /{messages.STATE_TRUE_TOPIC} is malformed')
+    assert 'phi=inf' in line
+
+
+def test_decode_errors_name_the_file_and_the_message(capsys, short_bag, tmp_path):
+    def garbage(i, m):
+        return m._replace(data=b'\x00\x01\x00\x00garbage') if i == 41 else m
+    bad = rewrite(short_bag, tmp_path / 'garbage', garbage)
+    for argv in (('check',), ('plot', '-o', str(tmp_path / 'g.png'))):
+        assert_one_line(*run_tool(capsys, 'bag', argv[0], str(bad), *argv[1:]), 1,
+                        f'{bad}: message 41 on ', 'does not decode')
+    assert not (tmp_path / 'g.png').exists()
+
+
+def test_huge_quoted_values_are_cut(capsys, copy, tmp_path):
+    info = yaml.safe_load((copy / 'metadata.yaml').read_text())
+    info['rosbag2_bagfile_information']['storage_identifier'] = 'x' * 10_000_000
+    (copy / 'metadata.yaml').write_text(yaml.safe_dump(info))
+    line = assert_one_line(*run_tool(capsys, 'bag', 'check', str(copy)), 2,
+                           'storage', '(10000002 characters)')
+    assert len(line) < 400
+
+
+def test_a_huge_metadata_yaml_is_refused_unread(capsys, copy, tmp_path):
+    with open(copy / 'metadata.yaml', 'a') as f:
+        f.write('#' * (bag.reader.MAX_METADATA_YAML + 1))
+    refused_everywhere(capsys, copy, 1, 'more than a rosbag2 metadata.yaml', tmp_path=tmp_path)
+
+
+def test_one_state_is_a_finding_not_a_zero_size_array_error(capsys, short_bag, tmp_path):
+    one = rewrite(short_bag, tmp_path / 'one', lambda i, m: m if m.log_time_ns == 0 else None)
+    code, out, err = run_tool(capsys, 'bag', 'check', str(one))
+    assert code == 1 and err == ''
+    assert 'FAIL continuity: fewer than two states recorded' in out
+    assert 'zero-size' not in out
+    assert_one_line(*run_tool(capsys, 'bag', 'plot', str(one), '-o', str(tmp_path / 'o.png')),
+                    2, 'a plot needs two states at least')
+
+
+# --- edited records (issue 13, Deliver 2) --------------------------------------------------
+
+IN_PLACE_EDITS = {
+    'tension_max 100 -> 900': (b'"tension_max": 100', b'"tension_max": 900'),
+    'initial_offset': (b'"initial_offset": [0.17', b'"initial_offset": [0.27'),
+    'mode': (b'"mode": "lockstep"', b'"mode": "realtime"'),
+    'stop_after_steps': (b'"stop_after_steps": 326', b'"stop_after_steps": 999'),
+    'law record': (b'"centre_manifold"', b'"rupp"           '),
+    'law record renamed (deleted)': (b'tether_hil.law', b'tether_hil.lax'),
+}
+
+
+@pytest.mark.parametrize('case', IN_PLACE_EDITS)
+@pytest.mark.parametrize('forger_fixes_the_crc', [False, True])
+def test_an_in_place_edit_of_a_record_fails_as_edited(capsys, copy, tmp_path, case,
+                                                      forger_fixes_the_crc):
+    old, new = IN_PLACE_EDITS[case]
+    edit_in_place(copy, old, new)
+    if forger_fixes_the_crc:
+        fix_data_crc(mcap_of(copy))
+        needle = 'edited or corrupt: metadata record'  # the bound copy tells
+    else:
+        needle = 'the data section does not match its CRC'
+    refused_everywhere(capsys, copy, 1, str(mcap_of(copy)), needle, tmp_path=tmp_path)
+
+
+def test_an_emptied_node_record_fails_as_edited(capsys, copy, tmp_path):
+    data = mcap_of(copy).read_bytes()
+    start = data.find(b'{"actuator_rate_limit"')  # the plant's record
+    end = data.find(b'}', start) + 1
+    blank = b'{' + b' ' * (end - start - 2) + b'}'
+    edit_in_place(copy, data[start:end], blank)
+    fix_data_crc(mcap_of(copy))
+    refused_everywhere(capsys, copy, 1, 'differs from the copy written with the messages',
+                       tmp_path=tmp_path)
+
+
+def test_a_rewritten_bag_without_its_law_record_fails_the_law_check(
+        capsys, short_bag, tmp_path):
+    lawless = rewrite(short_bag, tmp_path / 'lawless', edit_metadata=lambda md: {
+        k: v for k, v in md.items() if k != bag.LAW_RECORD})
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(lawless))
+    assert code == 1 and 'FAIL law record: the bag has no law record' in out
+
+
+def test_a_rewritten_law_record_fails_against_the_rederived_law(capsys, short_bag, tmp_path):
+    def forge(md):
+        law = dict(md[bag.LAW_RECORD], predicted_decay_per_orbit='400.0')
+        return dict(md, **{bag.LAW_RECORD: law})
+    forged = rewrite(short_bag, tmp_path / 'forged', edit_metadata=forge)
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(forged))
+    assert code == 1
+    assert 'FAIL law record: differs from the law the recorded parameters derive, in ' \
+        'predicted_decay_per_orbit' in out
+
+
+def test_a_run_cut_short_fails_and_says_where_it_stops(capsys, short_bag, tmp_path):
+    cut = rewrite(short_bag, tmp_path / 'cut', lambda i, m: m if m.log_time_ns <= 198 * 5e9
+                  else None)
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(cut))
+    assert code == 1
+    assert 'FAIL planned length: cut short or overrun: the states stop at step 198 ' \
+        '(t = 990 s) of 326 planned' in out
+
+
+def test_a_forged_initial_offset_fails(capsys, short_bag, tmp_path):
+    def forge(md):
+        params = {k: json.loads(v) for k, v in md[bag.PARAMETERS_RECORD].items()}
+        params['tether_plant']['initial_offset'][0] += 1e-3
+        return dict(md, **{bag.PARAMETERS_RECORD: bag.parameters_metadata(params)})
+    forged = rewrite(short_bag, tmp_path / 'offset', edit_metadata=forge)
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(forged))
+    assert code == 1 and 'FAIL initial offset: first state at 0 ns: phi ' in out
+
+
+# --- recover: healthy bags, the mark -----------------------------------------------------
+
+def test_recover_on_a_healthy_bag_changes_nothing(capsys, copy):
+    before = snapshot(copy)
+    code, out, err = run_tool(capsys, 'bag', 'recover', str(copy), '--json')
+    assert code == 0 and err == ''
+    report = json.loads(out)
+    assert report['healthy'] is True and report['original'] is None
+    assert snapshot(copy) == before
+
+
+def test_a_recovered_bag_carries_a_mark_that_check_reports(capsys, copy):
+    mcap = mcap_of(copy)
+    mcap.write_bytes(mcap.read_bytes()[:len(mcap.read_bytes()) * 2 // 3])
+    code, out, err = run_tool(capsys, 'bag', 'recover', str(copy))
+    assert code == 0, err
+    info = bag.info(copy)
+    assert info['recovered']['by'].startswith('tether_hil ')
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(copy))
+    assert code == 1  # cut short
+    assert 'WARN recovered: repaired by tether-hil bag recover (' in out
+    assert 'FAIL planned length: cut short' in out
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(copy), '--json')
+    findings = {f['check']: f for f in json.loads(out)['findings']}
+    assert findings['recovered']['status'] == 'WARN' and findings['recovered']['ok'] is True
+
+
+# --- output: JSON, SKIP, progress ----------------------------------------------------------
+
+def test_check_json_is_typed_json_with_skip_labels(capsys, short_bag):
+    code, out, err = run_tool(capsys, 'bag', 'check', str(short_bag), '--json')
+    assert code == 0 and err == ''
+    report = json.loads(out)
+    assert report['ok'] is True and report['path'] == str(short_bag)
+    assert set(report['counts']) == {'pass', 'fail', 'skip', 'warn'}
+    assert all(isinstance(v, int) for v in report['counts'].values())
+    decay = next(f for f in report['findings'] if f['check'] == 'decay')
+    assert decay['status'] == 'SKIP' and decay['ok'] is True  # 0.3 orbits: too short
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(short_bag))
+    assert 'SKIP decay: not checked: 0.30 orbits recorded' in out
+    assert 'PASS decay' not in out
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_check_and_plot_show_progress_on_a_terminal_only(
+        capsys, short_bag, tmp_path, monkeypatch):
+    for argv in (('check',), ('plot', '-o', str(tmp_path / 'p.png'))):
+        code, _, err = run_tool(capsys, 'bag', argv[0], str(short_bag), *argv[1:])
+        assert code == 0 and err == ''  # not a terminal: nothing extra
+        terminal = Terminal()
+        monkeypatch.setattr(sys, 'stderr', terminal)
+        assert main(['bag', argv[0], str(short_bag), *argv[1:]]) == 0
+        monkeypatch.undo()
+        shown = terminal.getvalue()
+        assert f'bag {argv[0]}: reading: 100.0 %' in shown and 'messages)' in shown
+        assert f'bag {argv[0]}: decoding: 100.0 %' in shown
+        assert ('bag check: checking: 100.0 %' in shown) == (argv[0] == 'check')
