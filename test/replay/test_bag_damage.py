@@ -7,10 +7,13 @@ A short real bag (0.3 orbits, ``simulate --bag``) is made once per module.
 """
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
+import random
 import shutil
+import signal
 import struct
 import sys
 import zlib
@@ -368,3 +371,94 @@ def test_check_and_plot_show_progress_on_a_terminal_only(
         assert f'bag {argv[0]}: reading: 100.0 %' in shown and 'messages)' in shown
         assert f'bag {argv[0]}: decoding: 100.0 %' in shown
         assert ('bag check: checking: 100.0 %' in shown) == (argv[0] == 'check')
+
+
+# --- fuzz: seeded random damage of a real bag -------------------------------------------
+
+FUZZ_SEED = 13
+FUZZ_CASES = 60
+FUZZ_DEADLINE_S = 120.0  # per tool call: a hang fails the case instead of the session
+
+
+@contextlib.contextmanager
+def deadline(seconds: float):
+    def expire(signum, frame):
+        raise TimeoutError(f'a bag tool ran past its {seconds:g} s deadline')
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def flip_bits(path: Path, rng: random.Random, count: int) -> str:
+    data = bytearray(path.read_bytes())
+    spots = [rng.randrange(len(data) * 8) for _ in range(count)]
+    for bit in spots:
+        data[bit // 8] ^= 1 << bit % 8
+    path.write_bytes(bytes(data))
+    return f'flip bits {spots} of {path.name}'
+
+
+def truncate(path: Path, rng: random.Random) -> str:
+    size = rng.randrange(path.stat().st_size)
+    path.write_bytes(path.read_bytes()[:size])
+    return f'truncate {path.name} to {size} bytes'
+
+
+def edit_record(path: Path, rng: random.Random) -> str:
+    """Overwrite a few bytes inside a metadata record or a chunk's header."""
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    regions = [(m.offset, m.length) for m in summary.metadata_indexes] + [
+        (c.chunk_start_offset, 64) for c in summary.chunk_indexes]
+    start, length = rng.choice(regions)
+    at = start + rng.randrange(length)
+    junk = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+    data = path.read_bytes()
+    path.write_bytes(data[:at] + junk + data[at + len(junk):])
+    return f'write {junk.hex()} at byte {at} of {path.name}'
+
+
+def damage(directory: Path, rng: random.Random) -> str:
+    mcap, meta = mcap_of(directory), directory / 'metadata.yaml'
+    kind = rng.choice(['flip', 'flip', 'flip', 'truncate', 'record', 'record', 'yaml',
+                       'delete'])
+    if kind == 'flip':
+        return flip_bits(mcap, rng, rng.randint(1, 4))
+    if kind == 'truncate':
+        return truncate(mcap, rng)
+    if kind == 'record':
+        return edit_record(mcap, rng)
+    if kind == 'yaml':
+        return flip_bits(meta, rng, rng.randint(1, 3))
+    victim = rng.choice([mcap, meta])
+    victim.unlink()
+    return f'delete {victim.name}'
+
+
+@pytest.mark.parametrize('case', range(FUZZ_CASES))
+def test_fuzz_damaged_bags(capsys, short_bag, tmp_path, case):
+    rng = random.Random(FUZZ_SEED * 1000 + case)
+    directory = Path(shutil.copytree(short_bag, tmp_path / 'b'))
+    what = damage(directory, rng)
+    png = tmp_path / 'fuzz.png'
+    for argv in (('info',), ('check', '--json'), ('plot', '-o', str(png)), ('recover',)):
+        before = snapshot(directory)
+        with deadline(FUZZ_DEADLINE_S):
+            code = main(['bag', argv[0], str(directory), *argv[1:]])  # no traceback: returns
+        out, err = capsys.readouterr()
+        assert code in EXIT_CODES, (what, argv, err)
+        if argv[0] == 'check' and (code == 0 or out):  # a report: JSON, even if it fails
+            assert json.loads(out)['ok'] is (code == 0) and err == '', (what, err)
+        elif code:  # a refusal
+            lines = err.splitlines()
+            assert out == '' and len(lines) == 1, (what, out, err)
+            assert lines[0].startswith('tether-hil: error: ') and len(lines[0]) < 1000
+            assert snapshot(directory) == before, (what, argv)  # nothing written
+        if argv[0] != 'recover':
+            assert snapshot(directory) == before, (what, argv)  # readers never write
+        if argv[0] == 'plot':
+            assert png.exists() == (code == 0), (what, err)

@@ -67,7 +67,10 @@ def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
 
 
 def shorten(text: str, limit: int = 4 * QUOTE_LIMIT) -> str:
-    """``text`` cut to ``limit`` characters (for a library's message quoting a file)."""
+    """``text`` on one line (runs of white space, newlines too, as one space) and cut to
+    ``limit`` characters: for a library's message quoting a file."""
+    if '\n' in text or '\r' in text:
+        text = ' '.join(text.split())
     return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
 
 

@@ -255,6 +255,22 @@ def _verify_bound(reader, metadata: Mapping[str, Mapping[str, str]], path: Path)
             raise edited(path, f'metadata record {quote(name)} was deleted')
 
 
+def _verify_metadata_yaml(info: Mapping[str, Any], record: Optional[Mapping[str, str]],
+                          directory: Path) -> None:
+    """metadata.yaml says what the MCAP's rosbag2 record (written with it) says."""
+    text = None if record is None else record.get('serialized_metadata')
+    if text is None:
+        raise edited(directory / METADATA_FILE, f'the MCAP has no {ROSBAG2_RECORD} record '
+                                                'to compare it with')
+    try:
+        same = yaml.safe_load(text) == info
+    except (yaml.YAMLError, RecursionError):
+        same = False
+    if not same:
+        raise edited(directory / METADATA_FILE, f'it differs from the MCAP\'s '
+                                                f'{ROSBAG2_RECORD} record')
+
+
 def open_bag(directory: Path, stream, mcap_path: Path) -> tuple[Opened, Any]:
     info = read_metadata_yaml(directory)
     files = info.get('relative_file_paths')
@@ -289,6 +305,7 @@ def open_bag(directory: Path, stream, mcap_path: Path) -> tuple[Opened, Any]:
     if stats.message_count != info.get('message_count'):
         raise damaged(mcap_path, f'{METADATA_FILE} says {quote(info.get("message_count"))} '
                                  f'messages, the MCAP holds {stats.message_count}')
+    _verify_metadata_yaml(info, metadata.get(ROSBAG2_RECORD), directory)
     topics = {}
     for channel in summary.channels.values():
         if channel.schema_id not in summary.schemas:
