@@ -18,7 +18,6 @@ import struct
 import sys
 import zlib
 from pathlib import Path
-from typing import Callable, Optional
 
 import pytest
 import yaml
@@ -82,25 +81,6 @@ def edit_in_place(directory: Path, old: bytes, new: bytes) -> None:
     at = data.find(old)
     assert at >= 0, old
     path.write_bytes(data[:at] + new + data[at + len(old):])
-
-
-def rewrite(src: Path, dst: Path, edit_message: Optional[Callable] = None,
-            edit_metadata: Optional[Callable] = None) -> Path:
-    """``src`` written again through BagWriter, messages and metadata records edited (a
-    whole-file rewrite: the bound copies are written anew)."""
-    original = bag.read_bag(src)
-    topics = [bag.TopicSpec(t.name, t.type_name, t.definition, t.qos_yaml, t.type_hash)
-              for t in original.topics.values()]
-    metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
-    if edit_metadata is not None:
-        metadata = edit_metadata(metadata)
-    shutil.rmtree(dst, ignore_errors=True)
-    with bag.BagWriter(dst, topics, metadata=metadata) as writer:
-        for i, m in enumerate(original.messages):
-            m = m if edit_message is None else edit_message(i, m)
-            if m is not None:
-                writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
-    return dst
 
 
 @pytest.fixture(scope='module')
@@ -178,7 +158,7 @@ def test_recover_when_metadata_yaml_is_a_directory(capsys, copy):
     assert snapshot(copy) == before
 
 
-def test_parameters_record_that_is_a_json_list(capsys, short_bag, tmp_path):
+def test_parameters_record_that_is_a_json_list(rewrite, capsys, short_bag, tmp_path):
     listed = rewrite(short_bag, tmp_path / 'listed', edit_metadata=lambda md: dict(
         md, **{bag.PARAMETERS_RECORD: dict(md[bag.PARAMETERS_RECORD], tether_plant='[1, 2]')}))
     refused_everywhere(capsys, listed, 1, str(listed), "'tether_plant' is [1, 2], not a JSON "
@@ -193,14 +173,14 @@ def infinite_phi(i: int, m):
     return m
 
 
-def test_an_infinite_state_is_one_line_exit_1(capsys, short_bag, tmp_path):
+def test_an_infinite_state_is_one_line_exit_1(rewrite, capsys, short_bag, tmp_path):
     bad = rewrite(short_bag, tmp_path / 'inf', infinite_phi)
     line = assert_one_line(*run_tool(capsys, 'bag', 'check', str(bad)), 1, str(bad),
                            f'on /{messages.STATE_TRUE_TOPIC} is malformed')
     assert 'phi=inf' in line
 
 
-def test_decode_errors_name_the_file_and_the_message(capsys, short_bag, tmp_path):
+def test_decode_errors_name_the_file_and_the_message(rewrite, capsys, short_bag, tmp_path):
     def garbage(i, m):
         return m._replace(data=b'\x00\x01\x00\x00garbage') if i == 41 else m
     bad = rewrite(short_bag, tmp_path / 'garbage', garbage)
@@ -225,7 +205,7 @@ def test_a_huge_metadata_yaml_is_refused_unread(capsys, copy, tmp_path):
     refused_everywhere(capsys, copy, 1, 'more than a rosbag2 metadata.yaml', tmp_path=tmp_path)
 
 
-def test_one_state_is_a_finding_not_a_zero_size_array_error(capsys, short_bag, tmp_path):
+def test_one_state_is_a_finding_not_a_zero_size_array_error(rewrite, capsys, short_bag, tmp_path):
     one = rewrite(short_bag, tmp_path / 'one', lambda i, m: m if m.log_time_ns == 0 else None)
     code, out, err = run_tool(capsys, 'bag', 'check', str(one))
     assert code == 1 and err == ''
@@ -273,14 +253,15 @@ def test_an_emptied_node_record_fails_as_edited(capsys, copy, tmp_path):
 
 
 def test_a_rewritten_bag_without_its_law_record_fails_the_law_check(
-        capsys, short_bag, tmp_path):
+        rewrite, capsys, short_bag, tmp_path):
     lawless = rewrite(short_bag, tmp_path / 'lawless', edit_metadata=lambda md: {
         k: v for k, v in md.items() if k != bag.LAW_RECORD})
     code, out, _ = run_tool(capsys, 'bag', 'check', str(lawless))
     assert code == 1 and 'FAIL law record: the bag has no law record' in out
 
 
-def test_a_rewritten_law_record_fails_against_the_rederived_law(capsys, short_bag, tmp_path):
+def test_a_rewritten_law_record_fails_against_the_rederived_law(
+        rewrite, capsys, short_bag, tmp_path):
     def forge(md):
         law = dict(md[bag.LAW_RECORD], predicted_decay_per_orbit='400.0')
         return dict(md, **{bag.LAW_RECORD: law})
@@ -291,7 +272,7 @@ def test_a_rewritten_law_record_fails_against_the_rederived_law(capsys, short_ba
         'predicted_decay_per_orbit' in out
 
 
-def test_a_run_cut_short_fails_and_says_where_it_stops(capsys, short_bag, tmp_path):
+def test_a_run_cut_short_fails_and_says_where_it_stops(rewrite, capsys, short_bag, tmp_path):
     cut = rewrite(short_bag, tmp_path / 'cut', lambda i, m: m if m.log_time_ns <= 198 * 5e9
                   else None)
     code, out, _ = run_tool(capsys, 'bag', 'check', str(cut))
@@ -300,7 +281,7 @@ def test_a_run_cut_short_fails_and_says_where_it_stops(capsys, short_bag, tmp_pa
         '(t = 990 s) of 326 planned' in out
 
 
-def test_a_forged_initial_offset_fails(capsys, short_bag, tmp_path):
+def test_a_forged_initial_offset_fails(rewrite, capsys, short_bag, tmp_path):
     def forge(md):
         params = {k: json.loads(v) for k, v in md[bag.PARAMETERS_RECORD].items()}
         params['tether_plant']['initial_offset'][0] += 1e-3

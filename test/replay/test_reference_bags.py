@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from tether_hil import bag
 from tether_hil.cli import main
@@ -49,35 +50,19 @@ def test_reference_bag_reads_with_rosbags(directory):
     assert last.header.stamp.sec * 10**9 + last.header.stamp.nanosec == run.state_stamps_ns[-1]
 
 
-def rewrite(src: Path, dst: Path, edit_message=None, edit_metadata=None) -> Path:
-    """Copy a bag through our writer, editing messages or metadata on the way."""
-    original = bag.read_bag(src)
-    topics = [bag.TopicSpec(t.name, t.type_name, t.definition, t.qos_yaml, t.type_hash)
-              for t in original.topics.values()]
-    metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
-    if edit_metadata is not None:
-        metadata = edit_metadata(metadata)
-    with bag.BagWriter(dst, topics, metadata=metadata) as writer:
-        for i, m in enumerate(original.messages):
-            m = m if edit_message is None else edit_message(i, m)
-            if m is not None:
-                writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
-    return dst
-
-
 def check_cli(capsys, directory):
     code = main(['bag', 'check', str(directory)])
     out, err = capsys.readouterr()
     return code, out, err
 
 
-def test_clean_copy_passes(tmp_path, capsys):
+def test_clean_copy_passes(rewrite, tmp_path, capsys):
     copy = rewrite(BAGS / 'centre_manifold', tmp_path / 'copy')
     code, out, _ = check_cli(capsys, copy)
     assert code == 0 and ' 0 failed' in out
 
 
-def test_changed_command_fails_controller_replay(tmp_path, capsys):
+def test_changed_command_fails_controller_replay(rewrite, tmp_path, capsys):
     from tether_rig import messages
 
     def edit(i, m):
@@ -92,7 +77,7 @@ def test_changed_command_fails_controller_replay(tmp_path, capsys):
     assert 'first at 2500000000000 ns' in out
 
 
-def test_removed_step_fails_continuity(tmp_path, capsys):
+def test_removed_step_fails_continuity(rewrite, tmp_path, capsys):
     def edit(i, m):
         return None if m.log_time_ns == 100 * 5 * 10**9 else m
     code, out, _ = check_cli(capsys, rewrite(BAGS / 'centre_manifold', tmp_path / 't', edit))
@@ -101,7 +86,7 @@ def test_removed_step_fails_continuity(tmp_path, capsys):
     assert '(missing)' in out
 
 
-def test_wrong_parameters_fail_the_replays(tmp_path, capsys):
+def test_wrong_parameters_fail_the_replays(rewrite, tmp_path, capsys):
     def edit(metadata):
         params = {k: json.loads(v) for k, v in metadata[bag.PARAMETERS_RECORD].items()}
         for node in (PLANT_NODE, CONTROLLER_NODE):
@@ -136,3 +121,49 @@ def test_check_findings_are_dataclasses_with_lines():
     finding = check_run(load_run(BAGS / 'linear'))[0]
     assert dataclasses.is_dataclass(finding)
     assert finding.line().startswith('PASS ')
+
+
+def nested_definitions_stripped(definition: str) -> str:
+    """The top-level message alone: what a schema without its nested definitions holds."""
+    return definition.split('\n' + '=' * 80 + '\n')[0]
+
+
+def schema_types(definition: str, type_name: str) -> dict:
+    """Every type a ros2msg schema defines, parsed by rosbags: rosbag2 writes each .msg
+    file as it is (comments, relative names), generate_msgdef a normalised text, so the
+    two are compared as the types they define."""
+    return get_types_from_msg(definition, type_name)
+
+
+def expected_types(store, type_name: str) -> dict:
+    return schema_types(store.generate_msgdef(type_name, ros_version=2)[0], type_name)
+
+
+def test_schema_text_of_each_recorded_type_is_rosbags_msgdef():
+    """The schema written for each rig topic (and the run-record channel) defines what
+    rosbags' generate_msgdef defines for the type, nested definitions included."""
+    from tether_hil import bag_topics
+    from tether_rig import messages
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    specs = [bag_topics.bag_topic(t, messages.rig_qos()) for t in messages.MESSAGE_TYPES]
+    specs.append(bag.format.run_record_topic())
+    for spec in specs:
+        expected = expected_types(store, spec.type_name)
+        assert schema_types(spec.definition, spec.type_name) == expected, spec.name
+        assert all(store.fielddefs[name] == fields for name, fields in expected.items())
+    state = bag_topics.bag_topic(messages.STATE_TOPIC, messages.rig_qos())
+    assert schema_types(nested_definitions_stripped(state.definition), state.type_name) != \
+        expected_types(store, state.type_name)  # a schema without nested definitions fails
+
+
+@pytest.mark.parametrize('directory', REFERENCE, ids=lambda p: p.name)
+def test_reference_bag_schemas_are_rosbags_msgdef(directory):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with open(next(directory.glob('*.mcap')), 'rb') as f:
+        schemas = list(make_reader(f).get_summary().schemas.values())
+    assert {s.name for s in schemas} >= {'sensor_msgs/msg/JointState',
+                                         'rosgraph_msgs/msg/Clock', bag.RUN_RECORD_TYPE}
+    for schema in schemas:
+        assert schema_types(schema.data.decode(), schema.name) == \
+            expected_types(store, schema.name), schema.name
