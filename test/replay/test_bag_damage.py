@@ -318,6 +318,14 @@ def test_a_recovered_bag_carries_a_mark_that_check_reports(capsys, copy):
     assert findings['recovered']['status'] == 'WARN' and findings['recovered']['ok'] is True
 
 
+def test_recover_does_not_launder_an_edited_record(capsys, copy, tmp_path):
+    edit_in_place(copy, *IN_PLACE_EDITS['tension_max 100 -> 900'])
+    code, _, err = run_tool(capsys, 'bag', 'recover', str(copy))
+    assert code == 0, err  # rewritten: fresh CRCs, the bound copy as it was
+    refused_everywhere(capsys, copy, 1, 'metadata record tether_hil.parameters differs from '
+                       'the copy written with the messages', tmp_path=tmp_path)
+
+
 # --- output: JSON, SKIP, progress ----------------------------------------------------------
 
 def test_check_json_is_typed_json_with_skip_labels(capsys, short_bag):
