@@ -78,6 +78,8 @@ def plot_bag(directory: str | Path, out_png: str | Path,
     out = Path(out_png)
     if not out.parent.is_dir():
         raise ConfigError(f'-o {out}: folder {out.parent} does not exist')
+    if out.is_dir():
+        raise ConfigError(f'-o {out} is a folder: name the PNG file to write')
 
     def phase(label: str, unit: str) -> Optional[Progress]:
         return None if progress is None else progress(label, unit)

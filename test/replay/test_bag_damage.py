@@ -215,6 +215,14 @@ def test_one_state_is_a_finding_not_a_zero_size_array_error(rewrite, capsys, sho
                     2, 'a plot needs two states at least')
 
 
+def test_plot_output_is_checked_before_the_bag_is_read(capsys, short_bag, tmp_path):
+    assert_one_line(*run_tool(capsys, 'bag', 'plot', str(short_bag), '-o',
+                              str(tmp_path / 'missing' / 'p.png')), 2, 'does not exist')
+    assert_one_line(*run_tool(capsys, 'bag', 'plot', str(short_bag), '-o', str(tmp_path)), 2,
+                    'is a folder')
+    assert not (tmp_path / 'missing').exists()
+
+
 # --- edited records (issue 13, Deliver 2) --------------------------------------------------
 
 IN_PLACE_EDITS = {

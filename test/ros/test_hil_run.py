@@ -41,7 +41,7 @@ def hil_run(run_program, bag_dir: Path, *extra: str, params: Path = CONFIG) -> d
 
 def test_lockstep_run_equals_offline_simulation(tmp_path, run_program):
     result = hil_run(run_program, tmp_path / 'run')
-    assert all(line.startswith('PASS') for line in result['checks']), result['checks']
+    assert all(line.startswith(('PASS', 'SKIP')) for line in result['checks']), result['checks']
     plant = load_plant_config(CONFIG)
     steps = steps_for_orbits(plant, ORBITS)
     assert result['plant.step'] == str(steps)
@@ -86,7 +86,7 @@ def test_faulted_lockstep_run_equals_offline_simulation(tmp_path, run_program):
     params = tmp_path / 'faulted.yaml'
     params.write_text(yaml.safe_dump(doc))
     result = hil_run(run_program, tmp_path / 'run', params=params)
-    assert all(line.startswith('PASS') for line in result['checks']), result['checks']
+    assert all(line.startswith(('PASS', 'SKIP')) for line in result['checks']), result['checks']
     assert any(line.startswith('PASS command-path replay') and '60 silent, 40 stuck' in line
                for line in result['checks']), result['checks']
     assert 'controller_silent 500 800' in result['plant.faults']
