@@ -14,7 +14,7 @@ import numpy as np
 
 from tether_hil import bag
 from tether_hil.replay import PhaseProgress, Progress, run_from_bag
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
 from tether_sim.params import CONTROLLER_NODE
 
@@ -22,6 +22,22 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
 
 THETA_EQUILIBRIUM = {'outward': 0.0, 'inward': math.pi}  # [rad]
+LAW_NUMBERS = ('orbit_rate', 'a1', 'predicted_decay_per_orbit', 'lambda', 'nominal_tension_N')
+
+
+def _check_law(law: dict, where: Path) -> None:
+    """The law record holds what the plot reads (a bag from another writer may not)."""
+    band = law.get('tension_band_N')
+    bad = [k for k in LAW_NUMBERS if not isinstance(law.get(k), (int, float))
+           or isinstance(law.get(k), bool)]
+    if law.get('equilibrium') not in THETA_EQUILIBRIUM or not isinstance(law.get('law'), str):
+        bad.append('equilibrium/law')
+    if not (isinstance(band, list) and len(band) == 2
+            and all(isinstance(v, (int, float)) for v in band)):
+        bad.append('tension_band_N')
+    if bad:
+        raise DamagedBagError(f'{where}: the {bag.LAW_RECORD} record lacks or mistypes '
+                              f'{", ".join(bad)}: nothing to plot against')
 
 
 def series(recorded: bag.Bag, progress: Optional[Progress] = None) -> dict[str, Any]:
@@ -43,6 +59,7 @@ def series(recorded: bag.Bag, progress: Optional[Progress] = None) -> dict[str, 
     if law is None:
         raise ConfigError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
                           'recorder never reached the controller): nothing to compare with')
+    _check_law(law, recorded.directory)
     controller = recorded.parameters.get(CONTROLLER_NODE)
     if controller is None:
         raise ConfigError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '

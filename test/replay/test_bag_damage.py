@@ -223,6 +223,16 @@ def test_plot_output_is_checked_before_the_bag_is_read(capsys, short_bag, tmp_pa
     assert not (tmp_path / 'missing').exists()
 
 
+def test_plot_of_a_law_record_without_its_numbers_is_one_line(rewrite, capsys, short_bag,
+                                                              tmp_path):
+    def strip(md):
+        return dict(md, **{bag.LAW_RECORD: {'law': '"centre_manifold"'}})
+    bad = rewrite(short_bag, tmp_path / 'lawless', edit_metadata=strip)
+    assert_one_line(*run_tool(capsys, 'bag', 'plot', str(bad), '-o', str(tmp_path / 'p.png')),
+                    1, f'{bad}: the tether_hil.law record lacks or mistypes orbit_rate, a1')
+    assert not (tmp_path / 'p.png').exists()
+
+
 # --- edited records (issue 13, Deliver 2) --------------------------------------------------
 
 IN_PLACE_EDITS = {

@@ -21,6 +21,7 @@ from rosbags.typesys import Stores, get_typestore
 
 import tether_hil
 from tether_hil import bag
+from tether_rig.errors import DamagedBagError
 
 BOUND = 3  # bound copies of the version, parameters and law records in a sample bag
 TS = get_typestore(Stores.ROS2_JAZZY)
@@ -403,3 +404,54 @@ def test_recover_refuses_what_it_cannot_repair(tmp_path, sample):
     (junk / 'sample_0.mcap').write_bytes(b'garbage!' * 10)
     with pytest.raises(ValueError, match='not an MCAP file'):
         bag.recover(junk)
+
+
+# --- integrity: CRCs and the bound copies of the records -----------------------------------
+
+def test_every_record_is_bound_as_a_message_in_the_chunks(sample):
+    with open(sample / 'sample_0.mcap', 'rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        bound = dict(bag.format.parse_bound_record(m.data, 'sample') for _, _, m in
+                     reader.iter_messages(topics=[bag.RUN_RECORD_TOPIC]))
+        records = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert set(bound) == {bag.VERSION_RECORD, bag.PARAMETERS_RECORD, bag.LAW_RECORD}
+    assert all(bound[name] == records[name] for name in bound)
+    assert bag.RUN_RECORD_TOPIC not in bag.read_bag(sample).topics  # the writer's own
+
+
+def test_an_in_place_edit_fails_the_data_section_crc(sample):
+    path = sample / 'sample_0.mcap'
+    data = path.read_bytes()
+    at = data.index(b'"lockstep"')
+    path.write_bytes(data[:at] + b'"realtime"' + data[at + 10:])
+    with pytest.raises(DamagedBagError, match='edited or corrupt: the data section does not '
+                                              'match its CRC'):
+        bag.read_bag(sample)
+    with pytest.raises(DamagedBagError, match='edited or corrupt'):
+        bag.info(sample)
+
+
+def test_a_record_unlike_its_bound_copy_is_named(tmp_path):
+    directory = tmp_path / 'forged'
+    directory.mkdir()
+    out = bag.writer.McapOut(directory / 'forged_0.mcap', 'forged_0.mcap', 4096)
+    out.add_metadata(bag.VERSION_RECORD, bag.format.version_metadata())
+    out.add_metadata(bag.LAW_RECORD, {'law': '"linear"'}, bind=False)
+    out.add_topic(TOPICS[0])
+    out.add_topic(bag.format.run_record_topic())
+    out.write(bag.RUN_RECORD_TOPIC, bag.format.bound_record(bag.LAW_RECORD,
+                                                            {'law': '"rupp"'}), 0, 0)
+    out.write('/tether/state', state_cdr(0), 0, 0)
+    out.finish_mcap()
+    out.write_metadata_yaml()
+    with pytest.raises(DamagedBagError, match='metadata record tether_hil.law differs from '
+                                              "the copy written with the messages \\(in 'law'"):
+        bag.read_bag(directory)
+
+
+def test_a_bound_copy_that_is_not_one_is_refused():
+    with pytest.raises(DamagedBagError, match='is not a bound record'):
+        bag.format.parse_bound_record(b'\x00\x01\x00\x00\x05\x00\x00\x00[1]\x00\x00', 'here')
+    name, record = bag.format.parse_bound_record(
+        bag.format.bound_record('x', {'k': 'v'}), 'here')
+    assert (name, record) == ('x', {'k': 'v'})
