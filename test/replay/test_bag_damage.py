@@ -309,6 +309,27 @@ def test_a_forged_initial_offset_fails(rewrite, capsys, short_bag, tmp_path):
     assert code == 1 and 'FAIL initial offset: first state at 0 ns: phi ' in out
 
 
+@pytest.mark.parametrize('spacing_s, verdict', [(0.05, 'PASS mode: realtime: states 0.05 s'),
+                                                (1.0, 'FAIL mode: realtime: states 1 s')])
+def test_realtime_mode_is_held_to_its_wall_pacing(rewrite, capsys, short_bag, tmp_path,
+                                                  spacing_s, verdict):
+    """A realtime run at time_scale 100 sends a state every 0.05 s of wall time."""
+    def realtime(md):
+        params = {k: json.loads(v) for k, v in md[bag.PARAMETERS_RECORD].items()}
+        params['tether_plant'].update(mode='realtime', time_scale=100.0)
+        params['tether_recorder'] = {'bag_path': 'b', 'overwrite': False}
+        return dict(md, **{bag.PARAMETERS_RECORD: bag.parameters_metadata(params)})
+
+    def paced(i, m):
+        if m.topic != '/' + messages.STATE_TOPIC:
+            return m
+        return m._replace(publish_time_ns=10 ** 18 + round(m.log_time_ns / 5e9 * spacing_s
+                                                           * 1e9))
+    bad = rewrite(short_bag, tmp_path / 'rt', paced, realtime)
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(bad))
+    assert verdict in out and code == (0 if verdict.startswith('PASS') else 1), out
+
+
 # --- recover: healthy bags, the mark -----------------------------------------------------
 
 def test_recover_on_a_healthy_bag_changes_nothing(capsys, copy):

@@ -117,6 +117,14 @@ def find_mcap(directory: Path) -> Path:
     return files[0]
 
 
+def open_mcap(path: Path):
+    """``path`` opened for reading; ConfigError (one line) if the system refuses."""
+    try:
+        return open(path, 'rb')
+    except OSError as err:
+        raise ConfigError(f'{path}: cannot read it: {err.strerror}') from err
+
+
 def read_metadata_yaml(directory: Path) -> dict[str, Any]:
     path = directory / METADATA_FILE
     if not path.is_file():
@@ -126,6 +134,8 @@ def read_metadata_yaml(directory: Path) -> dict[str, Any]:
                               f'{METADATA_FILE} ({MAX_METADATA_YAML} bytes at most)')
     try:
         doc = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ConfigError(f'{path}: cannot read it: {err.strerror}') from err
     except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as err:
         raise DamagedBagError(f'{path}: not YAML: {shorten(str(err))}') from err
     info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
@@ -344,7 +354,7 @@ def read_bag(directory: str | Path, progress: Optional[Progress] = None) -> Bag:
     """
     directory = Path(directory)
     mcap_path = find_mcap(directory)
-    with open(mcap_path, 'rb') as stream:
+    with open_mcap(mcap_path) as stream:
         opened, reader = open_bag(directory, stream, mcap_path)
         messages = []
         try:
@@ -373,7 +383,7 @@ def info(directory: str | Path) -> dict[str, Any]:
     """
     directory = Path(directory)
     mcap_path = find_mcap(directory)
-    with open(mcap_path, 'rb') as stream:
+    with open_mcap(mcap_path) as stream:
         opened, _ = open_bag(directory, stream, mcap_path)
     bag = Bag(directory=directory, metadata=opened.metadata, topics=opened.topics,
               messages=[], start_ns=opened.start_ns, end_ns=opened.end_ns)

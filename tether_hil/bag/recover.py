@@ -17,7 +17,7 @@ from mcap.stream_reader import breakup_chunk
 from tether_hil.bag.format import (
     DEFAULT_CHUNK_SIZE, LIBRARY, MCAP_MAGIC, METADATA_FILE, ORIGINAL_SUFFIX, PROFILE,
     RECOVERED_RECORD, ROSBAG2_RECORD, RUN_RECORD_TOPIC, TopicSpec, parse_bound_record, quote)
-from tether_hil.bag.reader import find_mcap, open_bag
+from tether_hil.bag.reader import find_mcap, open_bag, open_mcap
 from tether_hil.bag.writer import McapOut
 from tether_rig.errors import ConfigError, TetherHilError
 
@@ -65,7 +65,7 @@ def _scan(path: Path) -> _Scan:
     """Records of the data section up to the first cut or corrupt one."""
     scan = _Scan()
     size = path.stat().st_size
-    with open(path, 'rb') as stream:
+    with open_mcap(path) as stream:
         if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise ConfigError(f'{path}: not an MCAP file (bad magic)')
         scan.kept = len(MCAP_MAGIC)
@@ -113,7 +113,7 @@ def _parse(opcode: int, body: bytes) -> list:
 def _healthy(directory: Path, mcap_path: Path) -> bool:
     """True if the bag reads as it is (a recover would change nothing worth having)."""
     try:
-        with open(mcap_path, 'rb') as stream:
+        with open_mcap(mcap_path) as stream:
             open_bag(directory, stream, mcap_path)
     except TetherHilError:
         return False
@@ -166,8 +166,11 @@ def recover(directory: str | Path) -> RecoverReport:
         raise ConfigError(f'{mcap_path}: no complete chunk with topics ({size} bytes): '
                           'the recorder was killed before it wrote any message')
     tmp = mcap_path.with_name(mcap_path.name + '.recovering')
-    tmp.unlink(missing_ok=True)  # left by a recover that was itself interrupted
-    out = McapOut(tmp, mcap_path.name, DEFAULT_CHUNK_SIZE)
+    try:
+        tmp.unlink(missing_ok=True)  # left by a recover that was itself interrupted
+        out = McapOut(tmp, mcap_path.name, DEFAULT_CHUNK_SIZE)
+    except OSError as err:
+        raise ConfigError(f'{tmp}: cannot write the recovered file: {err.strerror}') from err
     try:
         bound = _bound_names(scan, mcap_path)
         dropped = []
