@@ -1,7 +1,8 @@
 """``tether-hil``: offline tools that share the nodes' code paths.
 
 Errors a user can act on (bad files, refused laws) print one line ``tether-hil: error: ...``
-and exit with status 2; a solver or plant failure exits with status 3.
+and exit with status 2; a damaged or edited bag (:class:`DamagedBagError`) prints the same
+line and exits 1, as a failed check does; a solver or plant failure exits with status 3.
 """
 from __future__ import annotations
 
