@@ -1,9 +1,12 @@
 """The project's own error types (one module, as python-control's ``exception``).
 
-The tools map exactly these to exit status 2 (bad input); anything else is a bug and keeps
-its traceback.
+The tools map exactly these to exit status 2 (bad input), or 1 for a damaged bag; anything
+else is a bug and keeps its traceback. A message is one line: :func:`shorten` makes it so.
 """
 from __future__ import annotations
+
+MESSAGE_LIMIT = 480  # [characters] of one error line
+QUOTE_LIMIT = 120  # [characters] of one quoted value (a parameter, file content)
 
 
 class TetherHilError(Exception):
@@ -12,3 +15,20 @@ class TetherHilError(Exception):
 
 class ConfigError(TetherHilError, ValueError):
     """Input the rig cannot run with; the message names parameter, value and rule."""
+
+
+class DamagedBagError(TetherHilError, ValueError):
+    """A bag that is cut, corrupt or edited after it was written: the bag tools exit 1."""
+
+
+def shorten(text: str, limit: int = MESSAGE_LIMIT) -> str:
+    """``text`` on one line (runs of white space, newlines too, as one space) and cut to
+    ``limit`` characters: for a message that quotes a file or a library."""
+    if '\n' in text or '\r' in text:
+        text = ' '.join(text.split())
+    return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
+
+
+def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)`` on one line, cut to ``limit`` characters."""
+    return shorten(repr(value), limit)

@@ -49,14 +49,13 @@ from typing import Any, Iterator, Mapping, Optional, Sequence
 
 import yaml
 
-from tether_rig.errors import ConfigError
+from tether_rig.errors import QUOTE_LIMIT, ConfigError, quote
 from tether_rig.names import (CONTROLLER_NODE, NODE_NAMES, PLANT_NODE, RECORDER_NODE,
                               ROS_PARAMETERS, SHARED_SECTION, STATE_NAMES)
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB; the shipped files are ~2 kB
 MAX_DEPTH = 16  # nested mappings and lists; qos_overrides, the deepest real use, needs 6
 UNSET_WORDS = frozenset({'null', 'Null', 'NULL', '~'})
-SHOWN_CHARS = 60  # a value longer than this is cut in messages
 
 # The defaults of the controller's optional parameters (used when they are unset).
 DEFAULT_POLES = (-1.0, -1.5, -2.0, -2.5)  # closed-loop in-plane poles [Omega]
@@ -214,12 +213,6 @@ def is_client_parameter(name: str) -> bool:
 
 # --- values: coercion shared by nodes and the file reader -----------------------------------
 
-def shown(value: Any) -> str:
-    """``repr(value)``, cut to ``SHOWN_CHARS`` so an error stays one readable line."""
-    text = repr(value)
-    return text if len(text) <= SHOWN_CHARS else f'{text[:SHOWN_CHARS]}... ({len(text)} chars)'
-
-
 def is_unset(value: Any) -> bool:
     """None (NOT_SET) or a null word: the parameter is not given (see the module doc)."""
     return value is None or (isinstance(value, str) and value in UNSET_WORDS)
@@ -235,35 +228,35 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
 
     def number(v: Any, what: str) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f'{what} = {shown(v)}: must be a number')
+            raise ConfigError(f'{what} = {quote(v)}: must be a number')
         try:
             return float(v)
         except OverflowError:  # an int beyond float range: rcl makes it a string anyway
-            raise ConfigError(f'{what} = {shown(v)}: must be a number within float range '
+            raise ConfigError(f'{what} = {quote(v)}: must be a number within float range '
                               '(|x| < 1.8e308)') from None
 
     if spec.kind == 'float':
         return number(value, spec.name)
     if spec.kind == 'int':
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f'{spec.name} = {shown(value)}: must be an integer')
+            raise ConfigError(f'{spec.name} = {quote(value)}: must be an integer')
         return value
     if spec.kind == 'str':
         if not isinstance(value, str):
-            raise ConfigError(f'{spec.name} = {shown(value)}: must be a string')
+            raise ConfigError(f'{spec.name} = {quote(value)}: must be a string')
         return value
     if spec.kind == 'bool':
         if not isinstance(value, bool):
-            raise ConfigError(f'{spec.name} = {shown(value)}: must be true or false')
+            raise ConfigError(f'{spec.name} = {quote(value)}: must be true or false')
         return value
     if spec.kind == 'float_array':
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise ConfigError(f'{spec.name} = {shown(value)}: must be a list of numbers')
+            raise ConfigError(f'{spec.name} = {quote(value)}: must be a list of numbers')
         return [number(v, f'{spec.name}[{i}]') for i, v in enumerate(value)]
     if spec.kind == 'str_array':
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
                 or not all(isinstance(v, str) for v in value):
-            raise ConfigError(f'{spec.name} = {shown(value)}: must be a list of strings')
+            raise ConfigError(f'{spec.name} = {quote(value)}: must be a list of strings')
         return list(value)
     raise AssertionError(f'unknown parameter kind {spec.kind!r}')
 
@@ -276,7 +269,7 @@ def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) ->
     known = {s.name: s for s in specs}
     unknown = sorted(str(name) for name in set(given) - set(known))
     if unknown:
-        names = ', '.join(n if len(n) <= SHOWN_CHARS else shown(n) for n in unknown)
+        names = ', '.join(n if len(n) <= QUOTE_LIMIT else quote(n) for n in unknown)
         raise ConfigError(f'{where}: unknown parameter(s) {names}; '
                           f'known: {", ".join(sorted(known))}')
     return {name: coerce(s, given[name]) if name in given else coerce(s, None)
@@ -414,7 +407,7 @@ def _section_name(p: Path, name: str) -> str:
         return SHARED_SECTION
     node = name.removeprefix('/').removeprefix('**/')
     if node not in NODE_NAMES:
-        raise ConfigError(f'params file {str(p)!r}: unknown section {shown(name)}; expected '
+        raise ConfigError(f'params file {str(p)!r}: unknown section {quote(name)}; expected '
                           f'{", ".join((SHARED_SECTION,) + NODE_NAMES)}')
     return node
 
@@ -447,7 +440,7 @@ def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
             items.append(value(item, where))
         kinds = {type(v).__name__ for v in items}
         if len(kinds) > 1:  # rcl: "Sequence should be of same type"
-            raise fail(event, f'{where} = {shown(items)} mixes {" and ".join(sorted(kinds))}; ROS '
+            raise fail(event, f'{where} = {quote(items)} mixes {" and ".join(sorted(kinds))}; ROS '
                        'needs one type per list (write 0.0, not 0, in a list of floats)')
         return items or None  # [] is NOT_SET in rcl
 
@@ -539,4 +532,4 @@ __all__ = ['ParamSpec', 'SHARED_PARAMS', 'FAULT_PARAMS', 'PLANT_PARAMS', 'CONTRO
            'RECORDER_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES', 'MAX_DEPTH',
            'coerce', 'resolve', 'recorded_values', 'read_params_file', 'node_values',
            'check_params_file', 'params_file_arguments',
-           'is_unset', 'is_client_parameter', 'scalar_value', 'shown']
+           'is_unset', 'is_client_parameter', 'scalar_value']

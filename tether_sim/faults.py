@@ -38,7 +38,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from tether_rig.errors import ConfigError
-from tether_rig.params import shown
+from tether_rig.errors import quote
 from tether_sim.model import STATE_NAMES
 from tether_sim.params import MAX_SIM_TIME, require_finite
 
@@ -95,19 +95,19 @@ class ScheduledFault:
         usage = ' or '.join(f"'{k} {a}'" for k, a in SCHEDULED_KINDS.items())
         if not words or words[0] not in SCHEDULED_KINDS \
                 or len(words) != 1 + len(SCHEDULED_KINDS[words[0]].split()):
-            raise ConfigError(f'{where} = {shown(text)}: expected {usage} (T [N], times [s] of '
+            raise ConfigError(f'{where} = {quote(text)}: expected {usage} (T [N], times [s] of '
                               'simulation time)')
         try:
             numbers = [float(w) for w in words[1:]]
         except ValueError:
-            raise ConfigError(f'{where} = {shown(text)}: {", ".join(words[1:])} must be numbers '
+            raise ConfigError(f'{where} = {quote(text)}: {", ".join(words[1:])} must be numbers '
                               f'({usage})') from None
         try:
             if words[0] == STUCK:
                 return cls(STUCK, numbers[1], numbers[2], numbers[0])
             return cls(SILENT, numbers[0], numbers[1])
         except ValueError as err:
-            raise ConfigError(f'{where} = {shown(text)}: {err}') from None
+            raise ConfigError(f'{where} = {quote(text)}: {err}') from None
 
     def text(self) -> str:
         head = self.kind if self.tension is None else f'{self.kind} {self.tension:g}'

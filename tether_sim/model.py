@@ -40,7 +40,7 @@ import numpy as np
 from tether_rig.errors import ConfigError
 from tether_rig.names import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI,  # noqa: F401
                               STATE_NAMES, THETA)
-from tether_rig.params import shown
+from tether_rig.errors import quote
 from tether_sim import jet
 
 EQUILIBRIA = ('outward', 'inward')  # x0 (theta = 0, above) and x~0 (theta = pi, below)
@@ -72,7 +72,7 @@ class TetherSystem:
             except (TypeError, OverflowError):  # not a number, or an int beyond float range
                 valid = False
             if not valid:
-                raise ConfigError(f'{name} = {shown(value)}: must be a finite number > 0')
+                raise ConfigError(f'{name} = {quote(value)}: must be a finite number > 0')
         if self.nominal_length >= self.orbit_radius:
             raise ConfigError(f'nominal_length = {self.nominal_length!r}: must be < '
                               f'orbit_radius = {self.orbit_radius!r}')

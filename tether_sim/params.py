@@ -24,7 +24,8 @@ from typing import Any, Mapping
 
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE, STATE_NAMES
-from tether_rig.params import node_values, read_params_file, shown
+from tether_rig.errors import quote
+from tether_rig.params import node_values, read_params_file
 from tether_sim.model import TetherSystem, check_state
 
 MODES = ('lockstep', 'realtime')
@@ -158,7 +159,7 @@ def require_finite(name: str, value: float) -> None:
     except (TypeError, OverflowError):  # not a number, or an int beyond float range
         finite = False
     if not finite:
-        raise ConfigError(f'{name} = {shown(value)}: must be a finite number')
+        raise ConfigError(f'{name} = {quote(value)}: must be a finite number')
 
 
 def require_positive(name: str, value: float) -> None:

@@ -5,11 +5,10 @@ As ros2bag's ``command/bag.py``: one verb with sub-verbs, each a function below.
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import json
 from pathlib import Path
 
-from tether_hil.commands.common import (EXIT_CHECK_FAILED, bag_library, check_output_file,
-                                        print_result)
+from tether_hil.commands.common import EXIT_CHECK_FAILED, check_output_file, print_result
 
 HELP = 'inspect, check, recover and plot bags'
 
@@ -22,21 +21,23 @@ def info(args: argparse.Namespace) -> int:
 
 
 def check(args: argparse.Namespace) -> int:
-    from tether_hil.replay import check_run, load_run
+    from tether_hil.replay import check_bag
 
-    findings = check_run(load_run(args.directory))
-    for finding in findings:
-        print(finding.line())
-    failed = [f for f in findings if not f.ok]
-    print(f'{len(findings) - len(failed)} passed, {len(failed)} failed')
-    return EXIT_CHECK_FAILED if failed else 0
+    report = check_bag(args.directory, progress('bag check'))
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2))
+    else:
+        print('\n'.join([f.line() for f in report.findings] + [report.summary_line()]))
+    return 0 if report.ok else EXIT_CHECK_FAILED
 
 
 def recover(args: argparse.Namespace) -> int:
     from tether_hil.bag import recover as bag_recover
 
     report = bag_recover(args.directory)
-    print_result(dataclasses.asdict(report), args.json, f'recovered {args.directory}')
+    title = (f'{args.directory} is healthy: nothing to recover, nothing changed'
+             if report.healthy else f'recovered {args.directory}')
+    print_result(report.as_dict(), args.json, title)
     return 0
 
 
@@ -44,9 +45,16 @@ def plot(args: argparse.Namespace) -> int:
     from tether_hil.plot import plot_bag
 
     check_output_file(args.output, '-o')
-    plot_bag(args.directory, args.output)
+    plot_bag(args.directory, args.output, progress=progress('bag plot'))
     print(f'wrote {args.output}')
     return 0
+
+
+def progress(command: str):
+    """Progress per phase of a bag tool, ``(label, unit) -> callback`` (stderr, TTY only)."""
+    from tether_hil.simulate import terminal_progress
+
+    return lambda label, unit: terminal_progress(f'{command}: {label}', unit=unit)
 
 
 SUB_VERBS = {  # name: (function, help)
@@ -71,5 +79,4 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    with bag_library():
-        return args.bag_main(args)
+    return args.bag_main(args)

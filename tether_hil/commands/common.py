@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 from tether_rig.errors import ConfigError
 
@@ -151,25 +150,9 @@ def check_output_file(path: Path, what: str, overwrite: Optional[bool] = None) -
     check_folder(path.parent, what)
 
 
-@contextlib.contextmanager
-def bag_library() -> Iterator[None]:
-    """Refusals of :mod:`tether_hil.bag` (a damaged bag, a taken path) as ConfigError.
-
-    The bag module still raises a bare ValueError for them; until it raises ConfigError
-    itself, this is the one place that says so.
-    """
-    try:
-        yield
-    except ValueError as err:
-        if isinstance(err, ConfigError):
-            raise
-        raise ConfigError(str(err)) from err
-
-
 def check_bag_target(directory: Path, overwrite: bool, what: str = '--bag') -> None:
     """ConfigError unless a bag may be written to ``directory`` (its parent must exist)."""
     from tether_hil.bag import check_target
 
     check_folder(directory.parent, what)
-    with bag_library():
-        check_target(directory, overwrite)
+    check_target(directory, overwrite)

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (EXIT_FAILURE, add_params_options, bag_library,
+from tether_hil.commands.common import (EXIT_FAILURE, add_params_options,
                                         bounded_int, check_bag_target, check_output_file,
                                         finite_float, print_result, warn)
 from tether_rig.errors import ConfigError
@@ -105,8 +105,7 @@ def main(args: argparse.Namespace) -> int:
     if not (bag_dir / 'metadata.yaml').exists():
         raise RuntimeError(f'the run left no bag in {bag_dir}; node logs in '
                            f'{bag_dir.name}.logs')
-    with bag_library():
-        report = run.report(bag_dir, outcome)
+    report = run.report(bag_dir, outcome)
     lines = [f.line() for f in report['checks']]
     result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain}
     print_result(result | {'checks': lines} if args.json else result, args.json,
