@@ -377,7 +377,7 @@ def test_check_json_is_typed_json_with_skip_labels(capsys, short_bag):
     decay = next(f for f in report['findings'] if f['check'] == 'decay')
     assert decay['status'] == 'SKIP' and decay['ok'] is True  # 0.3 orbits: too short
     code, out, _ = run_tool(capsys, 'bag', 'check', str(short_bag))
-    assert 'SKIP decay: not checked: 0.30 orbits recorded' in out
+    assert 'SKIP decay: not checked: 326 steps (0.3001 orbits) recorded' in out
     assert 'PASS decay' not in out
 
 
