@@ -5,12 +5,15 @@ Each ``tether/state`` gets exactly one ``tether/tension_command`` with the state
 fail-safe nominal tension ``-m u`` when the message is malformed, the state non-finite or
 implausible (``check_state``: |phi| at the singular limit, l <= 0) or the law gives a
 non-finite tension (a throttled warning and a counter say so; a non-finite or out-of-band
-tension is never sent).
+tension is never sent). Each command carries the seal of :mod:`tether_rig.pairing` in
+``header.frame_id``: this process's random instance id and a MAC keyed with
+``pairing_token``, which the plant checks (:mod:`tether_sim.command_policy`).
 
 Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at start-up
 (bad values exit with status 2). At run time a change is checked as a whole new set
 (config and derivation); a refused one returns the reason and the old law keeps running,
-an accepted one swaps the law in a single assignment. ``use_sim_time`` (declared by rclpy)
+an accepted one swaps the law in a single assignment; ``pairing_token`` cannot change at run
+time (the plant would refuse every later command). ``use_sim_time`` (declared by rclpy)
 only stamps ``/diagnostics``; every other timing is wall time.
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
@@ -32,7 +35,7 @@ from sensor_msgs.msg import JointState
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
-from tether_rig import messages
+from tether_rig import messages, pairing
 from tether_rig.errors import ConfigError
 from tether_sim.node import declare_spec_parameters, rejected, run_node, spec_values
 from tether_sim.params import CONTROLLER_NODE, SHARED_PARAMS
@@ -58,6 +61,8 @@ class ControllerNode(Node):
         self._fail_safes_reported = 0
         self.clamp_count = 0
         self.compute_us = 0.0
+        self.token = self.get_parameter('pairing_token').value
+        self.instance = pairing.new_instance()
         qos = messages.rig_qos()
         self.command_pub = self.create_publisher(JointState, messages.COMMAND_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
@@ -86,7 +91,8 @@ class ControllerNode(Node):
                 f'fail-safe #{self.fail_safes}: sending the nominal tension {tension:.6g} N '
                 f'for t = {stamp / messages.NS_PER_S:g} s: {why}',
                 throttle_duration_sec=WARN_THROTTLE_S)
-        command = messages.command_to_msg(tension, stamp)
+        command = messages.command_to_msg(
+            tension, stamp, pairing.seal(self.token, self.instance, stamp, tension))
         self.compute_us = (time.perf_counter() - start) * 1e6  # parse, law, message
         self.command_pub.publish(command)
 
@@ -97,6 +103,10 @@ class ControllerNode(Node):
         """
         if not any(p.name in {s.name for s in SPECS} for p in params):
             return SetParametersResult(successful=True)
+        if any(p.name == 'pairing_token' and p.value != self.token for p in params):
+            why = 'restart the controller to change pairing_token'
+            self.get_logger().warning(f'parameter change refused, old law kept: {why}')
+            return rejected(why)
         try:
             law = derive(ControllerConfig.from_values(spec_values(self, SPECS, params)))
         except (ValueError, RuntimeError) as err:
@@ -124,6 +134,7 @@ class ControllerNode(Node):
             'fail_safe_count': self.fail_safes,
             'last_fail_safe': self.last_fail_safe,
             'last_compute_us': f'{self.compute_us:.1f}',
+            'instance': self.instance,
         }
         if self.fail_safes > self._fail_safes_reported:
             level, message = 'WARN', 'fail-safe nominal tension sent since the last report'

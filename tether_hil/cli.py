@@ -110,6 +110,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from tether_hil import run
     from tether_hil.bag import check_target
     from tether_hil.simulate import domain_warnings, steps_for_orbits
+    from tether_rig.messages import COMMAND_TOPIC
 
     plant_config = load_plant_config(args.params_file)
     overrides = {k: v for k, v in (('mode', args.mode), ('time_scale', args.time_scale))
@@ -152,6 +153,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                        recorded=report['recorded'])
         print(f'plot: {png}', file=sys.stderr if args.json else sys.stdout)
     passed = all(f.ok for f in report['checks'])
+    foreign = report['loop']['foreign_commands']
+    if outcome.ok and foreign:
+        print(f'run: failed: {foreign} foreign command(s) on {COMMAND_TOPIC}: a publisher '
+              'other than the run\'s controller sent tension commands', file=sys.stderr)
+        return run.EXIT_FOREIGN
     return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)
 
 

@@ -23,6 +23,12 @@ the wire) with
   the records are in the bag; the transient-local history of the plant's publisher still
   delivers any state published before that subscription.
 
+Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
+reliable transient-local subscription a best-effort volatile one (which matches any
+publisher) listens on it; a message both deliver is written once (same source timestamp,
+publication sequence number and bytes, within ``DEDUP_WINDOW_NS``), so a rogue publisher's
+commands are in the bag for ``bag check`` to find.
+
 SIGINT and SIGTERM finalise the bag: rclpy's own handlers (installed by ``rclpy.init`` for
 both signals) shut the context down, ``spin`` returns, and ``finally`` closes the bag.
 SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`; ``tether-hil bag recover``
@@ -62,6 +68,7 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
 EXIT_CONFIG = 2
+DEDUP_WINDOW_NS = 60 * 1_000_000_000  # how long a command is remembered for de-duplication
 
 
 def declare(node: Node, specs) -> None:
@@ -191,8 +198,36 @@ class Recorder(Node):
                              else ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
                              else DurabilityPolicy.VOLATILE)
-        self._recording[topic] = self.create_subscription(
-            self._types[topic], topic, self._writer_for(topic), request, raw=True)
+        write = self._writer_for(topic)
+        if topic != self.resolve_topic_name(messages.COMMAND_TOPIC):
+            self._recording[topic] = self.create_subscription(
+                self._types[topic], topic, write, request, raw=True)
+            return
+        seen: dict[tuple, int] = {}  # (source time, sequence number, bytes) -> subscription
+        any_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                             reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+        self._recording[topic] = [self.create_subscription(
+            self._types[topic], topic, self._once(write, seen, index), qos, raw=True)
+            for index, qos in enumerate((request, any_qos))]
+
+    @staticmethod
+    def _once(write: Callable[[bytes, dict], None], seen: dict[tuple, int], index: int
+              ) -> Callable[[bytes, dict], None]:
+        """``write`` for subscription ``index`` of a topic that two subscriptions hear: a
+        message the other one has already written is dropped."""
+        def write_once(data: bytes, info: dict) -> None:
+            key = (info['source_timestamp'], info['publication_sequence_number'], data)
+            if seen.get(key, index) != index:
+                del seen[key]
+                return
+            seen[key] = index
+            oldest = next(iter(seen))
+            while oldest[0] < key[0] - DEDUP_WINDOW_NS:  # heard by one subscription only
+                del seen[oldest]
+                oldest = next(iter(seen))
+            write(data, info)
+        return write_once
 
     def _add_topic(self, topic: str) -> None:
         expected = self._type_names[topic]

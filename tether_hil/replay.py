@@ -16,6 +16,11 @@ core:
   scheduled faults, actuator, band) run on the recorded requested tensions, bit for bit;
 * continuity: state stamps advance by exactly one control period, no command answers an
   unrecorded state, no state is answered twice;
+* command integrity: every recorded command is sealed by the run's controller
+  (:mod:`tether_rig.pairing`, the recorded ``pairing_token``); the others are counted as
+  foreign and kept out of the checks above, and each tension the plant requested
+  (``tether/state_true``) is explained by a sealed command answering that state (realtime:
+  one held, stamped at most ``command_timeout`` earlier) or is the fail-safe nominal tension;
 * physics: the applied tension stays in its band; without injected faults (with faults
   the decay is what is being measured, not a rig check), for the centre-manifold law the
   fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the
@@ -34,6 +39,7 @@ import numpy as np
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, MANIFOLD_LAWS, ControllerConfig
 from tether_controller.safe import safe_command
+from tether_rig import pairing
 from tether_hil.simulate import Trajectory, fitted_decay_per_orbit, fitted_over_predicted
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
@@ -59,6 +65,9 @@ class RunRecord:
     repeated_commands: int = 0  # identical answers to those re-sends, dropped
     true_states: Optional[np.ndarray] = None  # (N, 6) tether/state_true; None: not recorded
     requested: Optional[np.ndarray] = None  # (N,) T that entered the command path [N]
+    sealed: bool = False  # the bag records a pairing_token: commands are sealed
+    foreign_commands: int = 0  # recorded commands not sealed by the run's controller
+    first_foreign: str = ''  # what the first of them was
 
     @property
     def truth(self) -> np.ndarray:
@@ -106,8 +115,10 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
     truth: dict[int, tuple[tuple, float]] = {}  # stamp -> (true state, requested T)
-    resent = repeated = 0
+    resent = repeated = foreign = 0
+    first_foreign = ''
     answered: dict[int, float] = {}
+    token = parameters.get(PLANT_NODE, {}).get('pairing_token')  # None: before pairing
     for topic, data in messages:
         name = topic.lstrip('/')
         if name == state_topic:
@@ -124,7 +135,13 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             stamp, state, _ = msgs.msg_to_state(msg)
             truth.setdefault(stamp, (state, msgs.requested_tension(msg)))
         elif name == command_topic:
-            stamp, tension = msgs.msg_to_command(msgs.deserialize(data, topic))
+            msg = msgs.deserialize(data, topic)
+            if token is not None and not sealed_command(token, msg):
+                foreign += 1
+                if not first_foreign:
+                    first_foreign = _describe_command(msg)
+                continue
+            stamp, tension = msgs.msg_to_command(msg)
             if answered.get(stamp) == tension:
                 repeated += 1
                 continue
@@ -139,7 +156,26 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
                      np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
                      np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
-                     true_states, requested)
+                     true_states, requested, token is not None, foreign, first_foreign)
+
+
+def sealed_command(token: str, msg) -> bool:
+    """Whether a recorded command message is laid out as one and sealed with ``token``."""
+    from tether_rig import messages as msgs
+
+    try:
+        stamp, tension, seal = msgs.command_fields(msg)
+    except ValueError:
+        return False
+    return pairing.sealed_by(token, seal, stamp, tension) is not None
+
+
+def _describe_command(msg) -> str:
+    from tether_rig import messages as msgs
+
+    stamp = msgs.stamp_to_ns(msg.header.stamp)
+    return (f'T = {list(msg.effort)!r} N for {stamp} ns, frame_id '
+            f'{msg.header.frame_id[:40]!r}')
 
 
 def load_run(directory) -> RunRecord:
@@ -195,6 +231,58 @@ def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
         out.append(Finding('commands', True,
                            f'{run.commands.size} commands, each answering one recorded state'))
     return out
+
+
+def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[Finding]:
+    """No foreign command recorded; each requested tension explained (module docstring)."""
+    if not run.sealed:
+        out = [Finding('command integrity', True, 'not checked: the bag records no '
+                       'pairing_token (recorded before commands were sealed); every recorded '
+                       'command is taken as the controller\'s')]
+    elif run.foreign_commands:
+        out = [Finding('command integrity', False,
+                       f'{run.foreign_commands} recorded command(s) not sealed by the run\'s '
+                       f'controller (a foreign publisher on the command topic); first: '
+                       f'{run.first_foreign}')]
+    else:
+        out = [Finding('command integrity', True, f'{run.commands.size} commands, all sealed '
+                       'by the run\'s controller')]
+    return out + [check_explained(run, plant, period_ns)]
+
+
+def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
+    """Each requested tension is a controller command for its state, or the fail-safe."""
+    if run.requested is None:
+        return Finding('tensions explained', not run.sealed,
+                       'not checked: no tether/state_true recorded')
+    nominal = -plant.system.nominal_tension_magnitude()
+    window = 0 if plant.mode == 'lockstep' else round(plant.command_timeout * 1e9)
+    by_stamp: dict[int, set[float]] = {}
+    for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
+        by_stamp.setdefault(stamp, set()).add(tension)
+    stamps = np.array(sorted(by_stamp), dtype=np.int64)
+    unexplained, fail_safe = [], 0
+    for k in range(run.states.shape[0] - 1):
+        wanted = float(run.requested[k + 1])
+        stamp = int(run.state_stamps_ns[k])
+        lo = np.searchsorted(stamps, stamp - window, side='left')
+        hi = np.searchsorted(stamps, stamp, side='right')
+        if any(wanted in by_stamp[int(s)] for s in stamps[lo:hi]):
+            continue
+        if wanted == nominal:
+            fail_safe += 1
+            continue
+        unexplained.append(k)
+    if unexplained:
+        k = unexplained[0]
+        return Finding('tensions explained', False,
+                       f'{len(unexplained)} requested tension(s) match no recorded command of '
+                       f'the controller; first over step {k} (t = '
+                       f'{int(run.state_stamps_ns[k]) / 1e9:g} s): requested '
+                       f'{float(run.requested[k + 1])!r} N')
+    return Finding('tensions explained', True,
+                   f'{run.states.shape[0] - 1} requested tensions: each a controller command '
+                   f'for its state or the fail-safe nominal tension ({fail_safe} fail-safe)')
 
 
 def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
@@ -345,7 +433,7 @@ def check_run(run: RunRecord) -> list[Finding]:
     """All replay checks; ValueError if the bag lacks what they need."""
     plant, law = configs(run)
     period_ns = round(plant.control_period * 1e9)
-    return (check_continuity(run, period_ns)
+    return (check_continuity(run, period_ns) + check_integrity(run, plant, period_ns)
             + [check_controller(run, law), check_plant(run, plant, period_ns),
                check_sensor(run, plant), check_command_path(run, plant, period_ns)]
             + check_physics(run, plant, law))

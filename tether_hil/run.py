@@ -12,6 +12,11 @@ the plant's lockstep fail-safe (a state unanswered for ``lockstep_timeout``, whi
 plant logs); a hung recorder, or a loop that stands still, as a bag that stops growing for
 ``STALL_S`` (a plant that deadlocks while the controller still publishes its diagnostics
 is caught only by the overall deadline).
+
+Each run draws a fresh ``pairing_token`` (:func:`tether_rig.pairing.new_token`) for the
+plant and the controller, so the plant obeys only this run's controller; the commands it
+refused as foreign (its ``foreign_commands``) and those the bag recorded unsealed fail the
+run with ``EXIT_FOREIGN``.
 """
 from __future__ import annotations
 
@@ -24,6 +29,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from tether_hil import rosenv
+from tether_rig import pairing
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.recorder'),
@@ -39,6 +45,7 @@ STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a trac
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
 MIN_LOCKSTEP_RATE = 200.0  # [steps/s] for the deadline; measured rates are ~1,000-2,000
+EXIT_FOREIGN = 4  # the run received commands from a publisher other than its controller
 
 
 @dataclass
@@ -118,6 +125,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
     env = rosenv.isolated_env()
     log_dir.mkdir(parents=True, exist_ok=True)
     procs: list[Proc] = []
+    token = pairing.new_token()
     start = time.monotonic()
     reason, ok = '', False
     try:
@@ -126,7 +134,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
             with open(log_path, 'wb') as log:
                 popen = subprocess.Popen(
                     [sys.executable, '-m', module] + node_args(
-                        name, params_file, bag_dir, steps, mode, time_scale, overwrite),
+                        name, params_file, bag_dir, steps, mode, time_scale, overwrite)
+                    + ([] if name == 'recorder' else ['-p', f'pairing_token:={token}']),
                     env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                     start_new_session=True)  # Ctrl-C reaches us, and we stop them in order
             procs.append(Proc(name, popen, log_path))
@@ -206,9 +215,12 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     rec = run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))
     _, law = configs(rec)
     loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
-            'repeated_commands': rec.repeated_commands}
+            'repeated_commands': rec.repeated_commands,
+            'recorded_foreign_commands': rec.foreign_commands}
     loop |= {f'plant.{k}': v for k, v in last_status(b.messages, PLANT_NODE).items()}
     loop |= {f'controller.{k}': v
              for k, v in last_status(b.messages, CONTROLLER_NODE).items()}
+    loop['foreign_commands'] = max(rec.foreign_commands,
+                                   int(loop.get('plant.foreign_commands', 0)))
     return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
             'checks': check_run(rec), 'recorded': b}

@@ -3,6 +3,8 @@
 Per step: /clock, tether/state_true, tether/state (measured), then the tension command
 answering it, all logged at the simulation time of the state, as the plant publishes them,
 so ``tether-hil bag check`` and ``plot`` treat ``simulate --bag`` and ``run`` bags alike.
+The commands are sealed (:mod:`tether_rig.pairing`) with the recorded ``pairing_token``, by
+the controller instance ``OFFLINE_INSTANCE``.
 """
 from __future__ import annotations
 
@@ -14,7 +16,10 @@ from tether_hil.bag import BagWriter, law_metadata, parameters_metadata, LAW_REC
     PARAMETERS_RECORD
 from tether_hil.simulate import Trajectory
 from tether_hil import bag_topics
-from tether_rig import messages
+from tether_rig import messages, pairing
+from tether_sim.params import PLANT_NODE
+
+OFFLINE_INSTANCE = 'simulate'  # the instance id of the offline controller's seals
 
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
@@ -28,6 +33,7 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                 LAW_RECORD: law_metadata(law.summary())}
     clock, true, state, command = (t.name for t in topics)
     measured = traj.states if traj.measured is None else traj.measured
+    token = parameters[PLANT_NODE]['pairing_token']
     with BagWriter(directory, topics, metadata=metadata, overwrite=overwrite) as writer:
         applied = requested = 0.0
         for k, stamp in enumerate(traj.stamps_ns.tolist()):
@@ -37,7 +43,9 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
             writer.write(state, messages.serialize(
                 messages.state_to_msg(measured[k], stamp, applied)), stamp)
             if k < traj.commanded.size:
-                writer.write(command, messages.serialize(
-                    messages.command_to_msg(float(traj.commanded[k]), stamp)), stamp)
+                tension = float(traj.commanded[k])
+                writer.write(command, messages.serialize(messages.command_to_msg(
+                    tension, stamp, pairing.seal(token, OFFLINE_INSTANCE, stamp, tension))),
+                    stamp)
                 applied, requested = float(traj.applied[k]), float(traj.commanded[k])
         return writer.path

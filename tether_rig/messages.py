@@ -18,7 +18,9 @@ topic                       type                              content
                                                               entered the plant's command path
                                                               (the command or the fail-safe)
 ``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
-                                                              stamp = the answered state's
+                                                              stamp = the answered state's;
+                                                              frame_id = the controller's
+                                                              seal (tether_rig.pairing)
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
 ``/clock``                  rosgraph_msgs/msg/Clock
 =========================== ================================= ===============================
@@ -121,14 +123,26 @@ def requested_tension(msg: JointState) -> float:
     return float(msg.effort[1])
 
 
-def command_to_msg(tension: float, stamp_ns: int) -> JointState:
+def command_to_msg(tension: float, stamp_ns: int, seal: str = '') -> JointState:
+    """A command; ``seal`` (:func:`tether_rig.pairing.seal`) goes in ``header.frame_id``."""
     if not math.isfinite(tension):
         raise ValueError(f'refusing to build a command with non-finite tension {tension!r}')
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = seal
     msg.name = [COMMAND_JOINT]
     msg.effort = [float(tension)]
     return msg
+
+
+def command_fields(msg: JointState) -> tuple[int, float, str]:
+    """(stamp_ns, T [N], seal) of a command as sent, T possibly non-finite; ValueError if
+    the message is not laid out as a command (names, one effort)."""
+    if tuple(msg.name) != (COMMAND_JOINT,) or len(msg.effort) != 1:
+        raise ValueError(f'tension command: joint names {list(msg.name)!r} with '
+                         f'{len(msg.effort)} effort value(s), expected [{COMMAND_JOINT!r}] '
+                         'with 1')
+    return stamp_to_ns(msg.header.stamp), float(msg.effort[0]), msg.header.frame_id
 
 
 def msg_to_command(msg: JointState) -> tuple[int, float]:

@@ -70,6 +70,7 @@ Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cann
 """
 from __future__ import annotations
 
+import math
 import time
 from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence
 
@@ -88,6 +89,8 @@ from sensor_msgs.msg import JointState
 
 from tether_rig import messages
 from tether_rig.errors import ConfigError
+from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdict,
+                                       lockstep_fail_safe_due)
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
@@ -208,9 +211,10 @@ class PlantNode(Node):
         self.nominal_tension = self.plant.nominal_tension
         self.applied_tension = 0.0  # T held over the step that led to the current state
         self.requested_tension = 0.0  # T that entered the command path for that step
-        self.bad_commands = 0
-        self.stale_commands = 0
-        self.accepted_commands = 0
+        self.gate = CommandGate(self.get_parameter('pairing_token').value,
+                                self.config.mode == 'lockstep')
+        self._repairs_logged = 0
+        self._foreign_logged_at = -math.inf
         self.resends = 0
         self.overruns = 0
         self.late_commands = 0  # realtime: steps taken before the current state's answer came
@@ -220,8 +224,8 @@ class PlantNode(Node):
         self._scheduled_events: frozenset = frozenset()
         self.started = False
         self.stopped: Optional[tuple[str, str]] = None  # (level, reason) once halted
-        self._held: Optional[tuple[int, float]] = None  # realtime: (stamp, T) of the command
-        self._start_stamp = self.plant.stamp_ns
+        self.hold = RealtimeHold(self.nominal_tension, self.timeout_ns(),
+                                 self.plant.stamp_ns)
         self._rate_mark = (time.monotonic(), self.plant.step_index)
 
         qos = messages.rig_qos()
@@ -308,39 +312,74 @@ class PlantNode(Node):
         raise NodeStopped(code)
 
     def on_command(self, msg: JointState) -> None:
+        """Judge the command (:class:`tether_sim.command_policy.CommandGate`) and use it."""
+        command: Optional[Command] = None
         try:
-            stamp, tension = messages.msg_to_command(msg)
+            command = Command(*messages.command_fields(msg))
         except ValueError as err:
-            self.bad_commands += 1
-            self.get_logger().warning(f'ignoring bad command #{self.bad_commands}: {err}',
-                                      throttle_duration_sec=WARN_THROTTLE_S)
-            return
-        if not self.started:
-            self.stale_commands += 1  # no state has been published yet
-            return
+            why = str(err)
+        verdict = self.gate.judge(command, self.plant.stamp_ns if self.started else None,
+                                  time.monotonic())
+        if verdict is Verdict.ACCEPTED:
+            self.use(command)
+        elif verdict is Verdict.FOREIGN:
+            self.refuse_foreign(command)
+        elif verdict in (Verdict.BAD, Verdict.NON_FINITE):
+            if command is not None:
+                why = f'non-finite tension {command.tension!r}'
+            self.get_logger().warning(
+                f'ignoring bad command #{self.bad_commands}: {why}',
+                throttle_duration_sec=WARN_THROTTLE_S)
+
+    @property
+    def accepted_commands(self) -> int:
+        return self.gate.count(Verdict.ACCEPTED)
+
+    @property
+    def bad_commands(self) -> int:
+        return self.gate.count(Verdict.BAD) + self.gate.count(Verdict.NON_FINITE)
+
+    @property
+    def foreign_commands(self) -> int:
+        return self.gate.count(Verdict.FOREIGN)
+
+    def use(self, command: Command) -> None:
+        """An accepted command: lockstep steps with it, realtime holds it."""
+        if self.gate.repaired > self._repairs_logged:
+            self._repairs_logged = self.gate.repaired
+            self.get_logger().warning(f'paired with a new controller instance '
+                                      f'{self.gate.instance} (the previous one went silent)')
+        if command.stamp_ns == self.plant.stamp_ns:
+            self.latency.add(time.monotonic() - self._pending_since)
         if self.config.mode == 'lockstep':
-            if stamp != self.plant.stamp_ns:
-                self.stale_commands += 1
-                return
-            self.accepted_commands += 1
-            self.latency.add(time.monotonic() - self._pending_since)
             self.set_fail_safe(False, '')
-            self.advance(tension)
+            self.advance(command.tension)
+        else:
+            self.hold.hold(command.stamp_ns, command.tension)
+
+    def refuse_foreign(self, command: Command) -> None:
+        """Count and log (at most every ``WARN_THROTTLE_S``, naming the publishers on the
+        command topic) a command the paired controller did not seal."""
+        now = time.monotonic()
+        if self.foreign_commands == 1:
+            self.publish_diagnostics()  # WARN at once, not at the next report
+        elif now - self._foreign_logged_at < WARN_THROTTLE_S:
             return
-        held_stamp = -1 if self._held is None else self._held[0]
-        if not held_stamp < stamp <= self.plant.stamp_ns:
-            self.stale_commands += 1
-            return
-        self.accepted_commands += 1
-        if stamp == self.plant.stamp_ns:
-            self.latency.add(time.monotonic() - self._pending_since)
-        self._held = (stamp, tension)
+        self._foreign_logged_at = now
+        publishers = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
+                             self.get_publishers_info_by_topic(messages.COMMAND_TOPIC)})
+        self.get_logger().warning(
+            f'refusing foreign command #{self.foreign_commands} (T = {command.tension!r} N '
+            f'for t = {command.stamp_ns / messages.NS_PER_S:g} s): not sealed by the paired '
+            f'controller (pairing_token); publishers on {messages.COMMAND_TOPIC}: '
+            f'{", ".join(publishers) or "none"}')
 
     def resend_if_unanswered(self) -> None:
         """Lockstep: re-send the pending state, or step it fail-safe after the timeout."""
         now = time.monotonic()
         timeout = self.config.lockstep_timeout
-        if self.accepted_commands and timeout > 0.0 and now - self._pending_since >= timeout:
+        if lockstep_fail_safe_due(self.accepted_commands > 0, timeout,
+                                  now - self._pending_since):
             self.set_fail_safe(True, f'no tension command for {timeout:g} s of wall time '
                                '(lockstep_timeout)')
             self.lockstep_fail_safe_steps += 1
@@ -355,6 +394,9 @@ class PlantNode(Node):
     def wall_period(self) -> float:
         return self.config.control_period / self.config.time_scale
 
+    def timeout_ns(self) -> int:
+        return round(self.config.command_timeout * messages.NS_PER_S)
+
     def realtime_tick(self) -> None:
         now = time.monotonic()
         period = self.wall_period()
@@ -362,20 +404,12 @@ class PlantNode(Node):
         if now - (self._anchor + self._ticks * period) > period:
             self.overruns += 1
             self._anchor, self._ticks = now, 0
-        if self._held is None or self._held[0] != self.plant.stamp_ns:
+        if not self.hold.answered(self.plant.stamp_ns):
             self.late_commands += 1
-        self.advance(self.held_tension())
-
-    def held_tension(self) -> float:
-        """Realtime: the held command, or the nominal tension before any or after timeout."""
-        since = self._start_stamp if self._held is None else self._held[0]
-        stale = self.plant.stamp_ns - since > round(self.config.command_timeout
-                                                    * messages.NS_PER_S)
+        tension, stale = self.hold.decide(self.plant.stamp_ns)
         self.set_fail_safe(stale, f'no fresh tension command for more than '
                            f'{self.config.command_timeout:g} s of simulation time')
-        if stale or self._held is None:
-            return self.nominal_tension
-        return self._held[1]
+        self.advance(tension)
 
     def set_fail_safe(self, on: bool, why: str) -> None:
         """Enter or leave fail-safe; log and report a transition."""
@@ -400,18 +434,24 @@ class PlantNode(Node):
             new = spec_values(self, SPECS, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
-            return rejected(str(err))
+            return self.refuse_change(str(err))
         old = spec_values(self, SPECS)
         frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
         if frozen:
-            return rejected(f'restart the plant to change {", ".join(frozen)}; only '
-                            f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+            return self.refuse_change(f'restart the plant to change {", ".join(frozen)}; only '
+                                      f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+        self.hold.timeout_ns = round(config.command_timeout * messages.NS_PER_S)
         rescale = config.time_scale != self.config.time_scale
         self.config = config
         if rescale and self.started and config.mode == 'realtime':
             self.tick_timer.timer_period_ns = round(self.wall_period() * messages.NS_PER_S)
             self._anchor, self._ticks = time.monotonic(), 0
         return SetParametersResult(successful=True)
+
+    def refuse_change(self, reason: str) -> SetParametersResult:
+        """Log a refused parameter change (WARN, with the reason) and refuse it."""
+        self.get_logger().warning(f'parameter change refused, old values kept: {reason}')
+        return rejected(reason)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()
@@ -433,7 +473,10 @@ class PlantNode(Node):
             'faults': '; '.join(self.config.faults.active()) or 'none',
             'accepted_commands': self.accepted_commands,
             'bad_commands': self.bad_commands,
-            'stale_commands': self.stale_commands,
+            'stale_commands': self.gate.count(Verdict.STALE),
+            'duplicate_commands': self.gate.count(Verdict.DUPLICATE),
+            'foreign_commands': self.foreign_commands,
+            'paired_instance': self.gate.instance or 'none',
             'resends': self.resends,
             'overruns': self.overruns,
             'late_commands': self.late_commands,
@@ -446,6 +489,9 @@ class PlantNode(Node):
         elif not self.started:
             level, message = 'OK', (f'waiting for {self.config.wait_for_subscribers} '
                                     f'subscriber(s) on {messages.STATE_TOPIC}')
+        elif self.foreign_commands:
+            level, message = 'WARN', (f'{self.foreign_commands} foreign command(s) refused '
+                                      '(not sealed by the paired controller)')
         elif self.fail_safe:
             level, message = 'WARN', 'fail-safe: holding the nominal tension'
         elif self._scheduled_events:

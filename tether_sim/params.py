@@ -67,6 +67,10 @@ SHARED_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('tension_max', 'float', 100.0, 'largest tether tension magnitude -T [N]'),
     ParamSpec('control_period', 'float', 5.0,
               'simulation time between states / commands [s]; T is held over it'),
+    ParamSpec('pairing_token', 'str', '',
+              'key of the seal on each tension command (tether_rig.pairing): the plant '
+              'obeys only the controller sealing with the same token; tether-hil run draws '
+              'a random one per run'),
 )
 
 # Fault injection (tether_sim.faults); the defaults inject nothing.

@@ -1,0 +1,64 @@
+"""Command pairing: the seal that ties a tension command to the rig's controller (no ROS).
+
+Jazzy's rclpy gives a subscription callback no publisher identity (its message info holds
+timestamps and sequence numbers only; ``publisher_gid`` came to rclpy after Jazzy), and the
+Fast DDS of the ROS wheels has no DDS Security, so the rig seals its own commands. The
+controller writes into ``header.frame_id`` of each command
+
+    ``<instance>:<mac>``
+
+where ``instance`` is a random id drawn once per controller process and ``mac`` the first
+``MAC_HEX`` hex digits of HMAC-SHA256 keyed with the run's ``pairing_token`` over the
+instance, the stamp of the answered state and the IEEE-754 bits of the tension. A node on
+the domain that does not run the rig's controller with the run's token cannot produce it:
+not by publishing a hand-made command, not by copying a state's header, not by replaying a
+sealed command with another tension or stamp, and not from an earlier run (another token).
+It is an integrity check against accidents and stray nodes, not security: the token is a
+parameter, visible to whoever can list the nodes' parameters (see the README, "Command
+integrity").
+"""
+from __future__ import annotations
+
+import hashlib
+import hmac
+import secrets
+import struct
+from typing import Optional
+
+MAC_HEX = 16  # hex digits kept of the HMAC-SHA256 (64 bits)
+INSTANCE_CHARS = 8  # length of a controller instance id (new_instance: hex digits)
+SEPARATOR = ':'
+
+
+def new_instance() -> str:
+    """A random controller instance id (drawn once per controller process)."""
+    return secrets.token_hex(INSTANCE_CHARS // 2)
+
+
+def new_token() -> str:
+    """A random pairing token for one run (``tether-hil run`` gives it to both nodes)."""
+    return 'run-' + secrets.token_hex(16)  # a letter first: never read as a number
+
+
+def _mac(token: str, instance: str, stamp_ns: int, tension: float) -> str:
+    payload = (instance.encode() + b'|' + struct.pack('<q', stamp_ns)
+               + struct.pack('<d', tension))
+    return hmac.new(token.encode(), payload, hashlib.sha256).hexdigest()[:MAC_HEX]
+
+
+def seal(token: str, instance: str, stamp_ns: int, tension: float) -> str:
+    """The ``frame_id`` of a command of ``instance`` answering ``stamp_ns`` with ``tension``."""
+    return f'{instance}{SEPARATOR}{_mac(token, instance, stamp_ns, tension)}'
+
+
+def sealed_by(token: str, frame_id: str, stamp_ns: int, tension: float) -> Optional[str]:
+    """The controller instance that sealed this command with ``token``, or None if no
+    instance did (no seal, another token, or another stamp or tension than it sealed)."""
+    instance, sep, mac = frame_id.partition(SEPARATOR)
+    if not sep or len(instance) != INSTANCE_CHARS or len(mac) != MAC_HEX:
+        return None
+    try:
+        expected = _mac(token, instance, stamp_ns, tension)
+    except (struct.error, OverflowError):  # a stamp beyond int64
+        return None
+    return instance if hmac.compare_digest(expected, mac) else None
