@@ -152,13 +152,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'),
                        recorded=report['recorded'])
         print(f'plot: {png}', file=sys.stderr if args.json else sys.stdout)
-    passed = all(f.ok for f in report['checks'])
     foreign = report['loop']['foreign_commands']
-    if outcome.ok and foreign:
+    if foreign:
         print(f'run: failed: {foreign} foreign command(s) on {COMMAND_TOPIC}: a publisher '
               'other than the run\'s controller sent tension commands', file=sys.stderr)
-        return run.EXIT_FOREIGN
-    return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)
+    return run.exit_status(outcome.ok, all(f.ok for f in report['checks']), foreign)
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:

@@ -189,6 +189,16 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
 
 
+def exit_status(finished: bool, checks_passed: bool, foreign_commands: int) -> int:
+    """The run's exit status: 3 when a node died or hung (``finished`` false),
+    ``EXIT_FOREIGN`` (4) when it received foreign commands, 1 when a check failed, else 0."""
+    if not finished:
+        return 3
+    if foreign_commands:
+        return EXIT_FOREIGN
+    return 0 if checks_passed else 1
+
+
 def last_status(bag_messages, node_name: str) -> dict[str, str]:
     """The values of ``node_name``'s last /diagnostics status in the bag."""
     from tether_rig import messages

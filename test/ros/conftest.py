@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from tether_rig import messages
+from tether_rig import messages, pairing
 
 RIG_PARAMS = Path(__file__).with_name('rig.yaml')
 START_TIMEOUT_S = 30.0  # a node process: Python start-up, imports, derivation, discovery
@@ -34,6 +34,7 @@ class Driver:
         self.node = node
         self.executor = executor
         self.diagnostics: list[tuple[str, int, str, dict[str, str]]] = []
+        self.instance = pairing.new_instance()
         node.create_subscription(DiagnosticArray, messages.DIAGNOSTICS_TOPIC,
                                  lambda m: self.diagnostics.extend(
                                      messages.diagnostics_values(m)), 100)
@@ -53,6 +54,13 @@ class Driver:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.01)
+
+    def command(self, tension: float, stamp_ns: int, token: str = '') -> JointState:
+        """A command sealed as the rig's controller seals it (:mod:`tether_rig.pairing`),
+        with the ``pairing_token`` of the plant (rig.yaml sets none), so the plant obeys
+        this driver as its controller."""
+        return messages.command_to_msg(tension, stamp_ns, pairing.seal(
+            token, self.instance, stamp_ns, tension))
 
     def publisher(self, topic: str, msg_type=JointState):
         return self.node.create_publisher(msg_type, topic, messages.rig_qos())

@@ -43,7 +43,7 @@ def test_unphysical_state_stops_the_plant(driver, start_node, params_file):
     path = params_file(plant={'initial_offset': [1.48, 0.01, 0.0, 0.0, 0.0, 0.0]})
     commands = driver.publisher(messages.COMMAND_TOPIC)
     driver.subscribe(messages.STATE_TOPIC, lambda m: commands.publish(
-        messages.command_to_msg(-40.0, messages.stamp_to_ns(m.header.stamp))))
+        driver.command(-40.0, messages.stamp_to_ns(m.header.stamp))))
     plant = start_node('plant', path)
     level, message, _ = driver.status('tether_plant', lambda lvl, msg, v: lvl == 2, TIMEOUT_S,
                                       'level ERROR')

@@ -6,7 +6,7 @@ import time
 
 from sensor_msgs.msg import JointState
 
-from tether_rig import messages
+from tether_rig import messages, pairing
 from tether_sim.params import load_plant_config
 from tether_sim.plant import Plant
 
@@ -30,7 +30,7 @@ def test_lockstep_matches_the_pure_plant(driver, start_node, params_file):
         if not received or received[-1][0] != stamp:  # else a re-send: answer it again
             received.append((stamp, state, applied))
         if len(received) <= STEPS:
-            commands.publish(messages.command_to_msg(scripted_tension(len(received) - 1),
+            commands.publish(driver.command(scripted_tension(len(received) - 1),
                                                      stamp))
 
     driver.subscribe(messages.STATE_TOPIC, answer)
@@ -59,7 +59,7 @@ def test_lockstep_steps_one_period_per_answer(driver, start_node, params_file):
         stamp = messages.stamp_to_ns(msg.header.stamp)
         if not stamps or stamps[-1] != stamp:  # else a re-send: answer it again
             stamps.append(stamp)
-        commands.publish(messages.command_to_msg(-40.0, stamp))
+        commands.publish(driver.command(-40.0, stamp))
 
     driver.subscribe(messages.STATE_TOPIC, answer)
     start_node('plant', params_file())
@@ -81,7 +81,7 @@ def test_unanswered_state_is_re_sent(driver, start_node, params_file):
         deliveries.append((stamp, time.monotonic()))
         if stamp in (0, 3 * period) and [s for s, _ in deliveries].count(stamp) == 1:
             return
-        commands.publish(messages.command_to_msg(-40.0, stamp))
+        commands.publish(driver.command(-40.0, stamp))
 
     driver.subscribe(messages.STATE_TOPIC, answer_all_but_first_deliveries)
     start_node('plant', params_file())
@@ -109,14 +109,16 @@ def test_bad_commands_are_counted_and_ignored(driver, start_node, params_file):
     nan = JointState(name=['length'], effort=[math.nan])
     wrong_name = JointState(name=['reel'], effort=[-40.0])
     wrong_length = JointState(name=['length'], effort=[-40.0, -41.0])
-    stale = messages.command_to_msg(-40.0, stamp + 1)
+    stale = driver.command(-40.0, stamp + 1)
     for msg in (nan, wrong_name, wrong_length):
         msg.header.stamp = messages.ns_to_stamp(stamp)
+    nan.header.frame_id = pairing.seal('', driver.instance, stamp, math.nan)  # a sealed NaN
+    for msg in (nan, wrong_name, wrong_length):
         commands.publish(msg)
     commands.publish(stale)
     driver.spin_for(0.2)
     assert set(states) == {stamp}  # nothing above moved the plant
-    commands.publish(messages.command_to_msg(-40.0, stamp))
+    commands.publish(driver.command(-40.0, stamp))
     driver.spin_until(lambda: max(states) > stamp, TIMEOUT_S, 'a step after a good command')
 
     driver.diagnostics.clear()
@@ -136,7 +138,7 @@ def test_wait_for_subscribers_and_stop_after_steps(driver, start_node, params_fi
 
     def answer(msg: JointState) -> None:
         stamps.append(messages.stamp_to_ns(msg.header.stamp))
-        commands.publish(messages.command_to_msg(-40.0, stamps[-1]))
+        commands.publish(driver.command(-40.0, stamps[-1]))
 
     first = driver.subscribe(messages.STATE_TOPIC, answer)
     plant = start_node('plant', params_file(plant={'wait_for_subscribers': 2,
@@ -168,7 +170,7 @@ def test_silent_controller_lockstep_steps_fail_safe_and_recovers(driver, start_n
         stamp, _, applied = messages.msg_to_state(msg)
         states[stamp] = applied
         if answer_all[0] or stamp < 5 * period:
-            commands.publish(messages.command_to_msg(-40.0, stamp))
+            commands.publish(driver.command(-40.0, stamp))
 
     driver.subscribe(messages.STATE_TOPIC, answer)
     plant = start_node('plant', path)

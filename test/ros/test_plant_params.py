@@ -39,7 +39,7 @@ def test_integer_for_a_float_is_accepted(driver, start_node, params_file):
 
     def answer(msg: JointState) -> None:
         stamps.append(messages.stamp_to_ns(msg.header.stamp))
-        commands.publish(messages.command_to_msg(-40, stamps[-1]))
+        commands.publish(driver.command(-40, stamps[-1]))
 
     driver.subscribe(messages.STATE_TOPIC, answer)
     plant = start_node('plant', params_file(shared={'control_period': 2, 'tension_max': 100}))

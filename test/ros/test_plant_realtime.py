@@ -31,7 +31,7 @@ def test_fail_safe_without_commands_and_recovery(driver, start_node, params_file
         stamp = messages.stamp_to_ns(msg.header.stamp)
         received.append((stamp, time.monotonic()))
         if answering[0]:
-            commands.publish(messages.command_to_msg(-40.0, stamp))
+            commands.publish(driver.command(-40.0, stamp))
 
     driver.subscribe(messages.STATE_TOPIC, on_state)
     plant = start_node('plant', path)

@@ -1,0 +1,115 @@
+"""bag check's command integrity: foreign commands and unexplained tensions fail it."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from tether_controller.law import derive
+from tether_controller.params import load_controller_config
+from tether_hil import run
+from tether_hil.bag import read_bag
+from tether_hil.cli import run_parameters
+from tether_hil.replay import check_run, run_from_messages
+from tether_hil.simbag import write_trajectory
+from tether_hil.simulate import simulate
+from tether_rig import messages
+from tether_sim.params import PLANT_NODE, load_plant_config
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+STEPS = 40
+TOKEN = 'run-unit-test'
+COMMAND = '/' + messages.COMMAND_TOPIC
+TRUE = '/' + messages.STATE_TRUE_TOPIC
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory) -> tuple[dict, list[tuple[str, bytes]]]:
+    """(parameters, [(topic, bytes)]) of a short offline run sealed with ``TOKEN``."""
+    parameters = run_parameters(CONFIG)
+    for values in parameters.values():
+        values['pairing_token'] = TOKEN
+    law = derive(load_controller_config(CONFIG))
+    traj = simulate(load_plant_config(CONFIG), law, STEPS)
+    directory = tmp_path_factory.mktemp('bag') / 'run'
+    write_trajectory(directory, traj, law, parameters)
+    return parameters, [(m.topic, m.data) for m in read_bag(directory).messages]
+
+
+def findings(parameters, stream) -> dict[str, object]:
+    return {f.check: f for f in check_run(run_from_messages(parameters, stream))}
+
+
+def test_an_offline_run_is_sealed_and_explained(recorded):
+    result = findings(*recorded)
+    assert result['command integrity'].ok, result['command integrity'].line()
+    assert f'{STEPS} commands, all sealed' in result['command integrity'].detail
+    assert result['tensions explained'].ok, result['tensions explained'].line()
+    assert all(f.ok for f in result.values()), [f.line() for f in result.values()]
+
+
+@pytest.mark.parametrize('tension', [-1e6, math.nan])
+def test_recorded_foreign_commands_fail_the_check(recorded, tension):
+    """A rogue answering each state (-1e6 N, or NaN): its commands are recorded, refused
+    by the plant (the trajectory is untouched) and named by bag check."""
+    parameters, stream = recorded
+    rogue = []
+    for topic, data in stream:
+        rogue.append((topic, data))
+        if topic == COMMAND:
+            stamp = messages.stamp_to_ns(messages.deserialize(data, topic).header.stamp)
+            msg = messages.command_to_msg(-1.0, stamp)
+            msg.effort = [tension]
+            rogue.append((COMMAND, messages.serialize(msg)))
+    result = findings(parameters, rogue)
+    assert not result['command integrity'].ok
+    assert f'{STEPS} recorded command(s) not sealed' in result['command integrity'].detail
+    # kept out of the other checks: the controller's commands still replay bit for bit
+    assert result['controller replay'].ok and result['commands'].ok
+    assert result['tensions explained'].ok
+
+
+def test_a_tension_no_command_explains_fails_at_its_step(recorded):
+    """The plant requested -1e6 N over step 7 (as a plant that obeyed a rogue would)."""
+    parameters, stream = recorded
+    forged = []
+    for topic, data in stream:
+        if topic == TRUE:
+            msg = messages.deserialize(data, topic)
+            if messages.stamp_to_ns(msg.header.stamp) == 8 * 5 * messages.NS_PER_S:
+                msg.effort = [0.0, -1e6, msg.effort[2]]
+                data = messages.serialize(msg)
+        forged.append((topic, data))
+    finding = findings(parameters, forged)['tensions explained']
+    assert not finding.ok
+    assert '1 requested tension(s)' in finding.detail
+    assert 'first over step 7 (t = 35 s): requested -1000000.0 N' in finding.detail
+
+
+def test_a_command_sealed_with_another_token_is_foreign(recorded):
+    parameters, stream = recorded
+    other = {node: dict(values, pairing_token='run-other') for node, values in
+             parameters.items()}
+    result = findings(other, stream)
+    assert not result['command integrity'].ok
+    assert not result['tensions explained'].ok  # no sealed command explains the tensions
+
+
+def test_a_bag_without_a_token_is_not_checked_and_says_so(recorded):
+    parameters, stream = recorded
+    legacy = {node: {k: v for k, v in values.items() if k != 'pairing_token'}
+              for node, values in parameters.items()}
+    assert 'pairing_token' not in legacy[PLANT_NODE]
+    result = findings(legacy, stream)
+    assert result['command integrity'].ok
+    assert result['command integrity'].detail.startswith('not checked')
+    assert result['tensions explained'].ok  # every recorded command counts: explained
+
+
+@pytest.mark.parametrize('finished, passed, foreign, status', [
+    (True, True, 0, 0), (True, False, 0, 1), (True, True, 3, run.EXIT_FOREIGN),
+    (True, False, 3, run.EXIT_FOREIGN), (False, True, 3, 3), (False, False, 0, 3)])
+def test_run_exit_status(finished, passed, foreign, status):
+    assert run.EXIT_FOREIGN == 4
+    assert run.exit_status(finished, passed, foreign) == status
