@@ -39,8 +39,8 @@ lockstep (default)
     the loop for up to ~0.5 s (measured at load 6 on 2 cores): the longer running delay
     keeps such stalls from producing re-sends, which reach every subscriber (the recorder
     too) as a byte-identical repeat of the state and draw a repeated command. Commands with
-    another stamp (answers to re-sent states, late duplicates) are ignored and counted as
-    stale.
+    another stamp are ignored: a repeated answer to the last accepted state (a re-sent
+    one) counts as duplicate, any other as stale.
 
 realtime
     One step per ``control_period / time_scale`` of wall time, holding the latest command
@@ -54,6 +54,13 @@ realtime
     schedule; the schedule is then re-anchored at that instant, so simulated time slips
     behind ``time_scale`` x wall time instead of bursting to catch up.
 
+Commands: each one is judged by :class:`tether_sim.command_policy.CommandGate` (bad,
+foreign, non-finite, stale, duplicate or accepted; the realtime hold and its fail-safe are
+:class:`tether_sim.command_policy.RealtimeHold`). A command the paired controller did not
+seal (:mod:`tether_rig.pairing`, parameter ``pairing_token``) counts as ``foreign_commands``,
+turns the status WARN and is logged at most every ``WARN_THROTTLE_S`` with the publishers on
+the command topic; a refused parameter change is logged at WARN with its reason.
+
 Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go out
 once a second of wall time, on every fail-safe transition and when a scheduled fault starts
 or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN in
@@ -62,7 +69,7 @@ fault event. ``rtt_*`` is the round trip (wall time from a state's first publica
 to the arrival of the command that answers it, over the whole run,
 :class:`tether_sim.latency.LatencyHistogram`); ``late_commands`` (realtime) counts steps
 taken before the current state's answer arrived, ``stale_commands`` answers that came too
-late to be used.
+late to be used, ``duplicate_commands`` repeated answers (to a re-sent state).
 
 Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cannot run with
 (unknown name, wrong type, out of range; one ERROR line names the parameter),
