@@ -30,8 +30,7 @@ def test_lockstep_matches_the_pure_plant(driver, start_node, params_file):
         if not received or received[-1][0] != stamp:  # else a re-send: answer it again
             received.append((stamp, state, applied))
         if len(received) <= STEPS:
-            commands.publish(driver.command(scripted_tension(len(received) - 1),
-                                                     stamp))
+            commands.publish(driver.command(scripted_tension(len(received) - 1), stamp))
 
     driver.subscribe(messages.STATE_TOPIC, answer)
     plant = start_node('plant', path)
