@@ -113,6 +113,7 @@ RESEND_CHECK_S = 0.025
 START_CHECK_S = 0.025
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
 WARN_THROTTLE_S = 2.0
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
@@ -373,13 +374,15 @@ class PlantNode(Node):
         elif now - self._foreign_logged_at < WARN_THROTTLE_S:
             return
         self._foreign_logged_at = now
-        publishers = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
-                             self.get_publishers_info_by_topic(messages.COMMAND_TOPIC)})
+        infos = self.get_publishers_info_by_topic(messages.COMMAND_TOPIC)
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
+                       for i in infos)
         self.get_logger().warning(
             f'refusing foreign command #{self.foreign_commands} (T = {command.tension!r} N '
             f'for t = {command.stamp_ns / messages.NS_PER_S:g} s): not sealed by the paired '
-            f'controller (pairing_token); publishers on {messages.COMMAND_TOPIC}: '
-            f'{", ".join(publishers) or "none"}')
+            f'controller (pairing_token); {len(infos)} publisher(s) on '
+            f'{messages.COMMAND_TOPIC}: {", ".join(names) or "none"}')
 
     def resend_if_unanswered(self) -> None:
         """Lockstep: re-send the pending state, or step it fail-safe after the timeout."""

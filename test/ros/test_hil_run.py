@@ -48,8 +48,10 @@ def test_lockstep_run_equals_offline_simulation(tmp_path, run_program):
     assert result['plant.bad_commands'] == '0'
     assert result['plant.accepted_commands'] == str(steps)  # no command lost
     # a state re-sent while its answer was on the way gets a second, identical answer,
-    # which the plant ignores as stale
-    assert result['plant.stale_commands'] == str(result['repeated_commands'])
+    # which the plant ignores as a duplicate (or as stale once it has stepped twice)
+    assert int(result['plant.stale_commands']) + int(result['plant.duplicate_commands']) \
+        == result['repeated_commands']
+    assert result['foreign_commands'] == 0 and result['plant.foreign_commands'] == '0'
     assert result['plant.rtt_count'] == str(steps)  # a round trip per step
     p50, p99, top = (float(result[f'plant.rtt_{k}_ms']) for k in ('p50', 'p99', 'max'))
     assert 0.0 < p50 <= p99 <= top
@@ -75,6 +77,10 @@ def test_two_lockstep_runs_record_identical_messages(tmp_path, run_program):
     params_a, params_b = a.parameters, b.parameters
     for params, name in ((params_a, 'a'), (params_b, 'b')):
         assert Path(params['tether_recorder'].pop('bag_path')).name == name
+    tokens = [{p.pop('pairing_token') for p in (params['tether_plant'],
+                                                params['tether_controller'])}
+              for params in (params_a, params_b)]
+    assert len(tokens[0]) == len(tokens[1]) == 1 and tokens[0] != tokens[1]  # one per run
     assert params_a == params_b
     assert a.law == b.law
 
