@@ -64,6 +64,23 @@ def test_run_time_changes_are_checked(driver, start_node, params_file):
     assert plant.running()
 
 
+def test_refused_changes_are_logged_with_the_reason(driver, start_node, params_file):
+    """The plant, as the controller, logs a refused change at WARN with the reason; neither
+    lets pairing_token change under a running loop."""
+    plant = start_node('plant', params_file())
+    controller = start_node('controller', params_file())
+    (refused,) = driver.set_parameters('tether_plant', [Parameter('orbit_radius', value=7e6)])
+    assert not refused.successful
+    line = f'parameter change refused, old values kept: {refused.reason}'
+    driver.spin_until(lambda: line in plant.output(), TIMEOUT_S, 'the WARN line')
+    assert '[WARN] [' in plant.output().split(line)[0].splitlines()[-1]
+    for node, process in (('tether_plant', plant), ('tether_controller', controller)):
+        (token,) = driver.set_parameters(node, [Parameter('pairing_token', value='run-new')])
+        assert not token.successful and 'pairing_token' in token.reason, node
+        driver.spin_until(lambda: token.reason in process.output(), TIMEOUT_S,
+                          f'the {node} WARN line')
+
+
 @pytest.mark.parametrize('values, rule', [
     ({'k1': 0.0, 'k2': 0.0, 'k3': 0.0, 'k4': 0.0, 'closed_loop_poles': None}, 'not Hurwitz'),
     ({'n_bar': -1.0e5, 'decay_per_orbit': None}, 'needs n_bar >'),
