@@ -104,6 +104,8 @@ def test_controller_killed_and_restarted_mid_run(driver, start_node, params_file
     assert result.successful, result.reason
     assert plant.wait(TIMEOUT_S) == 0
     assert recorder.stop() == 0  # SIGINT finalises the bag
+    assert 'paired with a new controller instance' in plant.output()  # not refused: foreign
+    assert 'foreign' not in plant.output()
 
     run = load_run(bag_dir)
     findings = check_run(run)
