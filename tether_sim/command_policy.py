@@ -22,10 +22,12 @@ without DDS.
 ``accepted``
     lockstep: the answer to the current state; realtime: newer than the held one.
 
-Pairing: the plant pairs with the first controller instance whose seal verifies, and
-re-pairs with another sealed instance only once the paired one has been silent for
-``repair_silence_s`` of wall time (it was restarted: the old process is gone), so a second
-controller on the domain is refused while the paired one answers.
+Pairing: the plant pairs with the first controller instance whose seal verifies. Another
+sealed instance is refused while the paired one answers, and taken over once the paired one
+owes an answer for ``repair_after_s`` of wall time: a state has been published (its first
+publication, :meth:`CommandGate.published`) since its last command, that long ago. A
+restarted controller thus takes over as soon as it answers (the old one has owed answers
+since it died), while a second controller next to a live one is refused.
 
 :class:`RealtimeHold` is the realtime zero-order hold with its fail-safe: the latest
 accepted command, or the nominal tension before any or once the held one is older than
@@ -41,7 +43,8 @@ from typing import Optional
 
 from tether_rig import pairing
 
-REPAIR_SILENCE_S = 2.0  # [s] wall time the paired controller must be silent to be replaced
+REPAIR_AFTER_S = 1.0  # [s] wall time the paired controller may owe an answer before it is
+# replaced: longer than a busy machine stalls it (~0.5 s), far shorter than a restart
 
 
 class Verdict(enum.Enum):
@@ -68,12 +71,17 @@ class CommandGate:
 
     token: str  # the run's pairing_token
     lockstep: bool
-    repair_silence_s: float = REPAIR_SILENCE_S
+    repair_after_s: float = REPAIR_AFTER_S
     instance: Optional[str] = None  # the paired controller instance
     counts: Counter = field(default_factory=Counter)
     last_accepted_ns: Optional[int] = None
-    _heard_at: float = -math.inf  # wall time of the paired instance's last sealed command
+    _owed_since: Optional[float] = None  # first state published since the paired one spoke
     repaired: int = 0  # times the plant paired with a new instance after the first
+
+    def published(self, now: float) -> None:
+        """A new state went out at wall time ``now`` [s] (not a re-send)."""
+        if self._owed_since is None:
+            self._owed_since = now
 
     def judge(self, command: Optional[Command], plant_stamp_ns: Optional[int],
               now: float) -> Verdict:
@@ -111,11 +119,12 @@ class CommandGate:
         if instance is None:
             return False
         if instance != self.instance:
-            if now - self._heard_at < self.repair_silence_s:
+            if self.instance is not None and (self._owed_since is None
+                                              or now - self._owed_since < self.repair_after_s):
                 return False  # the paired controller is alive: a second one is foreign
             self.repaired += self.instance is not None
             self.instance = instance
-        self._heard_at = now
+        self._owed_since = None
         return True
 
     def count(self, verdict: Verdict) -> int:

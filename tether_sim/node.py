@@ -281,6 +281,7 @@ class PlantNode(Node):
                                                     self.requested_tension))
         self.state_pub.publish(self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
+        self.gate.published(self._published_at)
 
     def advance(self, tension: float) -> None:
         """One control period with ``tension`` requested, then the next state goes out."""
@@ -356,7 +357,7 @@ class PlantNode(Node):
         if self.gate.repaired > self._repairs_logged:
             self._repairs_logged = self.gate.repaired
             self.get_logger().warning(f'paired with a new controller instance '
-                                      f'{self.gate.instance} (the previous one went silent)')
+                                      f'{self.gate.instance} (the previous one stopped answering)')
         if command.stamp_ns == self.plant.stamp_ns:
             self.latency.add(time.monotonic() - self._pending_since)
         if self.config.mode == 'lockstep':

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from tether_rig import pairing
-from tether_sim.command_policy import (REPAIR_SILENCE_S, Command, CommandGate, RealtimeHold,
+from tether_sim.command_policy import (REPAIR_AFTER_S, Command, CommandGate, RealtimeHold,
                                        Verdict, lockstep_fail_safe_due)
 
 TOKEN = 'run-0123456789abcdef'
@@ -60,16 +60,30 @@ def test_realtime_gate_accepts_newer_commands_not_ahead():
     assert gate.judge(sealed(3 * PERIOD, -40.0), 3 * PERIOD, 0.0) is Verdict.ACCEPTED
 
 
-def test_second_controller_is_foreign_until_the_paired_one_goes_silent():
+def test_second_controller_is_foreign_while_the_paired_one_answers():
     gate = CommandGate(TOKEN, lockstep=True)
-    assert gate.judge(sealed(0, -40.0, A), 0, 10.0) is Verdict.ACCEPTED
-    assert gate.judge(sealed(PERIOD, -40.0, B), PERIOD, 10.5) is Verdict.FOREIGN
-    assert gate.judge(sealed(PERIOD, -40.0, A), PERIOD, 11.0) is Verdict.ACCEPTED
-    # A restarted: silent for the re-pairing time, then the new instance takes over
-    later = 11.0 + REPAIR_SILENCE_S
-    assert gate.judge(sealed(2 * PERIOD, -40.0, B), 2 * PERIOD, later) is Verdict.ACCEPTED
+    gate.published(10.0)
+    assert gate.judge(sealed(0, -40.0, A), 0, 10.001) is Verdict.ACCEPTED
+    gate.published(10.002)
+    assert gate.judge(sealed(PERIOD, -40.0, B), PERIOD, 10.003) is Verdict.FOREIGN
+    assert gate.judge(sealed(PERIOD, -40.0, A), PERIOD, 10.004) is Verdict.ACCEPTED
+    # A quiet for longer than the re-pairing time, but owing nothing: still paired
+    assert gate.judge(sealed(2 * PERIOD, -40.0, B), 2 * PERIOD, 99.0) is Verdict.FOREIGN
+    assert gate.instance == A and gate.repaired == 0
+
+
+def test_a_restarted_controller_takes_over_once_the_old_one_owes_an_answer():
+    gate = CommandGate(TOKEN, lockstep=False)
+    gate.published(0.0)
+    assert gate.judge(sealed(0, -40.0, A), 0, 0.001) is Verdict.ACCEPTED
+    gate.published(0.25)  # A dies: this state and the next go unanswered
+    gate.published(0.5)
+    owed = 0.25 + REPAIR_AFTER_S  # (binary fractions: exact sums)
+    assert gate.judge(sealed(PERIOD, -40.0, B), 2 * PERIOD, owed - 0.01) is Verdict.FOREIGN
+    assert gate.judge(sealed(2 * PERIOD, -40.0, B), 2 * PERIOD, owed) is Verdict.ACCEPTED
     assert (gate.instance, gate.repaired) == (B, 1)
-    assert gate.judge(sealed(3 * PERIOD, -40.0, A), 3 * PERIOD, later + 0.1) \
+    gate.published(owed + 0.02)
+    assert gate.judge(sealed(3 * PERIOD, -40.0, A), 3 * PERIOD, owed + 0.03) \
         is Verdict.FOREIGN  # the old instance is now the stranger
 
 
