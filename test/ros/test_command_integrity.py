@@ -6,14 +6,24 @@ the recorder used to refuse, answering each state with -1e6 N, or flooding NaN.
 """
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
+from tether_hil import rosenv
 from tether_hil.cli import main
 from tether_hil.replay import check_run, load_run
 from tether_hil.simulate import simulate
@@ -21,6 +31,8 @@ from tether_rig import messages
 from tether_sim.params import load_plant_config
 
 TIMEOUT_S = 120.0  # three node processes start and the loop runs, on a loaded machine
+RUN_TIMEOUT_S = 240.0  # tether-hil run of 0.5 orbits (543 steps), its checks and its bag
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 STEPS = 150
 TOKEN = 'run-test-pairing'
 WARN = 1
@@ -88,3 +100,59 @@ def test_bag_of_a_realtime_run_with_a_rogue_fails_bag_check(driver, start_node, 
     nominal = -load_plant_config(path).system.nominal_tension_magnitude()
     assert set(run.requested[1:].tolist()) <= set(run.commands.tolist()) | {nominal}
     assert np.isfinite(run.requested).all() and run.requested.min() > -1e6
+
+
+def child_domain_id(pid: int, timeout: float) -> int:
+    """ROS_DOMAIN_ID in the environment of a child of ``pid`` (``tether-hil run`` reserves
+    its own domain for its nodes), once one has started."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for stat in Path('/proc').glob('[0-9]*/stat'):
+            try:
+                ppid = int(stat.read_text().rsplit(')', 1)[1].split()[1])
+                if ppid != pid:
+                    continue
+                env = (stat.parent / 'environ').read_bytes().split(b'\0')
+            except (OSError, IndexError, ValueError):
+                continue
+            for entry in env:
+                if entry.startswith(b'ROS_DOMAIN_ID='):
+                    return int(entry.split(b'=', 1)[1])
+        time.sleep(0.05)
+    pytest.fail(f'no node of tether-hil run (pid {pid}) started within {timeout:g} s')
+
+
+def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path):
+    """``tether-hil run`` with a rogue answering every state with -1e6 N on its domain: the
+    trajectory is still the offline one, and the run fails with exit status 4."""
+    bag_dir = tmp_path / 'run'
+    run = subprocess.Popen(
+        [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
+         '--orbits', '0.5', '--bag', str(bag_dir), '--json', '--no-plot'],
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    context = Context()
+    try:
+        rclpy.init(context=context, domain_id=child_domain_id(run.pid, TIMEOUT_S))
+        node = Node('rogue', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        commands = node.create_publisher(JointState, messages.COMMAND_TOPIC, 10)
+        node.create_subscription(JointState, messages.STATE_TOPIC, lambda state: commands.publish(
+            messages.command_to_msg(-1e6, messages.stamp_to_ns(state.header.stamp))), 10)
+        deadline = time.monotonic() + RUN_TIMEOUT_S
+        while run.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        out, err = run.communicate(timeout=max(1.0, deadline - time.monotonic()))
+    finally:
+        rosenv.stop_process(run, 90.0)  # only if still running: SIGINT stops its nodes
+        context.try_shutdown()
+    assert run.returncode == 4, err
+    assert 'foreign command(s) on tether/tension_command' in err
+    result = json.loads(out)
+    assert int(result['plant.foreign_commands']) > 0 and result['foreign_commands'] > 0
+    assert result['recorded_foreign_commands'] > 0
+    recorded = load_run(bag_dir)
+    plant = load_plant_config(CONFIG)
+    offline = simulate(plant, derive(load_controller_config(CONFIG)), recorded.states.shape[0] - 1)
+    assert np.array_equal(recorded.true_states, offline.states)
+    assert main(['bag', 'check', str(bag_dir)]) == 1
