@@ -1,9 +1,9 @@
 """Command pairing: the seal that ties a tension command to the rig's controller (no ROS).
 
-Jazzy's rclpy gives a subscription callback no publisher identity (its message info holds
-timestamps and sequence numbers only; ``publisher_gid`` came to rclpy after Jazzy), and the
-Fast DDS of the ROS wheels has no DDS Security, so the rig seals its own commands. The
-controller writes into ``header.frame_id`` of each command
+The Python client library of Jazzy gives a subscription callback no publisher identity
+(its message info holds timestamps and sequence numbers only; ``publisher_gid`` came later),
+and the Fast DDS of the ROS wheels has no DDS Security, so the rig seals its own commands.
+The controller writes into ``header.frame_id`` of each command
 
     ``<instance>:<mac>``
 
