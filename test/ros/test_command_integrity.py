@@ -31,7 +31,10 @@ from tether_rig import messages
 from tether_sim.params import load_plant_config
 
 TIMEOUT_S = 120.0  # three node processes start and the loop runs, on a loaded machine
-RUN_TIMEOUT_S = 240.0  # tether-hil run of 0.5 orbits (543 steps), its checks and its bag
+# tether-hil run of 3 orbits (3258 steps, ~10 s at load 9): the rogue joins its domain once
+# a node of the run has started, and is discovered within a few seconds
+RUN_ORBITS = 3.0
+RUN_TIMEOUT_S = 280.0  # the run, its checks and its bag (pytest's limit is 300 s)
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 STEPS = 150
 TOKEN = 'run-test-pairing'
@@ -40,12 +43,10 @@ FLOOD = 20  # NaN commands per state
 ROGUES = {'answer': (-1e6, 1), 'nan_flood': (math.nan, FLOOD)}
 
 
-def run_with_rogue(driver, start_node, params_file, tmp_path, rogue: str, **plant):
-    """Run the rig for ``STEPS`` with the rogue answering; (params file, bag, plant)."""
-    path = params_file(shared={'pairing_token': TOKEN},
-                       plant={'stop_after_steps': STEPS, 'wait_for_subscribers': 3, **plant})
+def start_rogue(node: Node, rogue: str) -> None:
+    """``node`` answers each state as ``ROGUES[rogue]`` says, with default (volatile) QoS."""
     tension, copies = ROGUES[rogue]
-    commands = driver.node.create_publisher(JointState, messages.COMMAND_TOPIC, 10)
+    commands = node.create_publisher(JointState, messages.COMMAND_TOPIC, 10)
 
     def answer(state: JointState) -> None:
         msg = JointState(name=[messages.COMMAND_JOINT], effort=[tension])
@@ -53,7 +54,14 @@ def run_with_rogue(driver, start_node, params_file, tmp_path, rogue: str, **plan
         for _ in range(copies):
             commands.publish(msg)
 
-    driver.node.create_subscription(JointState, messages.STATE_TOPIC, answer, 10)
+    node.create_subscription(JointState, messages.STATE_TOPIC, answer, 10)
+
+
+def run_with_rogue(driver, start_node, params_file, tmp_path, rogue: str, **plant):
+    """Run the rig for ``STEPS`` with the rogue answering; (params file, bag, plant)."""
+    path = params_file(shared={'pairing_token': TOKEN},
+                       plant={'stop_after_steps': STEPS, 'wait_for_subscribers': 3, **plant})
+    start_rogue(driver.node, rogue)
     bag_dir = tmp_path / 'bag'
     recorder = start_node('recorder', path, '-p', f'bag_path:={bag_dir}',
                           '-p', 'use_sim_time:=true')
@@ -122,13 +130,14 @@ def child_domain_id(pid: int, timeout: float) -> int:
     pytest.fail(f'no node of tether-hil run (pid {pid}) started within {timeout:g} s')
 
 
-def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path):
-    """``tether-hil run`` with a rogue answering every state with -1e6 N on its domain: the
-    trajectory is still the offline one, and the run fails with exit status 4."""
+@pytest.mark.parametrize('rogue', ROGUES)
+def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path, rogue):
+    """``tether-hil run`` with a rogue on its domain (-1e6 N for each state, or a NaN
+    flood): the trajectory is still the offline one, and the run fails with exit status 4."""
     bag_dir = tmp_path / 'run'
     run = subprocess.Popen(
         [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
-         '--orbits', '0.5', '--bag', str(bag_dir), '--json', '--no-plot'],
+         '--orbits', str(RUN_ORBITS), '--bag', str(bag_dir), '--json', '--no-plot'],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     context = Context()
     try:
@@ -136,9 +145,7 @@ def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path):
         node = Node('rogue', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        commands = node.create_publisher(JointState, messages.COMMAND_TOPIC, 10)
-        node.create_subscription(JointState, messages.STATE_TOPIC, lambda state: commands.publish(
-            messages.command_to_msg(-1e6, messages.stamp_to_ns(state.header.stamp))), 10)
+        start_rogue(node, rogue)
         deadline = time.monotonic() + RUN_TIMEOUT_S
         while run.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
