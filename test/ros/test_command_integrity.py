@@ -43,18 +43,22 @@ FLOOD = 20  # NaN commands per state
 ROGUES = {'answer': (-1e6, 1), 'nan_flood': (math.nan, FLOOD)}
 
 
-def start_rogue(node: Node, rogue: str) -> None:
-    """``node`` answers each state as ``ROGUES[rogue]`` says, with default (volatile) QoS."""
+def start_rogue(node: Node, rogue: str) -> list[int]:
+    """``node`` answers each state as ``ROGUES[rogue]`` says, with default (volatile) QoS;
+    the list of the stamps it answered."""
     tension, copies = ROGUES[rogue]
     commands = node.create_publisher(JointState, messages.COMMAND_TOPIC, 10)
+    answered: list[int] = []
 
     def answer(state: JointState) -> None:
         msg = JointState(name=[messages.COMMAND_JOINT], effort=[tension])
         msg.header = state.header  # a copied header does not carry the controller's seal
         for _ in range(copies):
             commands.publish(msg)
+        answered.append(messages.stamp_to_ns(state.header.stamp))
 
     node.create_subscription(JointState, messages.STATE_TOPIC, answer, 10)
+    return answered
 
 
 def run_with_rogue(driver, start_node, params_file, tmp_path, rogue: str, **plant):
@@ -145,7 +149,7 @@ def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path, rogue):
         node = Node('rogue', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        start_rogue(node, rogue)
+        answered = start_rogue(node, rogue)
         deadline = time.monotonic() + RUN_TIMEOUT_S
         while run.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
@@ -153,6 +157,7 @@ def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path, rogue):
     finally:
         rosenv.stop_process(run, 90.0)  # only if still running: SIGINT stops its nodes
         context.try_shutdown()
+    assert answered, 'the rogue heard no state: the run ended before it was discovered'
     assert run.returncode == 4, err
     assert 'foreign command(s) on tether/tension_command' in err
     result = json.loads(out)
