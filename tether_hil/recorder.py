@@ -24,10 +24,12 @@ the wire) with
   delivers any state published before that subscription.
 
 Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
-reliable transient-local subscription a best-effort volatile one (which matches any
-publisher) listens on it; a message both deliver is written once (same source timestamp,
-publication sequence number and bytes, within ``DEDUP_WINDOW_NS``), so a rogue publisher's
-commands are in the bag for ``bag check`` to find.
+reliable transient-local subscription, a reliable volatile one (what the plant subscribes
+with: every publisher that can reach the plant, delivered reliably once matched) and a
+best-effort volatile one (any other publisher) listen on it; a message several of them
+deliver is written once (same source timestamp, publication sequence number and bytes,
+within ``DEDUP_WINDOW_NS``), so a rogue publisher's commands are in the bag for
+``bag check`` to find.
 
 SIGINT and SIGTERM finalise the bag: rclpy's own handlers (installed by ``rclpy.init`` for
 both signals) shut the context down, ``spin`` returns, and ``finally`` closes the bag.
@@ -68,7 +70,9 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
 EXIT_CONFIG = 2
-DEDUP_WINDOW_NS = 60 * 1_000_000_000  # how long a command is remembered for de-duplication
+# How long a command is remembered for de-duplication [ns of source time]: the recorder's
+# subscriptions are served by one executor, so they fall behind together, not 10 s apart.
+DEDUP_WINDOW_NS = 10 * 1_000_000_000
 
 
 def declare(node: Node, specs) -> None:
@@ -203,27 +207,28 @@ class Recorder(Node):
             self._recording[topic] = self.create_subscription(
                 self._types[topic], topic, write, request, raw=True)
             return
-        seen: dict[tuple, int] = {}  # (source time, sequence number, bytes) -> subscription
-        any_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                             reliability=ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.VOLATILE)
+        once = self._once(write)
         self._recording[topic] = [self.create_subscription(
-            self._types[topic], topic, self._once(write, seen, index), qos, raw=True)
-            for index, qos in enumerate((request, any_qos))]
+            self._types[topic], topic, once, qos, raw=True) for qos in (request, *(
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                           reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+                for reliability in (ReliabilityPolicy.RELIABLE,
+                                    ReliabilityPolicy.BEST_EFFORT)))]
 
     @staticmethod
-    def _once(write: Callable[[bytes, dict], None], seen: dict[tuple, int], index: int
-              ) -> Callable[[bytes, dict], None]:
-        """``write`` for subscription ``index`` of a topic that two subscriptions hear: a
-        message the other one has already written is dropped."""
+    def _once(write: Callable[[bytes, dict], None]) -> Callable[[bytes, dict], None]:
+        """``write`` for a topic that several subscriptions hear: a message already written
+        (same source time, publication sequence number and bytes, within
+        ``DEDUP_WINDOW_NS`` of source time) is dropped."""
+        seen: dict[tuple, None] = {}  # insertion-ordered: oldest first
+
         def write_once(data: bytes, info: dict) -> None:
             key = (info['source_timestamp'], info['publication_sequence_number'], data)
-            if seen.get(key, index) != index:
-                del seen[key]
+            if key in seen:
                 return
-            seen[key] = index
+            seen[key] = None
             oldest = next(iter(seen))
-            while oldest[0] < key[0] - DEDUP_WINDOW_NS:  # heard by one subscription only
+            while oldest[0] < key[0] - DEDUP_WINDOW_NS:
                 del seen[oldest]
                 oldest = next(iter(seen))
             write(data, info)

@@ -24,6 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from tether_controller.params import CONTROLLER_PARAMS
 from tether_hil import bag
@@ -142,6 +143,37 @@ def test_sigint_finalises_a_bag_rosbags_reads(driver, recorder, tmp_path):
     assert params['tether_recorder']['bag_path'] == str(path)
     assert recorded.law == law_summary(params[CONTROLLER_NODE])
     assert recorded.law['predicted_decay_per_orbit'] == pytest.approx(25.0)
+
+
+def test_every_command_publisher_is_recorded_once_whatever_its_qos(driver, recorder,
+                                                                   tmp_path):
+    """The rig's transient-local publisher (heard by both of the recorder's command
+    subscriptions, written once), a volatile one and a best-effort one (a rogue's QoS)."""
+    path = tmp_path / 'any_qos'
+    popen, log = recorder('-p', f'bag_path:={path}')
+    qos = {'rig': messages.rig_qos(), 'volatile': 10,
+           'best_effort': QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)}
+    pubs = {name: driver.node.create_publisher(JointState, messages.COMMAND_TOPIC, q)
+            for name, q in qos.items()}
+    for pub in pubs.values():
+        driver.wait_matched(pub, START_TIMEOUT_S)
+    n = 20
+    for k in range(n):
+        for offset, pub in enumerate(pubs.values()):
+            pub.publish(messages.command_to_msg(-(100.0 * offset + k), k))
+        driver.spin_for(0.01)
+    driver.spin_for(0.5)
+    popen.send_signal(signal.SIGINT)
+    assert wait_exit(popen, log) == 0, log.read_text()
+    tensions = [messages.msg_to_command(messages.deserialize(m.data, m.topic))[1]
+                for m in bag.read_bag(path).messages if m.topic == COMMAND]
+    assert len(tensions) == len(set(tensions))  # none written twice
+    for offset, name in enumerate(qos):
+        got = {t for t in tensions if -100.0 * offset - n < t <= -100.0 * offset}
+        if name == 'best_effort':
+            assert got, 'no best-effort command recorded'  # best effort may drop some
+        else:
+            assert len(got) == n, name
 
 
 def test_sigterm_finalises_without_the_rig_nodes(driver, recorder, tmp_path):
