@@ -451,9 +451,9 @@ class PlantNode(Node):
         if frozen:
             return self.refuse_change(f'restart the plant to change {", ".join(frozen)}; only '
                                       f'{", ".join(RUNTIME_PARAMS)} can change at run time')
-        self.hold.timeout_ns = round(config.command_timeout * messages.NS_PER_S)
         rescale = config.time_scale != self.config.time_scale
         self.config = config
+        self.hold.timeout_ns = self.timeout_ns()
         if rescale and self.started and config.mode == 'realtime':
             self.tick_timer.timer_period_ns = round(self.wall_period() * messages.NS_PER_S)
             self._anchor, self._ticks = time.monotonic(), 0
