@@ -140,3 +140,21 @@ def diagnostics_in(bag_dir) -> list:
             if m.topic == messages.DIAGNOSTICS_TOPIC
             for entry in messages.diagnostics_values(
                 messages.deserialize(m.data, messages.DIAGNOSTICS_TOPIC))]
+
+
+def test_command_timeout_changed_at_run_time_takes_effect(driver, start_node, params_file):
+    """No commands: with 1e6 s the nominal tension is held without fail-safe; lowered to
+    30 s at run time, the plant enters fail-safe (the hold uses the new timeout)."""
+    path = params_file(plant={'mode': 'realtime', 'time_scale': TIME_SCALE,
+                              'command_timeout': 1e6})
+    driver.subscribe(messages.STATE_TOPIC, lambda msg: None)  # the plant waits for one
+    start_node('plant', path)
+    driver.status('tether_plant', lambda lvl, msg, v: int(v['step']) > 20, TIMEOUT_S,
+                  'steps without commands')
+    assert not any(v['fail_safe'] == 'True' for name, _, _, v in driver.diagnostics
+                   if name == 'tether_plant')
+    result, = driver.set_parameters('tether_plant', [Parameter('command_timeout', value=30.0)])
+    assert result.successful, result.reason
+    level, _, _ = driver.status('tether_plant', lambda lvl, msg, v: v['fail_safe'] == 'True',
+                                TIMEOUT_S, 'fail_safe True after the change')
+    assert level == WARN
