@@ -23,6 +23,14 @@ the wire) with
   the records are in the bag; the transient-local history of the plant's publisher still
   delivers any state published before that subscription.
 
+Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
+reliable transient-local subscription, a reliable volatile one (what the plant subscribes
+with: every publisher that can reach the plant, delivered reliably once matched) and a
+best-effort volatile one (any other publisher) listen on it; a message several of them
+deliver is written once (same source timestamp, publication sequence number and bytes,
+within ``DEDUP_WINDOW_NS``), so a rogue publisher's commands are in the bag for
+``bag check`` to find.
+
 SIGINT and SIGTERM finalise the bag: rclpy's own handlers (installed by ``rclpy.init`` for
 both signals) shut the context down, ``spin`` returns, and ``finally`` closes the bag.
 SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`; ``tether-hil bag recover``
@@ -63,6 +71,9 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
 EXIT_CONFIG = 2
+# How long a command is remembered for de-duplication [ns of source time]: the recorder's
+# subscriptions are served by one executor, so they fall behind together, not 10 s apart.
+DEDUP_WINDOW_NS = 10 * 1_000_000_000
 
 
 def declare(node: Node, specs) -> None:
@@ -192,8 +203,37 @@ class Recorder(Node):
                              else ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
                              else DurabilityPolicy.VOLATILE)
-        self._recording[topic] = self.create_subscription(
-            self._types[topic], topic, self._writer_for(topic), request, raw=True)
+        write = self._writer_for(topic)
+        if topic != self.resolve_topic_name(messages.COMMAND_TOPIC):
+            self._recording[topic] = self.create_subscription(
+                self._types[topic], topic, write, request, raw=True)
+            return
+        once = self._once(write)
+        self._recording[topic] = [self.create_subscription(
+            self._types[topic], topic, once, qos, raw=True) for qos in (request, *(
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                           reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+                for reliability in (ReliabilityPolicy.RELIABLE,
+                                    ReliabilityPolicy.BEST_EFFORT)))]
+
+    @staticmethod
+    def _once(write: Callable[[bytes, dict], None]) -> Callable[[bytes, dict], None]:
+        """``write`` for a topic that several subscriptions hear: a message already written
+        (same source time, publication sequence number and bytes, within
+        ``DEDUP_WINDOW_NS`` of source time) is dropped."""
+        seen: dict[tuple, None] = {}  # insertion-ordered: oldest first
+
+        def write_once(data: bytes, info: dict) -> None:
+            key = (info['source_timestamp'], info['publication_sequence_number'], data)
+            if key in seen:
+                return
+            seen[key] = None
+            oldest = next(iter(seen))
+            while oldest[0] < key[0] - DEDUP_WINDOW_NS:
+                del seen[oldest]
+                oldest = next(iter(seen))
+            write(data, info)
+        return write_once
 
     def _add_topic(self, topic: str) -> None:
         expected = self._type_names[topic]

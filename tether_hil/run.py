@@ -14,6 +14,11 @@ the plant's lockstep fail-safe (a state unanswered for ``lockstep_timeout``, whi
 plant logs); a hung recorder, or a loop that stands still, as a bag whose last state
 does not advance for ``STALL_S`` (:class:`RecordedProgress`; ``STARTUP_GRACE_S`` for the
 first one). There is no deadline on the whole run: a slow machine never fails a healthy run.
+
+Each run draws a fresh ``pairing_token`` (:func:`tether_rig.pairing.new_token`) for the
+plant and the controller, so the plant obeys only this run's controller; the commands it
+refused as foreign (its ``foreign_commands``) and those the bag recorded unsealed fail the
+run with ``EXIT_FOREIGN``.
 """
 from __future__ import annotations
 
@@ -30,6 +35,7 @@ import yaml
 
 from tether_hil import rosenv
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
+from tether_rig import pairing
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.recorder'),
@@ -47,6 +53,7 @@ STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first st
 OVERRIDES_FILE = 'overrides.yaml'  # in the log folder
 MCAP_MAGIC_SIZE = 8
 RunProgress = Callable[[float, Optional[int]], None]  # (wall_s, step or None)
+EXIT_FOREIGN = 4  # the run received commands from a publisher other than its controller
 
 
 @dataclass
@@ -78,8 +85,9 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
 
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
                    time_scale: Optional[float] = None, overwrite: bool = False,
-                   ) -> dict[str, dict[str, Any]]:
-    """The parameters a run sets on each node, by node name: they win over the user's file.
+                   pairing_token: Optional[str] = None) -> dict[str, dict[str, Any]]:
+    """The parameters a run sets on each node, by node name: they win over the user's file
+    (``pairing_token`` too, for plant and controller, when given).
 
     ``-p name:=value`` would not: rclpy stores it under ``/**``, which a node's own section
     of the params file overrides. A node-scoped params file loaded after the user's does.
@@ -89,8 +97,11 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
         plant['mode'] = mode
     if time_scale is not None:
         plant['time_scale'] = float(time_scale)
+    controller: dict[str, Any] = {'use_sim_time': True}
+    if pairing_token is not None:
+        plant['pairing_token'] = controller['pairing_token'] = pairing_token
     return {PLANT_NODE: plant,
-            CONTROLLER_NODE: {'use_sim_time': True},
+            CONTROLLER_NODE: controller,
             RECORDER_NODE: {'use_sim_time': True, 'bag_path': str(bag_dir),
                             'overwrite': bool(overwrite)}}
 
@@ -234,7 +245,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
         env['ROS_DOMAIN_ID'] = str(domain_id)
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
-        bag_dir, steps, mode, time_scale, overwrite))
+        bag_dir, steps, mode, time_scale, overwrite, pairing.new_token()))
     procs: list[Proc] = []
     start = time.monotonic()
     reason, ok = '', False
@@ -294,6 +305,16 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
 
 
+def exit_status(finished: bool, checks_passed: bool, foreign_commands: int) -> int:
+    """The run's exit status: 3 when a node died or hung (``finished`` false),
+    ``EXIT_FOREIGN`` (4) when it received foreign commands, 1 when a check failed, else 0."""
+    if not finished:
+        return 3
+    if foreign_commands:
+        return EXIT_FOREIGN
+    return 0 if checks_passed else 1
+
+
 def typed_value(text: str) -> Any:
     """A /diagnostics value (always a string) as the bool, int or float it spells."""
     if text in ('True', 'False', 'true', 'false'):
@@ -334,9 +355,12 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     rec = run_from_bag(b)
     _, law = configs(rec)
     loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
-            'repeated_commands': rec.repeated_commands}
+            'repeated_commands': rec.repeated_commands,
+            'recorded_foreign_commands': rec.foreign_commands}
     loop |= {f'plant.{k}': v for k, v in last_status(b.messages, PLANT_NODE).items()}
     loop |= {f'controller.{k}': v
              for k, v in last_status(b.messages, CONTROLLER_NODE).items()}
+    loop['foreign_commands'] = max(rec.foreign_commands,
+                                   int(loop.get('plant.foreign_commands', 0)))
     return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
             'checks': check_run(rec), 'recorded': b}

@@ -5,6 +5,9 @@ answering it, all logged at the simulation time of the state, as the plant publi
 so ``tether-hil bag check`` and ``plot`` treat ``simulate --bag`` and ``run`` bags alike.
 The plant's recorded ``stop_after_steps`` is the number of steps simulated (the planned
 length that ``bag check`` holds the bag to).
+
+The commands are sealed (:mod:`tether_rig.pairing`) with the recorded ``pairing_token``, by
+the controller instance ``OFFLINE_INSTANCE``.
 """
 from __future__ import annotations
 
@@ -16,8 +19,10 @@ from tether_hil.bag import BagWriter, LAW_RECORD, PARAMETERS_RECORD, law_metadat
     parameters_metadata
 from tether_hil.simulate import Trajectory
 from tether_hil import bag_topics
-from tether_rig import messages
-from tether_sim.params import PLANT_NODE
+from tether_rig import messages, pairing
+from tether_rig.names import PLANT_NODE
+
+OFFLINE_INSTANCE = 'simulate'  # the instance id of the offline controller's seals
 
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
@@ -33,6 +38,7 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                 LAW_RECORD: law_metadata(law.summary())}
     clock, true, state, command = (t.name for t in topics)
     measured = traj.states if traj.measured is None else traj.measured
+    token = parameters[PLANT_NODE]['pairing_token']
     with BagWriter(directory, topics, metadata=metadata, overwrite=overwrite) as writer:
         applied = requested = 0.0
         for k, stamp in enumerate(traj.stamps_ns.tolist()):
@@ -42,7 +48,9 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
             writer.write(state, messages.serialize(
                 messages.state_to_msg(measured[k], stamp, applied)), stamp)
             if k < traj.commanded.size:
-                writer.write(command, messages.serialize(
-                    messages.command_to_msg(float(traj.commanded[k]), stamp)), stamp)
+                tension = float(traj.commanded[k])
+                writer.write(command, messages.serialize(messages.command_to_msg(
+                    tension, stamp, pairing.seal(token, OFFLINE_INSTANCE, stamp, tension))),
+                    stamp)
                 applied, requested = float(traj.applied[k]), float(traj.commanded[k])
         return writer.path

@@ -39,8 +39,8 @@ lockstep (default)
     the loop for up to ~0.5 s (measured at load 6 on 2 cores): the longer running delay
     keeps such stalls from producing re-sends, which reach every subscriber (the recorder
     too) as a byte-identical repeat of the state and draw a repeated command. Commands with
-    another stamp (answers to re-sent states, late duplicates) are ignored and counted as
-    stale.
+    another stamp are ignored: a repeated answer to the last accepted state (a re-sent
+    one) counts as duplicate, any other as stale.
 
 realtime
     One step per ``control_period / time_scale`` of wall time, holding the latest command
@@ -54,6 +54,13 @@ realtime
     schedule; the schedule is then re-anchored at that instant, so simulated time slips
     behind ``time_scale`` x wall time instead of bursting to catch up.
 
+Commands: each one is judged by :class:`tether_sim.command_policy.CommandGate` (bad,
+foreign, non-finite, stale, duplicate or accepted; the realtime hold and its fail-safe are
+:class:`tether_sim.command_policy.RealtimeHold`). A command the paired controller did not
+seal (:mod:`tether_rig.pairing`, parameter ``pairing_token``) counts as ``foreign_commands``,
+turns the status WARN and is logged at most every ``WARN_THROTTLE_S`` with the publishers on
+the command topic; a refused parameter change is logged at WARN with its reason.
+
 Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go out
 once a second of wall time, on every fail-safe transition and when a scheduled fault starts
 or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN in
@@ -62,7 +69,7 @@ fault event. ``rtt_*`` is the round trip (wall time from a state's first publica
 to the arrival of the command that answers it, over the whole run,
 :class:`tether_sim.latency.LatencyHistogram`); ``late_commands`` (realtime) counts steps
 taken before the current state's answer arrived, ``stale_commands`` answers that came too
-late to be used.
+late to be used, ``duplicate_commands`` repeated answers (to a re-sent state).
 
 Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cannot run with
 (unknown name, wrong type, out of range; one ERROR line names the parameter),
@@ -71,6 +78,7 @@ Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cann
 from __future__ import annotations
 
 import sys
+import math
 import time
 from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence
 
@@ -92,6 +100,8 @@ from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
 from tether_rig.params import (PLANT_PARAMS, SHARED_PARAMS, ParamSpec, check_params_file,
                                params_file_arguments, resolve)
+from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdict,
+                                       lockstep_fail_safe_due)
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
@@ -106,6 +116,7 @@ RESEND_CHECK_S = 0.025
 START_CHECK_S = 0.025
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
 WARN_THROTTLE_S = 2.0
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
@@ -223,9 +234,10 @@ class PlantNode(Node):
         self.nominal_tension = self.plant.nominal_tension
         self.applied_tension = 0.0  # T held over the step that led to the current state
         self.requested_tension = 0.0  # T that entered the command path for that step
-        self.bad_commands = 0
-        self.stale_commands = 0
-        self.accepted_commands = 0
+        self.gate = CommandGate(self.get_parameter('pairing_token').value,
+                                self.config.mode == 'lockstep')
+        self._repairs_logged = 0
+        self._foreign_logged_at = -math.inf
         self.resends = 0
         self.overruns = 0
         self.late_commands = 0  # realtime: steps taken before the current state's answer came
@@ -235,8 +247,8 @@ class PlantNode(Node):
         self._scheduled_events: frozenset = frozenset()
         self.started = False
         self.stopped: Optional[tuple[str, str]] = None  # (level, reason) once halted
-        self._held: Optional[tuple[int, float]] = None  # realtime: (stamp, T) of the command
-        self._start_stamp = self.plant.stamp_ns
+        self.hold = RealtimeHold(self.nominal_tension, self.timeout_ns(),
+                                 self.plant.stamp_ns)
         self._rate_mark = (time.monotonic(), self.plant.step_index)
 
         qos = messages.rig_qos()
@@ -284,6 +296,7 @@ class PlantNode(Node):
                                                     self.requested_tension))
         self.state_pub.publish(self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
+        self.gate.published(self._published_at)
 
     def advance(self, tension: float) -> None:
         """One control period with ``tension`` requested, then the next state goes out."""
@@ -323,39 +336,76 @@ class PlantNode(Node):
         raise NodeStopped(code)
 
     def on_command(self, msg: JointState) -> None:
+        """Judge the command (:class:`tether_sim.command_policy.CommandGate`) and use it."""
+        command: Optional[Command] = None
         try:
-            stamp, tension = messages.msg_to_command(msg)
+            command = Command(*messages.command_fields(msg))
         except ValueError as err:
-            self.bad_commands += 1
-            self.get_logger().warning(f'ignoring bad command #{self.bad_commands}: {err}',
-                                      throttle_duration_sec=WARN_THROTTLE_S)
-            return
-        if not self.started:
-            self.stale_commands += 1  # no state has been published yet
-            return
+            why = str(err)
+        verdict = self.gate.judge(command, self.plant.stamp_ns if self.started else None,
+                                  time.monotonic())
+        if verdict is Verdict.ACCEPTED:
+            self.use(command)
+        elif verdict is Verdict.FOREIGN:
+            self.refuse_foreign(command)
+        elif verdict in (Verdict.BAD, Verdict.NON_FINITE):
+            if command is not None:
+                why = f'non-finite tension {command.tension!r}'
+            self.get_logger().warning(
+                f'ignoring bad command #{self.bad_commands}: {why}',
+                throttle_duration_sec=WARN_THROTTLE_S)
+
+    @property
+    def accepted_commands(self) -> int:
+        return self.gate.count(Verdict.ACCEPTED)
+
+    @property
+    def bad_commands(self) -> int:
+        return self.gate.count(Verdict.BAD) + self.gate.count(Verdict.NON_FINITE)
+
+    @property
+    def foreign_commands(self) -> int:
+        return self.gate.count(Verdict.FOREIGN)
+
+    def use(self, command: Command) -> None:
+        """An accepted command: lockstep steps with it, realtime holds it."""
+        if self.gate.repaired > self._repairs_logged:
+            self._repairs_logged = self.gate.repaired
+            self.get_logger().warning(f'paired with a new controller instance '
+                                      f'{self.gate.instance} (the previous one stopped answering)')
+        if command.stamp_ns == self.plant.stamp_ns:
+            self.latency.add(time.monotonic() - self._pending_since)
         if self.config.mode == 'lockstep':
-            if stamp != self.plant.stamp_ns:
-                self.stale_commands += 1
-                return
-            self.accepted_commands += 1
-            self.latency.add(time.monotonic() - self._pending_since)
             self.set_fail_safe(False, '')
-            self.advance(tension)
+            self.advance(command.tension)
+        else:
+            self.hold.hold(command.stamp_ns, command.tension)
+
+    def refuse_foreign(self, command: Command) -> None:
+        """Count and log (at most every ``WARN_THROTTLE_S``, naming the publishers on the
+        command topic) a command the paired controller did not seal."""
+        now = time.monotonic()
+        if self.foreign_commands == 1:
+            self.publish_diagnostics()  # WARN at once, not at the next report
+        elif now - self._foreign_logged_at < WARN_THROTTLE_S:
             return
-        held_stamp = -1 if self._held is None else self._held[0]
-        if not held_stamp < stamp <= self.plant.stamp_ns:
-            self.stale_commands += 1
-            return
-        self.accepted_commands += 1
-        if stamp == self.plant.stamp_ns:
-            self.latency.add(time.monotonic() - self._pending_since)
-        self._held = (stamp, tension)
+        self._foreign_logged_at = now
+        infos = self.get_publishers_info_by_topic(messages.COMMAND_TOPIC)
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
+                       for i in infos)
+        self.get_logger().warning(
+            f'refusing foreign command #{self.foreign_commands} (T = {command.tension!r} N '
+            f'for t = {command.stamp_ns / messages.NS_PER_S:g} s): not sealed by the paired '
+            f'controller (pairing_token); {len(infos)} publisher(s) on '
+            f'{messages.COMMAND_TOPIC}: {", ".join(names) or "none"}')
 
     def resend_if_unanswered(self) -> None:
         """Lockstep: re-send the pending state, or step it fail-safe after the timeout."""
         now = time.monotonic()
         timeout = self.config.lockstep_timeout
-        if self.accepted_commands and timeout > 0.0 and now - self._pending_since >= timeout:
+        if lockstep_fail_safe_due(self.accepted_commands > 0, timeout,
+                                  now - self._pending_since):
             self.set_fail_safe(True, f'no tension command for {timeout:g} s of wall time '
                                '(lockstep_timeout)')
             self.lockstep_fail_safe_steps += 1
@@ -370,6 +420,9 @@ class PlantNode(Node):
     def wall_period(self) -> float:
         return self.config.control_period / self.config.time_scale
 
+    def timeout_ns(self) -> int:
+        return round(self.config.command_timeout * messages.NS_PER_S)
+
     def realtime_tick(self) -> None:
         now = time.monotonic()
         period = self.wall_period()
@@ -377,20 +430,12 @@ class PlantNode(Node):
         if now - (self._anchor + self._ticks * period) > period:
             self.overruns += 1
             self._anchor, self._ticks = now, 0
-        if self._held is None or self._held[0] != self.plant.stamp_ns:
+        if not self.hold.answered(self.plant.stamp_ns):
             self.late_commands += 1
-        self.advance(self.held_tension())
-
-    def held_tension(self) -> float:
-        """Realtime: the held command, or the nominal tension before any or after timeout."""
-        since = self._start_stamp if self._held is None else self._held[0]
-        stale = self.plant.stamp_ns - since > round(self.config.command_timeout
-                                                    * messages.NS_PER_S)
+        tension, stale = self.hold.decide(self.plant.stamp_ns)
         self.set_fail_safe(stale, f'no fresh tension command for more than '
                            f'{self.config.command_timeout:g} s of simulation time')
-        if stale or self._held is None:
-            return self.nominal_tension
-        return self._held[1]
+        self.advance(tension)
 
     def set_fail_safe(self, on: bool, why: str) -> None:
         """Enter or leave fail-safe; log and report a transition."""
@@ -415,18 +460,24 @@ class PlantNode(Node):
             new = spec_values(self, SPECS, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
-            return rejected(str(err))
+            return self.refuse_change(str(err))
         old = spec_values(self, SPECS)
         frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
         if frozen:
-            return rejected(f'restart the plant to change {", ".join(frozen)}; only '
-                            f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+            return self.refuse_change(f'restart the plant to change {", ".join(frozen)}; only '
+                                      f'{", ".join(RUNTIME_PARAMS)} can change at run time')
         rescale = config.time_scale != self.config.time_scale
         self.config = config
+        self.hold.timeout_ns = self.timeout_ns()
         if rescale and self.started and config.mode == 'realtime':
             self.tick_timer.timer_period_ns = round(self.wall_period() * messages.NS_PER_S)
             self._anchor, self._ticks = time.monotonic(), 0
         return SetParametersResult(successful=True)
+
+    def refuse_change(self, reason: str) -> SetParametersResult:
+        """Log a refused parameter change (WARN, with the reason) and refuse it."""
+        self.get_logger().warning(f'parameter change refused, old values kept: {reason}')
+        return rejected(reason)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()
@@ -448,7 +499,10 @@ class PlantNode(Node):
             'faults': '; '.join(self.config.faults.active()) or 'none',
             'accepted_commands': self.accepted_commands,
             'bad_commands': self.bad_commands,
-            'stale_commands': self.stale_commands,
+            'stale_commands': self.gate.count(Verdict.STALE),
+            'duplicate_commands': self.gate.count(Verdict.DUPLICATE),
+            'foreign_commands': self.foreign_commands,
+            'paired_instance': self.gate.instance or 'none',
             'resends': self.resends,
             'overruns': self.overruns,
             'late_commands': self.late_commands,
@@ -461,6 +515,9 @@ class PlantNode(Node):
         elif not self.started:
             level, message = 'OK', (f'waiting for {self.config.wait_for_subscribers} '
                                     f'subscriber(s) on {messages.STATE_TOPIC}')
+        elif self.foreign_commands:
+            level, message = 'WARN', (f'{self.foreign_commands} foreign command(s) refused '
+                                      '(not sealed by the paired controller)')
         elif self.fail_safe:
             level, message = 'WARN', 'fail-safe: holding the nominal tension'
         elif self._scheduled_events:

@@ -39,7 +39,7 @@ def test_integer_for_a_float_is_accepted(driver, start_node, params_file):
 
     def answer(msg: JointState) -> None:
         stamps.append(messages.stamp_to_ns(msg.header.stamp))
-        commands.publish(messages.command_to_msg(-40, stamps[-1]))
+        commands.publish(driver.command(-40, stamps[-1]))
 
     driver.subscribe(messages.STATE_TOPIC, answer)
     plant = start_node('plant', params_file(shared={'control_period': 2, 'tension_max': 100}))
@@ -62,6 +62,23 @@ def test_run_time_changes_are_checked(driver, start_node, params_file):
     (good,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=3)])
     assert good.successful, good.reason
     assert plant.running()
+
+
+def test_refused_changes_are_logged_with_the_reason(driver, start_node, params_file):
+    """The plant, as the controller, logs a refused change at WARN with the reason; neither
+    lets pairing_token change under a running loop."""
+    plant = start_node('plant', params_file())
+    controller = start_node('controller', params_file())
+    (refused,) = driver.set_parameters('tether_plant', [Parameter('orbit_radius', value=7e6)])
+    assert not refused.successful
+    line = f'parameter change refused, old values kept: {refused.reason}'
+    driver.spin_until(lambda: line in plant.output(), TIMEOUT_S, 'the WARN line')
+    assert '[WARN] [' in plant.output().split(line)[0].splitlines()[-1]
+    for node, process in (('tether_plant', plant), ('tether_controller', controller)):
+        (token,) = driver.set_parameters(node, [Parameter('pairing_token', value='run-new')])
+        assert not token.successful and 'pairing_token' in token.reason, node
+        driver.spin_until(lambda: token.reason in process.output(), TIMEOUT_S,
+                          f'the {node} WARN line')
 
 
 @pytest.mark.parametrize('values, rule', [

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (EXIT_FAILURE, add_params_options,
+from tether_hil.commands.common import (add_params_options,
                                         bounded_int, check_bag_target, check_output_file,
                                         finite_float, print_result, warn)
 from tether_rig.errors import ConfigError
@@ -61,6 +61,7 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 def main(args: argparse.Namespace) -> int:
     from tether_hil import run, rosenv
     from tether_hil.simulate import domain_warnings, steps_for_orbits
+    from tether_rig.messages import COMMAND_TOPIC
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if args.bag is None:
@@ -118,5 +119,8 @@ def main(args: argparse.Namespace) -> int:
         png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'),
                        recorded=report['recorded'])
         print(f'plot: {png}', file=sys.stderr if args.json else sys.stdout)
-    passed = all(f.ok for f in report['checks'])
-    return 0 if outcome.ok and passed else (EXIT_FAILURE if not outcome.ok else 1)
+    foreign = report['loop']['foreign_commands']
+    if foreign:
+        print(f'run: failed: {foreign} foreign command(s) on {COMMAND_TOPIC}: a publisher '
+              'other than the run\'s controller sent tension commands', file=sys.stderr)
+    return run.exit_status(outcome.ok, all(f.ok for f in report['checks']), foreign)
