@@ -1,6 +1,7 @@
 """bag check's command integrity: foreign commands and unexplained tensions fail it."""
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -10,18 +11,20 @@ from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil import run
 from tether_hil.bag import read_bag
-from tether_hil.cli import run_parameters
+from tether_hil.commands.simulate import run_parameters
 from tether_hil.replay import check_run, run_from_messages
 from tether_hil.simbag import write_trajectory
 from tether_hil.simulate import simulate
 from tether_rig import messages
-from tether_sim.params import PLANT_NODE, load_plant_config
+from tether_rig.names import PLANT_NODE
+from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 STEPS = 40
 TOKEN = 'run-unit-test'
 COMMAND = '/' + messages.COMMAND_TOPIC
 TRUE = '/' + messages.STATE_TRUE_TOPIC
+LAW_RECORD = json.loads(json.dumps(derive(load_controller_config(CONFIG)).summary()))
 
 
 @pytest.fixture(scope='module')
@@ -38,7 +41,8 @@ def recorded(tmp_path_factory) -> tuple[dict, list[tuple[str, bytes]]]:
 
 
 def findings(parameters, stream) -> dict[str, object]:
-    return {f.check: f for f in check_run(run_from_messages(parameters, stream))}
+    return {f.check: f for f in check_run(run_from_messages(parameters, stream,
+                                                            law_record=LAW_RECORD))}
 
 
 def test_an_offline_run_is_sealed_and_explained(recorded):

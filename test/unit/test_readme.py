@@ -49,6 +49,8 @@ def readme_default(spec, cell: str):
         return None
     if text == '(required)':
         return ''
+    if text[:1] in ('"', "'"):  # a quoted string, as YAML reads it
+        return coerce(spec, yaml.safe_load(text))
     if spec.kind.endswith('_array'):
         return coerce(spec, yaml.safe_load(text))
     return coerce(spec, scalar_value(text, quoted=False))
