@@ -41,6 +41,9 @@ TOKEN = 'run-test-pairing'
 WARN = 1
 FLOOD = 20  # NaN commands per state
 ROGUES = {'answer': (-1e6, 1), 'nan_flood': (math.nan, FLOOD)}
+# subscriptions that match a volatile reliable publisher of commands: the plant's, and the
+# recorder's reliable-volatile and best-effort ones (its transient-local one does not)
+ROGUE_MATCHES = 3
 
 
 def start_rogue(node: Node, rogue: str) -> list[int]:
@@ -57,7 +60,15 @@ def start_rogue(node: Node, rogue: str) -> list[int]:
             commands.publish(msg)
         answered.append(messages.stamp_to_ns(state.header.stamp))
 
-    node.create_subscription(JointState, messages.STATE_TOPIC, answer, 10)
+    def subscribe_when_matched() -> None:
+        # The rogue subscribes to the states (one of the plant's wait_for_subscribers) only
+        # once the plant's and the recorder's command subscriptions have matched it: a
+        # lockstep run of STEPS is over sooner than a late publisher is discovered.
+        if commands.get_subscription_count() >= ROGUE_MATCHES and not timer.is_canceled():
+            timer.cancel()
+            node.create_subscription(JointState, messages.STATE_TOPIC, answer, 10)
+
+    timer = node.create_timer(0.05, subscribe_when_matched)
     return answered
 
 
