@@ -289,8 +289,11 @@ def main(args: Optional[list[str]] = None) -> None:
             raise
     finally:
         if node is not None:
-            node.close()
+            # Destroyed first, the node takes its rosout publisher with it: after a signal
+            # (which shuts the context down) close()'s log lines then go to the console only,
+            # instead of failing on the dead rosout ("publisher's context is invalid").
             node.destroy_node()
+            node.close()
         rclpy.try_shutdown()
 
 

@@ -162,6 +162,19 @@ def test_sigterm_finalises_without_the_rig_nodes(driver, recorder, tmp_path):
     assert 'no parameters from tether_plant, tether_controller' in log.read_text()
 
 
+def test_clean_stop_logs_no_rosout_failure(driver, recorder, tmp_path):
+    """The closing line is logged, and not through a rosout the signal has shut down."""
+    path = tmp_path / 'quiet'
+    popen, log = recorder('-p', f'bag_path:={path}')
+    driver.spin_until(lambda: 'recording into' in log.read_text(), START_TIMEOUT_S,
+                      'the recorder to start')
+    popen.send_signal(signal.SIGINT)
+    assert wait_exit(popen, log) == 0, log.read_text()
+    text = log.read_text()
+    assert f'bag {path} closed: no topics' in text
+    assert 'Failed to publish log message to rosout' not in text, text
+
+
 def test_sigkill_loses_under_a_second_and_recover_repairs(driver, recorder, tmp_path):
     path = tmp_path / 'killed'
     popen, log = recorder('-p', f'bag_path:={path}')
