@@ -28,7 +28,8 @@ import numpy as np
 from tether_controller.law import TensionLaw
 from tether_hil.simulate import (Trajectory, amplitude, fitted_decay_per_orbit, simulate,
                                  steps_for_orbits)
-from tether_sim.model import LENGTH, THETA
+from tether_rig.errors import ConfigError
+from tether_sim.model import LENGTH, PHI_LIMIT, THETA
 from tether_sim.params import PlantConfig
 
 SEED = 1
@@ -113,6 +114,9 @@ def row(name: str, traj: Trajectory, law: TensionLaw, config: PlantConfig,
 def robustness(config: PlantConfig, law: TensionLaw, orbits: float, target_deg: float = 2.0,
                progress: Optional[Callable[[str], None]] = None) -> list[Row]:
     steps = steps_for_orbits(config, orbits)
+    if not 0.0 < target_deg < math.degrees(PHI_LIMIT):
+        raise ConfigError(f'target_deg = {target_deg!r}: must be in '
+                          f'(0, {math.degrees(PHI_LIMIT):g}) deg')
     rows: list[Row] = []
     for case in cases(config):
         if progress is not None:
