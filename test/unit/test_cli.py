@@ -148,6 +148,24 @@ def test_run_refuses_orbits_out_of_bounds_before_the_nodes(capsys, tmp_path, no_
     assert code == 2 and says in err
 
 
+def test_run_refuses_a_time_scale_its_lockstep_plant_would_ignore(capsys, tmp_path, no_nodes):
+    """default.yaml runs lockstep: --time-scale alone would be dropped in silence."""
+    code, out, err = run(capsys, 'run', '--orbits', '0.1', '--time-scale', '500',
+                         '--bag', str(tmp_path / 'b'), '--no-plot')
+    assert code == 2 and out == ''
+    assert err == ('tether-hil: error: --time-scale 500: only realtime mode has a time scale, '
+                   'and the plant runs lockstep (pass --mode realtime)\n'), err
+    assert not (tmp_path / 'b').exists()
+
+
+def test_run_refuses_plot_and_no_plot_together(capsys, tmp_path, no_nodes):
+    with pytest.raises(SystemExit) as stop:
+        main(['run', '--orbits', '0.1', '--bag', str(tmp_path / 'b'),
+              '--plot', str(tmp_path / 'p.png'), '--no-plot'])
+    assert stop.value.code == 2
+    assert 'argument --no-plot: not allowed with argument --plot' in capsys.readouterr().err
+
+
 def test_run_says_its_domain_and_takes_domain_id(capsys, tmp_path, monkeypatch):
     from tether_hil import run as run_module
 
@@ -294,6 +312,19 @@ def test_robustness_json_is_json_and_lost_rows_show_dashes(capsys):
                3.0, 5.0, 100.0, 0.98)
     line = markdown([lost], 40.0, 2.0, 'p.yaml').splitlines()[-1]
     assert line.startswith('| actuator lag tau = 300 s | no, in-plane lost | - | - | - | ')
+
+
+@pytest.mark.parametrize('target', ['-1', '0', '90'])
+def test_robustness_refuses_a_target_no_amplitude_can_cross(capsys, monkeypatch, target):
+    import tether_hil.robustness as module
+
+    def no_work(*args, **kwargs):
+        raise AssertionError('the work started')
+    monkeypatch.setattr(module, 'simulate', no_work)
+    code, out, err = run(capsys, 'robustness', '--orbits', '1', '--target-deg', target)
+    assert code == 2 and out == ''
+    assert err == (f'tether-hil: error: target_deg = {float(target)!r}: must be in (0, 85) '
+                   'deg\n'), err
 
 
 def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():

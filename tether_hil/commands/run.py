@@ -21,9 +21,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_options(parser)
     parser.add_argument('--orbits', type=finite_float, default=RUN_ORBITS,
                         help=f'orbits to run (default {RUN_ORBITS:g})')
-    parser.add_argument('--plot', type=Path, default=None, metavar='PNG',
-                        help='plot of the run (default: <bag folder>.png)')
-    parser.add_argument('--no-plot', action='store_true', help='do not plot the run')
+    plot = parser.add_mutually_exclusive_group()
+    plot.add_argument('--plot', type=Path, default=None, metavar='PNG',
+                      help='plot of the run (default: <bag folder>.png)')
+    plot.add_argument('--no-plot', action='store_true', help='do not plot the run')
     parser.add_argument('--mode', choices=MODES, default=None,
                         help='override the plant\'s mode (default: the params file\'s)')
     parser.add_argument('--time-scale', type=finite_float, default=None,
@@ -79,6 +80,9 @@ def main(args: argparse.Namespace) -> int:
 
     # the step count needs the physics, which no override changes
     plant_config, law = check_run_config(args.params_file, overrides(1))
+    if args.time_scale is not None and plant_config.mode != 'realtime':
+        raise ConfigError(f'--time-scale {args.time_scale:g}: only realtime mode has a time '
+                          f'scale, and the plant runs {plant_config.mode} (pass --mode realtime)')
     steps = steps_for_orbits(plant_config, args.orbits)
     check_run_config(args.params_file, overrides(steps))
     check_bag_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
