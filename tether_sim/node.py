@@ -400,18 +400,23 @@ class PlantNode(Node):
             new = spec_values(self, SPECS, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
-            return rejected(str(err))
+            return self.refuse(str(err))
         old = spec_values(self, SPECS)
         frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
         if frozen:
-            return rejected(f'restart the plant to change {", ".join(frozen)}; only '
-                            f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+            return self.refuse(f'restart the plant to change {", ".join(frozen)}; only '
+                               f'{", ".join(RUNTIME_PARAMS)} can change at run time')
         rescale = config.time_scale != self.config.time_scale
         self.config = config
         if rescale and self.started and config.mode == 'realtime':
             self.tick_timer.timer_period_ns = round(self.wall_period() * messages.NS_PER_S)
             self._anchor, self._ticks = time.monotonic(), 0
         return SetParametersResult(successful=True)
+
+    def refuse(self, reason: str) -> SetParametersResult:
+        """A refused parameter change, logged (the caller of set_parameters gets the reason)."""
+        self.get_logger().warning(f'parameter change refused, old values kept: {reason}')
+        return rejected(reason)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()

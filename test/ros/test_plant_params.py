@@ -54,6 +54,9 @@ def test_run_time_changes_are_checked(driver, start_node, params_file):
     (physics,) = driver.set_parameters('tether_plant', [Parameter('orbit_radius', value=7e6)])
     assert not physics.successful
     assert 'restart the plant to change orbit_radius' in physics.reason
+    driver.spin_until(lambda: 'parameter change refused, old values kept: restart the plant '
+                      'to change orbit_radius' in plant.output(), TIMEOUT_S,
+                      'the plant to log the refusal')
     (bad,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=-1.0)])
     assert not bad.successful and 'time_scale = -1.0: must be > 0' in bad.reason
     (wrong_type,) = driver.set_parameters('tether_plant',
