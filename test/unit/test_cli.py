@@ -166,6 +166,19 @@ def test_run_refuses_plot_and_no_plot_together(capsys, tmp_path, no_nodes):
     assert 'argument --no-plot: not allowed with argument --plot' in capsys.readouterr().err
 
 
+def test_run_names_a_failed_node_in_one_readable_line(capsys, tmp_path, monkeypatch):
+    from tether_hil import run as run_module
+
+    monkeypatch.setattr(run_module, 'execute', lambda *args, **kwargs: run_module.RunOutcome(
+        False, 'plant exited with status 1:\n[ERROR] integration stopped', 7.25,
+        {'plant': 1, 'controller': 0, 'recorder': 0}))
+    code, _, err = run(capsys, 'run', '--orbits', '0.1', '--bag', str(tmp_path / 'b'),
+                       '--no-plot')
+    assert code == 3  # a node failed (and the fake run left no bag)
+    assert 'run: plant exited with status 1 after 7.2 s; exit codes plant 1, controller 0, ' \
+        'recorder 0\n' in err, err
+
+
 def test_run_says_its_domain_and_takes_domain_id(capsys, tmp_path, monkeypatch):
     from tether_hil import run as run_module
 

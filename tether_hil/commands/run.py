@@ -105,7 +105,7 @@ def main(args: argparse.Namespace) -> int:
                           progress=progress)
     if progress is not None:
         print(file=sys.stderr)  # end the progress line
-    print(f'run: {outcome.reason.splitlines()[0]} after {outcome.wall_s:.1f} s; exit '
+    print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
           'codes ' + ', '.join(f'{k} {v}' for k, v in outcome.exit_codes.items()),
           file=sys.stderr)
     if not outcome.ok:
