@@ -278,6 +278,15 @@ def test_law_state_is_what_the_controller_sends_fail_safe_included(capsys):
     assert json.loads(out)['fail_safe'] is None
 
 
+def test_law_text_spells_an_absent_fail_safe_as_json_does(capsys):
+    code, out, _ = run(capsys, 'law', '--state', str(math.radians(5)), '0', '0', '0', '20000',
+                       '0')
+    assert code == 0
+    lines = {line.split()[0]: line.split(None, 1)[1] for line in out.splitlines()[1:]}
+    assert lines['fail_safe'] == 'null' and lines['tension_clamped'] == 'False'
+    assert 'None' not in out
+
+
 def test_messages_show_numbers_not_numpy_reprs():
     import numpy as np
 

@@ -92,6 +92,8 @@ def print_result(result: Mapping[str, Any], as_json: bool, title: str) -> None:
     for key, value in jsonable(result).items():
         if isinstance(value, float):
             value = f'{value:.6g}'
+        elif value is None:
+            value = 'null'  # as in JSON, not Python's None
         elif isinstance(value, (list, dict)):
             value = json.dumps(value)
         print(f'  {key:<{width}}  {value}')
