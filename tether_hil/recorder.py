@@ -280,6 +280,12 @@ def main(args: Optional[list[str]] = None) -> None:
             raise
         print(f'{RECORDER_NODE}: error: {err}', file=sys.stderr)
         sys.exit(EXIT_CONFIG)
+    except OSError as err:  # the bag cannot be created: at start-up, not at the first message
+        if node is not None:
+            raise
+        print(f'{RECORDER_NODE}: error: bag_path: cannot write {err.filename} '
+              f'({err.strerror})', file=sys.stderr)
+        sys.exit(EXIT_CONFIG)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

@@ -218,6 +218,15 @@ def test_bad_parameters_exit_2(recorder, tmp_path, args, message):
     assert not (tmp_path / 'b').exists()
 
 
+def test_a_bag_path_it_cannot_write_exits_2_at_start_up(recorder, tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('not a folder')
+    popen, log = recorder('-p', f'bag_path:={blocker / "b"}')
+    assert wait_exit(popen, log) == 2
+    assert log.read_text() == (f'tether_recorder: error: bag_path: cannot write {blocker / "b"} '
+                               '(Not a directory)\n')
+
+
 def test_existing_bag_is_refused_then_overwritten(recorder, tmp_path):
     path = tmp_path / 'old'
     path.mkdir()
