@@ -20,6 +20,7 @@ from tether_hil.commands.common import EXIT_FAILURE, EXIT_USAGE, default_params_
 from tether_rig.errors import TetherHilError
 
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,6 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print('tether-hil: interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader of stdout has gone (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit flush
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == '__main__':

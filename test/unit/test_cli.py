@@ -262,6 +262,21 @@ def test_only_the_projects_errors_exit_2(capsys, monkeypatch):
         main(['law'])
 
 
+def test_a_reader_that_stops_early_gets_no_traceback():
+    """``tether-hil ... | head``: the pipe closes under a long output."""
+    import subprocess
+    import sys
+
+    code = ('import sys; import tether_hil.commands.law as verb; from tether_hil.cli import main; '
+            'verb.main = lambda args: print("x" * 10 ** 6) or 0; sys.exit(main(["law"]))')
+    popen = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    popen.stdout.close()  # the reader has gone before the first line
+    _, err = popen.communicate(timeout=120)
+    assert popen.returncode == 141, err
+    assert err == b''
+
+
 def test_law_state_is_what_the_controller_sends_fail_safe_included(capsys):
     """phi = 1.6 rad is past the 85 deg singular limit: the controller sends the nominal
     tension -m u, not the clamped -100 N of the bare law; -1.2e-05 is a number."""
