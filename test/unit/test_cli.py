@@ -446,6 +446,18 @@ def test_a_run_of_the_requested_2_orbits_gets_its_decay_checked(capsys, tmp_path
         in out
 
 
+def test_bag_check_json_is_json(capsys, tmp_path):
+    code, _, err = run(capsys, 'simulate', '--orbits', '0.1', '--bag', str(tmp_path / 'b'))
+    assert code == 0, err
+    code, out, _ = run(capsys, 'bag', 'check', str(tmp_path / 'b'), '--json')
+    assert code == 0
+    result = json.loads(out)
+    assert result['bag'] == str(tmp_path / 'b') and result['failed'] == 0
+    assert result['passed'] == len(result['checks']) > 0
+    assert result['checks'][0] == {'check': 'continuity', 'ok': True,
+                                   'detail': '110 states, one every 5000000000 ns'}
+
+
 class FakeClock:
     """time.monotonic and time.sleep of the run module, without waiting."""
 

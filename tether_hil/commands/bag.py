@@ -9,7 +9,7 @@ import dataclasses
 from pathlib import Path
 
 from tether_hil.commands.common import (EXIT_CHECK_FAILED, bag_library, check_output_file,
-                                        print_result)
+                                        print_json, print_result)
 
 HELP = 'inspect, check, recover and plot bags'
 
@@ -25,10 +25,14 @@ def check(args: argparse.Namespace) -> int:
     from tether_hil.replay import check_run, load_run
 
     findings = check_run(load_run(args.directory))
-    for finding in findings:
-        print(finding.line())
     failed = [f for f in findings if not f.ok]
-    print(f'{len(findings) - len(failed)} passed, {len(failed)} failed')
+    if args.json:
+        print_json({'bag': args.directory, 'checks': [dataclasses.asdict(f) for f in findings],
+                    'passed': len(findings) - len(failed), 'failed': len(failed)})
+    else:
+        for finding in findings:
+            print(finding.line())
+        print(f'{len(findings) - len(failed)} passed, {len(failed)} failed')
     return EXIT_CHECK_FAILED if failed else 0
 
 
