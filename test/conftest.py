@@ -60,7 +60,8 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark each test with its directory's tier, and ``slow`` when listed in ``SLOW``; a
-    ``SLOW`` entry that matches no test of a collected module is an error (renamed test)."""
+    ``SLOW`` entry that matches no test of a module collected whole is an error (renamed
+    test), not one of a module named by node id (``path::test``), where it was left out."""
     modules, matched = set(), set()
     for item in items:
         try:
@@ -75,7 +76,16 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if keys:
             item.add_marker('slow')
             matched |= keys
-    stale = sorted(s for s in SLOW - matched if s.split('::')[0] in modules)
+    narrowed = set()
+    for arg in config.args:
+        path, by_id, _ = arg.partition('::')
+        if by_id:
+            try:
+                narrowed.add((config.invocation_params.dir / path).resolve()
+                             .relative_to(TEST_ROOT).as_posix())
+            except ValueError:
+                continue
+    stale = sorted(s for s in SLOW - matched if s.split('::')[0] in modules - narrowed)
     if stale:
         raise pytest.UsageError(f'test/conftest.py SLOW names tests that do not exist: {stale}')
 

@@ -52,8 +52,10 @@ pytest_sessionfinish = suite.pytest_sessionfinish
 '''
 
 
-def inner_session(tree: Path, files: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    """pytest on ``tree``: the suite's hooks (SLOW: one test), pytest.ini and ``files``."""
+def inner_session(tree: Path, files: dict[str, str], *args: str,
+                  target: str = '') -> subprocess.CompletedProcess:
+    """pytest on ``tree`` (or on ``target`` in it, a node id): the suite's hooks (SLOW: one
+    test), pytest.ini and ``files``."""
     (tree / 'conftest.py').write_text(INNER_CONFTEST)
     files = {'unit/test_paper.py': 'def test_eom_structure():\n    pass\n', **files}
     shutil.copy(TEST_ROOT.parent / 'pytest.ini', tree / 'pytest.ini')
@@ -62,7 +64,8 @@ def inner_session(tree: Path, files: dict[str, str], *args: str) -> subprocess.C
         (tree / name).write_text(text)
     return subprocess.run([sys.executable, '-m', 'pytest', '-c', str(tree / 'pytest.ini'),
                            '--rootdir', str(tree), '-q', '-p', 'no:cacheprovider', *args,
-                           str(tree)], capture_output=True, text=True, timeout=INNER_TIMEOUT_S)
+                           str(tree / target)], capture_output=True, text=True,
+                          timeout=INNER_TIMEOUT_S)
 
 
 def running(pid: int) -> bool:
@@ -110,3 +113,21 @@ def test_an_unregistered_marker_is_refused(tmp_path):
                                   'def test_typo():\n    pass\n'}
     done = inner_session(tmp_path, files)
     assert done.returncode != 0 and "'slwo' not found in `markers`" in done.stdout, done.stdout
+
+
+PAPER_TESTS = 'def test_eom_structure():\n    pass\n\n\ndef test_other():\n    pass\n'
+
+
+def test_one_test_of_a_module_with_a_slow_one_can_be_run_by_its_node_id(tmp_path):
+    """``./dev test test/unit/test_paper.py::test_other``: the SLOW entry beside it is not
+    collected, and not stale."""
+    done = inner_session(tmp_path, {'unit/test_paper.py': PAPER_TESTS},
+                         target='unit/test_paper.py::test_other')
+    assert done.returncode == 0 and '1 passed' in done.stdout, done.stdout + done.stderr
+
+
+def test_a_slow_entry_naming_no_test_of_a_collected_module_is_an_error(tmp_path):
+    done = inner_session(tmp_path, {'unit/test_paper.py': 'def test_renamed():\n    pass\n'})
+    assert done.returncode != 0, done.stdout + done.stderr
+    assert "SLOW names tests that do not exist: ['unit/test_paper.py::test_eom_structure']" \
+        in done.stdout + done.stderr
