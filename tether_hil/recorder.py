@@ -321,6 +321,12 @@ def main(args: Optional[list[str]] = None) -> None:
             raise
         print(f'{RECORDER_NODE}: error: {err}', file=sys.stderr)
         sys.exit(EXIT_CONFIG)
+    except OSError as err:  # the bag cannot be created: at start-up, not at the first message
+        if node is not None:
+            raise
+        print(f'{RECORDER_NODE}: error: bag_path: cannot write {err.filename} '
+              f'({err.strerror})', file=sys.stderr)
+        sys.exit(EXIT_CONFIG)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
@@ -330,8 +336,11 @@ def main(args: Optional[list[str]] = None) -> None:
             raise
     finally:
         if node is not None:
-            node.close()
+            # Destroyed first, the node takes its rosout publisher with it: after a signal
+            # (which shuts the context down) close()'s log lines then go to the console only,
+            # instead of failing on the dead rosout ("publisher's context is invalid").
             node.destroy_node()
+            node.close()
         rclpy.try_shutdown()
 
 

@@ -194,6 +194,19 @@ def test_sigterm_finalises_without_the_rig_nodes(driver, recorder, tmp_path):
     assert 'no parameters from tether_plant, tether_controller' in log.read_text()
 
 
+def test_clean_stop_logs_no_rosout_failure(driver, recorder, tmp_path):
+    """The closing line is logged, and not through a rosout the signal has shut down."""
+    path = tmp_path / 'quiet'
+    popen, log = recorder('-p', f'bag_path:={path}')
+    driver.spin_until(lambda: 'recording into' in log.read_text(), START_TIMEOUT_S,
+                      'the recorder to start')
+    popen.send_signal(signal.SIGINT)
+    assert wait_exit(popen, log) == 0, log.read_text()
+    text = log.read_text()
+    assert f'bag {path} closed: no topics' in text
+    assert 'Failed to publish log message to rosout' not in text, text
+
+
 def test_sigkill_loses_under_a_second_and_recover_repairs(driver, recorder, tmp_path):
     path = tmp_path / 'killed'
     popen, log = recorder('-p', f'bag_path:={path}')
@@ -236,6 +249,15 @@ def test_bad_parameters_exit_2(recorder, tmp_path, args, message):
     assert wait_exit(popen, log) == 2
     assert message in log.read_text()
     assert not (tmp_path / 'b').exists()
+
+
+def test_a_bag_path_it_cannot_write_exits_2_at_start_up(recorder, tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('not a folder')
+    popen, log = recorder('-p', f'bag_path:={blocker / "b"}')
+    assert wait_exit(popen, log) == 2
+    assert log.read_text() == (f'tether_recorder: error: bag_path: cannot write {blocker / "b"} '
+                               '(Not a directory)\n')
 
 
 def test_existing_bag_is_refused_then_overwritten(recorder, tmp_path):

@@ -148,6 +148,37 @@ def test_run_refuses_orbits_out_of_bounds_before_the_nodes(capsys, tmp_path, no_
     assert code == 2 and says in err
 
 
+def test_run_refuses_a_time_scale_its_lockstep_plant_would_ignore(capsys, tmp_path, no_nodes):
+    """default.yaml runs lockstep: --time-scale alone would be dropped in silence."""
+    code, out, err = run(capsys, 'run', '--orbits', '0.1', '--time-scale', '500',
+                         '--bag', str(tmp_path / 'b'), '--no-plot')
+    assert code == 2 and out == ''
+    assert err == ('tether-hil: error: --time-scale 500: only realtime mode has a time scale, '
+                   'and the plant runs lockstep (pass --mode realtime)\n'), err
+    assert not (tmp_path / 'b').exists()
+
+
+def test_run_refuses_plot_and_no_plot_together(capsys, tmp_path, no_nodes):
+    with pytest.raises(SystemExit) as stop:
+        main(['run', '--orbits', '0.1', '--bag', str(tmp_path / 'b'),
+              '--plot', str(tmp_path / 'p.png'), '--no-plot'])
+    assert stop.value.code == 2
+    assert 'argument --no-plot: not allowed with argument --plot' in capsys.readouterr().err
+
+
+def test_run_names_a_failed_node_in_one_readable_line(capsys, tmp_path, monkeypatch):
+    from tether_hil import run as run_module
+
+    monkeypatch.setattr(run_module, 'execute', lambda *args, **kwargs: run_module.RunOutcome(
+        False, 'plant exited with status 1:\n[ERROR] integration stopped', 7.25,
+        {'plant': 1, 'controller': 0, 'recorder': 0}))
+    code, _, err = run(capsys, 'run', '--orbits', '0.1', '--bag', str(tmp_path / 'b'),
+                       '--no-plot')
+    assert code == 3  # a node failed (and the fake run left no bag)
+    assert 'run: plant exited with status 1 after 7.2 s; exit codes plant 1, controller 0, ' \
+        'recorder 0\n' in err, err
+
+
 def test_run_says_its_domain_and_takes_domain_id(capsys, tmp_path, monkeypatch):
     from tether_hil import run as run_module
 
@@ -231,6 +262,21 @@ def test_only_the_projects_errors_exit_2(capsys, monkeypatch):
         main(['law'])
 
 
+def test_a_reader_that_stops_early_gets_no_traceback():
+    """``tether-hil ... | head``: the pipe closes under a long output."""
+    import subprocess
+    import sys
+
+    code = ('import sys; import tether_hil.commands.law as verb; from tether_hil.cli import main; '
+            'verb.main = lambda args: print("x" * 10 ** 6) or 0; sys.exit(main(["law"]))')
+    popen = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    popen.stdout.close()  # the reader has gone before the first line
+    _, err = popen.communicate(timeout=120)
+    assert popen.returncode == 141, err
+    assert err == b''
+
+
 def test_law_state_is_what_the_controller_sends_fail_safe_included(capsys):
     """phi = 1.6 rad is past the 85 deg singular limit: the controller sends the nominal
     tension -m u, not the clamped -100 N of the bare law; -1.2e-05 is a number."""
@@ -245,6 +291,15 @@ def test_law_state_is_what_the_controller_sends_fail_safe_included(capsys):
     code, out, _ = run(capsys, 'law', '--json', '--state', str(math.radians(5)), '0', '0', '0',
                        '20000', '0')
     assert json.loads(out)['fail_safe'] is None
+
+
+def test_law_text_spells_an_absent_fail_safe_as_json_does(capsys):
+    code, out, _ = run(capsys, 'law', '--state', str(math.radians(5)), '0', '0', '0', '20000',
+                       '0')
+    assert code == 0
+    lines = {line.split()[0]: line.split(None, 1)[1] for line in out.splitlines()[1:]}
+    assert lines['fail_safe'] == 'null' and lines['tension_clamped'] == 'False'
+    assert 'None' not in out
 
 
 def test_messages_show_numbers_not_numpy_reprs():
@@ -294,6 +349,19 @@ def test_robustness_json_is_json_and_lost_rows_show_dashes(capsys):
                3.0, 5.0, 100.0, 0.98)
     line = markdown([lost], 40.0, 2.0, 'p.yaml').splitlines()[-1]
     assert line.startswith('| actuator lag tau = 300 s | no, in-plane lost | - | - | - | ')
+
+
+@pytest.mark.parametrize('target', ['-1', '0', '90'])
+def test_robustness_refuses_a_target_no_amplitude_can_cross(capsys, monkeypatch, target):
+    import tether_hil.robustness as module
+
+    def no_work(*args, **kwargs):
+        raise AssertionError('the work started')
+    monkeypatch.setattr(module, 'simulate', no_work)
+    code, out, err = run(capsys, 'robustness', '--orbits', '1', '--target-deg', target)
+    assert code == 2 and out == ''
+    assert err == (f'tether-hil: error: target_deg = {float(target)!r}: must be in (0, 85) '
+                   'deg\n'), err
 
 
 def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():

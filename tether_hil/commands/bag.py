@@ -5,10 +5,10 @@ As ros2bag's ``command/bag.py``: one verb with sub-verbs, each a function below.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-from tether_hil.commands.common import EXIT_CHECK_FAILED, check_output_file, print_result
+from tether_hil.commands.common import (EXIT_CHECK_FAILED, check_output_file, print_json,
+                                        print_result)
 
 HELP = 'inspect, check, recover and plot bags'
 
@@ -25,7 +25,7 @@ def check(args: argparse.Namespace) -> int:
 
     report = check_bag(args.directory, progress('bag check'))
     if args.json:
-        print(json.dumps(report.as_dict(), indent=2))
+        print_json(report.as_dict())
     else:
         print('\n'.join([f.line() for f in report.findings] + [report.summary_line()]))
     return 0 if report.ok else EXIT_CHECK_FAILED
