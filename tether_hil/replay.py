@@ -309,9 +309,9 @@ def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
 def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[Finding]:
     """No foreign command recorded; each requested tension explained (module docstring)."""
     if not run.sealed:
-        out = [Finding('command integrity', True, 'not checked: the bag records no '
-                       'pairing_token (recorded before commands were sealed); every recorded '
-                       'command is taken as the controller\'s')]
+        out = [skip('command integrity', 'the bag records no pairing_token (recorded before '
+                    'commands were sealed); every recorded command is taken as the '
+                    'controller\'s')]
     elif run.foreign_commands:
         out = [Finding('command integrity', False,
                        f'{run.foreign_commands} recorded command(s) not sealed by the run\'s '
@@ -326,8 +326,9 @@ def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[
 def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     """Each requested tension is a controller command for its state, or the fail-safe."""
     if run.requested is None:
-        return Finding('tensions explained', not run.sealed,
-                       'not checked: no tether/state_true recorded')
+        if not run.sealed:
+            return skip('tensions explained', 'no tether/state_true recorded')
+        return Finding('tensions explained', False, 'not checked: no tether/state_true recorded')
     nominal = -plant.system.nominal_tension_magnitude()
     window = 0 if plant.mode == 'lockstep' else round(plant.command_timeout * 1e9)
     by_stamp: dict[int, set[float]] = {}
