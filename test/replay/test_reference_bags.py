@@ -62,19 +62,32 @@ def test_clean_copy_passes(rewrite, tmp_path, capsys):
     assert code == 0 and ' 0 failed' in out
 
 
-def test_changed_command_fails_controller_replay(rewrite, tmp_path, capsys):
-    from tether_rig import messages
+@pytest.mark.parametrize('resealed', [True, False])
+def test_changed_command_fails(rewrite, tmp_path, capsys, resealed):
+    """One command changed by 1e-12: sealed again with the recorded token (by a forger who
+    read it), the controller replay finds it; left as it is, its seal no longer holds."""
+    from tether_hil.bag import read_bag
+    from tether_hil.simbag import OFFLINE_INSTANCE
+    from tether_rig import messages, pairing
+
+    token = read_bag(BAGS / 'centre_manifold').parameters['tether_plant']['pairing_token']
 
     def edit(i, m):
         if m.topic == '/tether/tension_command' and m.log_time_ns == 500 * 5 * 10**9:
             stamp, tension = messages.msg_to_command(messages.deserialize(m.data, m.topic))
-            data = messages.serialize(messages.command_to_msg(tension * (1 + 1e-12), stamp))
-            return m._replace(data=data)
+            tension *= 1 + 1e-12
+            seal = pairing.seal(token, OFFLINE_INSTANCE, stamp, tension) if resealed else ''
+            return m._replace(data=messages.serialize(messages.command_to_msg(tension, stamp,
+                                                                              seal)))
         return m
     code, out, _ = check_cli(capsys, rewrite(BAGS / 'centre_manifold', tmp_path / 't', edit))
     assert code == 1
-    assert 'FAIL controller replay: 1 of 5431 commands differ' in out
-    assert 'first at 2500000000000 ns' in out
+    if resealed:
+        assert 'FAIL controller replay: 1 of 5431 commands differ' in out
+        assert 'first at 2500000000000 ns' in out
+    else:
+        assert 'FAIL command integrity: 1 recorded command(s) not sealed' in out
+        assert 'FAIL tensions explained' in out
 
 
 def test_removed_step_fails_continuity(rewrite, tmp_path, capsys):
