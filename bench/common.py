@@ -1,15 +1,16 @@
 """Shared pieces of the benchmarks: ROS isolation, child processes, statistics, machine facts.
 
-Every wait here is bounded by a wall-clock deadline; every process is started here and
-stopped by its own PID (SIGINT, then SIGKILL after ``STOP_GRACE_S``).
+Every wait here is bounded by a wall-clock deadline; every process is started here by a
+:class:`tether_hil.supervisor.Supervisor` and stopped by its own PID (SIGINT, then SIGKILL
+after ``STOP_GRACE_S``), at the latest when the benchmark exits.
 """
 from __future__ import annotations
 
+import atexit
 import os
 import platform
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from tether_hil import rosenv
+from tether_hil.supervisor import Child, Supervisor
 
 BENCH_DIR = Path(__file__).resolve().parent
 REPO = BENCH_DIR.parent
@@ -34,64 +35,25 @@ class BenchError(RuntimeError):
 
 # --- child processes ------------------------------------------------------------------
 
-@dataclass
-class Child:
-    """A process this benchmark started, with its combined output in ``log``."""
-
-    name: str
-    popen: subprocess.Popen
-    log: Path
-    started_ns: int  # time.time_ns() just before the start (the log stamps use that clock)
-    started_mono: float
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def exited(self) -> Optional[int]:
-        """The exit status once the process has ended, else None.
-
-        The process is not reaped (WNOWAIT), so its /proc entry, with its final CPU times,
-        stays readable until :meth:`stop`.
-        """
-        if self.popen.returncode is not None:
-            return self.popen.returncode
-        info = os.waitid(os.P_PID, self.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
-        if info is None:
-            return None
-        return info.si_status if info.si_code == os.CLD_EXITED else -info.si_status
-
-    def running(self) -> bool:
-        return self.exited() is None
-
-    def output(self) -> str:
-        try:
-            return self.log.read_text(errors='replace')
-        except OSError:
-            return ''
-
-    def tail(self, lines: int = 15) -> str:
-        return '\n'.join(self.output().splitlines()[-lines:])
-
-    def stop(self) -> Optional[int]:
-        """SIGINT, then SIGKILL after ``STOP_GRACE_S``; the exit status."""
-        return rosenv.stop_process(self.popen, STOP_GRACE_S)
+_SUPERVISORS: dict[Path, Supervisor] = {}  # one per log folder; all stopped at exit
 
 
-def start(name: str, args: Sequence[str], log_dir: Path) -> Child:
-    """``sys.executable args...`` with output to ``log_dir/name.log``."""
-    log_dir.mkdir(parents=True, exist_ok=True)
-    log = log_dir / f'{name}.log'
-    with open(log, 'wb') as out:
-        started_ns, started_mono = time.time_ns(), time.monotonic()
-        popen = subprocess.Popen([sys.executable, *args], stdin=subprocess.DEVNULL,
-                                 stdout=out, stderr=subprocess.STDOUT, env=dict(os.environ))
-    return Child(name, popen, log, started_ns, started_mono)
+def start(name: str, args: Sequence[str], log_dir: Path, node: bool = False) -> Child:
+    """``sys.executable args...`` with output to ``log_dir/name.log``, in its own session;
+    ``node``: a rig node (it follows this process, see :mod:`tether_hil.supervisor`)."""
+    supervisor = _SUPERVISORS.setdefault(log_dir, Supervisor(log_dir, grace_s=STOP_GRACE_S))
+    return supervisor.start(name, [sys.executable, *args], node=node)
 
 
 def stop_all(children: Iterable[Child]) -> dict[str, Optional[int]]:
     """Stop each child in the given order; name -> exit status."""
-    return {c.name: c.stop() for c in children}
+    return {c.name: c.stop(STOP_GRACE_S) for c in children}
+
+
+@atexit.register
+def _stop_everything() -> None:
+    for supervisor in _SUPERVISORS.values():
+        supervisor.stop()
 
 
 def descendants(pid: int) -> list[int]:

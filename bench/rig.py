@@ -204,7 +204,8 @@ def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
     if profile_dir is not None:
         profile_dir.mkdir(parents=True, exist_ok=True)
     return [start(n, runner(n) + [MODULES[n]] + node_args(
-        n, params, bag_dir, plant if n == 'plant' else (), sim_time), log_dir) for n in names]
+        n, params, bag_dir, plant if n == 'plant' else (), sim_time), log_dir, node=True)
+        for n in names]
 
 
 def stop_rig(children: Sequence[Child]) -> None:
@@ -328,7 +329,7 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
     try:
         if record:
             children.append(start('recorder', ['-m', MODULES['recorder']] + node_args(
-                'recorder', params, bag_dir, sim_time=clock), work / 'logs'))
+                'recorder', params, bag_dir, sim_time=clock), work / 'logs', node=True))
         pong = start('pong', [*script, 'pong', '--lifetime', str(STARTUP_TIMEOUT_S + timeout)]
                      + flags, work / 'logs')
         children.append(pong)

@@ -5,7 +5,7 @@
 
 ``--events``: ``rclpy.executors.SingleThreadedExecutor`` is replaced, before the target is
 imported, by :class:`SpinOnceLoop` around the C++ ``rclpy.experimental.EventsExecutor``, so
-the node's own executor (``tether_sim.node.run_node``) and ``rclpy.spin``'s global one are
+the node's own executor (``tether_rig.runtime.run_node``) and ``rclpy.spin``'s global one are
 event-driven. ``--bare``: ``Node.create_publisher`` and ``create_subscription`` get
 ``event_callbacks`` with ``use_default_callbacks=False`` unless the caller passes some, so
 no QoS event handler (rclpy's default incompatible-QoS and incompatible-type warnings, one

@@ -34,8 +34,8 @@ from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_rig import messages
 from tether_rig.errors import ConfigError
-from tether_sim.node import declare_spec_parameters, rejected, run_node, spec_values
-from tether_sim.params import CONTROLLER_NODE, SHARED_PARAMS
+from tether_rig.runtime import declare_spec_parameters, rejected, run_node, spec_values
+from tether_sim.params import CONTROLLER_NODE, SHARED_PARAMS, resolve
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
@@ -49,7 +49,7 @@ class ControllerNode(Node):
         super().__init__(CONTROLLER_NODE)
         try:
             self.law: TensionLaw = derive(ControllerConfig.from_values(
-                declare_spec_parameters(self, SPECS)))
+                declare_spec_parameters(self, SPECS, resolve)))
         except (ValueError, RuntimeError) as err:
             raise ConfigError(str(err)) from None
         self.states = 0
@@ -98,7 +98,7 @@ class ControllerNode(Node):
         if not any(p.name in {s.name for s in SPECS} for p in params):
             return SetParametersResult(successful=True)
         try:
-            law = derive(ControllerConfig.from_values(spec_values(self, SPECS, params)))
+            law = derive(ControllerConfig.from_values(spec_values(self, SPECS, resolve, params)))
         except (ValueError, RuntimeError) as err:
             self.get_logger().warning(f'parameter change refused, old law kept: {err}')
             return rejected(str(err))

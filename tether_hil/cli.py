@@ -138,7 +138,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not (bag_dir / 'metadata.yaml').exists():
         raise RuntimeError(f'the run left no bag in {bag_dir}; node logs in '
                            f'{bag_dir.name}.logs')
-    report = run.report(bag_dir, outcome)
+    try:
+        report = run.report(bag_dir, outcome)
+    except ValueError as err:  # a bag the failed run could not finalise: the run's failure
+        if outcome.ok:
+            raise
+        raise RuntimeError(f'{outcome.reason.splitlines()[0]}; the bag is not readable '
+                           f'({err})') from None
     lines = [f.line() for f in report['checks']]
     result = report['summary'] | report['loop'] | {'bag': str(bag_dir)}
     print_result(result | {'checks': lines} if args.json else result, args.json,

@@ -23,21 +23,29 @@ the wire) with
   the records are in the bag; the transient-local history of the plant's publisher still
   delivers any state published before that subscription.
 
-SIGINT and SIGTERM finalise the bag: rclpy's own handlers (installed by ``rclpy.init`` for
-both signals) shut the context down, ``spin`` returns, and ``finally`` closes the bag.
-SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`; ``tether-hil bag recover``
-then rewrites the bag.
+Life cycle (:mod:`tether_rig.runtime`): the bag path is checked and every schema (message
+definition) computed in the constructor, which opens the bag last, inside the runtime's
+signal guard: a path it cannot write (an existing bag without ``overwrite``, a read-only or
+missing parent, a file) exits 2 at start-up with one ERROR line, before anything is
+written, and a signal during start-up lets the bag open and then finalises it. SIGINT,
+SIGTERM and SIGHUP finalise the bag (a second signal does not interrupt that) and exit 0.
+With ``overwrite`` an existing bag stays untouched until the new one is finalised: the new
+one is written in :func:`tether_hil.recorder_params.staging_dir` and swapped in by
+:meth:`Recorder.close`, so a stop at any moment leaves the old bag or a finalised new one
+(SIGKILL during the run: the old bag, and the new one unfinalised in the staging folder).
+A write that fails (a full disk, ``ulimit -f``) ends the recorder with status 3 and the
+line ``disk full: ...``. SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`;
+``tether-hil bag recover`` then rewrites the bag.
 """
 from __future__ import annotations
 
-import sys
+import os
+import shutil
 import time
+from pathlib import Path
 from typing import Any, Callable, Optional
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -46,11 +54,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tether_controller.law import derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag
-from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig
 from tether_hil import bag_topics
+from tether_hil.recorder_params import RECORDER_PARAMS, RecorderConfig, staging_dir
 from tether_rig import messages
+from tether_rig.errors import ConfigError
+from tether_rig.runtime import declare_spec_parameters, run_node
 from tether_sim.params import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, SHARED_PARAMS,
-                               recorded_values, resolve)
+                               ParamSpec, recorded_values, resolve)
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
 PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock
@@ -61,26 +71,7 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # With 1,000 a 10^6-step lockstep run lost 1,210 states in 121 bursts; the memory is only
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
-EXIT_CONFIG = 2
-
-
-def declare(node: Node, specs) -> None:
-    for spec in specs:
-        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
-            description=spec.description, dynamic_typing=True))
-
-
-def reject_unknown_overrides(node: Node) -> None:
-    """ValueError for a parameter given to this node (params file or -p) it does not declare.
-
-    rclpy keeps the overrides in the private ``Node._parameter_overrides``; it is the only
-    place that lists what was given but never declared.
-    """
-    declared = set(node._parameters)
-    unknown = sorted(set(node._parameter_overrides) - declared)
-    if unknown:
-        raise ValueError(f'{node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
-                         f'known: {", ".join(sorted(declared))}')
+SPECS: tuple[ParamSpec, ...] = SHARED_PARAMS + RECORDER_PARAMS
 
 
 def own_parameters(node: Node) -> dict[str, Any]:
@@ -138,35 +129,52 @@ class ParameterFetch:
 class Recorder(Node):
     def __init__(self) -> None:
         super().__init__(RECORDER_NODE)
-        declare(self, SHARED_PARAMS + RECORDER_PARAMS)
-        reject_unknown_overrides(self)
-        values = {s.name: self.get_parameter(s.name).value
-                  for s in SHARED_PARAMS + RECORDER_PARAMS}
-        resolve(SHARED_PARAMS, {s.name: values[s.name] for s in SHARED_PARAMS},
-                RECORDER_NODE)  # type-checks the shared section, which this node only carries
-        self.config = RecorderConfig.from_values(values)
+        try:  # the shared section is type-checked too, though this node only carries it
+            self.config = RecorderConfig.from_values(declare_spec_parameters(
+                self, SPECS, resolve))
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
         self._types = {self.resolve_topic_name(topic): msg_type
                        for topic, msg_type in messages.MESSAGE_TYPES.items()}
         self._type_names = {topic: messages.type_name(t) for topic, t in self._types.items()}
+        self._definitions = {topic: messages.message_definition(t)
+                             for topic, t in self._types.items()}
         self._added: set[str] = set()  # topics in the bag so far
         self._recording: dict[str, Any] = {}
         self._fetches = [ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
-        self.writer = bag.BagWriter(self.config.bag_path, [], metadata={},
-                                    overwrite=self.config.overwrite)
-        try:  # a signal during start-up (main has no node to close yet) still finalises
-            wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
-            self._deferred = self.resolve_topic_name(messages.STATE_TOPIC)
-            self._started_at = time.monotonic()
-            self._subscribe_all()
-            self._parameter_poll = self.create_timer(PARAMETER_POLL_PERIOD_S,
-                                                     self._poll_parameters, clock=wall)
-            self.create_timer(bag.DEFAULT_FLUSH_INTERVAL_S / 2.0, self.writer.flush_if_due,
-                              clock=wall)
-            self.get_logger().info(f'recording into {self.writer.path}')
-        except BaseException:
-            self.writer.close()
-            raise
+        self.target = Path(self.config.bag_path)
+        self._staged = self.config.overwrite and self.target.is_dir() \
+            and any(self.target.iterdir())
+        wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
+        self._deferred = self.resolve_topic_name(messages.STATE_TOPIC)
+        self._started_at = time.monotonic()
+        self._subscribe_all()
+        self._parameter_poll = self.create_timer(PARAMETER_POLL_PERIOD_S,
+                                                 self._poll_parameters, clock=wall)
+        self.create_timer(bag.DEFAULT_FLUSH_INTERVAL_S / 2.0, self._flush_if_due, clock=wall)
+        self.writer = self._open_bag()  # last: nothing is written if anything above fails
+        self.get_logger().info(f'recording into {self.writer.path}')
+
+    def _open_bag(self) -> bag.BagWriter:
+        """The bag, at ``bag_path`` or (replacing a bag) in its staging folder; ConfigError
+        if it cannot be written."""
+        try:
+            bag.check_target(self.target, self.config.overwrite)
+            if not self._staged:
+                return bag.BagWriter(self.target, [], metadata={})
+            staged = staging_dir(self.target)
+            bag.check_target(staged, True)  # a staging folder left by a killed recorder
+            shutil.rmtree(staged.parent, ignore_errors=True)
+            return bag.BagWriter(staged, [], metadata={}, overwrite=True)
+        except OSError as err:
+            raise ConfigError(f'bag_path = {str(self.target)!r}: cannot write the bag there '
+                              f'({err.strerror or err})') from None
+        except ValueError as err:
+            raise ConfigError(f'bag_path = {str(self.target)!r}: {err}') from None
+
+    def _flush_if_due(self) -> None:
+        self.writer.flush_if_due()
 
     def _subscribe_all(self) -> None:
         """Subscribe to every rig topic but ``tether/state`` (see the module docstring) at
@@ -203,7 +211,7 @@ class Recorder(Node):
             raise RuntimeError(f'{topic}: publishers disagree on the type hash: {hashes}')
         self.writer.add_topic(bag.TopicSpec(
             name=topic, type_name=expected,
-            definition=messages.message_definition(self._types[topic]),
+            definition=self._definitions[topic],
             qos_yaml=bag.qos_yaml([bag_topics.bag_qos(i.qos_profile) for i in infos]
                                   or [bag_topics.bag_qos(messages.rig_qos())]),
             type_hash=hashes[0] if hashes else ''))
@@ -261,37 +269,23 @@ class Recorder(Node):
         self.get_logger().info('recorded the parameters and the law')
 
     def close(self) -> None:
-        """Write the parameter records if still pending, then finalise the bag."""
+        """Write the parameter records if still pending, finalise the bag and, if it
+        replaces one, swap it in (the old one is removed only then)."""
         if not self._parameters_written:
             self._write_parameters()
         self.writer.close()
+        if self._staged:
+            staged = self.writer.directory
+            old = staged.with_name(staged.name + '.old')
+            os.rename(self.target, old)
+            os.rename(staged, self.target)
+            shutil.rmtree(staged.parent)
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
-        self.get_logger().info(f'bag {self.writer.directory} closed: {counts or "no topics"}')
+        self.get_logger().info(f'bag {self.target} closed: {counts or "no topics"}')
 
 
 def main(args: Optional[list[str]] = None) -> None:
-    rclpy.init(args=args)
-    node: Optional[Recorder] = None
-    try:
-        node = Recorder()
-        rclpy.spin(node)
-    except ValueError as err:
-        if node is not None:
-            raise
-        print(f'{RECORDER_NODE}: error: {err}', file=sys.stderr)
-        sys.exit(EXIT_CONFIG)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # A SIGINT/SIGTERM during start-up shuts the context down under the constructor,
-        # which then fails in rcl; it has closed (finalised) the bag it opened.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(Recorder, RECORDER_NODE, args, finalise=Recorder.close)
 
 
 if __name__ == '__main__':

@@ -1,7 +1,8 @@
-"""Parameters of the recorder node ``tether_recorder`` (pure: no ROS client library)."""
+"""Parameters and paths of the recorder node ``tether_recorder`` (pure: no ROS client library)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 from tether_sim.params import ParamSpec
@@ -34,4 +35,10 @@ class RecorderConfig:
         return cls(bag_path=values['bag_path'], overwrite=values['overwrite'])
 
 
-__all__ = ['RECORDER_PARAMS', 'RecorderConfig']
+def staging_dir(bag_path: Path) -> Path:
+    """Where a recorder that replaces the bag at ``bag_path`` writes the new one until it is
+    finalised: ``PARENT/.NAME.partial/NAME`` (same file system, so the swap is a rename)."""
+    return bag_path.parent / f'.{bag_path.name}.partial' / bag_path.name
+
+
+__all__ = ['RECORDER_PARAMS', 'RecorderConfig', 'staging_dir']

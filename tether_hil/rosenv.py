@@ -20,8 +20,6 @@ import atexit
 import contextlib
 import os
 import shutil
-import signal
-import subprocess
 import tempfile
 from typing import Mapping, Optional
 
@@ -75,18 +73,5 @@ def isolate_this_process() -> dict[str, str]:
     return env
 
 
-def stop_process(popen: subprocess.Popen, grace_s: float) -> Optional[int]:
-    """End a node process we started: SIGINT (a clean ROS shutdown, as Ctrl-C), then
-    SIGKILL if it is still running after ``grace_s`` [s]; its exit status."""
-    if popen.poll() is None:
-        popen.send_signal(signal.SIGINT)
-        try:
-            popen.wait(timeout=grace_s)
-        except subprocess.TimeoutExpired:
-            popen.kill()
-            popen.wait(timeout=grace_s)
-    return popen.returncode
-
-
-__all__ = ['isolated_env', 'isolate_this_process', 'stop_process', 'session_domain_id',
-           'session_log_dir', 'BOOTSTRAP_FLAG']
+__all__ = ['isolated_env', 'isolate_this_process', 'session_domain_id', 'session_log_dir',
+           'BOOTSTRAP_FLAG']

@@ -16,14 +16,16 @@ is caught only by the overall deadline).
 from __future__ import annotations
 
 import datetime
-import subprocess
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 from tether_hil import rosenv
+from tether_hil.recorder_params import staging_dir
+from tether_hil.supervisor import Child, Interrupted, Supervisor
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.recorder'),
@@ -42,20 +44,6 @@ MIN_LOCKSTEP_RATE = 200.0  # [steps/s] for the deadline; measured rates are ~1,0
 
 
 @dataclass
-class Proc:
-    name: str
-    popen: subprocess.Popen
-    log_path: Path
-
-    def tail(self, lines: int = 12) -> str:
-        try:
-            text = self.log_path.read_text(errors='replace').splitlines()
-        except OSError:
-            return ''
-        return '\n'.join(text[-lines:])
-
-
-@dataclass
 class RunOutcome:
     ok: bool
     reason: str
@@ -68,24 +56,45 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
     return root / f'run_{stamp}'
 
 
+def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = None,
+                    time_scale: Optional[Any] = None, overwrite: Any = False) -> dict[str, Any]:
+    """The parameters a run gives node ``name`` on top of the params file: used by
+    :func:`node_args` and by ``launch/tether_hil.launch.py`` (there the values are launch
+    substitutions)."""
+    if name == 'plant':  # the first state waits for the controller and the recorder
+        values = {'stop_after_steps': steps, 'wait_for_subscribers': 2}
+        if mode is not None:
+            values['mode'] = mode
+        if time_scale is not None:
+            values['time_scale'] = time_scale
+        return values
+    values = {'use_sim_time': True}
+    if name == 'recorder':
+        values |= {'bag_path': bag_dir, 'overwrite': overwrite}
+    return values
+
+
+def ros_value(value: Any) -> str:
+    """``value`` as the right-hand side of ``-p name:=value``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    return repr(value) if isinstance(value, float) else str(value)
+
+
 def node_args(name: str, params_file: Path, bag_dir: Path, steps: int, mode: Optional[str],
               time_scale: Optional[float], overwrite: bool) -> list[str]:
     args = ['--ros-args', '--params-file', str(params_file)]
-    if name == 'plant':
-        args += ['-p', f'stop_after_steps:={steps}', '-p', 'wait_for_subscribers:=2']
-        if mode is not None:
-            args += ['-p', f'mode:={mode}']
-        if time_scale is not None:
-            args += ['-p', f'time_scale:={time_scale!r}']
-    else:
-        args += ['-p', 'use_sim_time:=true']
-    if name == 'recorder':
-        args += ['-p', f'bag_path:={bag_dir}', '-p', f'overwrite:={str(overwrite).lower()}']
+    for key, value in node_parameters(name, bag_dir, steps, mode, time_scale,
+                                      overwrite).items():
+        args += ['-p', f'{key}:={ros_value(value)}']
     return args
 
 
 def bag_bytes(bag_dir: Path) -> int:
-    return sum(p.stat().st_size for p in bag_dir.glob('*.mcap')) if bag_dir.is_dir() else 0
+    """Bytes of the bag being written: at ``bag_dir``, or in its staging folder while it
+    replaces an existing bag (``--overwrite``)."""
+    return sum(p.stat().st_size for d in (bag_dir, staging_dir(bag_dir)) if d.is_dir()
+               for p in d.glob('*.mcap'))
 
 
 def process_state(pid: int) -> str:
@@ -106,78 +115,81 @@ def drain(bag_dir: Path) -> None:
             size, since = bag_bytes(bag_dir), time.monotonic()
 
 
-def stop(procs: Sequence[Proc]) -> dict:
-    """SIGINT each process still running (in the given order), then SIGKILL after a deadline."""
-    return {p.name: rosenv.stop_process(p.popen, STOP_TIMEOUT_S) for p in procs}
+def interrupted(signum: int) -> str:
+    return 'interrupted (Ctrl-C)' if signum == signal.SIGINT else \
+        f'interrupted ({signal.Signals(signum).name})'
 
 
 def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress=None) -> RunOutcome:
-    """Start the three nodes, wait for the plant to finish ``steps``, stop everything."""
-    env = rosenv.isolated_env()
-    log_dir.mkdir(parents=True, exist_ok=True)
-    procs: list[Proc] = []
+    """Start the three nodes, wait for the plant to finish ``steps``, stop everything.
+
+    Every way out (the plant's end, a node's failure, an exception, SIGINT, SIGTERM or
+    SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets the
+    recorder drain, then stops it, which finalises the bag.
+    """
     start = time.monotonic()
     reason, ok = '', False
-    try:
-        for name, module in NODES:
-            log_path = log_dir / f'{name}.log'
-            with open(log_path, 'wb') as log:
-                popen = subprocess.Popen(
-                    [sys.executable, '-m', module] + node_args(
-                        name, params_file, bag_dir, steps, mode, time_scale, overwrite),
-                    env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                    start_new_session=True)  # Ctrl-C reaches us, and we stop them in order
-            procs.append(Proc(name, popen, log_path))
-        deadline = start + STARTUP_GRACE_S + expected_wall_s
-        last_size, last_growth = -1, time.monotonic()
-        while True:
-            time.sleep(POLL_S)
-            plant = procs[-1]
-            code = plant.popen.poll()
-            if code is not None:
-                ok = code == 0
-                reason = 'plant finished' if ok else \
-                    f'plant exited with status {code}:\n{plant.tail()}'
-                break
-            died = [p for p in procs[:-1] if p.popen.poll() is not None]
-            if died:
-                p = died[0]
-                reason = f'{p.name} exited early with status {p.popen.returncode}:\n{p.tail()}'
-                break
-            frozen = [p for p in procs if process_state(p.popen.pid) in STOPPED_STATES]
-            if frozen:
-                p = frozen[0]
-                reason = (f'{p.name} is stopped (SIGSTOP, Ctrl-Z or a debugger): the loop '
-                          f'cannot go on.\n{p.name} log:\n{p.tail(3)}')
-                break
-            controller = procs[1]
-            if UNANSWERED_MARK in plant.tail():
-                reason = (f'{controller.name} does not answer (running, but no command for '
-                          f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
-                break
-            now = time.monotonic()
-            size = bag_bytes(bag_dir)
-            if size != last_size:
-                last_size, last_growth = size, now
-            elif now - last_growth > STALL_S and now - start > STARTUP_GRACE_S:
-                reason = (f'no progress for {STALL_S:g} s (the bag stopped growing): a node '
-                          f'hangs.\nplant log:\n{plant.tail()}')
-                break
-            if now > deadline:
-                reason = f'the run did not finish within {deadline - start:.0f} s'
-                break
-            if progress is not None:
-                progress(now - start, expected_wall_s)
-    except KeyboardInterrupt:
-        reason = 'interrupted (Ctrl-C)'
-    finally:
-        codes = stop(list(reversed(procs[1:])))  # plant, controller: nothing new to record
-        if procs:
-            drain(bag_dir)  # before the recorder's SIGINT, which drops what it has not read
-        codes |= stop(procs[:1])
+    with Supervisor(log_dir, rosenv.isolated_env(), STOP_TIMEOUT_S) as sup, \
+            sup.catch_stop_signals():
+        try:
+            for name, module in NODES:
+                sup.start(name, [sys.executable, '-m', module] + node_args(
+                    name, params_file, bag_dir, steps, mode, time_scale, overwrite), node=True)
+            ok, reason = watch(sup.children, bag_dir, start, expected_wall_s, progress)
+        except Interrupted as stop:
+            reason = interrupted(stop.signum)
+        finally:
+            with sup.stopping():
+                procs = sup.children
+                codes = sup.stop(list(reversed(procs[1:])))  # plant, controller
+                if procs:
+                    drain(bag_dir)  # before the recorder's SIGINT, which drops what is unread
+                codes |= sup.stop(procs[:1])
+    if not reason.startswith('interrupted') and sup.signals:
+        ok, reason = False, interrupted(sup.signals[0])  # during the final stop
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
+
+
+def died(child: Child) -> str:
+    return (f'{child.name} exited early with status {child.exited()}: {child.cause()}\n'
+            f'{child.tail()}')
+
+
+def watch(procs: Sequence[Child], bag_dir: Path, start: float, expected_wall_s: float,
+          progress) -> tuple[bool, str]:
+    """Poll the nodes until the plant ends, a node fails or the loop hangs: (ok, reason)."""
+    recorder, controller, plant = procs
+    deadline = start + STARTUP_GRACE_S + expected_wall_s
+    last_size, last_growth = -1, time.monotonic()
+    while True:
+        time.sleep(POLL_S)
+        code = plant.exited()
+        if code is not None:
+            return code == 0, 'plant finished' if code == 0 else died(plant)
+        for p in (recorder, controller):
+            if p.exited() is not None:
+                return False, died(p)
+        frozen = [p for p in procs if process_state(p.pid) in STOPPED_STATES]
+        if frozen:
+            p = frozen[0]
+            return False, (f'{p.name} is stopped (SIGSTOP, Ctrl-Z or a debugger): the loop '
+                           f'cannot go on.\n{p.name} log:\n{p.tail(3)}')
+        if UNANSWERED_MARK in plant.tail():
+            return False, (f'{controller.name} does not answer (running, but no command for '
+                           f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
+        now = time.monotonic()
+        size = bag_bytes(bag_dir)
+        if size != last_size:
+            last_size, last_growth = size, now
+        elif now - last_growth > STALL_S and now - start > STARTUP_GRACE_S:
+            return False, (f'no progress for {STALL_S:g} s (the bag stopped growing): a node '
+                           f'hangs.\nplant log:\n{plant.tail()}')
+        if now > deadline:
+            return False, f'the run did not finish within {deadline - start:.0f} s'
+        if progress is not None:
+            progress(now - start, expected_wall_s)
 
 
 def last_status(bag_messages, node_name: str) -> dict[str, str]:

@@ -64,23 +64,20 @@ to the arrival of the command that answers it, over the whole run,
 taken before the current state's answer arrived, ``stale_commands`` answers that came too
 late to be used.
 
-Exit status: 0 on Ctrl-C or shutdown, ``EXIT_CONFIG`` (2) for parameters it cannot run with
-(unknown name, wrong type, out of range; one ERROR line names the parameter),
-``EXIT_FAILURE`` (1) when the integration reaches an unphysical state.
+Exit status (:mod:`tether_rig.runtime`): 0 on a stop signal or ``stop_after_steps``, 2 for
+parameters it cannot run with (unknown name, wrong type, out of range; one ERROR line names
+the parameter), ``EXIT_FAILURE`` (1) when the integration reaches an unphysical state, 3 on
+a crash.
 """
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Iterable, Mapping, NoReturn, Optional, Sequence
+from typing import Mapping, NoReturn, Optional
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -88,15 +85,14 @@ from sensor_msgs.msg import JointState
 
 from tether_rig import messages
 from tether_rig.errors import ConfigError
+from tether_rig.runtime import (EXIT_FAILURE, NodeStopped, declare_spec_parameters, rejected,
+                                run_node, spec_values)
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
-from tether_sim.params import (PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, ParamSpec,
-                               PlantConfig, resolve)
+from tether_sim.params import PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, PlantConfig, resolve
 from tether_sim.plant import Plant
 
-EXIT_FAILURE = 1
-EXIT_CONFIG = 2
 RESEND_START_S = 0.075  # lockstep: re-send an unanswered state before the first command
 RESEND_RUNNING_S = 1.0  # ... and once commands have come (wall time)
 RESEND_CHECK_S = 0.025
@@ -108,91 +104,6 @@ SPECS = SHARED_PARAMS + PLANT_PARAMS
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
 
 
-class NodeStopped(Exception):
-    """Raised from a callback to end ``spin``; ``code`` becomes the exit status."""
-
-    def __init__(self, code: int) -> None:
-        super().__init__(code)
-        self.code = code
-
-
-# --- parameters from a spec table (shared with tether_controller.node) --------------------
-
-def declare_spec_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
-    """Declare ``specs`` and return their values, checked by :func:`spec_values`.
-
-    Types are checked here, not by rclpy (``dynamic_typing``), so a YAML ``2`` is accepted
-    for a float and errors read like the offline tools'. Raises ValueError.
-    """
-    for spec in specs:
-        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
-            description=spec.description, dynamic_typing=True))
-    # rclpy silently drops overrides (params file, -p) that no one declares; the private
-    # _parameter_overrides is the only way to see them, so a misspelt name fails here.
-    unknown = sorted(name for name in node._parameter_overrides
-                     if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
-    if unknown:
-        raise ValueError(f'node {node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
-                         f'known: {", ".join(sorted(s.name for s in specs))}')
-    return spec_values(node, specs)
-
-
-def spec_values(node: Node, specs: Sequence[ParamSpec],
-                changes: Iterable[Parameter] = ()) -> dict[str, Any]:
-    """The node's current values of ``specs`` with ``changes`` applied, coerced and checked.
-
-    A parameter whose default is None reads as None while it is not set.
-    """
-    current = {s.name: node.get_parameter_or(s.name).value for s in specs}
-    current.update({p.name: p.value for p in changes if p.name in current})
-    given = {s.name: current[s.name] for s in specs
-             if not (current[s.name] is None and s.default is None)}
-    return resolve(specs, given, f'node {node.get_name()}')
-
-
-def rejected(reason: str) -> SetParametersResult:
-    return SetParametersResult(successful=False, reason=reason)
-
-
-def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]] = None
-             ) -> None:
-    """Spin the node ``make_node()`` on a SingleThreadedExecutor until shutdown.
-
-    A ConfigError (also rcl refusing the arguments or the params file) is logged as one
-    line and exits with ``EXIT_CONFIG``; a NodeStopped raised from a callback exits with its
-    code.
-    """
-    node = None
-    code = 0
-    try:
-        try:
-            rclpy.init(args=args)
-        except _rclpy.RCLError as err:  # rcl could not parse the arguments or params file
-            raise ConfigError(f'cannot start: {err}') from None
-        node = make_node()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        # rclpy's signal handler shuts the context down from another thread, which can land
-        # between the executor's ok() check and its wait-set set-up: then it is a shutdown.
-        if rclpy.ok():
-            raise
-    except ConfigError as err:
-        get_logger(name).error(f'invalid parameters: {err}')
-        code = EXIT_CONFIG
-    except NodeStopped as stop:
-        code = stop.code
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if code:
-        raise SystemExit(code)
-
-
 # --- the plant node ------------------------------------------------------------------------
 
 class PlantNode(Node):
@@ -201,7 +112,7 @@ class PlantNode(Node):
     def __init__(self) -> None:
         super().__init__(PLANT_NODE)
         try:
-            self.config = PlantConfig.from_values(declare_spec_parameters(self, SPECS))
+            self.config = PlantConfig.from_values(declare_spec_parameters(self, SPECS, resolve))
             self.plant = Plant(self.config)
         except ValueError as err:
             raise ConfigError(str(err)) from None
@@ -397,11 +308,11 @@ class PlantNode(Node):
         Applied here, since rclpy stores the values unconditionally once this succeeds.
         """
         try:
-            new = spec_values(self, SPECS, params)
+            new = spec_values(self, SPECS, resolve, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
             return rejected(str(err))
-        old = spec_values(self, SPECS)
+        old = spec_values(self, SPECS, resolve)
         frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
         if frozen:
             return rejected(f'restart the plant to change {", ".join(frozen)}; only '

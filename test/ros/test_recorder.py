@@ -27,9 +27,10 @@ from rosgraph_msgs.msg import Clock
 
 from tether_controller.params import CONTROLLER_PARAMS
 from tether_hil import bag
-from tether_hil.recorder import declare, law_summary
+from tether_hil.recorder import law_summary
 from tether_rig import messages
-from tether_sim.params import CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS
+from tether_rig.runtime import declare_spec_parameters
+from tether_sim.params import CONTROLLER_NODE, PLANT_NODE, PLANT_PARAMS, SHARED_PARAMS, resolve
 
 START_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 20.0
@@ -72,7 +73,7 @@ def stand_in(driver, name: str, specs, overrides: dict) -> Node:
     """A node named like a rig node that declares its parameters, spun by the driver."""
     node = Node(name, context=driver.node.context,
                 parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-    declare(node, specs)
+    declare_spec_parameters(node, specs, resolve)
     driver.executor.add_node(node)
     return node
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from tether_hil import rosenv
+from tether_hil.supervisor import stop_process
 from tether_hil.bag import read_bag
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
@@ -86,7 +86,7 @@ def test_the_run_stops_says_why_and_leaves_a_bag(tmp_path, fault, node, says):
         # SIGINT, never SIGKILL, so that the run stops the nodes it started (SIGKILL after
         # the grace); a stopped node gets SIGKILL from the run, and here in case the run
         # failed to: it never reacts to SIGINT.
-        rosenv.stop_process(run, STOP_GRACE_S)
+        stop_process(run, STOP_GRACE_S)
         if fault == signal.SIGSTOP and target is not None:
             try:
                 os.kill(target, signal.SIGKILL)

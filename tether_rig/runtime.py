@@ -1,0 +1,227 @@
+"""The node runtime shared by the plant, the controller and the recorder.
+
+Parameters: :func:`declare_spec_parameters` declares a spec table (anything with ``name``,
+``default`` and ``description``) with rclpy's type checks off and refuses overrides nobody
+declares; the values are checked by the caller's ``resolve`` (the table's own coercion).
+
+Life cycle (:func:`run_node`):
+
+* the stop signals (SIGINT, SIGTERM, SIGHUP) are caught by this module, not by rclpy (whose
+  handler shuts the context down from another thread, so the last log lines and the bag's
+  finalisation raced a dead context: ``Failed to publish log message to rosout``). The first
+  one asks for a clean stop; later ones, during finalisation, are ignored, so a
+  process-group SIGINT (it reaches a node and its parent, which forwards it) or a repeated
+  Ctrl-C never interrupts it. A supervisor (:mod:`tether_hil.supervisor`) may start the
+  node with these signals blocked; they are unblocked here, once the handlers are in, so a
+  signal during the imports waits for them instead of raising KeyboardInterrupt;
+* the node is built and spun inside that guard, so a signal during start-up lets the
+  constructor finish (the recorder's bag is opened there) and then stops it cleanly;
+* with ``TETHER_HIL_PARENT_PID`` in the environment (the supervisor sets it; a plain
+  ``ros2 run`` does not) the node stops cleanly when that parent is gone: PR_SET_PDEATHSIG
+  sends it SIGTERM, and the spin loop also compares ``os.getppid()``, which covers a parent
+  that died before the prctl;
+* SIGXFSZ (a file size limit, ``ulimit -f``) is ignored, so a write beyond it fails with
+  EFBIG like a full disk (ENOSPC) instead of killing the node without a word.
+
+Exit status (:mod:`tether_rig.process`): ``EXIT_OK`` (0) clean stop, ``EXIT_FAILURE`` (1)
+a node's own failure (the plant's unphysical state, raised as ``NodeStopped(1)``),
+``EXIT_CONFIG`` (2) parameters it cannot run with (one ERROR line), ``EXIT_CRASH`` (3)
+anything else: the traceback, then one last ERROR line ``crashed: ...`` (``disk full: ...``
+for EFBIG/ENOSPC), which a supervisor quotes.
+"""
+from __future__ import annotations
+
+import ctypes
+import errno
+import os
+import signal
+import sys
+import traceback
+from typing import Any, Callable, Iterable, Mapping, Optional, Protocol, Sequence
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from tether_rig.errors import ConfigError
+from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CRASH, EXIT_FAILURE,
+                                EXIT_OK, PARENT_PID_ENV, STOP_SIGNALS)
+
+SPIN_TIMEOUT_S = 0.1  # the longest a requested stop or a lost parent waits to be noticed
+DISK_FULL = (errno.EFBIG, errno.ENOSPC)
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+class NodeStopped(Exception):
+    """Raised from a callback to end ``spin``; ``code`` becomes the exit status."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+class Spec(Protocol):
+    name: str
+    default: Any
+    description: str
+
+
+Resolve = Callable[[Sequence[Any], Mapping[str, Any], str], dict]
+
+
+def declare_spec_parameters(node: Node, specs: Sequence[Spec], resolve: Resolve
+                            ) -> dict[str, Any]:
+    """Declare ``specs`` and return their values, checked by :func:`spec_values`.
+
+    Types are checked by ``resolve``, not by rclpy (``dynamic_typing``), so a YAML ``2`` is
+    accepted for a float and errors read like the offline tools'. Raises ConfigError for an
+    override (params file, ``-p``) that no spec declares, ValueError from ``resolve``.
+    """
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
+            description=spec.description, dynamic_typing=True))
+    # rclpy silently drops overrides that no one declares; the private _parameter_overrides
+    # is the only way to see them, so a misspelt name fails here.
+    unknown = sorted(name for name in node._parameter_overrides
+                     if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
+    if unknown:
+        raise ConfigError(f'node {node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
+                          f'known: {", ".join(sorted(s.name for s in specs))}')
+    return spec_values(node, specs, resolve)
+
+
+def spec_values(node: Node, specs: Sequence[Spec], resolve: Resolve,
+                changes: Iterable[Parameter] = ()) -> dict[str, Any]:
+    """The node's current values of ``specs`` with ``changes`` applied, through ``resolve``.
+
+    A parameter whose default is None reads as None while it is not set.
+    """
+    current = {s.name: node.get_parameter_or(s.name).value for s in specs}
+    current.update({p.name: p.value for p in changes if p.name in current})
+    given = {s.name: current[s.name] for s in specs
+             if not (current[s.name] is None and s.default is None)}
+    return resolve(specs, given, f'node {node.get_name()}')
+
+
+def rejected(reason: str) -> SetParametersResult:
+    return SetParametersResult(successful=False, reason=reason)
+
+
+class StopGuard:
+    """The stop signals as a request: the first one is kept in ``signum``, later ones are
+    ignored; ``parent`` is the PID whose end also asks for a stop (None: not watched)."""
+
+    def __init__(self) -> None:
+        self.signum: Optional[int] = None
+        self.parent: Optional[int] = None
+
+    def install(self) -> None:
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, self._on_signal)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+        self.parent = parent_to_follow()
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    def reason(self) -> Optional[str]:
+        """Why the node should stop now, or None."""
+        if self.signum is not None:
+            return f'{signal.Signals(self.signum).name} received'
+        if self.parent is not None and os.getppid() != self.parent:
+            return f'parent process {self.parent} is gone'
+        return None
+
+
+def parent_to_follow() -> Optional[int]:
+    """The PID in ``PARENT_PID_ENV``, after asking the kernel for SIGTERM when it dies."""
+    text = os.environ.get(PARENT_PID_ENV)
+    if not text:
+        return None
+    try:
+        parent = int(text)
+    except ValueError:
+        raise ConfigError(f'{PARENT_PID_ENV} = {text!r}: must be a process id') from None
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), 'prctl(PR_SET_PDEATHSIG) failed')
+    return parent
+
+
+def spin_until_stopped(executor: SingleThreadedExecutor, guard: StopGuard) -> Optional[str]:
+    """Spin until a stop is asked for (the reason) or the context ends (None)."""
+    while rclpy.ok():
+        reason = guard.reason()
+        if reason is not None:
+            return reason
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    return None
+
+
+def crash_line(err: BaseException) -> str:
+    """The last log line of a crashed node: what a supervisor quotes as the cause."""
+    if isinstance(err, OSError) and err.errno in DISK_FULL:
+        return f'{DISK_FULL_MARK}{err}'
+    return f'{CRASH_MARK}{type(err).__name__}: {err}'
+
+
+def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]] = None,
+             finalise: Optional[Callable[[Any], None]] = None) -> None:
+    """Build ``make_node()`` and spin it until a stop; exit with the status above.
+
+    ``finalise(node)`` runs once the node was built, whatever ends the spin (a stop, an
+    exception, ``NodeStopped``), while the context is still up: its log lines still reach
+    /rosout. A ConfigError (also rcl refusing the arguments or the params file) is logged as
+    one line and exits with ``EXIT_CONFIG``.
+    """
+    guard = StopGuard()
+    logger = get_logger(name)
+    node = None
+    code = EXIT_OK
+    try:
+        guard.install()
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except _rclpy.RCLError as err:  # rcl could not parse the arguments or params file
+            raise ConfigError(f'cannot start: {err}') from None
+        node = make_node()
+        logger = node.get_logger()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            reason = spin_until_stopped(executor, guard)
+            if reason is not None:
+                logger.info(f'stopping: {reason}')
+        finally:
+            if finalise is not None:
+                finalise(node)
+    except ExternalShutdownException:
+        pass
+    except ConfigError as err:
+        logger.error(f'invalid parameters: {err}')
+        code = EXIT_CONFIG
+    except NodeStopped as stop:
+        code = stop.code
+    except Exception as err:  # a crash: the traceback, then one line that names the cause
+        traceback.print_exc()
+        sys.stderr.flush()
+        logger.error(crash_line(err))
+        code = EXIT_CRASH
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if code:
+        raise SystemExit(code)
+
+
+__all__ = ['EXIT_OK', 'EXIT_FAILURE', 'EXIT_CONFIG', 'EXIT_CRASH', 'STOP_SIGNALS',
+           'PARENT_PID_ENV', 'NodeStopped', 'declare_spec_parameters', 'spec_values',
+           'rejected', 'run_node', 'crash_line']
