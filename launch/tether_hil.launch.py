@@ -1,22 +1,50 @@
 """Start the plant, the controller and the recorder with one params file.
 
-    ros2 launch tether_hil tether_hil.launch.py params_file:=/path/to/params.yaml
+    ros2 launch tether_hil tether_hil.launch.py params_file:=/path/to/params.yaml \\
+        bag_path:=my_bag overwrite:=false stop_after_steps:=0
 
-The same three processes that ``tether-hil run`` starts; the controller and the recorder run
+The same three processes, with the same parameters, that ``tether-hil run`` starts (both
+take them from :func:`tether_hil.run.node_parameters`): the controller and the recorder run
 on the plant's simulation clock (/clock), and the plant holds its first state until both
-have subscribed (the recorder subscribes once it has the other nodes' parameters).
+have subscribed. When any node exits (the plant after ``stop_after_steps``, a recorder that
+refuses its bag path with status 2, a crash) the whole launch shuts down, and the reason
+names the node and its exit status, so nothing waits for a node that is gone. Ctrl-C (a
+SIGINT to every node and to launch) finalises the bag: the nodes ignore the repeated signal.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, RegisterEventHandler, Shutdown
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+from tether_hil.run import node_parameters
+
+
+def shutdown_on_exit(node, name):
+    """Shut the whole launch down when ``node`` exits, naming it and its exit status."""
+    def on_exit(event, context):
+        return [Shutdown(reason=f'{name} exited with status {event.returncode}')]
+    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
 
 
 def generate_launch_description():
     params_file = LaunchConfiguration('params_file')
-    bag_path = LaunchConfiguration('bag_path')
-    sim_time = {'use_sim_time': True}
+    values = {
+        'bag_dir': ParameterValue(LaunchConfiguration('bag_path'), value_type=str),
+        'steps': LaunchConfiguration('stop_after_steps'),
+        'overwrite': LaunchConfiguration('overwrite'),
+    }
+    plant = Node(package='tether_hil', executable='plant', name='tether_plant',
+                 parameters=[params_file, node_parameters('plant', **values)],
+                 output='screen')
+    controller = Node(package='tether_hil', executable='controller', name='tether_controller',
+                      parameters=[params_file, node_parameters('controller', **values)],
+                      output='screen')
+    recorder = Node(package='tether_hil', executable='recorder', name='tether_recorder',
+                    parameters=[params_file, node_parameters('recorder', **values)],
+                    output='screen')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -25,11 +53,14 @@ def generate_launch_description():
             description='ROS 2 params file shared by the three nodes'),
         DeclareLaunchArgument('bag_path', default_value='tether_hil_bag',
                               description='folder of the rosbag2 MCAP bag to write'),
-        Node(package='tether_hil', executable='plant', name='tether_plant',
-             parameters=[params_file, {'wait_for_subscribers': 2}],  # controller, recorder
-             output='screen'),
-        Node(package='tether_hil', executable='controller', name='tether_controller',
-             parameters=[params_file, sim_time], output='screen'),
-        Node(package='tether_hil', executable='recorder', name='tether_recorder',
-             parameters=[params_file, sim_time, {'bag_path': bag_path}], output='screen'),
+        DeclareLaunchArgument('overwrite', default_value='false', choices=['true', 'false'],
+                              description='replace an existing bag at bag_path (the old one '
+                                          'stays until the new one is finalised)'),
+        DeclareLaunchArgument('stop_after_steps', default_value='0',
+                              description='the plant stops after this many steps, and the '
+                                          'launch with it (0: until Ctrl-C)'),
+        recorder, controller, plant,  # the order of tether-hil run
+        shutdown_on_exit(recorder, 'tether_recorder'),
+        shutdown_on_exit(controller, 'tether_controller'),
+        shutdown_on_exit(plant, 'tether_plant'),
     ])

@@ -1,0 +1,154 @@
+"""The launch file against ``tether-hil run``: same nodes, same parameters, shut down together.
+
+``launch`` and ``launch_ros`` are not installed (no ``ros2 launch`` in the PyPI wheels), so
+``generate_launch_description()`` runs on stand-ins that keep what the file passes; the
+launch arguments are substituted as ``launch_ros`` does (a plain value is read as YAML, a
+``ParameterValue`` keeps its type) and the ``-p name:=value`` pairs of ``run`` as rcl does
+(YAML).
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+import types
+from importlib import metadata
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import yaml
+
+from tether_controller.params import CONTROLLER_PARAMS
+from tether_hil import run
+from tether_hil.recorder_params import RECORDER_PARAMS
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from tether_sim.params import PLANT_PARAMS, SHARED_PARAMS
+
+LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'tether_hil.launch.py'
+NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RECORDER_NODE}
+DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
+    PLANT_NODE: {s.name for s in SHARED_PARAMS + PLANT_PARAMS} | {'use_sim_time'},
+    CONTROLLER_NODE: {s.name for s in SHARED_PARAMS + CONTROLLER_PARAMS} | {'use_sim_time'},
+    RECORDER_NODE: {s.name for s in SHARED_PARAMS + RECORDER_PARAMS} | {'use_sim_time'},
+}
+ARGUMENTS = {'params_file': '/cfg/p.yaml', 'bag_path': '/bags/b1', 'overwrite': 'true',
+             'stop_after_steps': '2172'}
+
+
+class Recorded:
+    """A stand-in for a launch class: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.args, self.kwargs = args, kwargs
+
+
+def stub_modules() -> dict[str, types.ModuleType]:
+    classes = {
+        'launch': ['LaunchDescription'],
+        'launch.actions': ['DeclareLaunchArgument', 'RegisterEventHandler', 'Shutdown'],
+        'launch.event_handlers': ['OnProcessExit'],
+        'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
+        'launch_ros': [],
+        'launch_ros.actions': ['Node'],
+        'launch_ros.parameter_descriptions': ['ParameterValue'],
+        'launch_ros.substitutions': ['FindPackageShare'],
+    }
+    modules = {}
+    for name, names in classes.items():
+        module = types.ModuleType(name)
+        for cls in names:
+            setattr(module, cls, type(cls, (Recorded,), {}))
+        modules[name] = module
+    return modules
+
+
+@pytest.fixture
+def description(monkeypatch):
+    """The launch file's LaunchDescription, built on the stand-ins."""
+    for name, module in stub_modules().items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location('tether_hil_launch', LAUNCH_FILE)
+    launch_file = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch_file)
+    return launch_file.generate_launch_description()
+
+
+def substitute(value, arguments):
+    """A parameter value as launch_ros gives it to the node."""
+    kind = type(value).__name__
+    if kind == 'ParameterValue':
+        text = substitute(value.args[0], arguments)
+        return value.kwargs['value_type'](text)
+    if kind == 'LaunchConfiguration':
+        return yaml.safe_load(arguments[value.args[0]])
+    return value
+
+
+def launch_nodes(description, arguments):
+    """node name -> (executable, params file argument, {parameter: value})."""
+    nodes = {}
+    for action in description.args[0]:
+        if type(action).__name__ != 'Node':
+            continue
+        params_file, overrides = action.kwargs['parameters']
+        assert type(params_file).__name__ == 'LaunchConfiguration'
+        nodes[action.kwargs['name']] = (
+            action.kwargs['executable'], arguments[params_file.args[0]],
+            {k: substitute(v, arguments) for k, v in overrides.items()})
+    return nodes
+
+
+def run_nodes(arguments):
+    """The same, from the command lines ``tether-hil run`` gives its nodes."""
+    nodes = {}
+    for role, module in run.NODES:
+        args = run.node_args(role, Path(arguments['params_file']),
+                             Path(arguments['bag_path']), int(arguments['stop_after_steps']),
+                             None, None, yaml.safe_load(arguments['overwrite']))
+        assert args[:3] == ['--ros-args', '--params-file', arguments['params_file']]
+        pairs = args[3:]
+        assert pairs[::2] == ['-p'] * (len(pairs) // 2)
+        values = dict(p.split(':=', 1) for p in pairs[1::2])
+        nodes[NODE_NAMES[role]] = (module, arguments['params_file'],
+                                   {k: yaml.safe_load(v) for k, v in values.items()})
+    return nodes
+
+
+def test_every_node_gets_the_parameters_run_gives_it(description):
+    launched, ran = launch_nodes(description, ARGUMENTS), run_nodes(ARGUMENTS)
+    assert set(launched) == set(ran) == set(DECLARED)
+    scripts = {e.name: e.value.split(':')[0]
+               for e in metadata.entry_points(group='console_scripts')}
+    for name, (executable, params_file, values) in launched.items():
+        module, run_params_file, run_values = ran[name]
+        assert scripts[executable] == module, name  # the same program
+        assert params_file == run_params_file
+        assert values == run_values, name
+        assert set(values) <= DECLARED[name], f'{name}: {set(values) - DECLARED[name]}'
+    assert launched[RECORDER_NODE][2]['bag_path'] == '/bags/b1'
+    assert launched[RECORDER_NODE][2]['overwrite'] is True
+
+
+def test_a_numeric_bag_path_stays_a_string(description):
+    arguments = ARGUMENTS | {'bag_path': '2026'}
+    assert launch_nodes(description, arguments)[RECORDER_NODE][2]['bag_path'] == '2026'
+
+
+def test_launch_arguments(description):
+    declared = {a.args[0]: a.kwargs for a in description.args[0]
+                if type(a).__name__ == 'DeclareLaunchArgument'}
+    assert set(declared) == set(ARGUMENTS)
+    assert declared['overwrite']['default_value'] == 'false'
+    assert declared['stop_after_steps']['default_value'] == '0'
+
+
+def test_any_node_exit_shuts_the_launch_down_naming_it(description):
+    actions = description.args[0]
+    nodes = [a for a in actions if type(a).__name__ == 'Node']
+    handlers = [a.args[0] for a in actions if type(a).__name__ == 'RegisterEventHandler']
+    assert {id(h.kwargs['target_action']) for h in handlers} == {id(n) for n in nodes}
+    for handler in handlers:
+        name = handler.kwargs['target_action'].kwargs['name']
+        (shutdown,) = handler.kwargs['on_exit'](SimpleNamespace(returncode=2), None)
+        assert type(shutdown).__name__ == 'Shutdown'
+        assert shutdown.kwargs['reason'] == f'{name} exited with status 2'
