@@ -37,6 +37,7 @@ DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
 DRAIN_MAX_S = 60.0
 STALL_S = 30.0  # no new bag bytes for this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
+FINISHED_MARK = 'steps (stop_after_steps)'  # in the plant's last line after its last step
 STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a tracer
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
@@ -146,6 +147,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
                 codes = sup.stop(list(reversed(procs[1:])))  # plant, controller
                 if procs:
                     drain(bag_dir)  # before the recorder's SIGINT, which drops what is unread
+                    if ok and procs[0].exited() is not None:  # stopped from outside
+                        ok, reason = False, died(procs[0])
                 codes |= sup.stop(procs[:1])
     if not reason.startswith('interrupted') and sup.signals:
         ok, reason = False, interrupted(sup.signals[0])  # during the final stop
@@ -153,6 +156,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, expected_wall_s: float
 
 
 def died(child: Child) -> str:
+    """Why ``child`` ended before the run stopped it, with the end of its log."""
     return (f'{child.name} exited early with status {child.exited()}: {child.cause()}\n'
             f'{child.tail()}')
 
@@ -166,8 +170,9 @@ def watch(procs: Sequence[Child], bag_dir: Path, start: float, expected_wall_s: 
     while True:
         time.sleep(POLL_S)
         code = plant.exited()
-        if code is not None:
-            return code == 0, 'plant finished' if code == 0 else died(plant)
+        if code is not None:  # 0 after its last step, or 0 when a signal stopped it early
+            finished = code == 0 and FINISHED_MARK in plant.output()
+            return finished, 'plant finished' if finished else died(plant)
         for p in (recorder, controller):
             if p.exited() is not None:
                 return False, died(p)

@@ -73,7 +73,7 @@ def exit_cause(code: Optional[int], log_text: str = '') -> str:
         return f'killed by signal {-code} ({name})'
     line = last_line(log_text)
     if code == 0:
-        return 'exited cleanly'
+        return f'exited cleanly ({line})' if line else 'exited cleanly'
     if code == EXIT_CONFIG:
         return f'refused its parameters: {line}'
     if DISK_FULL_MARK in line:
