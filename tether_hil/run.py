@@ -221,6 +221,8 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
 
     b = read_bag(bag_dir)
     rec = run_from_messages(b.parameters, ((m.topic, m.data) for m in b.messages))
+    if not len(rec.state_stamps_ns):  # a run stopped before its first step
+        raise ValueError(f'{bag_dir}: the bag holds no states')
     _, law = configs(rec)
     loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
             'repeated_commands': rec.repeated_commands}

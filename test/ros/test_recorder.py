@@ -8,7 +8,6 @@ recorder's parameter requests.
 from __future__ import annotations
 
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -27,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 
 from tether_controller.params import CONTROLLER_PARAMS
 from tether_hil import bag
+from tether_hil.supervisor import Supervisor
 from tether_hil.recorder import law_summary
 from tether_rig import messages
 from tether_rig.runtime import declare_spec_parameters
@@ -42,24 +42,14 @@ COMMAND = '/' + messages.COMMAND_TOPIC
 
 @pytest.fixture
 def recorder(tmp_path: Path) -> Iterator:
-    """``recorder(*ros_args)`` starts a recorder; all still running are killed at teardown."""
-    started: list[tuple[subprocess.Popen, Path]] = []
-
-    def start(*ros_args: str) -> tuple[subprocess.Popen, Path]:
-        log = tmp_path / f'recorder-{len(started)}.log'
-        with log.open('w') as out:
-            popen = subprocess.Popen(
-                [sys.executable, '-m', 'tether_hil.recorder', '--ros-args', *ros_args],
-                stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                env=dict(os.environ))
-        started.append((popen, log))
-        return popen, log
-
-    yield start
-    for popen, _ in started:
-        if popen.poll() is None:
-            popen.kill()
-            popen.wait(timeout=STOP_TIMEOUT_S)
+    """``recorder(*ros_args)`` starts a recorder under a Supervisor (stopped at teardown)."""
+    with Supervisor(tmp_path / 'logs', grace_s=STOP_TIMEOUT_S) as supervisor:
+        def start(*ros_args: str) -> tuple[subprocess.Popen, Path]:
+            child = supervisor.start('recorder', [
+                sys.executable, '-m', 'tether_hil.recorder', '--ros-args', *ros_args],
+                node=True)
+            return child.popen, child.log
+        yield start
 
 
 def wait_exit(popen: subprocess.Popen, log: Path) -> int:
@@ -215,8 +205,10 @@ def test_existing_bag_is_refused_then_overwritten(recorder, tmp_path):
     assert 'not empty' in log.read_text()
     popen, log = recorder('-p', f'bag_path:={path}', '-p', 'overwrite:=true')
     deadline = time.monotonic() + START_TIMEOUT_S
-    while not (path / f'{path.name}_0.mcap').exists() and time.monotonic() < deadline:
+    while 'recording into' not in log.read_text() and time.monotonic() < deadline:
         time.sleep(0.05)
+    assert (path / 'metadata.yaml').read_text() == 'x: 1\n'  # until the new one is final
     popen.send_signal(signal.SIGINT)
     assert wait_exit(popen, log) == 0, log.read_text()
     assert bag.read_bag(path).messages == []
+    assert sorted(p.name for p in path.iterdir()) == ['metadata.yaml', 'old_0.mcap']

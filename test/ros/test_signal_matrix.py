@@ -32,7 +32,6 @@ import pytest
 
 from tether_hil.bag import read_bag
 from tether_hil.recorder_params import staging_dir
-from tether_hil.run import bag_bytes
 from tether_hil.supervisor import Supervisor
 from tether_rig.process import PARENT_PID_ENV
 
@@ -120,7 +119,9 @@ def reach_phase(run, target: str, phase: str, bag_dir: Path) -> None:
         role = 'recorder' if target in ('run', 'group') else target  # the first one started
         wait_for(lambda: role in node_pids(run.pid), f'the {role} process', run)
     elif phase == 'running':
-        wait_for(lambda: bag_bytes(bag_dir) > RUNNING_BYTES, 'the loop to run', run)
+        staged = staging_dir(bag_dir)  # where the new bag grows, beside the old one
+        wait_for(lambda: sum(p.stat().st_size for p in staged.glob('*.mcap')) > RUNNING_BYTES,
+                 'the loop to run', run)
     else:
         plant = wait_for(lambda: node_pids(run.pid).get('plant'), 'the plant', run)
         wait_for(lambda: not Path(f'/proc/{plant}').exists() or _zombie(plant),
