@@ -33,6 +33,20 @@ from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, PARENT_
 STOP_GRACE_S = 15.0  # SIGINT -> SIGKILL
 
 
+def followers(parent_pid: int) -> list[int]:
+    """PIDs of the processes still running that a Supervisor in ``parent_pid`` started as
+    nodes (they carry ``TETHER_HIL_PARENT_PID=parent_pid``): none once it has stopped them."""
+    mark = f'{PARENT_PID_ENV}={parent_pid}'.encode()
+    found = []
+    for entry in Path('/proc').iterdir():
+        try:
+            if entry.name.isdigit() and mark in (entry / 'environ').read_bytes().split(b'\0'):
+                found.append(int(entry.name))
+        except OSError:
+            continue  # gone meanwhile, or not ours
+    return found
+
+
 class Interrupted(Exception):
     """A stop signal reached the supervisor; ``signum`` says which."""
 
@@ -243,4 +257,5 @@ class Supervisor:
             raise Interrupted(self.signals[0])
 
 
-__all__ = ['Supervisor', 'Child', 'Interrupted', 'stop_process', 'exit_cause', 'STOP_GRACE_S']
+__all__ = ['Supervisor', 'Child', 'Interrupted', 'stop_process', 'exit_cause', 'followers',
+           'STOP_GRACE_S']

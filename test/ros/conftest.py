@@ -5,6 +5,7 @@ Every wait is bounded by a wall-clock deadline and fails the test with what it w
 from __future__ import annotations
 
 import copy
+import hashlib
 import time
 import uuid
 from pathlib import Path
@@ -135,3 +136,17 @@ def params_file(tmp_path: Path) -> Callable[..., Path]:
         path.write_text(yaml.safe_dump(doc, sort_keys=False))
         return path
     return write
+
+
+def digest(directory: Path) -> str:
+    """SHA-256 over the names and bytes of the files in ``directory``: unchanged or not."""
+    h = hashlib.sha256()
+    for path in sorted(directory.iterdir()):
+        h.update(path.name.encode() + b'\0' + path.read_bytes())
+    return h.hexdigest()
+
+
+@pytest.fixture(scope='session')
+def folder_digest() -> Callable[[Path], str]:
+    """:func:`digest`, for tests that check that a bag was left as it was."""
+    return digest

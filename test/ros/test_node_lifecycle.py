@@ -6,7 +6,6 @@ times out, which is not under test). Each test checks the bag it leaves and the 
 """
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import signal
@@ -41,13 +40,6 @@ FOLLOWED = ('import os, subprocess, sys, time\n'
             'time.sleep(600)\n')
 
 
-def digest(directory: Path) -> str:
-    h = hashlib.sha256()
-    for path in sorted(directory.iterdir()):
-        h.update(path.name.encode() + b'\0' + path.read_bytes())
-    return h.hexdigest()
-
-
 @pytest.fixture
 def supervisor(tmp_path):
     with Supervisor(tmp_path / 'logs', grace_s=EXIT_TIMEOUT_S) as sup:
@@ -55,11 +47,11 @@ def supervisor(tmp_path):
 
 
 @pytest.fixture
-def old_bag(tmp_path) -> tuple[Path, str]:
+def old_bag(tmp_path, folder_digest) -> tuple[Path, str]:
     """A copy of a committed bag at ``tmp_path/bag`` and its digest."""
     path = tmp_path / 'bag'
     shutil.copytree(REFERENCE_BAG, path)
-    return path, digest(path)
+    return path, folder_digest(path)
 
 
 def wait_log(child, text: str, timeout: float = START_TIMEOUT_S) -> None:
@@ -82,30 +74,31 @@ def assert_new_bag(path: Path) -> None:
     assert not staging_dir(path).parent.exists()
 
 
-def test_overwrite_keeps_the_old_bag_until_the_new_one_is_final(supervisor, old_bag):
+def test_overwrite_keeps_the_old_bag_until_the_new_one_is_final(
+        supervisor, old_bag, folder_digest):
     path, old = old_bag
     recorder = supervisor.start('recorder', RECORDER + [
         '-p', f'bag_path:={path}', '-p', 'overwrite:=true'], node=True)
     wait_log(recorder, UP)
     assert str(staging_dir(path)) in recorder.output()
-    assert digest(path) == old  # recording: the old bag untouched
+    assert folder_digest(path) == old  # recording: the old bag untouched
     recorder.popen.send_signal(signal.SIGINT)
     assert recorder.wait(EXIT_TIMEOUT_S) == 0, recorder.output()
-    assert digest(path) != old
+    assert folder_digest(path) != old
     assert_new_bag(path)
     assert_clean(recorder)
 
 
 @pytest.mark.parametrize('delay_s', [0.0, 0.2, 0.5, 1.0, 1.5, 2.5])
 def test_a_sigint_at_any_moment_of_start_up_leaves_the_old_or_a_final_bag(
-        supervisor, old_bag, delay_s):
+        supervisor, old_bag, folder_digest, delay_s):
     path, old = old_bag
     recorder = supervisor.start('recorder', RECORDER + [
         '-p', f'bag_path:={path}', '-p', 'overwrite:=true'], node=True)
     time.sleep(delay_s)
     recorder.popen.send_signal(signal.SIGINT)
     assert recorder.wait(EXIT_TIMEOUT_S) == 0, recorder.output()
-    if digest(path) != old:
+    if folder_digest(path) != old:
         assert_new_bag(path)
     assert not staging_dir(path).parent.exists()
     assert not list(path.parent.glob('*.mcap'))
@@ -185,7 +178,7 @@ def test_a_plain_run_does_not_follow_its_parent(tmp_path):
 
 @pytest.mark.parametrize('where', ['under a file', 'existing bag'])
 def test_a_bag_path_it_cannot_write_exits_2_at_start_up(supervisor, tmp_path, where,
-                                                        old_bag):
+                                                        old_bag, folder_digest):
     path, old = old_bag
     if where == 'under a file':
         (tmp_path / 'file').write_text('')
@@ -195,5 +188,5 @@ def test_a_bag_path_it_cannot_write_exits_2_at_start_up(supervisor, tmp_path, wh
     errors = [line for line in recorder.output().splitlines() if line.strip()]
     assert len(errors) == 1 and 'bag_path' in errors[0] and '[ERROR]' in errors[0], errors
     if where == 'existing bag':
-        assert digest(path) == old
+        assert folder_digest(path) == old
     assert not list(tmp_path.glob('.*.partial'))

@@ -19,7 +19,6 @@ it anyway), and its output names the cause.
 """
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import signal
@@ -32,8 +31,7 @@ import pytest
 
 from tether_hil.bag import read_bag
 from tether_hil.recorder_params import staging_dir
-from tether_hil.supervisor import Supervisor
-from tether_rig.process import PARENT_PID_ENV
+from tether_hil.supervisor import Supervisor, followers
 
 pytestmark = pytest.mark.slow
 
@@ -52,13 +50,6 @@ POLL_S = 0.02
 PHASE_TIMEOUT_S = 90.0
 RUN_TIMEOUT_S = 120.0
 RUN_GRACE_S = 90.0  # the run stops its nodes (up to 15 s each) and drains the bag
-
-
-def digest(directory: Path) -> str:
-    h = hashlib.sha256()
-    for path in sorted(directory.iterdir()):
-        h.update(path.name.encode() + b'\0' + path.read_bytes())
-    return h.hexdigest()
 
 
 @pytest.fixture(scope='module')
@@ -86,19 +77,6 @@ def node_pids(run_pid: int) -> dict[str, int]:
         if ppid == run_pid and '-m' in argv and argv[argv.index('-m') + 1] in roles:
             found[roles[argv[argv.index('-m') + 1]]] = int(entry.name)
     return found
-
-
-def followers(run_pid: int) -> list[int]:
-    """Processes that were started by the run as its nodes and are still there."""
-    mark = f'{PARENT_PID_ENV}={run_pid}'.encode()
-    out = []
-    for entry in Path('/proc').iterdir():
-        try:
-            if entry.name.isdigit() and mark in (entry / 'environ').read_bytes().split(b'\0'):
-                out.append(int(entry.name))
-        except OSError:
-            continue
-    return out
 
 
 def wait_for(condition, what: str, run) -> object:
@@ -151,10 +129,11 @@ def send(run, target: str, signum: int) -> None:
 
 @pytest.mark.parametrize('signals, target, phase', CELLS,
                          ids=[f'{s}-{t}-{p}' for s, t, p in CELLS])
-def test_signal_leaves_a_bag_and_no_orphan(tmp_path, old_bag, signals, target, phase):
+def test_signal_leaves_a_bag_and_no_orphan(tmp_path, old_bag, folder_digest, signals, target,
+                                           phase):
     bag_dir = tmp_path / 'bag'
     shutil.copytree(old_bag, bag_dir)
-    old = digest(bag_dir)
+    old = folder_digest(bag_dir)
     orbits = '0.5' if phase == 'stopping' else '20'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', [sys.executable, '-m', 'tether_hil.cli', 'run',
@@ -180,7 +159,7 @@ def test_signal_leaves_a_bag_and_no_orphan(tmp_path, old_bag, signals, target, p
         assert f'stopping: {name} received' in output, output
 
     assert not staging_dir(bag_dir).parent.exists()
-    if digest(bag_dir) != old:  # else the old bag is intact
+    if folder_digest(bag_dir) != old:  # else the old bag is intact
         recorded = read_bag(bag_dir)  # finalised: the seeking reader opens it
         assert recorded.parameters['tether_recorder']['bag_path'] == str(bag_dir)
     for log in bag_dir.with_name('bag.logs').glob('*.log'):

@@ -1,0 +1,92 @@
+"""``tether-hil run`` when its recorder dies: exit 3 (a failed run, not bad input), the
+cause named on the last line (killed by a signal, disk full), nothing left running; and
+when the run itself is killed: its nodes stop by themselves and finalise the bag."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tether_hil.bag import read_bag
+from tether_hil.supervisor import Supervisor, followers
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+RUN_TIMEOUT_S = 120.0
+RUN_GRACE_S = 90.0
+FILE_LIMIT_BLOCKS = 300  # ulimit -f: 300 KiB, reached after ~2,000 steps
+
+
+def run_args(bag_dir: Path) -> list[str]:
+    return [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
+            '--orbits', '20', '--bag', str(bag_dir), '--no-plot']
+
+
+def recorder_pid(run_pid: int) -> int:
+    for pid in followers(run_pid):
+        if b'tether_hil.recorder' in Path(f'/proc/{pid}/cmdline').read_bytes():
+            return pid
+    return 0
+
+
+def last_line(output: str) -> str:
+    return [line for line in output.splitlines() if line.strip()][-1]
+
+
+def wait_running(run, bag_dir: Path) -> None:
+    deadline = time.monotonic() + RUN_TIMEOUT_S
+    mcap = bag_dir / 'bag_0.mcap'
+    while not (mcap.exists() and mcap.stat().st_size > 50_000):
+        if time.monotonic() > deadline or not run.running():
+            pytest.fail(f'the run did not get going:\n{run.output()}')
+        time.sleep(0.05)
+
+
+def test_a_killed_run_leaves_no_node_and_a_finalised_bag(tmp_path):
+    bag_dir = tmp_path / 'bag'
+    with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
+        run = supervisor.start('run', run_args(bag_dir))
+        wait_running(run, bag_dir)
+        nodes = followers(run.pid)
+        assert len(nodes) == 3
+        run.popen.kill()
+        assert run.wait(RUN_TIMEOUT_S) == -signal.SIGKILL
+        deadline = time.monotonic() + RUN_TIMEOUT_S
+        while followers(run.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not followers(run.pid)  # on a domain the next run may be given
+    recorded = read_bag(bag_dir)  # finalised: the seeking reader opens it
+    assert recorded.topics['/tether/state'].message_count > 100
+    for log in bag_dir.with_name('bag.logs').glob('*.log'):
+        assert 'SIGTERM received' in log.read_text(), log.read_text()  # PR_SET_PDEATHSIG
+
+
+def test_a_killed_recorder_fails_the_run_with_3_naming_the_signal(tmp_path):
+    bag_dir = tmp_path / 'bag'
+    with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
+        run = supervisor.start('run', run_args(bag_dir))
+        wait_running(run, bag_dir)
+        os.kill(recorder_pid(run.pid), signal.SIGKILL)
+        code = run.wait(RUN_TIMEOUT_S)
+        assert not followers(run.pid)
+    line = last_line(run.output())
+    assert code == 3, run.output()
+    assert line.startswith('tether-hil: failed: recorder exited early with status -9: '
+                           'killed by signal 9 (SIGKILL)'), line
+    assert 'tether-hil bag recover' in line
+
+
+def test_a_full_disk_fails_the_run_with_3_naming_it(tmp_path):
+    bag_dir = tmp_path / 'bag'
+    with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
+        run = supervisor.start('run', ['bash', '-c', f'ulimit -f {FILE_LIMIT_BLOCKS}; '
+                                       'exec "$@"', 'bash'] + run_args(bag_dir))
+        code = run.wait(RUN_TIMEOUT_S)
+        assert not followers(run.pid)
+    line = last_line(run.output())
+    assert code == 3, run.output()
+    assert line.startswith('tether-hil: failed: recorder exited early with status 3: disk '
+                           'full (EFBIG/ENOSPC): [Errno 27] File too large'), line
