@@ -190,3 +190,35 @@ def test_a_bag_path_it_cannot_write_exits_2_at_start_up(supervisor, tmp_path, wh
     if where == 'existing bag':
         assert folder_digest(path) == old
     assert not list(tmp_path.glob('.*.partial'))
+
+
+CRASHING = '''
+from rclpy.node import Node
+from tether_rig.runtime import run_node
+
+
+class Crashing(Node):
+    def __init__(self):
+        super().__init__('crashing')
+        self.create_timer(0.05, self.fail)
+
+    def fail(self):
+        raise {error}
+
+
+run_node(Crashing, 'crashing')
+'''
+
+
+@pytest.mark.parametrize('error, last, cause', [
+    ("KeyError('boom')", "crashed: KeyError: 'boom'", 'crashed with status 3: '),
+    ("OSError(27, 'File too large')", 'disk full: [Errno 27] File too large',
+     'disk full (EFBIG/ENOSPC): [Errno 27] File too large'),
+], ids=['exception', 'disk full'])
+def test_a_crash_exits_3_with_one_last_line_naming_it(supervisor, error, last, cause):
+    node = supervisor.start('crashing', [sys.executable, '-c', CRASHING.format(error=error)],
+                            node=True)
+    assert node.wait(EXIT_TIMEOUT_S) == 3, node.output()
+    assert 'Traceback' in node.output()  # for the developer; the last line for the user
+    assert node.output().splitlines()[-1].endswith(last), node.output()
+    assert cause in node.cause()
