@@ -218,6 +218,10 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        # From here on a stop signal is ignored, not handled: Python restores the default
+        # action (death by the signal) of its handled signals when the interpreter ends.
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, signal.SIG_IGN)
     if code:
         raise SystemExit(code)
 
