@@ -33,15 +33,17 @@ from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, PARENT_
 STOP_GRACE_S = 15.0  # SIGINT -> SIGKILL
 
 
-def followers(parent_pid: int) -> list[int]:
-    """PIDs of the processes still running that a Supervisor in ``parent_pid`` started as
-    nodes (they carry ``TETHER_HIL_PARENT_PID=parent_pid``): none once it has stopped them."""
+def followers(parent_pid: int) -> dict[int, list[str]]:
+    """PID -> command line of the processes still running that a Supervisor in
+    ``parent_pid`` started as nodes (they carry ``TETHER_HIL_PARENT_PID=parent_pid``):
+    none once it has stopped them."""
     mark = f'{PARENT_PID_ENV}={parent_pid}'.encode()
-    found = []
+    found = {}
     for entry in Path('/proc').iterdir():
         try:
             if entry.name.isdigit() and mark in (entry / 'environ').read_bytes().split(b'\0'):
-                found.append(int(entry.name))
+                argv = (entry / 'cmdline').read_bytes().decode(errors='replace')
+                found[int(entry.name)] = argv.rstrip('\0').split('\0')
         except OSError:
             continue  # gone meanwhile, or not ours
     return found

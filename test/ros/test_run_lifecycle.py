@@ -26,10 +26,8 @@ def run_args(bag_dir: Path) -> list[str]:
 
 
 def recorder_pid(run_pid: int) -> int:
-    for pid in followers(run_pid):
-        if b'tether_hil.recorder' in Path(f'/proc/{pid}/cmdline').read_bytes():
-            return pid
-    return 0
+    (pid,) = [pid for pid, argv in followers(run_pid).items() if 'tether_hil.recorder' in argv]
+    return pid
 
 
 def last_line(output: str) -> str:

@@ -63,20 +63,11 @@ def old_bag(tmp_path_factory) -> Path:
 
 
 def node_pids(run_pid: int) -> dict[str, int]:
-    """Role -> pid of the run's node processes (its children running ``-m MODULE``)."""
+    """Role -> pid of the run's node processes (running ``-m MODULE``)."""
     roles = {module: role for role, module in MODULES.items()}
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            ppid = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
-            argv = (entry / 'cmdline').read_bytes().decode().split('\0')
-        except (OSError, IndexError, ValueError):
-            continue  # gone meanwhile
-        if ppid == run_pid and '-m' in argv and argv[argv.index('-m') + 1] in roles:
-            found[roles[argv[argv.index('-m') + 1]]] = int(entry.name)
-    return found
+    return {roles[argv[argv.index('-m') + 1]]: pid
+            for pid, argv in followers(run_pid).items()
+            if '-m' in argv and argv[argv.index('-m') + 1] in roles}
 
 
 def wait_for(condition, what: str, run) -> object:

@@ -71,8 +71,8 @@ def test_followers_are_the_running_node_children(tmp_path):
     with Supervisor(tmp_path, grace_s=GRACE_S) as sup:
         node = sup.start('node', SLEEPER, node=True)
         sup.start('other', SLEEPER)
-        assert followers(os.getpid()) == [node.pid]
-    assert followers(os.getpid()) == []
+        assert followers(os.getpid()) == {node.pid: SLEEPER}
+    assert followers(os.getpid()) == {}
 
 
 def test_a_stop_signal_interrupts_once_then_is_only_noted(tmp_path):
