@@ -18,7 +18,7 @@ Life cycle (:func:`run_node`):
   constructor finish (the recorder's bag is opened there) and then stops it cleanly;
 * with ``TETHER_HIL_PARENT_PID`` in the environment (the supervisor sets it; a plain
   ``ros2 run`` does not) the node stops cleanly when that parent is gone: PR_SET_PDEATHSIG
-  sends it SIGTERM, and the spin loop also compares ``os.getppid()``, which covers a parent
+  sends it SIGTERM, and the stop check also compares ``os.getppid()``, which covers a parent
   that died before the prctl;
 * SIGXFSZ (a file size limit, ``ulimit -f``) is ignored, so a write beyond it fails with
   EFBIG like a full disk (ENOSPC) instead of killing the node without a word.
@@ -41,6 +41,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Protocol, Sequenc
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.logging import get_logger
@@ -52,7 +53,7 @@ from tether_rig.errors import ConfigError
 from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CRASH, EXIT_FAILURE,
                                 EXIT_OK, PARENT_PID_ENV, STOP_SIGNALS)
 
-SPIN_TIMEOUT_S = 0.1  # the longest a requested stop or a lost parent waits to be noticed
+STOP_CHECK_S = 0.1  # [s] the longest a requested stop or a lost parent waits to be noticed
 DISK_FULL = (errno.EFBIG, errno.ENOSPC)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
@@ -155,13 +156,30 @@ def parent_to_follow() -> Optional[int]:
     return parent
 
 
-def spin_until_stopped(executor: SingleThreadedExecutor, guard: StopGuard) -> Optional[str]:
-    """Spin until a stop is asked for (the reason) or the context ends (None)."""
-    while rclpy.ok():
+class StopRequested(Exception):
+    """Raised by the stop check (a timer callback) to end ``spin``."""
+
+
+def spin_until_stopped(node: Node, executor: SingleThreadedExecutor, guard: StopGuard
+                       ) -> Optional[str]:
+    """Spin until a stop is asked for (the reason) or the context ends (None).
+
+    A steady-clock timer checks ``guard`` every ``STOP_CHECK_S``: it wakes the executor's
+    wait, so Python runs the signal handler, and ends ``spin`` from its callback. (A
+    ``spin_once`` timeout would do the same at the cost of a timer made for every wait.)
+    """
+    def check() -> None:
         reason = guard.reason()
         if reason is not None:
-            return reason
-        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            raise StopRequested(reason)
+    timer = node.create_timer(STOP_CHECK_S, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    try:
+        check()  # asked for during start-up
+        executor.spin()
+    except StopRequested as stop:
+        return str(stop)
+    finally:
+        node.destroy_timer(timer)
     return None
 
 
@@ -196,7 +214,7 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            reason = spin_until_stopped(executor, guard)
+            reason = spin_until_stopped(node, executor, guard)
             if reason is not None:
                 logger.info(f'stopping: {reason}')
         finally:
