@@ -5,13 +5,18 @@ nodes start with one params file on an isolated ROS domain: the recorder, the co
 then the plant, which holds its first state until both have subscribed and exits after the
 requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag,
 once the bag has stopped growing (it has written what it received).
-If a node dies, hangs or the user presses Ctrl-C, the others are stopped the same way and
-the run says which node failed and why. A node stopped by a signal (SIGSTOP, Ctrl-Z in
-its terminal, a debugger) shows in /proc; a controller that runs but does not answer, as
-the plant's lockstep fail-safe (a state unanswered for ``lockstep_timeout``, which the
-plant logs); a hung recorder, or a loop that stands still, as a bag that stops growing for
-``STALL_S`` (a plant that deadlocks while the controller still publishes its diagnostics
-is caught only by the overall deadline).
+If a node dies, hangs or is stopped from outside, or the run gets SIGINT (Ctrl-C, also
+twice), SIGTERM or SIGHUP, the others are stopped the same way and the run says which node
+failed and why (:func:`tether_hil.supervisor.exit_cause`: killed by signal N, disk full,
+crashed with its last log line). The nodes run under a
+:class:`tether_hil.supervisor.Supervisor`, each in its own session, and follow this
+process: if it is killed (SIGKILL), they stop by themselves and the recorder finalises the
+bag, so no node is left on a domain that the next run may be given. A node stopped by a
+signal (SIGSTOP, Ctrl-Z in its terminal, a debugger) shows in /proc; a controller that runs
+but does not answer, as the plant's lockstep fail-safe (a state unanswered for
+``lockstep_timeout``, which the plant logs); a hung recorder, or a loop that stands still,
+as a bag that stops growing for ``STALL_S`` (a plant that deadlocks while the controller
+still publishes its diagnostics is caught only by the overall deadline).
 """
 from __future__ import annotations
 
