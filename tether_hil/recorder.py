@@ -277,7 +277,8 @@ class Recorder(Node):
         if self._staged:
             staged = self.writer.directory
             old = staged.with_name(staged.name + '.old')
-            os.rename(self.target, old)
+            if self.target.exists():  # (unless someone removed it meanwhile)
+                os.rename(self.target, old)
             os.rename(staged, self.target)
             shutil.rmtree(staged.parent)
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
