@@ -1,4 +1,4 @@
-"""The process contract between the node runtime and a supervisor (pure: no rclpy).
+"""The process contract between the node runtime and a supervisor (pure: no ROS library).
 
 :mod:`tether_rig.runtime` (in each node) and :mod:`tether_hil.supervisor` (in the program
 that starts the nodes) agree here on the exit statuses, the stop signals, the variable that
