@@ -39,7 +39,7 @@ from tether_rig import messages, pairing
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS
-from tether_sim.node import declare_spec_parameters, rejected, run_node, spec_values
+from tether_rig.runtime import declare_spec_parameters, rejected, run_node, spec_values
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time

@@ -1,9 +1,10 @@
-"""Parameters of the recorder node ``tether_recorder``, validated (pure: no ROS client
-library). The table is ``tether_rig.params.RECORDER_PARAMS``.
+"""Parameters and paths of the recorder node ``tether_recorder``, validated (pure: no ROS
+client library). The table is ``tether_rig.params.RECORDER_PARAMS``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 from tether_rig.errors import ConfigError
@@ -28,4 +29,17 @@ class RecorderConfig:
         return cls(bag_path=values['bag_path'], overwrite=values['overwrite'])
 
 
-__all__ = ['RecorderConfig']
+def staging_dir(bag_path: Path) -> Path:
+    """Where a recorder that replaces the bag at ``bag_path`` writes the new one until it is
+    finalised: ``PARENT/.NAME.partial/NAME`` (same file system, so the swap is a rename)."""
+    return bag_path.parent / f'.{bag_path.name}.partial' / bag_path.name
+
+
+def writes_into(bag_path: Path, overwrite: bool) -> Path:
+    """Where the recorder writes the bag: ``bag_path``, or its :func:`staging_dir` when it
+    replaces the bag there (``overwrite`` and a folder that is not empty)."""
+    replaces = overwrite and bag_path.is_dir() and any(bag_path.iterdir())
+    return staging_dir(bag_path) if replaces else bag_path
+
+
+__all__ = ['RecorderConfig', 'staging_dir', 'writes_into']

@@ -7,13 +7,19 @@ given): the recorder, the controller,
 then the plant, which holds its first state until both have subscribed and exits after the
 requested number of steps. The recorder is stopped last with SIGINT, which finalises the bag,
 once the bag has stopped growing (it has written what it received).
-If a node dies, hangs or the user presses Ctrl-C, the others are stopped the same way and
-the run says which node failed and why. A node stopped by a signal (SIGSTOP, Ctrl-Z in
-its terminal, a debugger) shows in /proc; a controller that runs but does not answer, as
-the plant's lockstep fail-safe (a state unanswered for ``lockstep_timeout``, which the
-plant logs); a hung recorder, or a loop that stands still, as a bag whose last state
-does not advance for ``STALL_S`` (:class:`RecordedProgress`; ``STARTUP_GRACE_S`` for the
-first one). There is no deadline on the whole run: a slow machine never fails a healthy run.
+If a node dies, hangs or is stopped from outside, or the run gets SIGINT (Ctrl-C, also
+twice), SIGTERM or SIGHUP, the others are stopped the same way and the run says which node
+failed and why (:func:`tether_hil.supervisor.exit_cause`: killed by signal N, disk full,
+crashed with its last log line). The nodes run under a
+:class:`tether_hil.supervisor.Supervisor`, each in its own session, and follow this
+process: if it is killed (SIGKILL), they stop by themselves and the recorder finalises the
+bag, so no node is left on a domain that the next run may be given. A node stopped by a
+signal (SIGSTOP, Ctrl-Z in its terminal, a debugger) shows in /proc; a controller that runs
+but does not answer, as the plant's lockstep fail-safe (a state unanswered for
+``lockstep_timeout``, which the plant logs); a hung recorder, or a loop that stands still,
+as a bag whose last state does not advance for ``STALL_S`` (:class:`RecordedProgress`;
+``STARTUP_GRACE_S`` for the first one). There is no deadline on the whole run: a slow
+machine never fails a healthy run.
 
 Each run draws a fresh ``pairing_token`` (:func:`tether_rig.pairing.new_token`) for the
 plant and the controller, so the plant obeys only this run's controller; the commands it
@@ -24,7 +30,7 @@ from __future__ import annotations
 
 import datetime
 import io
-import subprocess
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -34,8 +40,10 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 import yaml
 
 from tether_hil import rosenv
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
+from tether_hil.recorder_params import staging_dir, writes_into
+from tether_hil.supervisor import Child, Interrupted, Supervisor
 from tether_rig import pairing
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.recorder'),
@@ -47,6 +55,7 @@ DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
 DRAIN_MAX_S = 60.0
 STALL_S = 30.0  # the recorded simulation time stands still this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
+FINISHED_MARK = 'steps (stop_after_steps)'  # in the plant's last line after its last step
 STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a tracer
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
@@ -54,20 +63,6 @@ OVERRIDES_FILE = 'overrides.yaml'  # in the log folder
 MCAP_MAGIC_SIZE = 8
 RunProgress = Callable[[float, Optional[int]], None]  # (wall_s, step or None)
 EXIT_FOREIGN = 4  # the run received commands from a publisher other than its controller
-
-
-@dataclass
-class Proc:
-    name: str
-    popen: subprocess.Popen
-    log_path: Path
-
-    def tail(self, lines: int = 12) -> str:
-        try:
-            text = self.log_path.read_text(errors='replace').splitlines()
-        except OSError:
-            return ''
-        return '\n'.join(text[-lines:])
 
 
 @dataclass
@@ -83,27 +78,43 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
     return root / f'run_{stamp}'
 
 
+def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = None,
+                    time_scale: Optional[Any] = None, overwrite: Any = False,
+                    pairing_token: Optional[Any] = None) -> dict[str, Any]:
+    """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
+    by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
+    launch substitutions)."""
+    values: dict[str, Any] = {}
+    if name == 'plant':  # the first state waits for the controller and the recorder
+        values = {'stop_after_steps': steps, 'wait_for_subscribers': 2}
+        if mode is not None:
+            values['mode'] = mode
+        if time_scale is not None:
+            values['time_scale'] = time_scale
+    else:
+        values = {'use_sim_time': True}
+    if name == 'recorder':
+        values |= {'bag_path': bag_dir, 'overwrite': overwrite}
+    elif pairing_token is not None:
+        values['pairing_token'] = pairing_token
+    return values
+
+
+NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RECORDER_NODE}
+
+
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
                    time_scale: Optional[float] = None, overwrite: bool = False,
                    pairing_token: Optional[str] = None) -> dict[str, dict[str, Any]]:
-    """The parameters a run sets on each node, by node name: they win over the user's file
-    (``pairing_token`` too, for plant and controller, when given).
+    """The parameters a run sets on each node (:func:`node_parameters`), by node name: they
+    win over the user's file (``pairing_token`` too, for plant and controller, when given).
 
     ``-p name:=value`` would not: rclpy stores it under ``/**``, which a node's own section
     of the params file overrides. A node-scoped params file loaded after the user's does.
     """
-    plant: dict[str, Any] = {'stop_after_steps': int(steps), 'wait_for_subscribers': 2}
-    if mode is not None:
-        plant['mode'] = mode
-    if time_scale is not None:
-        plant['time_scale'] = float(time_scale)
-    controller: dict[str, Any] = {'use_sim_time': True}
-    if pairing_token is not None:
-        plant['pairing_token'] = controller['pairing_token'] = pairing_token
-    return {PLANT_NODE: plant,
-            CONTROLLER_NODE: controller,
-            RECORDER_NODE: {'use_sim_time': True, 'bag_path': str(bag_dir),
-                            'overwrite': bool(overwrite)}}
+    return {NODE_NAMES[name]: node_parameters(
+        name, str(bag_dir), int(steps), mode, None if time_scale is None else float(time_scale),
+        bool(overwrite), pairing_token) for name, _ in NODES}
 
 
 def write_overrides(path: Path, overrides: Mapping[str, Mapping[str, Any]]) -> Path:
@@ -203,7 +214,10 @@ def terminal_run_progress(steps: int, steps_per_orbit: float, stream=None):
 
 
 def bag_bytes(bag_dir: Path) -> int:
-    return sum(p.stat().st_size for p in bag_dir.glob('*.mcap')) if bag_dir.is_dir() else 0
+    """Bytes of the bag being written: at ``bag_dir``, or in its staging folder while it
+    replaces an existing bag (``--overwrite``)."""
+    return sum(p.stat().st_size for d in (bag_dir, staging_dir(bag_dir)) if d.is_dir()
+               for p in d.glob('*.mcap'))
 
 
 def process_state(pid: int) -> str:
@@ -224,9 +238,9 @@ def drain(bag_dir: Path) -> None:
             size, since = bag_bytes(bag_dir), time.monotonic()
 
 
-def stop(procs: Sequence[Proc]) -> dict:
-    """SIGINT each process still running (in the given order), then SIGKILL after a deadline."""
-    return {p.name: rosenv.stop_process(p.popen, STOP_TIMEOUT_S) for p in procs}
+def interrupted(signum: int) -> str:
+    return 'interrupted (Ctrl-C)' if signum == signal.SIGINT else \
+        f'interrupted ({signal.Signals(signum).name})'
 
 
 def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: float,
@@ -239,6 +253,10 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     ``progress(wall_s, step)`` is called on each poll (step None before the first state);
     ``domain_id`` replaces the isolated ROS_DOMAIN_ID; no new state for ``stall_s`` [s]
     (``STARTUP_GRACE_S`` before the first) stops the run as hung.
+
+    Every way out (the plant's end, a node's failure, an exception, SIGINT, SIGTERM or
+    SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets the
+    recorder drain, then stops it, which finalises the bag.
     """
     env = rosenv.isolated_env()
     if domain_id is not None:
@@ -246,63 +264,69 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
         bag_dir, steps, mode, time_scale, overwrite, pairing.new_token()))
-    procs: list[Proc] = []
+    recorded = RecordedProgress(writes_into(bag_dir, overwrite), control_period_s)
     start = time.monotonic()
     reason, ok = '', False
-    try:
-        for name, module in NODES:
-            log_path = log_dir / f'{name}.log'
-            with open(log_path, 'wb') as log:
-                popen = subprocess.Popen(
-                    [sys.executable, '-m', module] + node_args(params_file, overrides),
-                    env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                    start_new_session=True)  # Ctrl-C reaches us, and we stop them in order
-            procs.append(Proc(name, popen, log_path))
-        recorded = RecordedProgress(bag_dir, control_period_s)
-        last_step, last_growth = None, time.monotonic()
-        while True:
-            time.sleep(POLL_S)
-            plant = procs[-1]
-            code = plant.popen.poll()
-            if code is not None:
-                ok = code == 0
-                reason = 'plant finished' if ok else \
-                    f'plant exited with status {code}:\n{plant.tail()}'
-                break
-            died = [p for p in procs[:-1] if p.popen.poll() is not None]
-            if died:
-                p = died[0]
-                reason = f'{p.name} exited early with status {p.popen.returncode}:\n{p.tail()}'
-                break
-            frozen = [p for p in procs if process_state(p.popen.pid) in STOPPED_STATES]
-            if frozen:
-                p = frozen[0]
-                reason = (f'{p.name} is stopped (SIGSTOP, Ctrl-Z or a debugger): the loop '
-                          f'cannot go on.\n{p.name} log:\n{p.tail(3)}')
-                break
-            controller = procs[1]
-            if UNANSWERED_MARK in plant.tail():
-                reason = (f'{controller.name} does not answer (running, but no command for '
-                          f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
-                break
-            now, step = time.monotonic(), recorded.poll()
-            if step != last_step:
-                last_step, last_growth = step, now
-            elif now - last_growth > (stall_s if step is not None else STARTUP_GRACE_S):
-                reason = (f'no progress for {now - last_growth:.0f} s (no new state recorded'
-                          f'{"" if step is None else f" after step {step}"}): a node hangs.'
-                          f'\nplant log:\n{plant.tail()}')
-                break
-            if progress is not None:
-                progress(now - start, step)
-    except KeyboardInterrupt:
-        reason = 'interrupted (Ctrl-C)'
-    finally:
-        codes = stop(list(reversed(procs[1:])))  # plant, controller: nothing new to record
-        if procs:
-            drain(bag_dir)  # before the recorder's SIGINT, which drops what it has not read
-        codes |= stop(procs[:1])
+    with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
+        try:
+            for name, module in NODES:
+                sup.start(name, [sys.executable, '-m', module] + node_args(params_file,
+                                                                           overrides),
+                          node=True)
+            ok, reason = watch(sup.children, recorded, start, stall_s, progress)
+        except Interrupted as stop:
+            reason = interrupted(stop.signum)
+        finally:
+            with sup.stopping():
+                procs = sup.children
+                codes = sup.stop(list(reversed(procs[1:])))  # plant, controller
+                if procs:
+                    drain(bag_dir)  # before the recorder's SIGINT, which drops what is unread
+                    if ok and procs[0].exited() is not None:  # stopped from outside
+                        ok, reason = False, died(procs[0])
+                codes |= sup.stop(procs[:1])
+    if not reason.startswith('interrupted') and sup.signals:
+        ok, reason = False, interrupted(sup.signals[0])  # during the final stop
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
+
+
+def died(child: Child) -> str:
+    """Why ``child`` ended before the run stopped it, with the end of its log."""
+    return (f'{child.name} exited early with status {child.exited()}: {child.cause()}\n'
+            f'{child.tail()}')
+
+
+def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, stall_s: float,
+          progress: Optional[RunProgress]) -> tuple[bool, str]:
+    """Poll the nodes until the plant ends, a node fails or the loop hangs: (ok, reason)."""
+    recorder, controller, plant = procs
+    last_step, last_growth = None, time.monotonic()
+    while True:
+        time.sleep(POLL_S)
+        code = plant.exited()
+        if code is not None:  # 0 after its last step, or 0 when a signal stopped it early
+            finished = code == 0 and FINISHED_MARK in plant.output()
+            return finished, 'plant finished' if finished else died(plant)
+        for p in (recorder, controller):
+            if p.exited() is not None:
+                return False, died(p)
+        frozen = [p for p in procs if process_state(p.pid) in STOPPED_STATES]
+        if frozen:
+            p = frozen[0]
+            return False, (f'{p.name} is stopped (SIGSTOP, Ctrl-Z or a debugger): the loop '
+                           f'cannot go on.\n{p.name} log:\n{p.tail(3)}')
+        if UNANSWERED_MARK in plant.tail():
+            return False, (f'{controller.name} does not answer (running, but no command for '
+                           f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
+        now, step = time.monotonic(), recorded.poll()
+        if step != last_step:
+            last_step, last_growth = step, now
+        elif now - last_growth > (stall_s if step is not None else STARTUP_GRACE_S):
+            return False, (f'no progress for {now - last_growth:.0f} s (no new state recorded'
+                           f'{"" if step is None else f" after step {step}"}): a node hangs.'
+                           f'\nplant log:\n{plant.tail()}')
+        if progress is not None:
+            progress(now - start, step)
 
 
 def exit_status(finished: bool, checks_passed: bool, foreign_commands: int) -> int:
@@ -349,10 +373,12 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     from tether_hil.bag import read_bag
     from tether_hil.replay import check_run, configs, run_from_bag, trajectory
     from tether_hil.simulate import summarize
-    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+    from tether_rig.errors import ConfigError
 
     b = read_bag(bag_dir)
     rec = run_from_bag(b)
+    if not len(rec.state_stamps_ns):  # a run stopped before its first step
+        raise ConfigError(f'{bag_dir}: the bag holds no states')
     _, law = configs(rec)
     loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
             'repeated_commands': rec.repeated_commands,
