@@ -26,6 +26,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from tether_hil import rosenv
+from tether_hil.supervisor import stop_process
 from tether_rig import messages
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -150,11 +151,11 @@ def test_the_recipe_records_every_state(workspace):
         except subprocess.TimeoutExpired:
             pytest.fail(f'the plant did not stop after {STEPS} steps within {RUN_TIMEOUT_S} s:'
                         f'\n{logs(ws, names)}')
-        codes = {name: rosenv.stop_process(popen, STOP_GRACE_S)
+        codes = {name: stop_process(popen, STOP_GRACE_S)
                  for name, popen in started.items() if name != 'plant'}
     finally:
         for popen in started.values():
-            rosenv.stop_process(popen, STOP_GRACE_S)
+            stop_process(popen, STOP_GRACE_S)
     assert (plant_rc, codes) == (0, {'controller': 0, 'recorder': 0}), logs(ws, names)
     for name in names:
         assert f'tether_{name}' in (ws / f'{name}.log').read_text()  # its own node name

@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil import rosenv
+from tether_hil.supervisor import stop_process
 from tether_hil.cli import main
 from tether_hil.replay import check_run, load_run
 from tether_hil.simulate import simulate
@@ -166,7 +166,7 @@ def test_a_run_with_a_rogue_on_its_domain_exits_4(tmp_path, rogue):
             executor.spin_once(timeout_sec=0.05)
         out, err = run.communicate(timeout=max(1.0, deadline - time.monotonic()))
     finally:
-        rosenv.stop_process(run, 90.0)  # only if still running: SIGINT stops its nodes
+        stop_process(run, 90.0)  # only if still running: SIGINT stops its nodes
         context.try_shutdown()
     assert answered, 'the rogue heard no state: the run ended before it was discovered'
     assert run.returncode == 4, err

@@ -4,6 +4,7 @@ import json
 import math
 import os
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -459,25 +460,28 @@ class FakeClock:
         self.now += seconds
 
 
-class FakeNode:
-    """A node process that finishes (status 0) at ``ends_at`` fake seconds, or never."""
+class FakeChild:
+    """A supervised node that finishes (status 0, after its last line) at ``ends_at`` fake
+    seconds, or never."""
 
-    def __init__(self, clock, ends_at):
-        self.clock, self.ends_at, self.returncode = clock, ends_at, None
+    def __init__(self, name, clock, ends_at):
+        from tether_hil import run as run_module
+
+        self.name, self.clock, self.ends_at = name, clock, ends_at
         self.pid = os.getpid()  # a running process for /proc
+        self.last_line = f'1000 {run_module.FINISHED_MARK}'
 
-    def poll(self):
-        if self.returncode is None and self.clock.now >= self.ends_at:
-            self.returncode = 0
-        return self.returncode
+    def exited(self):
+        return 0 if self.clock.now >= self.ends_at else None
 
-    def send_signal(self, sig):
-        self.returncode = -sig
+    def output(self):
+        return self.last_line if self.exited() == 0 else ''
 
-    def wait(self, timeout=None):
-        return self.returncode
+    def tail(self, lines=12):
+        return self.output()
 
-    kill = send_signal
+    def cause(self):
+        return ''
 
 
 @pytest.mark.parametrize('rate, stalls_at, ok', [
@@ -492,22 +496,17 @@ def test_the_run_is_judged_by_its_progress_not_a_fixed_rate(tmp_path, monkeypatc
     steps = 1000
     monkeypatch.setattr(run_module.time, 'monotonic', clock.monotonic)
     monkeypatch.setattr(run_module.time, 'sleep', clock.sleep)
-    nodes = iter([math.inf, math.inf, 10.0 + steps / rate])  # recorder, controller, plant
-    monkeypatch.setattr(run_module.subprocess, 'Popen',
-                        lambda *args, **kwargs: FakeNode(clock, next(nodes)))
+    procs = [FakeChild('recorder', clock, math.inf), FakeChild('controller', clock, math.inf),
+             FakeChild('plant', clock, 10.0 + steps / rate)]
 
     class Recorded:
-        def __init__(self, bag_dir, period_s):
-            pass
-
         def poll(self):
             if clock.now < 10.0:
                 return None  # start-up
             step = min(steps, int((clock.now - 10.0) * rate))
             return step if stalls_at is None else min(step, stalls_at)
-    monkeypatch.setattr(run_module, 'RecordedProgress', Recorded)
-    outcome = run_module.execute(tmp_path / 'cfg.yaml', tmp_path / 'bag', steps, 5.0,
-                                 log_dir=tmp_path / 'logs')
+    ok_, reason = run_module.watch(procs, Recorded(), 0.0, run_module.STALL_S, None)
+    outcome = SimpleNamespace(ok=ok_, reason=reason, wall_s=clock.now)
     assert outcome.ok is ok, outcome.reason
     if ok:
         assert outcome.reason == 'plant finished' and outcome.wall_s > steps / 200.0 + 60.0

@@ -18,14 +18,12 @@ from types import SimpleNamespace
 import pytest
 import yaml
 
-from tether_controller.params import CONTROLLER_PARAMS
 from tether_hil import run
-from tether_hil.recorder_params import RECORDER_PARAMS
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
-from tether_sim.params import PLANT_PARAMS, SHARED_PARAMS
+from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'tether_hil.launch.py'
-NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RECORDER_NODE}
+NODE_NAMES = run.NODE_NAMES
 DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
     PLANT_NODE: {s.name for s in SHARED_PARAMS + PLANT_PARAMS} | {'use_sim_time'},
     CONTROLLER_NODE: {s.name for s in SHARED_PARAMS + CONTROLLER_PARAMS} | {'use_sim_time'},
