@@ -36,7 +36,7 @@ BOUND_CASES = {
                            r"orbit_radius = 1e\+300 m: must be <= 1.5e\+09 m \(Earth's Hill "
                            'sphere'),
     'orbit_radius 401 digits': (shared('6678137.0', '1' * 401),
-                                r"orbit_radius = '1111.*\(403 chars\): must be a number"),
+                                r"orbit_radius = '1111.*\(403 characters\): must be a number"),
     'orbit inside Earth': (shared('orbit_radius: 6678137.0', 'orbit_radius: 6.0e6'),
                            "orbit_radius = 6000000.0 m: must exceed Earth's equatorial radius"),
     'inward subsatellite inside Earth': (
