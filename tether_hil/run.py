@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import datetime
 import io
+import os
 import signal
 import sys
 import time
@@ -144,24 +145,40 @@ class RecordedProgress:
         self.step: Optional[int] = None  # of the last recorded state
         self._offset = MCAP_MAGIC_SIZE
         self._state_channels: set[int] = set()
+        self._file: Optional[tuple[int, int]] = None  # (device, inode) being read
+        # A file already there, unchanged since, is not this run's: the partial bag of a
+        # killed recorder in the staging folder, which the new recorder deletes.
+        self._stale = {self._signature(p) for p in bag_dir.glob('*.mcap')}
+
+    @staticmethod
+    def _signature(path: Path) -> tuple[int, int, int, int]:
+        st = path.stat()
+        return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
 
     def poll(self) -> Optional[int]:
         """The step of the last state recorded so far (None before the first)."""
         files = sorted(self.bag_dir.glob('*.mcap'))
-        if not files:
+        try:
+            if not files or self._signature(files[0]) in self._stale:
+                return self.step
+            f = open(files[0], 'rb')
+        except FileNotFoundError:  # swapped in, or deleted, in between
             return self.step
-        with open(files[0], 'rb') as f:
+        with f:
+            st = os.fstat(f.fileno())
+            if (st.st_dev, st.st_ino) != self._file or st.st_size < self._offset:
+                self._file = st.st_dev, st.st_ino  # a new file: read it from its start
+                self._offset, self._state_channels, self.step = MCAP_MAGIC_SIZE, set(), None
             f.seek(self._offset)
             while True:
                 head = f.read(9)
                 if len(head) < 9:
                     break
                 length = int.from_bytes(head[1:], 'little')
-                body = f.read(length)
-                if len(body) < length:
+                if length > st.st_size - self._offset - 9:  # not all written yet
                     break
                 self._offset += 9 + length
-                self._record(head[0], body)
+                self._record(head[0], f.read(length))
         return self.step
 
     def _record(self, opcode: int, body: bytes) -> None:

@@ -420,7 +420,39 @@ def test_recorded_progress_follows_a_growing_bag(capsys, tmp_path):
     assert early is None or 0 <= early < 109
     partial.write_bytes(data)
     assert progress.poll() == 109  # round(0.1 orbits / 5 s)
-    assert RecordedProgress(tmp_path / 'b', 5.0).poll() == 109
+    whole = RecordedProgress(tmp_path / 'w', 5.0)  # a whole bag appears at once
+    (tmp_path / 'w').mkdir()
+    (tmp_path / 'w' / mcap.name).write_bytes(data)
+    assert whole.poll() == 109
+
+
+def test_recorded_progress_ignores_a_stale_partial_bag_and_follows_its_replacement(
+        capsys, tmp_path):
+    """``run --overwrite`` after a killed recorder: the staging folder still holds that
+    recorder's partial bag until the new recorder deletes it and starts its own file. The
+    progress and the stall detector follow the new file from its start (they read the old
+    one's step, then the new file from the old one's offset: garbage, a MemoryError)."""
+    from tether_hil.run import RecordedProgress
+
+    bags = {}
+    for name, orbits in (('old', '0.1'), ('new', '0.3')):
+        code, _, err = run(capsys, 'simulate', '--orbits', orbits, '--bag', str(tmp_path / name))
+        assert code == 0, err
+        bags[name] = next((tmp_path / name).glob('*.mcap')).read_bytes()
+    staging = tmp_path / 'staging'
+    staging.mkdir()
+    partial = staging / 'bag_0.mcap'
+    partial.write_bytes(bags['old'])
+    progress = RecordedProgress(staging, 5.0)
+    assert progress.poll() is None  # the killed recorder's bag is not this run's progress
+    partial.unlink()
+    assert progress.poll() is None
+    partial.write_bytes(bags['new'][:len(bags['new']) // 2])
+    half = progress.poll()
+    assert half is None or 0 <= half < 326
+    partial.unlink()  # replaced again (a new inode, maybe the same number)
+    partial.write_bytes(bags['new'])
+    assert progress.poll() == 326  # round(0.3 orbits / 5 s)
 
 
 def test_run_report_values_are_typed():
