@@ -259,6 +259,20 @@ def test_an_in_place_edit_of_a_record_fails_as_edited(capsys, copy, tmp_path, ca
     refused_everywhere(capsys, copy, 1, str(mcap_of(copy)), needle, tmp_path=tmp_path)
 
 
+def test_a_raised_message_count_in_metadata_yaml_fails_as_edited(capsys, copy, tmp_path):
+    """A writer's metadata.yaml never counts more than its MCAP (a recorder killed between
+    the MCAP's footer and the final metadata.yaml leaves an earlier, smaller count): a count
+    edited upwards is an edit, not a cut that ``bag recover`` would make pass."""
+    meta = copy / 'metadata.yaml'
+    text = meta.read_text()
+    count = yaml.safe_load(text)['rosbag2_bagfile_information']['message_count']
+    old = f'message_count: {count}\n'
+    assert old in text
+    meta.write_text(text.replace(old, f'message_count: {count + 1}\n', 1))
+    line = f'{mcap_of(copy)}: edited or corrupt: metadata.yaml says {count + 1} messages'
+    refused_everywhere(capsys, copy, 1, line, tmp_path=tmp_path)
+
+
 def test_an_emptied_node_record_fails_as_edited(capsys, copy, tmp_path):
     data = mcap_of(copy).read_bytes()
     start = data.find(b'{"actuator_rate_limit"')  # the plant's record

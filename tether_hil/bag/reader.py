@@ -312,9 +312,15 @@ def open_bag(directory: Path, stream, mcap_path: Path) -> tuple[Opened, Any]:
         raise edited(mcap_path, f'unreadable: {type(err).__name__}: '
                                 f'{shorten(str(err))}') from err
     stats = summary.statistics
-    if stats.message_count != info.get('message_count'):
-        raise damaged(mcap_path, f'{METADATA_FILE} says {quote(info.get("message_count"))} '
-                                 f'messages, the MCAP holds {stats.message_count}')
+    count = info.get('message_count')
+    if count != stats.message_count:
+        # A recorder killed before its final metadata.yaml leaves an earlier, smaller count;
+        # no writer leaves a larger one (or a count that is not a number).
+        cut = isinstance(count, int) and not isinstance(count, bool) and \
+            count < stats.message_count
+        raise (damaged if cut else edited)(
+            mcap_path, f'{METADATA_FILE} says {quote(count)} messages, the MCAP holds '
+                       f'{stats.message_count}')
     _verify_metadata_yaml(info, metadata.get(ROSBAG2_RECORD), directory)
     topics = {}
     for channel in summary.channels.values():
