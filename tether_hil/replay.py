@@ -368,7 +368,7 @@ def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
             continue
         expected = safe_command(law, tuple(run.states[k])).tension
         if expected != tension:
-            mismatches.append((stamp, tension, expected))
+            mismatches.append((stamp, tension, float(expected)))
     if mismatches:
         stamp, got, want = mismatches[0]
         return Finding('controller replay', False,

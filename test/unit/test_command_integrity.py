@@ -117,3 +117,22 @@ def test_a_bag_without_a_token_is_not_checked_and_says_so(recorded):
 def test_run_exit_status(finished, passed, foreign, status):
     assert run.EXIT_FOREIGN == 4
     assert run.exit_status(finished, passed, foreign) == status
+
+
+def test_a_command_for_a_forged_state_is_named_with_plain_numbers(recorded):
+    """A rogue state (as a fake-state publisher leaves in the bag): the controller replay
+    names the recorded and the recomputed tension as numbers, not as numpy reprs."""
+    parameters, stream = recorded
+    measured = '/' + messages.STATE_TOPIC
+    forged = []
+    for topic, data in stream:
+        if topic == measured:
+            msg = messages.deserialize(data, topic)
+            if messages.stamp_to_ns(msg.header.stamp) == 3 * 5 * messages.NS_PER_S:
+                msg.position = [msg.position[0] + 0.01] + list(msg.position[1:])  # not clamped
+                data = messages.serialize(msg)
+        forged.append((topic, data))
+    finding = findings(parameters, forged)['controller replay']
+    assert not finding.ok
+    assert 'first at 15000000000 ns: recorded -' in finding.detail
+    assert 'np.' not in finding.detail and 'law gives -' in finding.detail, finding.detail
