@@ -4,6 +4,7 @@ when the run itself is killed: its nodes stop by themselves and finalise the bag
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import sys
 import time
@@ -12,17 +13,19 @@ from pathlib import Path
 import pytest
 
 from tether_hil.bag import read_bag
+from tether_hil.recorder_params import staging_dir
 from tether_hil.supervisor import Supervisor, followers
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+REFERENCE_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'linear'
 RUN_TIMEOUT_S = 120.0
 RUN_GRACE_S = 90.0
 FILE_LIMIT_BLOCKS = 300  # ulimit -f: 300 KiB, reached after ~2,000 steps
 
 
-def run_args(bag_dir: Path) -> list[str]:
+def run_args(bag_dir: Path, orbits: str = '20') -> list[str]:
     return [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
-            '--orbits', '20', '--bag', str(bag_dir), '--no-plot']
+            '--orbits', orbits, '--bag', str(bag_dir), '--no-plot']
 
 
 def recorder_pid(run_pid: int) -> int:
@@ -88,3 +91,25 @@ def test_a_full_disk_fails_the_run_with_3_naming_it(tmp_path):
     assert code == 3, run.output()
     assert line.startswith('tether-hil: failed: recorder exited early with status 3: disk '
                            'full (EFBIG/ENOSPC): [Errno 27] File too large'), line
+
+
+def test_an_overwrite_after_a_killed_recorder_follows_the_new_bag(tmp_path):
+    """``run --overwrite`` where a killed recorder left its partial bag in the staging
+    folder: the new recorder replaces it, and the run's progress and stall detector follow
+    the new file from its start (they used to read it at the old file's offset: a
+    MemoryError traceback, exit 1). The run ends as a healthy one and swaps its bag in."""
+    bag_dir = tmp_path / 'bag'
+    shutil.copytree(REFERENCE_BAG, bag_dir)
+    staged = staging_dir(bag_dir)
+    staged.mkdir(parents=True)
+    (staged / 'metadata.yaml').write_bytes((REFERENCE_BAG / 'metadata.yaml').read_bytes())
+    mcap = next(REFERENCE_BAG.glob('*.mcap')).read_bytes()
+    (staged / 'bag_0.mcap').write_bytes(mcap[:len(mcap) // 20])  # cut mid-record
+    with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
+        run = supervisor.start('run', run_args(bag_dir, orbits='1') + ['--overwrite'])
+        code = run.wait(RUN_TIMEOUT_S)
+        assert not followers(run.pid)
+    assert code == 0, run.output()
+    assert 'Traceback' not in run.output(), run.output()
+    assert read_bag(bag_dir).parameters['tether_plant']['stop_after_steps'] == 1086
+    assert not staged.parent.exists()
