@@ -26,10 +26,11 @@ the wire) with
 Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
 reliable transient-local subscription, a reliable volatile one (what the plant subscribes
 with: every publisher that can reach the plant, delivered reliably once matched) and a
-best-effort volatile one (any other publisher) listen on it; a message several of them
-deliver is written once (same source timestamp, publication sequence number and bytes,
-within ``DEDUP_WINDOW_NS``), so a rogue publisher's commands are in the bag for
-``bag check`` to find.
+best-effort volatile one (any other publisher) listen on it. The transient-local one is
+written as it arrives, in order; what only the others hear is written once its hold is over
+(:mod:`tether_hil.witness`), so a message several deliver is written once, the controller's
+commands keep their order whatever the discovery, and a rogue publisher's commands are in
+the bag for ``bag check`` to find.
 
 Life cycle (:mod:`tether_rig.runtime`): the bag path is checked and every schema (message
 definition) computed in the constructor, which opens the bag last, inside the runtime's
@@ -64,6 +65,7 @@ from tether_controller.params import ControllerConfig
 from tether_hil import bag
 from tether_hil import bag_topics
 from tether_hil.recorder_params import RecorderConfig, staging_dir, writes_into
+from tether_hil.witness import Witnessed
 from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
@@ -80,9 +82,6 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # With 1,000 a 10^6-step lockstep run lost 1,210 states in 121 bursts; the memory is only
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
-# How long a command is remembered for de-duplication [ns of source time]: the recorder's
-# subscriptions are served by one executor, so they fall behind together, not 10 s apart.
-DEDUP_WINDOW_NS = 10 * 1_000_000_000
 SPECS: tuple[ParamSpec, ...] = SHARED_PARAMS + RECORDER_PARAMS
 
 
@@ -152,6 +151,7 @@ class Recorder(Node):
         self._recording: dict[str, Any] = {}
         self._fetches = [ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
+        self._commands: Optional[Witnessed] = None  # the command topic's streams, once heard
         self.target = Path(self.config.bag_path)
         self._staged = writes_into(self.target, self.config.overwrite) != self.target
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
@@ -182,6 +182,8 @@ class Recorder(Node):
             raise ConfigError(f'bag_path = {str(self.target)!r}: {err}') from None
 
     def _flush_if_due(self) -> None:
+        if self._commands is not None:
+            self._commands.release()
         self.writer.flush_if_due()
 
     def _subscribe_all(self) -> None:
@@ -212,32 +214,15 @@ class Recorder(Node):
             self._recording[topic] = self.create_subscription(
                 self._types[topic], topic, write, request, raw=True)
             return
-        once = self._once(write)
+        self._commands = Witnessed(write)
         self._recording[topic] = [self.create_subscription(
-            self._types[topic], topic, once, qos, raw=True) for qos in (request, *(
-                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                           reliability=reliability, durability=DurabilityPolicy.VOLATILE)
-                for reliability in (ReliabilityPolicy.RELIABLE,
-                                    ReliabilityPolicy.BEST_EFFORT)))]
-
-    @staticmethod
-    def _once(write: Callable[[bytes, dict], None]) -> Callable[[bytes, dict], None]:
-        """``write`` for a topic that several subscriptions hear: a message already written
-        (same source time, publication sequence number and bytes, within
-        ``DEDUP_WINDOW_NS`` of source time) is dropped."""
-        seen: dict[tuple, None] = {}  # insertion-ordered: oldest first
-
-        def write_once(data: bytes, info: dict) -> None:
-            key = (info['source_timestamp'], info['publication_sequence_number'], data)
-            if key in seen:
-                return
-            seen[key] = None
-            oldest = next(iter(seen))
-            while oldest[0] < key[0] - DEDUP_WINDOW_NS:
-                del seen[oldest]
-                oldest = next(iter(seen))
-            write(data, info)
-        return write_once
+            self._types[topic], topic, callback, qos, raw=True) for callback, qos in (
+                (self._commands.primary, request), *(
+                    (self._commands.witness, QoSProfile(
+                        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                        reliability=reliability, durability=DurabilityPolicy.VOLATILE))
+                    for reliability in (ReliabilityPolicy.RELIABLE,
+                                        ReliabilityPolicy.BEST_EFFORT)))]
 
     def _add_topic(self, topic: str) -> None:
         expected = self._type_names[topic]
@@ -310,6 +295,8 @@ class Recorder(Node):
         replaces one, swap it in (the old one is removed only then)."""
         if not self._parameters_written:
             self._write_parameters()
+        if self._commands is not None:
+            self._commands.release(everything=True)
         self.writer.close()
         if self._staged:
             staged = self.writer.directory

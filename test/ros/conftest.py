@@ -70,9 +70,9 @@ class Driver:
         return self.node.create_subscription(msg_type, topic, callback,
                                              messages.rig_qos(publisher=False))
 
-    def wait_matched(self, pub, timeout: float = START_TIMEOUT_S) -> None:
-        self.spin_until(lambda: pub.get_subscription_count() > 0, timeout,
-                        f'a subscriber on {pub.topic_name}')
+    def wait_matched(self, pub, timeout: float = START_TIMEOUT_S, count: int = 1) -> None:
+        self.spin_until(lambda: pub.get_subscription_count() >= count, timeout,
+                        f'{count} subscriber(s) on {pub.topic_name}')
 
     def status(self, name: str, check: Callable[[int, str, dict], bool], timeout: float,
                what: str) -> tuple[int, str, dict[str, str]]:

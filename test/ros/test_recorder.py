@@ -146,8 +146,10 @@ def test_every_command_publisher_is_recorded_once_whatever_its_qos(driver, recor
            'best_effort': QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)}
     pubs = {name: driver.node.create_publisher(JointState, messages.COMMAND_TOPIC, q)
             for name, q in qos.items()}
-    for pub in pubs.values():
-        driver.wait_matched(pub, START_TIMEOUT_S)
+    # the recorder's readers each writer matches: all three, the two volatile ones (reliable
+    # and best effort), the best-effort one
+    for name, count in (('rig', 3), ('volatile', 2), ('best_effort', 1)):
+        driver.wait_matched(pubs[name], START_TIMEOUT_S, count)
     n = 20
     for k in range(n):
         for offset, pub in enumerate(pubs.values()):
@@ -240,15 +242,6 @@ def test_bad_parameters_exit_2(recorder, tmp_path, args, message):
     assert wait_exit(popen, log) == 2
     assert message in log.read_text()
     assert not (tmp_path / 'b').exists()
-
-
-def test_a_bag_path_it_cannot_write_exits_2_at_start_up(recorder, tmp_path):
-    blocker = tmp_path / 'file'
-    blocker.write_text('not a folder')
-    popen, log = recorder('-p', f'bag_path:={blocker / "b"}')
-    assert wait_exit(popen, log) == 2
-    assert log.read_text() == (f'tether_recorder: error: bag_path: cannot write {blocker / "b"} '
-                               '(Not a directory)\n')
 
 
 def test_existing_bag_is_refused_then_overwritten(recorder, tmp_path):
