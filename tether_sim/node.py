@@ -223,7 +223,13 @@ class PlantNode(Node):
         Waits (at most ``ACK_WAIT_S`` each) until subscribers have the last state and
         report, so a recorder keeps the end of the run.
         """
-        self.stopped = ('ERROR', reason) if code else ('OK', reason)
+        if code:
+            self.stopped = ('ERROR', reason)
+        elif self.foreign_commands:  # the last report still says so
+            self.stopped = ('WARN', f'{reason}; {self.foreign_commands} foreign command(s) '
+                            'refused (not sealed by the paired controller)')
+        else:
+            self.stopped = ('OK', reason)
         if code:
             self.get_logger().error(reason)
         else:
