@@ -5,9 +5,12 @@ and nothing else. :func:`isolated_env` gives them
 
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (and no ``ROS_LOCALHOST_ONLY``, its deprecated
   predecessor, nor ``ROS_STATIC_PEERS``), so DDS discovery stays on this host;
-* a ``ROS_DOMAIN_ID`` reserved for this process by ``domain_coordinator`` (a bound
-  local port per domain, held until the process exits), so two test sessions on one machine
-  do not hear each other; without ``domain_coordinator``, one derived from the PID;
+* a ``ROS_DOMAIN_ID`` reserved for this process as ``domain_coordinator`` reserves one (a
+  bound local port ``PORT_BASE + domain``), so two test sessions or runs on one machine do
+  not hear each other. The bound socket is also handed to every child the supervisor
+  starts (:func:`reservation_fds`), so the domain stays reserved until the last node on it
+  has exited, not only until this process has: a run killed with SIGKILL, whose nodes take
+  a moment to stop by themselves, cannot have its domain given to the next run meanwhile;
 * ``ROS_LOG_DIR`` in a temporary folder, so runs do not write into ``~/.ros``;
 * no ``_ROS_WHEELS_BOOTSTRAP_COMPLETE``: the ROS wheels re-execute Python once to set
   ``LD_LIBRARY_PATH``, and an inherited flag without that path breaks a child's imports.
@@ -17,32 +20,47 @@ Pure Python: no ROS client library is imported here.
 from __future__ import annotations
 
 import atexit
-import contextlib
 import os
 import shutil
+import socket
 import tempfile
 from typing import Mapping, Optional
+
+from domain_coordinator.impl import PORT_BASE
 
 BOOTSTRAP_FLAG = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
 DROPPED = (BOOTSTRAP_FLAG, 'ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')
 
-_reservation = contextlib.ExitStack()
-atexit.register(_reservation.close)
+DOMAINS = range(1, 101)  # domain_coordinator's
+_reservation: Optional[socket.socket] = None
 _domain_id: Optional[int] = None
 _log_dir: Optional[str] = None
 
 
 def session_domain_id() -> int:
-    """A ROS_DOMAIN_ID (1..100) reserved for the rest of this process's life."""
-    global _domain_id
+    """A ROS_DOMAIN_ID (1..100) reserved for the rest of this process's life (and of the
+    children it passes :func:`reservation_fds` to)."""
+    global _domain_id, _reservation
     if _domain_id is None:
-        try:
-            from domain_coordinator import domain_id
-        except ImportError:
-            _domain_id = os.getpid() % 100 + 1
+        for domain in DOMAINS:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            try:
+                sock.bind(('', PORT_BASE + domain))
+            except OSError:  # reserved by another process (or the port is in use)
+                sock.close()
+                continue
+            _domain_id, _reservation = domain, sock
+            break
         else:
-            _domain_id = _reservation.enter_context(domain_id())
+            raise RuntimeError(f'no free ROS_DOMAIN_ID in {DOMAINS.start}..{DOMAINS.stop - 1} '
+                               f'(each is the local port {PORT_BASE} + domain)')
     return _domain_id
+
+
+def reservation_fds() -> tuple[int, ...]:
+    """The file descriptor that holds this process's domain reservation, for a child's
+    ``pass_fds`` (empty before :func:`session_domain_id`)."""
+    return () if _reservation is None else (_reservation.fileno(),)
 
 
 def session_log_dir() -> str:
@@ -73,5 +91,5 @@ def isolate_this_process() -> dict[str, str]:
     return env
 
 
-__all__ = ['isolated_env', 'isolate_this_process', 'session_domain_id', 'session_log_dir',
-           'BOOTSTRAP_FLAG']
+__all__ = ['isolated_env', 'isolate_this_process', 'session_domain_id', 'reservation_fds',
+           'session_log_dir', 'BOOTSTRAP_FLAG']

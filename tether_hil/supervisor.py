@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping, Optional, Sequence
 
+from tether_hil import rosenv
 from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, PARENT_PID_ENV,
                                 STOP_SIGNALS)
 
@@ -204,7 +205,8 @@ class Supervisor:
                 started_ns, started_mono = time.time_ns(), time.monotonic()
                 popen = subprocess.Popen(list(argv), stdin=subprocess.DEVNULL, stdout=out,
                                          stderr=subprocess.STDOUT, env=child_env,
-                                         start_new_session=True)
+                                         start_new_session=True,
+                                         pass_fds=rosenv.reservation_fds())
             child = Child(name, popen, log, list(argv), started_ns, started_mono)
             self.children.append(child)
         finally:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -98,3 +99,38 @@ def test_a_signal_while_a_child_starts_is_raised_once_it_is_registered(tmp_path)
             sup.start('sleeper', SLEEPER)
         assert [c.name for c in sup.children] == ['sleeper']  # registered: it gets stopped
     assert not alive(sup.children[0].pid)
+
+
+def test_the_domain_stays_reserved_while_a_child_outlives_the_run(tmp_path):
+    """A run SIGKILLed mid-way: its nodes stop by themselves, and until the last has gone
+    no other run can be given their ROS_DOMAIN_ID (the child holds the reservation)."""
+    import socket
+    import subprocess
+
+    from domain_coordinator.impl import PORT_BASE
+
+    script = ('import sys\nfrom pathlib import Path\nfrom tether_hil import rosenv\n'
+              'from tether_hil.supervisor import Supervisor\n'
+              'domain = rosenv.session_domain_id()\n'
+              'child = Supervisor(Path(sys.argv[1])).start(\n'
+              "    'node', [sys.executable, '-c', 'import time; time.sleep(120)'])\n"
+              'print(domain, child.pid, flush=True)\n')
+    out = subprocess.run([sys.executable, '-c', script, str(tmp_path)], capture_output=True,
+                         text=True, timeout=60, check=True).stdout
+    domain, pid = map(int, out.split())
+
+    def free() -> bool:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(('', PORT_BASE + domain))
+            except OSError:
+                return False
+            return True
+    try:
+        assert not free()  # the run has exited; its child still holds the domain
+    finally:
+        os.kill(pid, signal.SIGKILL)
+    deadline = time.monotonic() + 30.0
+    while alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert free()
