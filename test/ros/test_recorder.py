@@ -17,6 +17,7 @@ from typing import Iterator
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -142,7 +143,9 @@ def test_every_command_publisher_is_recorded_once_whatever_its_qos(driver, recor
     subscriptions, written once), a volatile one and a best-effort one (a rogue's QoS)."""
     path = tmp_path / 'any_qos'
     popen, log = recorder('-p', f'bag_path:={path}')
-    qos = {'rig': messages.rig_qos(), 'volatile': 10,
+    n = 20
+    # a reliable publisher keeps its messages for a slow reader only within its history: 2n
+    qos = {'rig': messages.rig_qos(), 'volatile': 2 * n,
            'best_effort': QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)}
     pubs = {name: driver.node.create_publisher(JointState, messages.COMMAND_TOPIC, q)
             for name, q in qos.items()}
@@ -150,11 +153,12 @@ def test_every_command_publisher_is_recorded_once_whatever_its_qos(driver, recor
     # and best effort), the best-effort one
     for name, count in (('rig', 3), ('volatile', 2), ('best_effort', 1)):
         driver.wait_matched(pubs[name], START_TIMEOUT_S, count)
-    n = 20
     for k in range(n):
         for offset, pub in enumerate(pubs.values()):
             pub.publish(messages.command_to_msg(-(100.0 * offset + k), k))
         driver.spin_for(0.01)
+    for name in ('rig', 'volatile'):  # reliable: every matched reader has acknowledged them
+        assert pubs[name].wait_for_all_acked(Duration(seconds=START_TIMEOUT_S)), name
     driver.spin_for(0.5)
     popen.send_signal(signal.SIGINT)
     assert wait_exit(popen, log) == 0, log.read_text()
