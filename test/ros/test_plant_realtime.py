@@ -115,14 +115,19 @@ def test_controller_killed_and_restarted_mid_run(driver, start_node, params_file
     assert run.state_stamps_ns[-1] == final * period_ns  # recorded to the end
     gap = (run.command_stamps_ns > last_command) & (run.command_stamps_ns < entered)
     assert not gap.any()  # no command while the controller was dead
-    k = int(np.searchsorted(run.state_stamps_ns, entered))
-    assert run.requested[k + 1] == run.requested[k + 2] == nominal_tension(path)
+    # The fail-safe as the bag has it: the first nominal tension requested after the last
+    # command (the plant's report of it, ``entered``, can come a step later).
+    nominal = nominal_tension(path)
+    k = int(np.flatnonzero((run.state_stamps_ns > last_command)
+                           & (run.requested == nominal))[0]) - 1
+    assert run.state_stamps_ns[k] <= entered
+    assert run.requested[k + 1] == run.requested[k + 2] == nominal
     # The last command the plant held (the one it requested over the step before; the
     # driver may have seen a later one the kill cut off on its way to the plant) covers
     # the steps starting up to command_timeout after its state, and no more.
     held = run.command_stamps_ns[run.commands == run.requested[k]]
     assert held.size == 1
-    assert timeout_s * messages.NS_PER_S < entered - int(held[0]) \
+    assert timeout_s * messages.NS_PER_S < int(run.state_stamps_ns[k]) - int(held[0]) \
         <= timeout_s * messages.NS_PER_S + period_ns
     plant_levels = [(values['fail_safe'], level) for name, level, _, values in
                     diagnostics_in(bag_dir) if name == 'tether_plant']
