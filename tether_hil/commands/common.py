@@ -57,6 +57,26 @@ def add_tuned_option(parser: argparse.ArgumentParser) -> None:
                         help='params file of the tuned law (from tether-hil tune)')
 
 
+def add_engine_options(parser: argparse.ArgumentParser) -> None:
+    """--jobs and --scheduler: where a batch verb's work runs (:mod:`tether_hil.engine`)."""
+    parser.add_argument('--jobs', type=positive_int, default=None,
+                        help='local worker processes (default: up to 2, the cores available; '
+                             '1 runs in this process)')
+    parser.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                        help='address of a running dask.distributed scheduler to run on '
+                             '(e.g. tcp://127.0.0.1:8786); --jobs is then unused')
+
+
+def engine_settings(args: argparse.Namespace):
+    """The :class:`tether_hil.engine.EngineSettings` of --jobs and --scheduler."""
+    import os
+
+    from tether_hil.engine import EngineSettings
+
+    jobs = max(1, min(2, os.cpu_count() or 1)) if args.jobs is None else args.jobs
+    return EngineSettings(jobs=jobs, scheduler=args.scheduler)
+
+
 def jsonable(value: Any) -> Any:
     """``value`` with numpy scalars and arrays, tuples and paths as JSON types (a
     non-finite float as null)."""
