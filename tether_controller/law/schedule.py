@@ -1,13 +1,16 @@
 """Law ``scheduled`` (beyond the paper): n_bar follows the out-of-plane amplitude.
 
-n_bar(A) is the largest |n_bar| <= n_bar_max whose quadratic tension swing m max|u~| over a
-libration fits ``schedule_fraction`` of the band on each side of the nominal tension
-(:class:`Schedule`, built by :func:`derive_schedule`). u~ and lambda are affine in n_bar,
-as the invariance equations (22)-(24) are linear in the free parameters; on the linear
-libration the extremes of u~ have the closed form of :func:`swing_form`. With
-|n_bar| ~ 1/A^2, the averaged d(A^2)/dt = lambda a1^3 A^4 (step 4 of
-:mod:`tether_controller.law.derivation`) becomes d(A^2)/dt ~ -rate A^2: exponential decay.
-Method and limits: ``docs/beyond_the_paper.md``.
+n_bar(A) is the largest |n_bar| <= n_bar_max whose quadratic tension swing fits
+``schedule_fraction`` of the band on each side of the nominal tension (:class:`Schedule`,
+built by :func:`derive_schedule`). The swing bounded is that of the tension the law
+commands on the centre manifold: eq. (7) plus m u~ with xi = eta z^2, whose quadratic part
+is m (u~ - K eta) z^2 =: m w z^2 (the in-plane feedback answers u~ and cancels about half of
+it). u~, eta, w and lambda are affine in n_bar, as the invariance equations (22)-(24) are
+linear in the free parameters; on the linear libration the extremes of w over the phase
+have the closed form of :func:`swing_form` (analytic, no phase grid). With |n_bar| ~ 1/A^2,
+the averaged d(A^2)/dt = lambda a1^3 A^4 (step 4 of :mod:`tether_controller.law.derivation`)
+becomes d(A^2)/dt ~ -rate A^2: exponential decay. Method and limits:
+``docs/beyond_the_paper.md``.
 """
 from __future__ import annotations
 
@@ -26,11 +29,13 @@ SIDES = ('pull', 'slack')  # -T above the nominal (towards tension_max), below (
 
 
 def swing_form(u: Sequence[float], a1: float) -> tuple[float, float]:
-    """(P, S) with max and min of u~ over one libration of amplitude 1 at P +- S.
+    """(P, S) with max and min of the quadratic form u over one libration of amplitude 1
+    at P +- S (u = (u20, u11, u02) per phi^2, phi omega_phi, omega_phi^2: u~ or w).
 
-    On the linear libration z = A (cos s, -a1 sin s), u~ = A^2 (alpha cos^2 s + beta cos s
-    sin s + gamma sin^2 s) with (alpha, beta, gamma) = (u20, -a1 u11, a1^2 u02), whose
-    extremes over s are P +- S, P = (alpha + gamma) / 2, S = |((alpha - gamma) / 2, beta / 2)|.
+    On the linear libration z = A (cos s, -a1 sin s), u . z^2 = A^2 (alpha cos^2 s + beta
+    cos s sin s + gamma sin^2 s) with (alpha, beta, gamma) = (u20, -a1 u11, a1^2 u02), whose
+    extremes over the phase s are exactly P +- S, P = (alpha + gamma) / 2,
+    S = |((alpha - gamma) / 2, beta / 2)|.
     """
     alpha, beta, gamma = u[0], -a1 * u[1], a1 * a1 * u[2]
     return 0.5 * (alpha + gamma), math.hypot(0.5 * (alpha - gamma), 0.5 * beta)
@@ -40,14 +45,17 @@ def swing_form(u: Sequence[float], a1: float) -> tuple[float, float]:
 class Schedule:
     """n_bar(A) of law ``scheduled``: the largest |n_bar| whose quadratic swing fits the band.
 
-    u~ = u_at_0 + n_bar u_per_n_bar (affine: eqs. 23-24 are linear in the free parameters).
-    u~ > 0 slackens the tether (-T = m (u + K xi - u~)), so at amplitude A the slack swing
-    is m A^2 max_s q(s) and the pull swing m A^2 max_s (-q(s)), q as in :func:`swing_form`;
-    both are convex in nu = |n_bar|, so each bound m A^2 g(nu) <= swing_limit holds on an
-    interval of nu whose upper end solves a quadratic (``_nu_limit``). The schedule is
-    n_bar = sign * clip(min over the sides of that end, 0, n_bar_max): n_bar_max below the
-    knee amplitude, ~1/A^2 above it, 0 above the fallback amplitude where even n_bar = 0
-    swings too far. Pure float arithmetic: deterministic, replayable bit for bit.
+    The law commands u~ = u_at_0 + n_bar u_per_n_bar; on the manifold xi = eta z^2 its
+    tension's quadratic part is -T - T* = -m w z^2 with w = u~ - K eta = w_at_0 + n_bar
+    w_per_n_bar (all affine: eqs. 23-24 are linear in the free parameters). w > 0 slackens
+    the tether (-T = m (u + K xi - u~)), so at amplitude A the slack swing is
+    m A^2 max_s q(s) and the pull swing m A^2 max_s (-q(s)), q = w . z^2 over the libration
+    phase s, in closed form (:func:`swing_form`); both are convex in nu = |n_bar|, so each
+    bound m A^2 g(nu) <= swing_limit holds on an interval of nu whose upper end solves a
+    quadratic (``_nu_limit``). The schedule is n_bar = sign * clip(min over the sides of that
+    end, 0, n_bar_max): n_bar_max below the knee amplitude, ~1/A^2 above it, 0 above the
+    fallback amplitude where even n_bar = 0 swings too far. Pure float arithmetic:
+    deterministic, replayable bit for bit.
     """
 
     a1: float  # [rad/s]
@@ -57,21 +65,23 @@ class Schedule:
     sign: float  # +1.0 or -1.0: the sign of n_bar that makes lambda < 0
     u_at_0: tuple[float, float, float]  # u~ coefficients at n_bar = 0 [m/s^2 per monomial]
     u_per_n_bar: tuple[float, float, float]  # their change per unit n_bar
+    w_at_0: tuple[float, float, float]  # w = u~ - K eta at n_bar = 0 (what is bounded)
+    w_per_n_bar: tuple[float, float, float]  # its change per unit n_bar
     swing_limits: tuple[float, float]  # (pull, slack): fraction x band either side [N]
     lambda_per_n_bar: float  # d lambda / d n_bar [s^2 per s^2/rad]
 
     def __post_init__(self) -> None:
         a1 = self.a1
-        du = tuple(self.sign * c for c in self.u_per_n_bar)  # along nu = |n_bar|
-        alpha, beta, gamma = self.u_at_0[0], -a1 * self.u_at_0[1], a1 * a1 * self.u_at_0[2]
+        du = tuple(self.sign * c for c in self.w_per_n_bar)  # along nu = |n_bar|
+        alpha, beta, gamma = self.w_at_0[0], -a1 * self.w_at_0[1], a1 * a1 * self.w_at_0[2]
         dalpha, dbeta, dgamma = du[0], -a1 * du[1], a1 * a1 * du[2]
         p0, q0, r0 = 0.5 * (alpha + gamma), 0.5 * (alpha - gamma), 0.5 * beta
         p1, q1, r1 = 0.5 * (dalpha + dgamma), 0.5 * (dalpha - dgamma), 0.5 * dbeta
         qa = q1 * q1 + r1 * r1 - p1 * p1
         if not qa > 1e-12 * (q1 * q1 + r1 * r1):
-            raise ConfigError('law scheduled: the n_bar part of u~ does not change sign over '
-                              'a libration, so its swing cannot be bounded on both sides '
-                              f'(u_per_n_bar = {list(self.u_per_n_bar)!r})')
+            raise ConfigError('law scheduled: the n_bar part of the quadratic tension does '
+                              'not change sign over a libration, so its swing cannot be '
+                              f'bounded on both sides (w_per_n_bar = {list(self.w_per_n_bar)!r})')
         # per side (pull: max(-q) = -P + S; slack: max(q) = P + S):
         # (P0, P1, y = limit / m, Q0 Q1 + R0 R1, Q0^2 + R0^2, qa)
         sides = tuple((flip * p0, flip * p1, limit / self.mass, q0 * q1 + r0 * r1,
@@ -84,13 +94,14 @@ class Schedule:
         object.__setattr__(self, '_fast', (g_p, sides[0][2], g_s, sides[1][2]))
 
     def swing_per_a2(self, n_bar: float) -> tuple[float, float]:
-        """(pull, slack) max of -u~ and u~ over a libration, per A^2 [m/s^2 / rad^2]."""
-        u = tuple(c0 + n_bar * c1 for c0, c1 in zip(self.u_at_0, self.u_per_n_bar))
-        p, s = swing_form(u, self.a1)
+        """(pull, slack) max of -w and w over a libration, per A^2 [m/s^2 / rad^2]."""
+        w = tuple(c0 + n_bar * c1 for c0, c1 in zip(self.w_at_0, self.w_per_n_bar))
+        p, s = swing_form(w, self.a1)
         return -p + s, p + s
 
     def swing(self, n_bar: float, amplitude: float) -> tuple[float, float]:
-        """(pull, slack) quadratic tension swing m A^2 max(-+u~) [N] at amplitude A [rad]."""
+        """(pull, slack) quadratic tension swing on the manifold, m A^2 max(-+w) [N], at
+        amplitude A [rad]."""
         return tuple(self.mass * amplitude ** 2 * g for g in self.swing_per_a2(n_bar))
 
     @staticmethod
@@ -162,20 +173,26 @@ class Schedule:
                                                        * n_a2, self.a1, orbit_rate),
             'u_at_n_bar_0': list(self.u_at_0),
             'u_per_n_bar': list(self.u_per_n_bar),
+            'w_at_n_bar_0': list(self.w_at_0),
+            'w_per_n_bar': list(self.w_per_n_bar),
         }
 
 
-def derive_schedule(config: ControllerConfig, a1: float, manifold: Manifold) -> Schedule:
-    """The :class:`Schedule` of law scheduled; ``manifold(n_bar)`` -> (eta, u~, lambda).
+def derive_schedule(config: ControllerConfig, a1: float, gains: Sequence[float],
+                    manifold: Manifold) -> Schedule:
+    """The :class:`Schedule` of law scheduled; ``manifold(n_bar)`` -> (eta, u~, lambda),
+    ``gains`` K1..K4 of eq. (7).
 
-    u~ and lambda are affine in n_bar (eqs. 23-24 are linear in the free parameters), so two
-    solves give them for every n_bar. ConfigError if lambda >= 0 at n_bar_max or the band has
-    no room on one side of the nominal tension.
+    eta, u~ and lambda are affine in n_bar (eqs. 23-24 are linear in the free parameters),
+    so two solves give them, and w = u~ - K eta, for every n_bar. ConfigError if lambda >= 0
+    at n_bar_max or the band has no room on one side of the nominal tension.
     """
     sys_, lim = config.system, config.limits
     fraction, n_bar_max = config.schedule
-    _, u0, lam0 = manifold(0.0)
-    _, u1, lam1 = manifold(n_bar_max)  # a step of n_bar's scale keeps the differences exact
+    k = np.asarray(gains, dtype=float)
+    eta0, u0, lam0 = manifold(0.0)
+    eta1, u1, lam1 = manifold(n_bar_max)  # a step of n_bar's scale keeps differences exact
+    w0, w1 = u0 - k @ eta0, u1 - k @ eta1  # the tension's quadratic part on the manifold
     slope = (lam1 - lam0) / n_bar_max
     if slope == 0.0:
         raise RuntimeError('lambda does not depend on n_bar for this plant')
@@ -195,4 +212,6 @@ def derive_schedule(config: ControllerConfig, a1: float, manifold: Manifold) -> 
     return Schedule(a1=a1, mass=sys_.subsatellite_mass, fraction=fraction,
                     n_bar_max=n_bar_max, sign=sign, u_at_0=tuple(float(c) for c in u0),
                     u_per_n_bar=tuple(float((c1 - c0) / n_bar_max) for c0, c1 in zip(u0, u1)),
+                    w_at_0=tuple(float(c) for c in w0),
+                    w_per_n_bar=tuple(float((c1 - c0) / n_bar_max) for c0, c1 in zip(w0, w1)),
                     swing_limits=tuple(fraction * r for r in room), lambda_per_n_bar=slope)

@@ -200,7 +200,7 @@ def derive(config: ControllerConfig) -> TensionLaw:
         eta, u, lam = manifold(0.0)
         n_bar = float(eta[FREE_ETA[1]])
     elif config.law == 'scheduled':
-        schedule = derive_schedule(config, exp.a1, manifold)
+        schedule = derive_schedule(config, exp.a1, gains, manifold)
         n_bar = schedule.sign * schedule.n_bar_max
         eta, u, lam = manifold(n_bar)
     else:
