@@ -21,8 +21,9 @@ from tether_rig.errors import ConfigError
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.simulate import (Progress, Trajectory, amplitude, fitted_over_predicted,
-                                 simulate, steps_for_orbits, summarize)
-from tether_sim.model import LENGTH, THETA
+                                 orbits_to, simulate, steps_for_orbits, summarize,
+                                 theta_offset_deg)
+from tether_sim.model import LENGTH
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
@@ -46,23 +47,6 @@ def comparison_configs(base: ControllerConfig,
                               'than the compared one')
         out['tuned'] = tuned
     return {law: out[law] for law in LAW_ORDER if law in out}
-
-
-def theta_offset_deg(states: np.ndarray, plant: PlantConfig) -> np.ndarray:
-    """theta - theta_eq wrapped to [-180, 180) deg."""
-    theta_eq = plant.system.equilibrium_state()[THETA]
-    return np.degrees(np.remainder(states[:, THETA] - theta_eq + math.pi, 2.0 * math.pi)
-                      - math.pi)
-
-
-def orbits_to(amp: np.ndarray, orbits: np.ndarray, target_rad: float) -> Optional[float]:
-    """First time [orbits] from which A stays <= target until the end; None if never."""
-    above = np.flatnonzero(amp > target_rad)
-    if above.size == 0:
-        return float(orbits[0])
-    if above[-1] == amp.size - 1:
-        return None
-    return float(orbits[above[-1] + 1])
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,15 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, Optional, Union
 
 import numpy as np
 
 from tether_rig.errors import ConfigError
 from tether_controller.law import TensionLaw
+from tether_controller.params import ControllerConfig
 from tether_controller.safe import safe_command
-from tether_sim.model import OMEGA_PHI, PHI, STATE_NAMES
+from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, STATE_NAMES, THETA
 from tether_sim.plant import NS_PER_S, Plant
 from tether_sim.params import PlantConfig
 
@@ -126,6 +127,28 @@ def amplitude(states: np.ndarray, a1: float) -> np.ndarray:
     return np.hypot(states[:, PHI], states[:, OMEGA_PHI] / a1)
 
 
+def theta_offset_deg(states: np.ndarray,
+                     config: Union[PlantConfig, ControllerConfig]) -> np.ndarray:
+    """theta - theta_eq wrapped to [-180, 180) deg (``config``: any config of the system)."""
+    theta_eq = config.system.equilibrium_state()[THETA]
+    return np.degrees(np.remainder(states[:, THETA] - theta_eq + math.pi, 2.0 * math.pi)
+                      - math.pi)
+
+
+def orbits_to(amp: np.ndarray, orbits: np.ndarray, target_rad: float) -> Optional[float]:
+    """First time [orbits] from which A stays <= target until the end; None if never.
+
+    A run whose amplitude dips below the target and comes back above it has reached it only
+    from the last crossing on (None if it ends above); one that starts below gives its
+    first sample's time."""
+    above = np.flatnonzero(amp > target_rad)
+    if above.size == 0:
+        return float(orbits[0])
+    if above[-1] == amp.size - 1:
+        return None
+    return float(orbits[above[-1] + 1])
+
+
 def settled(orbits: np.ndarray, settle_orbits: float = 0.0) -> np.ndarray:
     """Mask of the samples from ``settle_orbits`` after the first one on (time in orbits);
     ValueError if they are too few to fit a rate (3 samples over a time span)."""
@@ -205,8 +228,18 @@ SCHEDULED_KEYS = {  # law scheduled: its 1/A^2 does not grow linearly, so say wh
 }
 
 
+TARGET_DEG = 1.0  # the amplitude of the summary's orbits_to_1deg [deg]
+
+
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:
     """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``.
+
+    Besides the decay and the tension range: ``orbits_to_1deg``, the first time [orbits]
+    from which A stays <= 1 deg to the end of the run (:func:`orbits_to`; None when it
+    is not reached, or left again), and the in-plane maxima over the run's true states,
+    ``theta_max_deg`` (max |theta~|), ``length_offset_max`` (max |l - l*| [m]),
+    ``length_offset_max_fraction`` (the same over l*) and ``length_rate_max`` (max |v|
+    [m/s]).
 
     For law scheduled three keys are renamed (``SCHEDULED_KEYS``): its predicted decay of
     1/A^2 holds only below the knee amplitude (n_bar = n_bar_max), the slope fitted to 1/A^2
@@ -222,11 +255,13 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
 def _summary(traj: Trajectory, law: TensionLaw) -> dict:
     sys_ = law.system
     amp = amplitude(traj.states, law.a1)
+    orbits = traj.stamps_ns / NS_PER_S / sys_.orbit_period
+    length_offset = float(np.max(np.abs(traj.states[:, LENGTH] - sys_.nominal_length)))
     return {
         'law': law.config.law,
         'equilibrium': sys_.equilibrium,
         'steps': int(traj.commanded.size),
-        'orbits': float(traj.stamps_ns[-1] / NS_PER_S / sys_.orbit_period),
+        'orbits': float(orbits[-1]),
         'lambda': law.lam,
         'initial_amplitude_deg': math.degrees(amp[0]),
         'final_amplitude_deg': math.degrees(amp[-1]),
@@ -236,6 +271,11 @@ def _summary(traj: Trajectory, law: TensionLaw) -> dict:
         'tension_min_N': float(np.min(-traj.applied)),  # physical tension -T
         'tension_max_N': float(np.max(-traj.applied)),
         'clamped_fraction': float(np.mean(traj.clamped)),
+        'orbits_to_1deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
+        'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, law.config)))),
+        'length_offset_max': length_offset,
+        'length_offset_max_fraction': length_offset / sys_.nominal_length,
+        'length_rate_max': float(np.max(np.abs(traj.states[:, LENGTH_RATE]))),
         'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law),
     }
 
