@@ -12,9 +12,9 @@ from tether_controller.params import ControllerConfig, controller_values, load_c
 from tether_hil.batch import run_batch
 from tether_hil.cli import main
 from tether_hil.commands.simulate import run_parameters
-from tether_hil.compare import orbits_to, theta_offset_deg
 from tether_hil.replay import DECAY_RTOL, RunRecord, check_run
-from tether_hil.simulate import (amplitude, fitted_over_predicted, simulate, steps_for_orbits)
+from tether_hil.simulate import (amplitude, fitted_over_predicted, orbits_to, simulate,
+                                 steps_for_orbits, theta_offset_deg)
 from tether_hil.tune import TuneSettings, probe_offsets, tune, write_params
 from tether_sim.model import LENGTH
 from tether_sim.params import load_plant_config
@@ -40,7 +40,8 @@ EDGE_OFFSETS = np.array([  # from the equilibrium: where a mirrored operation co
     [0.0, 0.0, -3.5, 1e-4, -50.0, -1.0],  # past -pi
     [0.1, 1e-4, 4.0 * math.pi + 0.3, 0.0, 300.0, 0.5],  # two turns
     [0.05, -2e-4, -7.0, -1e-4, 0.0, 0.0],
-    [0.7, 0.0, 0.0, 0.0, 0.0, 0.0],  # 40 deg: past the schedule's fallback (n_bar = 0)
+    [0.7, 0.0, 0.0, 0.0, 0.0, 0.0],  # 40 deg: between the knee and the fallback
+    [0.0, 4.2e-3, 0.0, 0.0, 0.0, 0.0],  # A 104 deg: past the schedule's fallback (n_bar = 0)
     [1.2, 2e-3, 0.3, 1e-3, -8000.0, 10.0],  # 69 deg, every term large
     [0.0, 2.5e-3, 0.0, 0.0, 0.0, 0.0],  # A (62 deg) from omega_phi alone
     [-0.3, -2e-4, 0.0, 0.0, 0.0, 0.0],  # 18 deg: between the knee and the fallback
