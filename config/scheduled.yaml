@@ -28,4 +28,4 @@ tether_controller:
     m_bar: 0.0
     p_bar: 0.0
     schedule_fraction: 0.8             # share of the band the quadratic swing m |u~| may use
-    n_bar_max: 1.0e8                   # largest |n_bar| [s^2/rad]: reached below ~0.5 deg
+    n_bar_max: 1.0e8                   # largest |n_bar| [s^2/rad]: reached below ~0.75 deg

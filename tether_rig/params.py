@@ -178,7 +178,8 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               f'{DEFAULT_RUPP[1]:g}'),
     ParamSpec('schedule_fraction', 'float', None,
               'law scheduled: share of the band between the nominal tension and each limit '
-              'that the quadratic swing m max|u~| may use, in (0, 1]; default '
+              'that the quadratic tension swing on the centre manifold, m max|u~ - K eta|, '
+              'may use, in (0, 1]; default '
               f'{DEFAULT_SCHEDULE_FRACTION:g}'),
     ParamSpec('n_bar_max', 'float', None,
               'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '

@@ -61,3 +61,20 @@ def test_parameter_defaults_match_the_specs(heading):
     rows = table_rows(heading)
     for spec in TABLES[heading]:
         assert readme_default(spec, rows[spec.name][1]) == spec.default, spec.name
+
+
+def test_readme_documents_the_run_summary_keys():
+    """The paragraph on the run summary names every key ``summarize`` returns, no other."""
+    from tether_controller.law import derive
+    from tether_controller.params import load_controller_config
+    from tether_hil.simulate import simulate, steps_for_orbits, summarize
+    from tether_sim.params import load_plant_config
+
+    text = README.read_text()
+    start = text.index('The run summary (')
+    paragraph = text[start:text.index('\n\n', start)]
+    documented = set(re.findall(r'`(\w+)`', paragraph)) - {'simulate', 'run', 'scheduled'}
+    config = README.parent / 'config' / 'default.yaml'
+    plant, law = load_plant_config(config), derive(load_controller_config(config))
+    summary = summarize(simulate(plant, law, steps_for_orbits(plant, 0.05)), law)
+    assert documented == set(summary)
