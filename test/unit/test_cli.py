@@ -317,8 +317,9 @@ def test_messages_show_numbers_not_numpy_reprs():
 
 
 def test_scheduled_summary_names_what_its_numbers_are(capsys):
+    # 1.5 orbits from 10 deg stay above the knee (0.75 deg), where the slope is not that
     code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG / 'scheduled.yaml'),
-                         '--orbits', '3', '--json')
+                         '--orbits', '1.5', '--json')
     assert code == 0, err
     s = json.loads(out)
     assert not {'predicted_decay_per_orbit', 'fitted_decay_per_orbit',
