@@ -235,8 +235,8 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
     """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``.
 
     Besides the decay and the tension range: ``orbits_to_1deg``, the first time [orbits]
-    from which A stays <= 1 deg to the end of the run (:func:`orbits_to`; None when it
-    is not reached, or left again), and the in-plane maxima over the run's true states,
+    from which A stays <= 1 deg to the end of the run (:func:`orbits_to`; None when the
+    run ends above 1 deg), and the in-plane maxima over the run's true states,
     ``theta_max_deg`` (max |theta~|), ``length_offset_max`` (max |l - l*| [m]),
     ``length_offset_max_fraction`` (the same over l*) and ``length_rate_max`` (max |v|
     [m/s]).
