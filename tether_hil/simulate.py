@@ -232,7 +232,8 @@ TARGET_DEG = 1.0  # the amplitude of the summary's orbits_to_1deg [deg]
 
 
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:
-    """The stable summary keys shared by ``simulate``, ``run`` and ``bag info``.
+    """The stable summary keys shared by ``simulate`` and ``run`` (``bag info`` reads only
+    the bag's summary section and records, not this).
 
     Besides the decay and the tension range: ``orbits_to_1deg``, the first time [orbits]
     from which A stays <= 1 deg to the end of the run (:func:`orbits_to`; None when the
