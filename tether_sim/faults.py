@@ -31,7 +31,6 @@ Scheduled windows hold for the steps that start from a state stamped t with t1 <
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
@@ -214,50 +213,114 @@ class FaultConfig:
 
 
 NO_EVENTS: frozenset = frozenset()
+# Periods of random numbers a row draws at once: one call for k periods gives the numbers of
+# k calls in the same order (numpy's Generator), so the streams do not depend on it.
+RANDOM_BLOCK = 64
 
 
 def _generator(seed: int, stream: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
 
 
-class FaultInjector:
-    """The state of the injected faults over one run; see the module docstring."""
+class FaultBank:
+    """The injected faults of n runs at once, run i under ``faults[i]`` (module docstring).
 
-    def __init__(self, faults: FaultConfig, period_ns: int, nominal_tension: float,
+    The array form of the model: :class:`FaultInjector`, which the plant owns, is the bank
+    of one run, so a batch row (``tether_hil.batch``) goes through the same operations and
+    draws the same random numbers as the plant with that row's configuration, bit for bit.
+    Each row keeps its own generators (seeded with its ``fault_seed``); the rows share the
+    period, the band and ``scheduled_faults``. ``nominal_tension``: T = -m u [N], a number
+    or one per row (the rows may simulate different systems).
+    """
+
+    def __init__(self, faults: Sequence[FaultConfig], period_ns: int, nominal_tension,
                  limits) -> None:
-        self.faults = faults
+        self.faults = tuple(faults)
+        n = len(self.faults)
+        if not n or any(f.schedule != self.faults[0].schedule for f in self.faults):
+            raise ConfigError('FaultBank: needs at least one row, and the rows must share '
+                              'scheduled_faults')
         self.period_ns = period_ns
-        self.nominal_tension = nominal_tension  # T = -m u [N], the fail-safe
         self.limits = limits  # a TensionLimits (clamp)
-        self._sensor_rng = _generator(faults.seed, 0)
-        self._drop_rng = _generator(faults.seed, 1)
-        self._queue: deque = deque([None] * faults.delay_periods)
-        self._delivered = nominal_tension  # last command through drop and delay
-        self._output = nominal_tension  # actuator output T [N]
+        self.nominal_tension = np.broadcast_to(np.asarray(nominal_tension, dtype=float),
+                                               (n,)).copy()
+        self.bias, self.std, self.quantum = (np.array([getattr(f, name) for f in self.faults],
+                                                      dtype=float).reshape(n, len(STATE_NAMES))
+                                             for name in ('sensor_bias', 'sensor_noise_std',
+                                                          'sensor_quantum'))
+        self.sensor = np.array([f.sensor_faults for f in self.faults], dtype=bool)
+        self.command = np.array([f.command_faults for f in self.faults], dtype=bool)
+        self.drop_probability = np.array([f.drop_probability for f in self.faults])
+        self.delay = np.array([f.delay_periods for f in self.faults], dtype=np.intp)
         h = period_ns / NS_PER_S
-        tau = faults.actuator_time_constant
-        self._lag = None if tau == 0.0 else -math.expm1(-h / tau)
-        self._max_change = None if faults.actuator_rate_limit == 0.0 \
-            else faults.actuator_rate_limit * h
+        # per row in Python floats, as the scalar model computes them (libm's expm1)
+        self.lag = np.array([-math.expm1(-h / f.actuator_time_constant)
+                             if f.actuator_time_constant else 0.0 for f in self.faults])
+        self.has_lag = np.array([f.actuator_time_constant > 0.0 for f in self.faults])
+        self.max_change = np.array([f.actuator_rate_limit * h for f in self.faults])
+        self.has_rate_limit = np.array([f.actuator_rate_limit > 0.0 for f in self.faults])
         self._windows = tuple((round(f.start * NS_PER_S), round(f.end * NS_PER_S), f)
-                              for f in faults.schedule)
-        self.counts = dict.fromkeys(EVENTS, 0)
-        # what the configuration switches on, decided once: both calls run every period
-        self._sensor, self._noisy = faults.sensor_faults, any(faults.sensor_noise_std)
-        self._command = faults.command_faults
+                              for f in self.faults[0].schedule)
+        self._sensor_rngs = [_generator(f.seed, 0) if any(f.sensor_noise_std) else None
+                             for f in self.faults]
+        self._drop_rngs = [_generator(f.seed, 1) if f.drop_probability > 0.0 else None
+                           for f in self.faults]
+        self._noise = np.zeros((n, 0, len(STATE_NAMES)))  # drawn, not yet used: (n, k, 6)
+        self._draws = np.zeros((n, 0))  # the same for the drops: (n, k)
+        # the delay line: command of period k in slot k % length, and whether it arrived
+        length = int(self.delay.max()) + 1
+        self._line = np.zeros((n, length))
+        self._arrived = np.zeros((n, length), dtype=bool)
+        self._period = 0  # command_path calls so far
+        self._delivered = self.nominal_tension.copy()  # last command through drop and delay
+        self._output = self.nominal_tension.copy()  # actuator output T [N]
+        self.counts = {event: np.zeros(n, dtype=np.int64) for event in EVENTS}
 
-    def measure(self, state: Sequence[float]) -> tuple:
-        """The published state for the true ``state``; draws once per call when noisy."""
-        f = self.faults
-        if not self._sensor:
+    @property
+    def size(self) -> int:
+        return len(self.faults)
+
+    def take(self, keep: np.ndarray) -> 'FaultBank':
+        """The bank of the rows ``keep`` (indices or a mask), in that order, with their
+        state: each row goes on as it would have."""
+        rows = np.arange(self.size)[keep]
+        out = object.__new__(FaultBank)
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray) and value.shape[:1] == (self.size,):
+                value = value[rows]
+            elif isinstance(value, list):
+                value = [value[i] for i in rows]
+            elif name == 'faults':
+                value = tuple(value[i] for i in rows)
+            elif name == 'counts':
+                value = {event: c[rows] for event, c in value.items()}
+            setattr(out, name, value)
+        return out
+
+    @staticmethod
+    def _draw(rngs: list, buffer: np.ndarray, draw) -> tuple[np.ndarray, np.ndarray]:
+        """(this period's numbers, the buffer left): RANDOM_BLOCK more when it runs out."""
+        if buffer.shape[1] == 0:
+            buffer = np.zeros(buffer.shape[:1] + (RANDOM_BLOCK,) + buffer.shape[2:])
+            for i, rng in enumerate(rngs):
+                if rng is not None:
+                    buffer[i] = draw(rng)
+        return buffer[:, 0], buffer[:, 1:]
+
+    def measure(self, state: Sequence[np.ndarray]) -> tuple:
+        """The published states for the true ``state`` (six arrays of n); every noisy row
+        draws once per call."""
+        if not self.sensor.any():
             return tuple(state)
-        noise = self._sensor_rng.standard_normal(len(STATE_NAMES)).tolist() \
-            if self._noisy else ZEROS
+        noise, self._noise = self._draw(self._sensor_rngs, self._noise, lambda rng: (
+            rng.standard_normal((RANDOM_BLOCK, len(STATE_NAMES)))))
         out = []
-        for x, b, s, n, q in zip(state, f.sensor_bias, f.sensor_noise_std, noise,
-                                 f.sensor_quantum):
-            y = x + b + s * n
-            out.append(math.floor(y / q + 0.5) * q if q > 0.0 else y)
+        for j, x in enumerate(state):
+            y = x + self.bias[:, j] + self.std[:, j] * noise[:, j]
+            q = self.quantum[:, j]
+            with np.errstate(divide='ignore', invalid='ignore'):
+                y = np.where(q > 0.0, np.floor(y / q + 0.5) * q, y)
+            out.append(np.where(self.sensor, y, x))
         return tuple(out)
 
     def scheduled(self, stamp_ns: int, kind: str) -> Optional[ScheduledFault]:
@@ -266,43 +329,91 @@ class FaultInjector:
                 return f
         return None
 
+    def command_path(self, requested: np.ndarray, stamp_ns: int
+                     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """(T held over the step from the states at ``stamp_ns`` [N], clamped, events: a
+        mask of the rows per event of EVENTS) for the commands ``requested`` (n,)."""
+        requested = np.asarray(requested, dtype=float)
+        lo, hi = -self.limits.tension_max, -self.limits.tension_min
+        events = {}
+        if self.command.any():
+            arriving, arrived = requested, np.ones(self.size, dtype=bool)
+            if self.drop_probability.any():
+                draws, self._draws = self._draw(self._drop_rngs, self._draws,
+                                                lambda rng: rng.random(RANDOM_BLOCK))
+                events[DROPPED] = (self.drop_probability > 0.0) & (draws < self.drop_probability)
+                arrived = ~events[DROPPED]
+            if self.delay.any():
+                rows, length = np.arange(self.size), self._line.shape[1]
+                self._line[:, self._period % length] = arriving
+                self._arrived[:, self._period % length] = arrived
+                slot = (self._period - self.delay) % length
+                arriving = self._line[rows, slot]
+                arrived = self._arrived[rows, slot] & (self._period >= self.delay)
+            events[HELD] = ~arrived
+            self._delivered = np.where(arrived, arriving, self._delivered)
+            target = self._delivered
+            if self.scheduled(stamp_ns, SILENT) is not None:
+                target = self.nominal_tension
+                events[SILENCED] = np.ones(self.size, dtype=bool)
+            output = np.where(self.has_lag, self._output + self.lag * (target - self._output),
+                              target)
+            if self.has_rate_limit.any():
+                change = output - self._output
+                events[RATE_LIMITED] = self.has_rate_limit & (np.abs(change) > self.max_change)
+                output = np.where(events[RATE_LIMITED],
+                                  self._output + np.copysign(self.max_change, change), output)
+            stuck = self.scheduled(stamp_ns, STUCK)
+            if stuck is not None:
+                output = np.full(self.size, stuck.tension)
+                events[STUCK_EVENT] = np.ones(self.size, dtype=bool)
+            self._period += 1
+        else:
+            output = requested
+        with np.errstate(invalid='ignore'):
+            clamped = (output < lo) | (output > hi)
+        applied = np.clip(output, lo, hi)
+        self._output = applied
+        for event, rows in events.items():
+            self.counts[event] += rows
+        return applied, clamped, events
+
+
+class FaultInjector:
+    """The faults of one run (the plant's), on floats: the :class:`FaultBank` of one row."""
+
+    def __init__(self, faults: FaultConfig, period_ns: int, nominal_tension: float,
+                 limits) -> None:
+        self.faults = faults
+        self.period_ns = period_ns
+        self.nominal_tension = nominal_tension  # T = -m u [N], the fail-safe
+        self.limits = limits  # a TensionLimits (clamp)
+        self._bank = FaultBank([faults], period_ns, nominal_tension, limits)
+        # what the configuration switches on, decided once: both calls run every period
+        self._sensor, self._command = faults.sensor_faults, faults.command_faults
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return {event: int(c[0]) for event, c in self._bank.counts.items()}
+
+    def measure(self, state: Sequence[float]) -> tuple:
+        """The published state for the true ``state``; draws once per call when noisy."""
+        if not self._sensor:
+            return tuple(state)
+        return tuple(float(y[0]) for y in self._bank.measure(
+            tuple(np.array([float(x)]) for x in state)))
+
+    def scheduled(self, stamp_ns: int, kind: str) -> Optional[ScheduledFault]:
+        return self._bank.scheduled(stamp_ns, kind)
+
     def command_path(self, requested: float, stamp_ns: int) -> tuple[float, bool, frozenset]:
         """(T held over the step from the state at ``stamp_ns`` [N], clamped, events)."""
-        if not self._command:  # the path below reduces to the band's clamp
+        if not self._command:  # the path reduces to the band's clamp
             applied, clamped = self.limits.clamp(requested)
-            self._delivered, self._output = requested, applied
             return applied, clamped, NO_EVENTS
-        f = self.faults
-        events = set()
-        arriving: Optional[float] = requested
-        if f.drop_probability > 0.0 and self._drop_rng.random() < f.drop_probability:
-            arriving = None
-            events.add(DROPPED)
-        if f.delay_periods:
-            self._queue.append(arriving)
-            arriving = self._queue.popleft()
-        if arriving is None:
-            events.add(HELD)
-        else:
-            self._delivered = arriving
-        target = self._delivered
-        if self.scheduled(stamp_ns, SILENT) is not None:
-            target = self.nominal_tension
-            events.add(SILENCED)
-        output = target
-        if self._lag is not None:
-            output = self._output + self._lag * (target - self._output)
-        if self._max_change is not None:
-            change = output - self._output
-            if abs(change) > self._max_change:
-                output = self._output + math.copysign(self._max_change, change)
-                events.add(RATE_LIMITED)
-        stuck = self.scheduled(stamp_ns, STUCK)
-        if stuck is not None:
-            output = stuck.tension
-            events.add(STUCK_EVENT)
-        applied, clamped = self.limits.clamp(output)
-        self._output = applied
-        for event in events:
-            self.counts[event] += 1
-        return applied, clamped, frozenset(events)
+        if not math.isfinite(requested):
+            raise ValueError(f'tension command {requested!r} is not finite')  # as clamp
+        applied, clamped, events = self._bank.command_path(np.array([float(requested)]),
+                                                           stamp_ns)
+        return (float(applied[0]), bool(clamped[0]),
+                frozenset(event for event, rows in events.items() if rows[0]))
