@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # the law module builds banks; a bank only reads laws
-    from tether_controller.law.tension_law import Coefficients, TensionLaw
+    from tether_controller.law.tension_law import TensionLaw
 
 TWO_PI = 2.0 * math.pi  # as the scalar law wraps theta~
 
@@ -32,7 +32,9 @@ class LawBank:
 
     Mirrors :meth:`TensionLaw._evaluate` operation for operation (IEEE arithmetic gives the
     same bits elementwise; remainder by :func:`remainder_array`), so a batch run follows
-    the scalar one. All laws must share the system and the tension limits.
+    the scalar one. The laws must share the tension limits; their systems may differ (a
+    dispersed campaign derives one law per sampled system): every coefficient, the
+    system's m, u, theta_eq, l* and 1 / a1 included, is read per trajectory.
     """
 
     def __init__(self, laws: Sequence[TensionLaw], which: np.ndarray) -> None:
@@ -42,18 +44,21 @@ class LawBank:
             raise ValueError('LawBank needs at least one law')
         first = self.laws[0]
         for law in self.laws[1:]:
-            if law.system != first.system or law.limits != first.limits:
-                raise ValueError('LawBank: the laws must share the system and tension limits')
+            if law.limits != first.limits:
+                raise ValueError('LawBank: the laws must share the tension limits')
         if self.which.size and not 0 <= self.which.min() <= self.which.max() < len(laws):
             raise ValueError(f'LawBank: law index out of range 0..{len(laws) - 1}')
-        # the first law's m, u, theta_eq, l_star and inv_a1: the system's, so every law's
-        self.shared: Coefficients = first.coefficients
-        table = np.array([(c.k1, c.k2, c.k3, c.k4, c.u20, c.u11, c.u02, c.du20, c.du11, c.du02)
+        table = np.array([(c.m, c.u, c.theta_eq, c.l_star, c.inv_a1, c.k1, c.k2, c.k3, c.k4,
+                           c.u20, c.u11, c.u02, c.du20, c.du11, c.du02)
                           for c in (law.coefficients for law in self.laws)])
-        # per trajectory: k1..k4, u20, u11, u02, du20, du11, du02
+        # per trajectory: m, u, theta_eq, l_star, inv_a1, k1..k4, u20, u11, u02, du20, ...
         self.columns = tuple(table[self.which].T)
-        self.scheduled = tuple((law.schedule, np.flatnonzero(self.which == j))
-                               for j, law in enumerate(self.laws) if law.schedule is not None)
+        scheduled = np.array([law.schedule is not None for law in self.laws])
+        rows = np.flatnonzero(scheduled[self.which])
+        rows = rows[np.argsort(self.which[rows], kind='stable')]  # grouped by law
+        groups = np.split(rows, np.flatnonzero(np.diff(self.which[rows])) + 1) \
+            if rows.size else []
+        self.scheduled = tuple((self.laws[self.which[g[0]]].schedule, g) for g in groups)
         self.limits = first.limits
 
     def take(self, keep: np.ndarray) -> 'LawBank':
@@ -62,20 +67,20 @@ class LawBank:
 
     def tension(self, x) -> np.ndarray:
         """Unclamped T [N] for six state arrays (absolute theta and l)."""
-        c = self.shared
-        k1, k2, k3, k4, u20, u11, u02, du20, du11, du02 = self.columns
+        (m, u, theta_eq, l_star, inv_a1, k1, k2, k3, k4, u20, u11, u02, du20, du11,
+         du02) = self.columns
         phi, wphi, th, wth, ln, v = x
         if self.scheduled:
             u20, u11, u02 = u20.copy(), u11.copy(), u02.copy()
             for schedule, rows in self.scheduled:
-                r = wphi[rows] * c.inv_a1
+                r = wphi[rows] * inv_a1[rows]
                 n = schedule.n_bar_array(phi[rows] * phi[rows] + r * r)
                 u20[rows] = u20[rows] + n * du20[rows]
                 u11[rows] = u11[rows] + n * du11[rows]
                 u02[rows] = u02[rows] + n * du02[rows]
-        dth = remainder_array(th - c.theta_eq, TWO_PI)
-        return c.m * (-c.u - k1 * dth - k2 * wth - k3 * (ln - c.l_star) - k4 * v
-                      + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
+        dth = remainder_array(th - theta_eq, TWO_PI)
+        return m * (-u - k1 * dth - k2 * wth - k3 * (ln - l_star) - k4 * v
+                    + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
 
     def command(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(T clamped to the limits [N], clamped mask), as TensionLimits.clamp elementwise;
