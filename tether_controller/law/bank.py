@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from tether_controller.law.schedule import Schedule
+
 if TYPE_CHECKING:  # the law module builds banks; a bank only reads laws
     from tether_controller.law.tension_law import TensionLaw
 
@@ -54,11 +56,11 @@ class LawBank:
         # per trajectory: m, u, theta_eq, l_star, inv_a1, k1..k4, u20, u11, u02, du20, ...
         self.columns = tuple(table[self.which].T)
         scheduled = np.array([law.schedule is not None for law in self.laws])
-        rows = np.flatnonzero(scheduled[self.which])
-        rows = rows[np.argsort(self.which[rows], kind='stable')]  # grouped by law
-        groups = np.split(rows, np.flatnonzero(np.diff(self.which[rows])) + 1) \
-            if rows.size else []
-        self.scheduled = tuple((self.laws[self.which[g[0]]].schedule, g) for g in groups)
+        self.scheduled_rows = np.flatnonzero(scheduled[self.which])
+        if self.scheduled_rows.size:  # their schedules' tables (Schedule.n_bar_rows)
+            rows = np.array([law.schedule.row() if law.schedule is not None else (0.0,) * 18
+                             for law in self.laws])
+            self.schedule_columns = tuple(rows[self.which[self.scheduled_rows]].T)
         self.limits = first.limits
 
     def take(self, keep: np.ndarray) -> 'LawBank':
@@ -70,14 +72,14 @@ class LawBank:
         (m, u, theta_eq, l_star, inv_a1, k1, k2, k3, k4, u20, u11, u02, du20, du11,
          du02) = self.columns
         phi, wphi, th, wth, ln, v = x
-        if self.scheduled:
+        rows = self.scheduled_rows
+        if rows.size:
+            r = wphi[rows] * inv_a1[rows]
+            n = Schedule.n_bar_rows(self.schedule_columns, phi[rows] * phi[rows] + r * r)
             u20, u11, u02 = u20.copy(), u11.copy(), u02.copy()
-            for schedule, rows in self.scheduled:
-                r = wphi[rows] * inv_a1[rows]
-                n = schedule.n_bar_array(phi[rows] * phi[rows] + r * r)
-                u20[rows] = u20[rows] + n * du20[rows]
-                u11[rows] = u11[rows] + n * du11[rows]
-                u02[rows] = u02[rows] + n * du02[rows]
+            u20[rows] = u20[rows] + n * du20[rows]
+            u11[rows] = u11[rows] + n * du11[rows]
+            u02[rows] = u02[rows] + n * du02[rows]
         dth = remainder_array(th - theta_eq, TWO_PI)
         return m * (-u - k1 * dth - k2 * wth - k3 * (ln - l_star) - k4 * v
                     + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)

@@ -132,17 +132,30 @@ class Schedule:
                         2.0 * qc / np.where(rising, -1.0, -qb - sq))
         return np.where((disc >= 0.0) & (e - p1 * root >= 0.0), root, 0.0)
 
-    def n_bar_array(self, a2: np.ndarray) -> np.ndarray:
-        """:meth:`n_bar` on an array of A^2."""
-        g_p, y_p, g_s, y_s = self._fast
-        nu = np.full(a2.shape, self.n_bar_max)
+    def row(self) -> tuple[float, ...]:
+        """What :meth:`n_bar_rows` reads of this schedule: its row of a bank's table."""
+        return (self.n_bar_max, self.sign, *self._fast, *self._sides[0], *self._sides[1])
+
+    @classmethod
+    def n_bar_rows(cls, columns: Sequence, a2: np.ndarray) -> np.ndarray:
+        """:meth:`n_bar` on an array of A^2, ``a2[i]`` under the schedule of row i:
+        ``columns`` are the 18 entries of :meth:`row`, each a number (one schedule for
+        all) or an array like ``a2`` (a bank of laws derived for different systems)."""
+        n_bar_max, sign, g_p, y_p, g_s, y_s = columns[:6]
+        nu = np.array(np.broadcast_to(n_bar_max, a2.shape), dtype=float)
         slow = ~((a2 * g_p <= y_p) & (a2 * g_s <= y_s))
         if slow.any():
+            def pick(c):
+                return c[slow] if np.ndim(c) else c
             a = a2[slow]
-            pull, slack = self._sides
+            pull, slack = tuple(map(pick, columns[6:12])), tuple(map(pick, columns[12:18]))
             nu[slow] = np.maximum(0.0, np.minimum(np.minimum(
-                self.n_bar_max, self._nu_limit_array(pull, a)), self._nu_limit_array(slack, a)))
-        return self.sign * nu
+                pick(n_bar_max), cls._nu_limit_array(pull, a)), cls._nu_limit_array(slack, a)))
+        return sign * nu
+
+    def n_bar_array(self, a2: np.ndarray) -> np.ndarray:
+        """:meth:`n_bar` on an array of A^2."""
+        return self.n_bar_rows(self.row(), a2)
 
     def summary(self, orbit_rate: float) -> dict:
         """The schedule's keys in :meth:`TensionLaw.summary` (see docs/beyond_the_paper.md)."""
