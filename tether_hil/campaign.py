@@ -60,6 +60,7 @@ from tether_hil.batch import FAILURES, run_batch
 from tether_hil.compare import orbits_to
 from tether_hil.engine import EngineSettings, Report, run_tasks
 from tether_sim.integrator import substeps_for
+from tether_sim.model import OMEGA_PHI, PHI
 from tether_sim.params import PlantConfig
 
 PHYSICS = ('orbit_radius', 'gravitational_parameter', 'subsatellite_mass', 'nominal_length')
@@ -281,8 +282,11 @@ def sample(campaign: Campaign, plant: PlantConfig) -> dict[str, np.ndarray]:
     """Every dispersed parameter's samples, and ``fault_seed``: (samples,) each."""
     out = {}
     for d in campaign.dispersions:
-        values = d.draw(base_value(plant, d.parameter),
-                        _stream(campaign.seed, d.parameter).random(campaign.samples))
+        try:
+            values = d.draw(base_value(plant, d.parameter),
+                            _stream(campaign.seed, d.parameter).random(campaign.samples))
+        except ConfigError as err:
+            raise ConfigError(f'{campaign.source}: {err}') from None
         out[d.parameter] = np.rint(values).astype(np.int64) if d.parameter in INTEGERS \
             else values
     out['fault_seed'] = _stream(campaign.seed, 'fault_seed').integers(
@@ -388,12 +392,17 @@ def run_chunk(plants: Sequence[PlantConfig], controllers: Sequence[ControllerCon
                           systems=[p.system for p in row_plants],
                           faults=[p.faults for p in row_plants])
         failed_at[rows], failure[rows] = batch.failed_at, batch.failure
-        orbits = np.broadcast_to(batch.sample_orbits, batch.amplitude.shape)
-        last = np.where(batch.completed, batch.amplitude[:, -1], np.nan)
+        # the samples and the final state (the last sample may come a few steps earlier)
+        a1 = np.array([laws[r].a1 for r in rows])
+        last = np.where(batch.completed, np.hypot(batch.final[:, PHI],
+                                                  batch.final[:, OMEGA_PHI] / a1), np.nan)
+        amp = np.column_stack([batch.amplitude, last])
+        orbits = np.column_stack([np.broadcast_to(batch.sample_orbits, batch.amplitude.shape),
+                                  steps * base.control_period / period_of[rows]])
         res['orbits_to_target'][rows] = [
             np.nan if not done else (lambda t: np.nan if t is None else t)(
                 orbits_to(a, o, math.radians(target_deg)))
-            for a, o, done in zip(batch.amplitude, orbits, batch.completed)]
+            for a, o, done in zip(amp, orbits, batch.completed)]
         res['initial_amplitude_deg'][rows] = np.degrees(batch.amplitude[:, 0])
         res['final_amplitude_deg'][rows] = np.degrees(last)
         res['tension_min_N'][rows], res['tension_max_N'][rows] = (batch.tension_min,
