@@ -270,7 +270,7 @@ def cli(capsys, *argv):
 
 
 def test_the_cli_writes_table_summary_plots_and_replayable_worst_cases(tmp_path, capsys):
-    path = write_campaign(tmp_path, SMALL | {'samples': 3})
+    path = write_campaign(tmp_path, SMALL | {'samples': 3, 'horizon_orbits': 1.0})
     out = tmp_path / 'out'
     code, text, err = cli(capsys, 'campaign', path, '-o', out, '--jobs', 1, '--json')
     assert code == 0, err
@@ -290,7 +290,7 @@ def test_the_cli_writes_table_summary_plots_and_replayable_worst_cases(tmp_path,
     assert 'campaign: 3 samples x 2 law(s)' in err
     worst = summary['laws']['scheduled']['worst'][0]
     code, text, err = cli(capsys, 'simulate', '--params-file', worst['params_file'],
-                          '--orbits', SMALL['horizon_orbits'], '--bag', tmp_path / 'bag',
+                          '--orbits', 1.0, '--bag', tmp_path / 'bag',
                           '--json')
     assert code == 0, err
     final = json.loads(text)['final_amplitude_deg']

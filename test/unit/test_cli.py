@@ -222,6 +222,7 @@ def read_only_folder(tmp_path: Path) -> Path:
     (['run', '--orbits', '1', '--bag', '{}/b'], '--bag'),
     (['run', '--orbits', '1', '--bag', '@/b', '--plot', '{}/p.png'], '--plot'),
     (['bag', 'plot', '@', '-o', '{}/p.png'], '-o'),
+    (['campaign', str(CONFIG / 'campaigns' / 'default.yaml'), '-o', '{}/out'], '-o'),
 ], ids=lambda v: v[0] if isinstance(v, list) else None)
 def test_output_paths_are_checked_before_the_work(capsys, tmp_path, monkeypatch, no_nodes,
                                                   argv, option, where):
@@ -230,7 +231,7 @@ def test_output_paths_are_checked_before_the_work(capsys, tmp_path, monkeypatch,
     def no_work(*args, **kwargs):
         raise AssertionError('the work started')
     modules = [importlib.import_module(f'tether_hil.{name}')  # all imported, then patched
-               for name in ('simulate', 'robustness', 'compare', 'tune', 'roa')]
+               for name in ('simulate', 'robustness', 'compare', 'tune', 'roa', 'campaign')]
     for module in modules:  # every way to start the work
         for attr in ('simulate', 'run_batch', 'estimate'):
             if hasattr(module, attr):
