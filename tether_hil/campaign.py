@@ -620,15 +620,10 @@ def _base_plant(campaign: Campaign) -> PlantConfig:
     return load_plant_config(campaign.params_file)
 
 
-class _ParamsDumper(yaml.SafeDumper):
-    """Block mappings, flow lists: the layout of config/default.yaml."""
-
-
-_ParamsDumper.add_representer(list, lambda dumper, data: dumper.represent_sequence(
-    'tag:yaml.org,2002:seq', data, flow_style=True))
-
-
 def write_row_params(result: CampaignResult, row: int, path: Path) -> Path:
+    """The row's params file (:func:`row_params`), its outcome and replay in a header."""
+    from tether_hil.tune import ParamsDumper
+
     sections = row_params(result, row)
     t = result.table
     header = (f'# tether-hil campaign {result.campaign.source}, row {row} (sample '
@@ -637,7 +632,7 @@ def write_row_params(result: CampaignResult, row: int, path: Path) -> Path:
               f'# replay: tether-hil simulate --params-file {path} --orbits '
               f'{result.campaign.horizon_orbits:g} --bag BAG\n')
     body = yaml.dump({name: {ROS_PARAMETERS: v} for name, v in sections.items()},
-                     Dumper=_ParamsDumper, sort_keys=False, width=99)
+                     Dumper=ParamsDumper, sort_keys=False, width=99)
     path.write_text(header + body)
     return path
 
@@ -766,16 +761,27 @@ def plot_histograms(result: CampaignResult, path: Path) -> Path:
     laws = list(dict.fromkeys(t['law']))
     fig, axes = plt.subplots(1, 3, figsize=(14.0, 4.0), constrained_layout=True)
     law_of = np.array(t['law'])
+
+    def finite(name: str) -> np.ndarray:
+        v = np.asarray(t[name], dtype=float)
+        return v[np.isfinite(v)]
+
+    def bins(*names: str):  # shared by the laws, so their histograms compare
+        v = np.concatenate([finite(name) for name in names])
+        return np.histogram_bin_edges(v, 40) if v.size else 10
+    edges = (bins('orbits_to_target'), bins('tension_min_N', 'tension_max_N'),
+             bins('theta_max_deg'))
     for law in laws:
         rows = law_of == law
         reached = np.asarray(t['orbits_to_target'])[rows]
         reached = reached[np.isfinite(reached)]
-        axes[0].hist(reached, bins=30, alpha=0.6, label=f'{law} ({reached.size} reached)')
+        axes[0].hist(reached, bins=edges[0], alpha=0.6, label=f'{law} ({reached.size} reached)')
         for name, style in (('tension_min_N', 'min'), ('tension_max_N', 'max')):
             v = np.asarray(t[name])[rows]
-            axes[1].hist(v[np.isfinite(v)], bins=30, alpha=0.5, label=f'{law} {style}')
+            axes[1].hist(v[np.isfinite(v)], bins=edges[1], alpha=0.5, label=f'{law} {style}')
         v = np.asarray(t['theta_max_deg'])[rows]
-        axes[2].hist(v[np.isfinite(v)], bins=30, alpha=0.6, label=law)
+        axes[2].hist(v[np.isfinite(v)], bins=edges[2], alpha=0.6, label=law)
+    axes[2].set_yscale('log')
     axes[0].set_xlabel(f'orbits to A <= {result.campaign.target.amplitude_deg:g} deg')
     axes[1].set_xlabel('applied -T over the run: smallest and largest [N]')
     axes[2].set_xlabel('max |theta~| over the run [deg]')

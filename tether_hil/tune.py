@@ -275,11 +275,11 @@ def tuned_values(law: TensionLaw) -> dict:
             'decay_per_orbit': float(c.decay_per_orbit)}
 
 
-class _ParamsDumper(yaml.SafeDumper):
+class ParamsDumper(yaml.SafeDumper):
     """Block mappings, flow lists: the layout of config/default.yaml."""
 
 
-_ParamsDumper.add_representer(list, lambda dumper, data: dumper.represent_sequence(
+ParamsDumper.add_representer(list, lambda dumper, data: dumper.represent_sequence(
     'tag:yaml.org,2002:seq', data, flow_style=True))
 
 
@@ -300,7 +300,7 @@ def write_params(source: Path, result: TuneResult, path: Path, command: str) -> 
         f'# {result.gain:.3g} x the starting {result.start.predicted_decay_per_orbit:.4g}.',
     ]
     body = yaml.dump({name: {ROS_PARAMETERS: values} for name, values in sections.items()},
-                     Dumper=_ParamsDumper, sort_keys=False, width=99)
+                     Dumper=ParamsDumper, sort_keys=False, width=99)
     path.write_text('\n'.join(header) + '\n' + body)
 
 

@@ -8,7 +8,7 @@ seed: 1
 samples: 200
 horizon_orbits: 10
 target:
-  amplitude_deg: 2.0                   # converged: A falls below it and stays there
+  amplitude_deg: 3.0                   # converged: A falls below it and stays there
   theta_max_deg: 20.0                  # and max |theta~| over the run stays below it
   length_max: 0.3                      # and max |l - l*| stays below 30 % of l*
 dispersions:

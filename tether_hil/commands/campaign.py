@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from tether_rig.errors import ConfigError
@@ -46,7 +47,6 @@ def main(args: argparse.Namespace) -> int:
     from tether_hil.campaign import (have_pyarrow, load_campaign, plot_dispersions,
                                      plot_histograms, run_campaign, summarize, summary_text,
                                      write_row_params, write_table)
-    from tether_hil.simulate import terminal_progress
 
     if not 0.0 < args.confidence < 1.0:
         raise ConfigError(f'--confidence {args.confidence!r}: must be in (0, 1)')
@@ -60,8 +60,9 @@ def main(args: argparse.Namespace) -> int:
     report = say('campaign')
     if args.format is None and fmt == 'csv':
         report('pyarrow is not installed: the runs table is CSV')
-    result = run_campaign(campaign, settings, terminal_progress('campaign', unit='tasks'),
-                          say=report)
+    start = time.monotonic()
+    result = run_campaign(campaign, settings, lambda done, total: report(
+        f'task {done}/{total} done after {time.monotonic() - start:.1f} s'), say=report)
     out = args.output
     out.mkdir(exist_ok=True)
     worst_dir = out / 'worst'
