@@ -10,3 +10,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
     --orbits 40 -o docs/compare.png | tee docs/compare.txt
 ./dev tether-hil roa --params-file config/default.yaml --tuned config/tuned.yaml \
     --samples 2000 --orbits 10 --jobs 2 -o docs/roa.png | tee docs/roa.txt
+# the Monte Carlo campaign of README "Campaigns" (its table in docs/campaign.txt)
+campaign_out=$(mktemp -d)
+./dev tether-hil campaign config/campaigns/default.yaml -o "$campaign_out" --jobs 1 \
+    | tee docs/campaign.txt
+cp "$campaign_out/dispersions.png" docs/campaign_dispersions.png
+cp "$campaign_out/histograms.png" docs/campaign_histograms.png
