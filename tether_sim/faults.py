@@ -314,14 +314,13 @@ class FaultBank:
             return tuple(state)
         noise, self._noise = self._draw(self._sensor_rngs, self._noise, lambda rng: (
             rng.standard_normal((RANDOM_BLOCK, len(STATE_NAMES)))))
-        out = []
-        for j, x in enumerate(state):
-            y = x + self.bias[:, j] + self.std[:, j] * noise[:, j]
-            q = self.quantum[:, j]
+        x = np.column_stack(state)  # (n, 6): every channel in one operation
+        y = x + self.bias + self.std * noise
+        if self.quantum.any():
             with np.errstate(divide='ignore', invalid='ignore'):
-                y = np.where(q > 0.0, np.floor(y / q + 0.5) * q, y)
-            out.append(np.where(self.sensor, y, x))
-        return tuple(out)
+                y = np.where(self.quantum > 0.0, np.floor(y / self.quantum + 0.5)
+                             * self.quantum, y)
+        return tuple(np.ascontiguousarray(np.where(self.sensor[:, None], y, x).T))
 
     def scheduled(self, stamp_ns: int, kind: str) -> Optional[ScheduledFault]:
         for start, end, f in self._windows:
