@@ -740,7 +740,9 @@ def summary_text(summary: Mapping[str, Any], paths: Mapping[str, Any]) -> str:
         for w in row['worst']:
             what = w['outcome'] + (f' ({w["reason"]})' if w['reason'] else
                                    f' after {w["orbits_to_target"]:.2f} orbits')
-            lines.append(f'  row {w["row"]:>6} {law:<16} {what}: {w.get("params_file", "")}')
+            replayed = f' [replayed: {w["replayed_outcome"]}]' if 'replayed_outcome' in w else ''
+            lines.append(f'  row {w["row"]:>6} {law:<16} {what}{replayed}: '
+                         f'{w.get("params_file", "")}')
     lines.append('')
     lines += [f'{name}: {value}' for name, value in paths.items()]
     return '\n'.join(lines) + '\n'

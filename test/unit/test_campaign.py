@@ -272,9 +272,14 @@ def cli(capsys, *argv):
 def test_the_cli_writes_table_summary_plots_and_replayable_worst_cases(tmp_path, capsys):
     path = write_campaign(tmp_path, SMALL | {'samples': 3, 'horizon_orbits': 1.0})
     out = tmp_path / 'out'
-    code, text, err = cli(capsys, 'campaign', path, '-o', out, '--jobs', 1, '--json')
+    code, text, err = cli(capsys, 'campaign', path, '-o', out, '--jobs', 1, '--json',
+                          '--replay-worst')
     assert code == 0, err
     summary = json.loads(text)
+    for row in summary['laws'].values():  # the scalar simulator agrees with every worst case
+        for w in row['worst']:
+            assert w['replayed_outcome'] == w['outcome'] + (f' ({w["reason"]})'
+                                                            if w['reason'] else '')
     assert set(summary['laws']) == {'centre_manifold', 'scheduled'}
     for row in summary['laws'].values():
         assert row['converged'] + row['not_converged'] + row['failed'] == row['runs'] == 3
@@ -309,3 +314,19 @@ def test_the_cli_refuses_a_missing_output_folder_before_the_work(tmp_path, capsy
     path = write_campaign(tmp_path, SMALL)
     code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'no' / 'out')
     assert code == 2 and 'does not exist' in err and 'campaign: ' not in err
+    code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'out', '--confidence', 1.5)
+    assert code == 2 and '--confidence 1.5: must be in (0, 1)' in err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch):
+    import tether_hil.campaign
+
+    monkeypatch.setattr(tether_hil.campaign, 'have_pyarrow', lambda: False)
+    path = write_campaign(tmp_path, SMALL | {'samples': 1, 'horizon_orbits': 0.2})
+    code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'out', '--jobs', 1)
+    assert code == 0, err
+    assert 'pyarrow is not installed: the runs table is CSV' in err
+    assert list(read_table(tmp_path / 'out' / 'runs.csv')) == COLUMNS
+    code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'o2', '--format', 'parquet')
+    assert code == 2 and 'needs pyarrow' in err

@@ -28,6 +28,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--overwrite', action='store_true',
                         help='write into an existing folder, replacing a previous campaign\'s '
                              'files')
+    parser.add_argument('--replay-worst', action='store_true',
+                        help='replay each worst case with the scalar simulator (as '
+                             'tether-hil simulate runs its params file) and record its outcome '
+                             'beside the campaign\'s (replayed_outcome)')
     parser.add_argument('--json', action='store_true', help='machine-readable output (JSON)')
     add_engine_options(parser)
 
@@ -45,8 +49,8 @@ def check_output(folder: Path, overwrite: bool) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from tether_hil.campaign import (have_pyarrow, load_campaign, plot_dispersions,
-                                     plot_histograms, run_campaign, summarize, summary_text,
-                                     write_row_params, write_table)
+                                     plot_histograms, replay_outcome, run_campaign, summarize,
+                                     summary_text, write_row_params, write_table)
 
     if not 0.0 < args.confidence < 1.0:
         raise ConfigError(f'--confidence {args.confidence!r}: must be in (0, 1)')
@@ -74,6 +78,14 @@ def main(args: argparse.Namespace) -> int:
         for w in row['worst']:
             w['params_file'] = str(write_row_params(result, w['row'],
                                                     worst_dir / f'row_{w["row"]}.yaml'))
+            if args.replay_worst:
+                try:
+                    outcome, reason, _ = replay_outcome(Path(w['params_file']),
+                                                        campaign.horizon_orbits, campaign.target)
+                except RuntimeError as err:  # the plant failed: as the campaign's failed row
+                    outcome, reason = 'failed', str(err)
+                w['replayed_outcome'] = outcome if not reason else f'{outcome} ({reason})'
+                report(f'row {w["row"]} replayed: {w["replayed_outcome"]}')
     for stale in ('runs.parquet', 'runs.csv'):
         (out / stale).unlink(missing_ok=True)
     paths = {'table': write_table(result, out / f'runs.{fmt}', fmt),
