@@ -304,10 +304,6 @@ def test_the_cli_writes_table_summary_plots_and_replayable_worst_cases(tmp_path,
     code, text, err = cli(capsys, 'campaign', path, '-o', out, '--jobs', 1)
     assert code == 2 and 'exists and is not empty; pass --overwrite' in err
     assert err.count('\n') == 1
-    code, _, err = cli(capsys, 'campaign', path, '-o', out, '--jobs', 1, '--overwrite',
-                       '--format', 'csv')
-    assert code == 0, err
-    assert (out / 'runs.csv').is_file() and not (out / 'runs.parquet').exists()
 
 
 def test_the_cli_refuses_a_missing_output_folder_before_the_work(tmp_path, capsys):
@@ -330,3 +326,9 @@ def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch)
     assert list(read_table(tmp_path / 'out' / 'runs.csv')) == COLUMNS
     code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'o2', '--format', 'parquet')
     assert code == 2 and 'needs pyarrow' in err
+    monkeypatch.undo()  # pyarrow back: --overwrite replaces the CSV table with Parquet
+    code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'out', '--jobs', 1,
+                       '--overwrite')
+    assert code == 0, err
+    assert (tmp_path / 'out' / 'runs.parquet').is_file()
+    assert not (tmp_path / 'out' / 'runs.csv').exists()
