@@ -505,6 +505,7 @@ def run_campaign(campaign: Campaign, settings: EngineSettings,
     table |= {name: merged[name] for name in (
         'orbits_to_target', 'initial_amplitude_deg', 'final_amplitude_deg', 'tension_min_N',
         'tension_max_N', 'clamped_fraction', 'theta_max_deg', 'length_max_m')}
+    table['length_max_fraction'] = merged['length_max_m'] / ls
     table['failed_at_orbit'] = np.where(merged['failed_at'] >= 0,
                                         (merged['failed_at'] + 1) * orbits_per_step, np.nan)
     return CampaignResult(campaign, table, steps, len(chunks))
@@ -514,14 +515,20 @@ PERCENTILES = (5, 50, 95, 99)
 WORST = 5  # worst cases per law in the summary
 
 
-def badness(table: Mapping[str, Any], i: int) -> tuple:
-    """Sort key, worst first: failed (earliest), not converged (largest final A), then
-    converged (slowest)."""
+def badness(table: Mapping[str, Any], i: int, target: Target) -> tuple:
+    """Sort key, worst first: failed (earliest), not converged (farthest past the target:
+    the largest of final A / target and each in-plane maximum / its bound), then converged
+    (slowest)."""
     outcome = OUTCOMES.index(table['outcome'][i])
     if outcome == 2:
         return (-2, np.nan_to_num(table['failed_at_orbit'][i], nan=-1.0))
     if outcome == 1:
-        return (-1, -np.nan_to_num(table['final_amplitude_deg'][i], nan=math.inf))
+        ratios = [table['final_amplitude_deg'][i] / target.amplitude_deg]
+        if target.theta_max_deg is not None:
+            ratios.append(table['theta_max_deg'][i] / target.theta_max_deg)
+        if target.length_max is not None:
+            ratios.append(table['length_max_fraction'][i] / target.length_max)
+        return (-1, -max(ratios))
     return (0, -table['orbits_to_target'][i])
 
 
@@ -551,7 +558,7 @@ def summarize(result: CampaignResult, confidence: float = 0.95) -> dict:
         for i in rows:
             for kind in reason_kinds(t['outcome'][i], t['reason'][i]):
                 reasons[kind] = reasons.get(kind, 0) + 1
-        worst = sorted(rows, key=lambda i: badness(t, i))[:WORST]
+        worst = sorted(rows, key=lambda i: badness(t, i, c.target))[:WORST]
         lo, hi = wilson(k, len(rows), confidence)
         laws[law] = {
             'runs': len(rows), 'converged': k,

@@ -232,7 +232,7 @@ def result(tmp_path_factory):
 COLUMNS = ['row', 'sample', 'law', *SMALL['dispersions'], 'fault_seed', 'outcome', 'reason',
            'orbits_to_target', 'initial_amplitude_deg', 'final_amplitude_deg',
            'tension_min_N', 'tension_max_N', 'clamped_fraction', 'theta_max_deg',
-           'length_max_m', 'failed_at_orbit']
+           'length_max_m', 'length_max_fraction', 'failed_at_orbit']
 
 
 @pytest.mark.parametrize('fmt', ['parquet', 'csv'])
@@ -332,3 +332,17 @@ def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch)
     assert code == 0, err
     assert (tmp_path / 'out' / 'runs.parquet').is_file()
     assert not (tmp_path / 'out' / 'runs.csv').exists()
+
+
+def test_the_worst_cases_come_first():
+    from tether_hil.campaign import Target, badness
+
+    table = {'outcome': ['converged', 'not converged', 'failed', 'not converged', 'converged'],
+             'failed_at_orbit': [np.nan, np.nan, 4.0, np.nan, np.nan],
+             'final_amplitude_deg': [1.0, 3.5, np.nan, 2.5, 1.0],
+             'theta_max_deg': [3.0, 5.0, np.nan, 180.0, 3.0],
+             'length_max_fraction': [0.1, 0.1, np.nan, 0.9, 0.1],
+             'orbits_to_target': [2.0, np.nan, np.nan, np.nan, 6.0]}
+    target = Target(amplitude_deg=3.0, theta_max_deg=20.0, length_max=0.3)
+    order = sorted(range(5), key=lambda i: badness(table, i, target))
+    assert order == [2, 3, 1, 4, 0]  # failed; the tumble (9 x its bound); A 1.17 x; slowest
