@@ -29,6 +29,7 @@ setup(
             'plant = tether_sim.node:main',
             'controller = tether_controller.node:main',
             'recorder = tether_hil.recorder:main',
+            'view = tether_hil.view_node:main',
             'tether-hil = tether_hil.cli:main',
         ],
     },

@@ -1,7 +1,7 @@
 """Start the plant, the controller and the recorder with one params file.
 
     ros2 launch tether_hil tether_hil.launch.py params_file:=/path/to/params.yaml \\
-        bag_path:=my_bag overwrite:=false stop_after_steps:=0
+        bag_path:=my_bag overwrite:=false stop_after_steps:=0 view:=false
 
 The same three processes, with the same parameters, that ``tether-hil run`` starts (both
 take them from :func:`tether_hil.run.node_parameters`): the controller and the recorder run
@@ -10,9 +10,12 @@ have subscribed. When any node exits (the plant after ``stop_after_steps``, a re
 refuses its bag path with status 2, a crash) the whole launch shuts down, and the reason
 names the node and its exit status, so nothing waits for a node that is gone. Ctrl-C (a
 SIGINT to every node and to launch) finalises the bag: the nodes ignore the repeated signal.
+``view:=true`` also starts the view node (``tether/markers`` for Foxglove, recorded), as
+``tether-hil run --view`` does.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, RegisterEventHandler, Shutdown
+from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
@@ -45,6 +48,9 @@ def generate_launch_description():
     recorder = Node(package='tether_hil', executable='recorder', name='tether_recorder',
                     parameters=[params_file, node_parameters('recorder', **values)],
                     output='screen')
+    view = Node(package='tether_hil', executable='view', name='tether_view',
+                parameters=[params_file, node_parameters('view', **values)],
+                condition=IfCondition(LaunchConfiguration('view')), output='screen')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -59,8 +65,12 @@ def generate_launch_description():
         DeclareLaunchArgument('stop_after_steps', default_value='0',
                               description='the plant stops after this many steps, and the '
                                           'launch with it (0: until Ctrl-C)'),
-        recorder, controller, plant,  # the order of tether-hil run
+        DeclareLaunchArgument('view', default_value='false', choices=['true', 'false'],
+                              description='also start the view node: tether/markers for '
+                                          'Foxglove, recorded in the bag'),
+        recorder, view, controller, plant,  # the order of tether-hil run --view
         shutdown_on_exit(recorder, 'tether_recorder'),
         shutdown_on_exit(controller, 'tether_controller'),
         shutdown_on_exit(plant, 'tether_plant'),
+        shutdown_on_exit(view, 'tether_view'),
     ])

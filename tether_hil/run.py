@@ -44,13 +44,15 @@ from tether_hil import rosenv
 from tether_hil.recorder_params import staging_dir, writes_into
 from tether_hil.supervisor import Child, Interrupted, Supervisor
 from tether_rig import pairing
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, \
+    VIEW_NODE
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.recorder'),
     ('controller', 'tether_controller.node'),
     ('plant', 'tether_sim.node'),
 )
+VIEW = ('view', 'tether_hil.view_node')  # with --view: started after the recorder
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
 DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
 DRAIN_MAX_S = 60.0
@@ -96,12 +98,18 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
         values = {'use_sim_time': True}
     if name == 'recorder':
         values |= {'bag_path': bag_dir, 'overwrite': overwrite}
-    elif pairing_token is not None:
+    elif pairing_token is not None and name != 'view':
         values['pairing_token'] = pairing_token
     return values
 
 
-NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RECORDER_NODE}
+NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RECORDER_NODE,
+              'view': VIEW_NODE}
+
+
+def run_nodes(view: bool = False) -> tuple[tuple[str, str], ...]:
+    """The nodes a run starts, in order (``NODES``, and ``VIEW`` after the recorder)."""
+    return NODES[:1] + (VIEW,) + NODES[1:] if view else NODES
 
 
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
@@ -115,7 +123,7 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
     """
     return {NODE_NAMES[name]: node_parameters(
         name, str(bag_dir), int(steps), mode, None if time_scale is None else float(time_scale),
-        bool(overwrite), pairing_token) for name, _ in NODES}
+        bool(overwrite), pairing_token) for name, _ in run_nodes(view=True)}
 
 
 def write_overrides(path: Path, overrides: Mapping[str, Mapping[str, Any]]) -> Path:
@@ -263,8 +271,10 @@ def interrupted(signum: int) -> str:
 def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress: Optional[RunProgress] = None,
-            domain_id: Optional[int] = None, stall_s: float = STALL_S) -> RunOutcome:
-    """Start the three nodes, wait for the plant to finish ``steps``, stop everything.
+            domain_id: Optional[int] = None, stall_s: float = STALL_S,
+            view: bool = False) -> RunOutcome:
+    """Start the three nodes (four with ``view``: :data:`VIEW`), wait for the plant to
+    finish ``steps``, stop everything.
 
     The overrides (:func:`node_overrides`) are written to ``log_dir/overrides.yaml``;
     ``progress(wall_s, step)`` is called on each poll (step None before the first state);
@@ -286,7 +296,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     reason, ok = '', False
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
         try:
-            for name, module in NODES:
+            for name, module in run_nodes(view):
                 sup.start(name, [sys.executable, '-m', module] + node_args(params_file,
                                                                            overrides),
                           node=True)
@@ -316,7 +326,7 @@ def died(child: Child) -> str:
 def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, stall_s: float,
           progress: Optional[RunProgress]) -> tuple[bool, str]:
     """Poll the nodes until the plant ends, a node fails or the loop hangs: (ok, reason)."""
-    recorder, controller, plant = procs
+    controller, plant = procs[-2], procs[-1]  # after the recorder (and the view)
     last_step, last_growth = None, time.monotonic()
     while True:
         time.sleep(POLL_S)
@@ -324,7 +334,7 @@ def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, st
         if code is not None:  # 0 after its last step, or 0 when a signal stopped it early
             finished = code == 0 and FINISHED_MARK in plant.output()
             return finished, 'plant finished' if finished else died(plant)
-        for p in (recorder, controller):
+        for p in procs[:-1]:
             if p.exited() is not None:
                 return False, died(p)
         frozen = [p for p in procs if process_state(p.pid) in STOPPED_STATES]

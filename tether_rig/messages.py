@@ -23,6 +23,12 @@ topic                       type                              content
                                                               seal (tether_rig.pairing)
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
 ``/clock``                  rosgraph_msgs/msg/Clock
+``tether/markers``          visualization_msgs/msg/MarkerArray the view (tether_hil.scene) in
+                                                              frame ``orbital`` [km]; stamp =
+                                                              the shown state's
+``tether/view_signals``     sensor_msgs/msg/JointState        the view's plot signals
+                                                              (``VIEW_SIGNALS``) in position;
+                                                              stamp = the shown state's
 =========================== ================================= ===============================
 """
 from __future__ import annotations
@@ -33,18 +39,29 @@ from typing import Iterable, Mapping
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
 
 from tether_rig.errors import ConfigError
 from tether_rig.names import STATE_NAMES
+from tether_rig.shapes import Shape
 
 STATE_TOPIC = 'tether/state'
 STATE_TRUE_TOPIC = 'tether/state_true'
 COMMAND_TOPIC = 'tether/tension_command'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
+MARKERS_TOPIC = 'tether/markers'
+VIEW_SIGNALS_TOPIC = 'tether/view_signals'
+# The view's plot signals, joint names of tether/view_signals (values in position): phi
+# [rad], theta - theta_eq [rad], l - l* [m], the tension magnitude -T applied [N] and the
+# band's limits tension_min, tension_max [N].
+VIEW_SIGNALS = ('phi', 'theta_offset', 'length_error', 'tension', 'tension_min',
+                'tension_max')
 
 STATE_JOINTS = ('phi', 'theta', 'length')  # position/velocity pairs: (phi, omega_phi), ...
 COMMAND_JOINT = 'length'
@@ -57,6 +74,8 @@ MESSAGE_TYPES = {
     COMMAND_TOPIC: JointState,
     DIAGNOSTICS_TOPIC: DiagnosticArray,
     CLOCK_TOPIC: Clock,
+    MARKERS_TOPIC: MarkerArray,
+    VIEW_SIGNALS_TOPIC: JointState,
 }
 
 
@@ -172,6 +191,73 @@ def diagnostics_values(msg: DiagnosticArray) -> list[tuple[str, int, str, dict[s
     return [(s.name, int.from_bytes(s.level, 'little') if isinstance(s.level, bytes)
              else int(s.level), s.message, {kv.key: kv.value for kv in s.values})
             for s in msg.status]
+
+
+def markers_to_msg(shapes: Iterable[Shape], stamp_ns: int, frame_id: str) -> MarkerArray:
+    """A MarkerArray of ``shapes`` (:class:`tether_rig.shapes.Shape`), each an ADD marker
+    stamped ``stamp_ns`` in ``frame_id``: a SPHERE at its pose, an ARROW and a LINE_STRIP
+    by their points (identity pose)."""
+    stamp = ns_to_stamp(stamp_ns)
+    out = MarkerArray()
+    for shape in shapes:
+        marker = Marker(ns=shape.ns, id=int(shape.id), type=getattr(Marker, shape.kind),
+                        action=Marker.ADD)
+        marker.header.stamp = stamp
+        marker.header.frame_id = frame_id
+        marker.pose.orientation.w = 1.0
+        points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in shape.points]
+        if shape.kind == 'SPHERE':
+            marker.pose.position = points[0]
+        else:
+            marker.points = points
+        marker.scale.x, marker.scale.y, marker.scale.z = (float(v) for v in shape.scale)
+        marker.color = ColorRGBA(**dict(zip('rgba', (float(v) for v in shape.color))))
+        if shape.colors is not None:
+            marker.colors = [ColorRGBA(**dict(zip('rgba', (float(v) for v in c))))
+                             for c in shape.colors]
+        out.markers.append(marker)
+    return out
+
+
+def msg_to_shapes(msg: MarkerArray) -> tuple[int, str, list[Shape]]:
+    """(stamp_ns, frame_id, shapes) of a MarkerArray written by :func:`markers_to_msg`;
+    ValueError if a marker is of another kind or action, or the markers disagree on the
+    stamp or frame."""
+    kinds = {getattr(Marker, kind): kind for kind in ('ARROW', 'SPHERE', 'LINE_STRIP')}
+    headers = {(stamp_to_ns(m.header.stamp), m.header.frame_id) for m in msg.markers}
+    if len(headers) != 1:
+        raise ValueError(f'markers: {len(headers)} different stamps or frames, expected 1')
+    shapes = []
+    for m in msg.markers:
+        if m.type not in kinds or m.action != Marker.ADD:
+            raise ValueError(f'marker {m.ns}/{m.id}: type {m.type}, action {m.action}: not a '
+                             'marker of the rig\'s view')
+        p = m.pose.position
+        points = [(p.x, p.y, p.z)] if kinds[m.type] == 'SPHERE' else \
+            [(q.x, q.y, q.z) for q in m.points]
+        colors = [(c.r, c.g, c.b, c.a) for c in m.colors] or None
+        shapes.append(Shape(m.ns, m.id, kinds[m.type], points,
+                            (m.scale.x, m.scale.y, m.scale.z),
+                            (m.color.r, m.color.g, m.color.b, m.color.a), colors))
+    stamp_ns, frame_id = headers.pop()
+    return stamp_ns, frame_id, shapes
+
+
+def view_signals_msg(values: Iterable[float], stamp_ns: int) -> JointState:
+    """A ``tether/view_signals`` message: ``VIEW_SIGNALS`` in position, in that order."""
+    position = [float(v) for v in values]
+    if len(position) != len(VIEW_SIGNALS):
+        raise ConfigError(f'view signals: {len(position)} values, expected '
+                          f'{len(VIEW_SIGNALS)} ({", ".join(VIEW_SIGNALS)})')
+    msg = JointState(name=list(VIEW_SIGNALS), position=position)
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    return msg
+
+
+def msg_to_view_signals(msg: JointState) -> tuple[int, tuple[float, ...]]:
+    """(stamp_ns, values in ``VIEW_SIGNALS`` order); ValueError if malformed."""
+    _check_joint_state(msg, VIEW_SIGNALS, ('position',), 'view signals')
+    return stamp_to_ns(msg.header.stamp), tuple(float(v) for v in msg.position)
 
 
 def serialize(msg) -> bytes:

@@ -8,7 +8,8 @@ PHI, OMEGA_PHI, THETA, OMEGA_THETA, LENGTH, LENGTH_RATE = range(6)
 PLANT_NODE = 'tether_plant'
 CONTROLLER_NODE = 'tether_controller'
 RECORDER_NODE = 'tether_recorder'
-NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)
+VIEW_NODE = 'tether_view'
+NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)
 
 SHARED_SECTION = '/**'  # params-file section that every node reads
 ROS_PARAMETERS = 'ros__parameters'

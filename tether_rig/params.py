@@ -51,7 +51,7 @@ import yaml
 
 from tether_rig.errors import QUOTE_LIMIT, ConfigError, quote
 from tether_rig.names import (CONTROLLER_NODE, NODE_NAMES, PLANT_NODE, RECORDER_NODE,
-                              ROS_PARAMETERS, SHARED_SECTION, STATE_NAMES)
+                              ROS_PARAMETERS, SHARED_SECTION, STATE_NAMES, VIEW_NODE)
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB; the shipped files are ~2 kB
 MAX_DEPTH = 16  # nested mappings and lists; qos_overrides, the deepest real use, needs 6
@@ -193,11 +193,27 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
               'replace an existing bag at bag_path (only a directory holding a bag\'s files)'),
 )
 
+VIEW_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('view_rate', 'float', 10.0,
+              'tether/markers and tether/view_signals per second of wall time [Hz], in '
+              '(0, 100]: the latest true state, never every step'),
+    ParamSpec('trail_points', 'int', 200,
+              'subsatellite positions in the fading trail, in [0, 100000] (0: none)'),
+    ParamSpec('show_axes', 'bool', True,
+              'draw the local vertical, along-track and orbit-normal axes'),
+    ParamSpec('foxglove_port', 'int', 0,
+              'port of a Foxglove WebSocket server streaming the view and the rig\'s '
+              'topics, in [0, 65535]; 0: no server'),
+    ParamSpec('foxglove_host', 'str', '127.0.0.1',
+              'address the Foxglove server listens on (default: this machine only)'),
+)
+
 # What each node declares, shared section first.
 NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
     PLANT_NODE: SHARED_PARAMS + PLANT_PARAMS,
     CONTROLLER_NODE: SHARED_PARAMS + CONTROLLER_PARAMS,
     RECORDER_NODE: SHARED_PARAMS + RECORDER_PARAMS,
+    VIEW_NODE: SHARED_PARAMS + VIEW_PARAMS,
 }
 
 # The ROS client library's own parameters, which every node has: accepted, type-checked,
@@ -533,7 +549,7 @@ def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
 
 
 __all__ = ['ParamSpec', 'SHARED_PARAMS', 'FAULT_PARAMS', 'PLANT_PARAMS', 'CONTROLLER_PARAMS',
-           'RECORDER_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES', 'MAX_DEPTH',
+           'RECORDER_PARAMS', 'VIEW_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES', 'MAX_DEPTH',
            'coerce', 'resolve', 'recorded_values', 'read_params_file', 'node_values',
            'check_params_file', 'params_file_arguments',
            'is_unset', 'is_client_parameter', 'scalar_value']

@@ -19,8 +19,9 @@ import pytest
 import yaml
 
 from tether_hil import run
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
-from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
+from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
+                               VIEW_PARAMS)
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'tether_hil.launch.py'
 NODE_NAMES = run.NODE_NAMES
@@ -28,9 +29,10 @@ DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
     PLANT_NODE: {s.name for s in SHARED_PARAMS + PLANT_PARAMS} | {'use_sim_time'},
     CONTROLLER_NODE: {s.name for s in SHARED_PARAMS + CONTROLLER_PARAMS} | {'use_sim_time'},
     RECORDER_NODE: {s.name for s in SHARED_PARAMS + RECORDER_PARAMS} | {'use_sim_time'},
+    VIEW_NODE: {s.name for s in SHARED_PARAMS + VIEW_PARAMS} | {'use_sim_time'},
 }
 ARGUMENTS = {'params_file': '/cfg/p.yaml', 'bag_path': '/bags/b1', 'overwrite': 'true',
-             'stop_after_steps': '2172'}
+             'stop_after_steps': '2172', 'view': 'true'}
 
 
 class Recorded:
@@ -44,6 +46,7 @@ def stub_modules() -> dict[str, types.ModuleType]:
     classes = {
         'launch': ['LaunchDescription'],
         'launch.actions': ['DeclareLaunchArgument', 'RegisterEventHandler', 'Shutdown'],
+        'launch.conditions': ['IfCondition'],
         'launch.event_handlers': ['OnProcessExit'],
         'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
         'launch_ros': [],
@@ -106,7 +109,7 @@ def run_nodes(arguments):
     assert args == ['--ros-args', '--params-file', arguments['params_file'],
                     '--params-file', 'overrides.yaml']
     return {NODE_NAMES[role]: (module, arguments['params_file'], overrides[NODE_NAMES[role]])
-            for role, module in run.NODES}
+            for role, module in run.run_nodes(view=True)}
 
 
 def test_every_node_gets_the_parameters_run_gives_it(description):
@@ -135,6 +138,15 @@ def test_launch_arguments(description):
     assert set(declared) == set(ARGUMENTS)
     assert declared['overwrite']['default_value'] == 'false'
     assert declared['stop_after_steps']['default_value'] == '0'
+    assert declared['view']['default_value'] == 'false'
+
+
+def test_the_view_node_starts_only_with_view_true(description):
+    nodes = {a.kwargs['name']: a for a in description.args[0] if type(a).__name__ == 'Node'}
+    condition = nodes[VIEW_NODE].kwargs['condition']
+    assert type(condition).__name__ == 'IfCondition'
+    assert condition.args[0].args == ('view',)
+    assert all('condition' not in n.kwargs for name, n in nodes.items() if name != VIEW_NODE)
 
 
 def test_any_node_exit_shuts_the_launch_down_naming_it(description):

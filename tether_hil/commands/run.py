@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar='N',
                         help='ROS_DOMAIN_ID of the run (default: one reserved for it), e.g. '
                              'to watch it with ros2 topic echo')
+    parser.add_argument('--view', action='store_true',
+                        help='also run the view node (tether/markers for Foxglove, recorded; '
+                             'its tether_view section of the params file, e.g. foxglove_port)')
 
 
 def check_run_config(params_file: Path, overrides: dict) -> tuple:
@@ -46,15 +49,17 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     from tether_controller.law import derive
     from tether_controller.params import ControllerConfig
     from tether_hil.recorder_params import RecorderConfig
-    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+    from tether_hil.view import ViewConfig
+    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
     from tether_rig.params import node_values, read_params_file
     from tether_sim.params import PlantConfig
 
     sections = read_params_file(params_file)
     values = {node: node_values({**sections, node: {**sections.get(node, {}), **overrides[node]}},
                                 node)
-              for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)}
+              for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)}
     RecorderConfig.from_values(values[RECORDER_NODE])
+    ViewConfig.from_values(values[VIEW_NODE])
     plant = PlantConfig.from_values(values[PLANT_NODE])
     return plant, derive(ControllerConfig.from_values(values[CONTROLLER_NODE]))
 
@@ -99,7 +104,7 @@ def main(args: argparse.Namespace) -> int:
                           log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
-                          progress=progress)
+                          progress=progress, view=args.view)
     if progress is not None:
         print(file=sys.stderr)  # end the progress line
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
