@@ -549,7 +549,8 @@ def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
 
 
 __all__ = ['ParamSpec', 'SHARED_PARAMS', 'FAULT_PARAMS', 'PLANT_PARAMS', 'CONTROLLER_PARAMS',
-           'RECORDER_PARAMS', 'VIEW_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES', 'MAX_DEPTH',
+           'RECORDER_PARAMS', 'VIEW_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES',
+           'MAX_DEPTH',
            'coerce', 'resolve', 'recorded_values', 'read_params_file', 'node_values',
            'check_params_file', 'params_file_arguments',
            'is_unset', 'is_client_parameter', 'scalar_value']
