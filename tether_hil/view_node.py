@@ -42,11 +42,15 @@ VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history
 FORWARDED = (messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC)
 
 
-def view_qos() -> QoSProfile:
-    """Reliable and volatile: the recorder records every view, a late viewer gets the next."""
+def view_qos(durable: bool = False) -> QoSProfile:
+    """Reliable, keep-last ``VIEW_QOS_DEPTH``. The view's publishers are volatile (the
+    recorder records every view, a late viewer gets the next); its subscriptions to the
+    rig's topics ask for transient-local, so a view node that starts after the loop shows
+    the latest state at once (the plant's publishers keep a history)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=VIEW_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if durable
+                      else DurabilityPolicy.VOLATILE)
 
 
 class ViewNode(Node):
@@ -69,7 +73,7 @@ class ViewNode(Node):
             self.create_subscription(
                 messages.message_type(topic), name,
                 self._on_state_true if name == state_true else self._forwarder(name),
-                messages.rig_qos(publisher=False), raw=True)
+                view_qos(durable=True), raw=True)
         self.create_timer(self.config.period_s, self.publish_view,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'view at {self.config.view_rate:g} Hz of wall time on '
