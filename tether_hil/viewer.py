@@ -267,7 +267,9 @@ function drawPlot(id, title, ys, band) {
   }
   g.fillText('orbits', w - 48, h - 2);
   g.setLineDash([6, 4]); g.strokeStyle = '#e44';
-  for (const b of band) { g.beginPath(); g.moveTo(left, Y(b)); g.lineTo(w - right, Y(b)); g.stroke(); }
+  for (const b of band) {
+    g.beginPath(); g.moveTo(left, Y(b)); g.lineTo(w - right, Y(b)); g.stroke();
+  }
   g.setLineDash([]);
   g.strokeStyle = '#6cf'; g.lineWidth = 1.3; g.beginPath();
   let pen = false;
@@ -288,7 +290,8 @@ function draw() {
   for (const p of PLOTS) drawPlot(...p);
   document.getElementById('readout').textContent =
     `orbit ${DATA.orbits[index].toFixed(2)}: phi ${show(DATA.phi_deg[index])} deg, ` +
-    `theta~ ${show(DATA.theta_offset_deg[index])} deg, l-l* ${show(DATA.length_error_m[index])} m, ` +
+    `theta~ ${show(DATA.theta_offset_deg[index])} deg, ` +
+    `l-l* ${show(DATA.length_error_m[index])} m, ` +
     `-T ${show(DATA.tension_n[index])} N`;
 }
 

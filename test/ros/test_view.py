@@ -27,8 +27,8 @@ def subsatellite(shapes) -> np.ndarray:
     return {(s.ns, s.id): s for s in shapes}[('subsatellite', 0)].points[0]
 
 
-def test_view_node_publishes_the_latest_state_at_its_rate_bound(driver, start_node,
-                                                                  params_file):
+def test_view_node_publishes_the_latest_state_at_its_rate_bound(
+        driver, start_node, params_file):
     start_node('view', params_file(), '-p', f'view_rate:={VIEW_RATE}')
     received = []  # (wall time, stamp, shapes)
     driver.node.create_subscription(
