@@ -1,0 +1,46 @@
+"""The committed Foxglove layout is what tether_hil.foxglove_layout builds, and every path
+in it names a rig topic and an element the message has."""
+import json
+import re
+from pathlib import Path
+
+from tether_hil.foxglove_layout import LAYOUT_FILE, layout_json
+from tether_hil.scene import FRAME_ID
+from tether_rig import messages
+
+ROOT = Path(__file__).resolve().parents[2]
+PATH = re.compile(r'^/(?P<topic>[\w/]+)\.(?P<field>position|velocity|effort)\[(?P<i>\d)\]$')
+
+
+def panels(node):
+    if node.get('type') == 'panel':
+        yield node
+    for item in node.get('items', []):
+        yield from panels(item['content'])
+
+
+def test_committed_layout_is_the_generated_one():
+    assert (ROOT / LAYOUT_FILE).read_text() == layout_json()
+
+
+def test_layout_shows_the_markers_and_plots_the_view_signals():
+    content = json.loads(layout_json())['content']
+    found = list(panels(content))
+    scenes = [p for p in found if p['panelType'] == 'ThreeDee']
+    plots = [p for p in found if p['panelType'] == 'Plot']
+    assert len(scenes) == 1 and len(plots) == 4
+    assert set(scenes[0]['config']['topics']) == {'/' + messages.MARKERS_TOPIC}
+    assert scenes[0]['config']['fixedFrame'] == FRAME_ID
+    plotted = set()
+    for plot in plots:
+        for series in plot['config']['paths']:
+            match = PATH.match(series['value'])
+            assert match, series['value']
+            topic, index = match['topic'], int(match['i'])
+            assert messages.message_type(topic) is not None
+            if topic == messages.VIEW_SIGNALS_TOPIC:
+                assert match['field'] == 'position'
+                plotted.add(messages.VIEW_SIGNALS[index])
+            else:
+                assert topic == messages.STATE_TRUE_TOPIC and index < 3
+    assert plotted == set(messages.VIEW_SIGNALS)  # phi, theta~, l - l*, -T and the band
