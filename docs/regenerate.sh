@@ -1,12 +1,33 @@
 #!/usr/bin/env bash
 # Regenerate the beyond-the-paper results (docs/beyond_the_paper.md) on the default case:
 # the tuned law (config/tuned.yaml), the comparison (docs/compare.png + table) and the
-# region-of-attraction estimate (docs/roa.png + table). Run from the repository root.
+# region-of-attraction estimate (docs/roa.png + table), then the README's view screenshot
+# (docs/view.png). Run from anywhere; `docs/regenerate.sh view` makes the screenshot alone.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+if [ "${1:-all}" != view ]; then
 ./dev tether-hil tune --params-file config/default.yaml --max-offset-deg 10 \
     -o config/tuned.yaml --overwrite
 ./dev tether-hil compare --params-file config/default.yaml --tuned config/tuned.yaml \
     --orbits 40 -o docs/compare.png | tee docs/compare.txt
 ./dev tether-hil roa --params-file config/default.yaml --tuned config/tuned.yaml \
     --samples 2000 --orbits 10 --jobs 2 -o docs/roa.png | tee docs/roa.txt
+fi
+
+# The view: `tether-hil view` serves the reference bag's page on a free port, headless
+# Chromium (Debian package chromium) photographs it, then the server is stopped (SIGTERM to
+# its own process group, started by setsid).
+out="$(mktemp)" profile="$(mktemp -d)"
+setsid ./dev tether-hil view bags/centre_manifold --port 0 > "$out" &
+server=$!
+trap 'kill -TERM -- -"$server" 2>/dev/null || true; rm -rf "$out" "$profile"' EXIT
+for _ in $(seq 300); do grep -q '^serving' "$out" && break; sleep 0.2; done
+url="$(sed -n 's/^serving .* on \(http[^ ]*\) .*/\1/p' "$out")"
+[ -n "$url" ] || { echo "regenerate: tether-hil view did not start" >&2; exit 1; }
+chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
+    --disable-background-networking --disable-component-update --disable-sync \
+    --user-data-dir="$profile" --hide-scrollbars --window-size=1400,640 \
+    --screenshot=docs/view.png "$url"
+kill -TERM -- -"$server"
+wait "$server" || true
+trap 'rm -rf "$out" "$profile"' EXIT

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -34,11 +35,18 @@ def main(args: argparse.Namespace) -> int:
         print(f'wrote {args.output}')
         return 0
     server = ViewServer(data, args.host, args.port)
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    # also when started in the background of a script, where SIGINT comes in ignored
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, stop)
     with server:
         print(f'serving {args.directory} on {server.url} (Ctrl-C stops)', flush=True)
         try:
             while True:
                 time.sleep(3600)
         except KeyboardInterrupt:
-            print('stopped', file=sys.stderr)
+            print(f'stopped serving {args.directory}', file=sys.stderr)
     return 0
