@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
+                               VIEW_PARAMS,
                                coerce, scalar_value)
 
 README = Path(__file__).resolve().parents[2] / 'README.md'
@@ -15,6 +16,7 @@ TABLES = {  # heading line that opens the table -> the node's parameter table
     '`tether_plant`:': PLANT_PARAMS,
     '`tether_controller`:': CONTROLLER_PARAMS,
     '`tether_recorder`:': RECORDER_PARAMS,
+    '`tether_view`:': VIEW_PARAMS,
 }
 
 
