@@ -26,7 +26,6 @@ from typing import Optional
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -38,19 +37,7 @@ from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS
 from tether_rig.runtime import declare_spec_parameters, run_node
 
 SPECS = SHARED_PARAMS + VIEW_PARAMS
-VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history
 FORWARDED = (messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC)
-
-
-def view_qos(durable: bool = False) -> QoSProfile:
-    """Reliable, keep-last ``VIEW_QOS_DEPTH``. The view's publishers are volatile (the
-    recorder records every view, a late viewer gets the next); its subscriptions to the
-    rig's topics ask for transient-local, so a view node that starts after the loop shows
-    the latest state at once (the plant's publishers keep a history)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=VIEW_QOS_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if durable
-                      else DurabilityPolicy.VOLATILE)
 
 
 class ViewNode(Node):
@@ -61,9 +48,9 @@ class ViewNode(Node):
         self.views = 0
         self._latest: Optional[bytes] = None  # the newest true state not yet shown
         self._markers_pub = self.create_publisher(MarkerArray, messages.MARKERS_TOPIC,
-                                                  view_qos())
+                                                  messages.view_qos())
         self._signals_pub = self.create_publisher(JointState, messages.VIEW_SIGNALS_TOPIC,
-                                                  view_qos())
+                                                  messages.view_qos())
         self.live: Optional[LiveView] = None
         if self.config.foxglove_port:
             self.live = self._start_live()
@@ -73,7 +60,7 @@ class ViewNode(Node):
             self.create_subscription(
                 messages.message_type(topic), name,
                 self._on_state_true if name == state_true else self._forwarder(name),
-                view_qos(durable=True), raw=True)
+                messages.view_qos(durable=True), raw=True)
         self.create_timer(self.config.period_s, self.publish_view,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'view at {self.config.view_rate:g} Hz of wall time on '

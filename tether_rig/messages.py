@@ -67,6 +67,7 @@ STATE_JOINTS = ('phi', 'theta', 'length')  # position/velocity pairs: (phi, omeg
 COMMAND_JOINT = 'length'
 NS_PER_S = 1_000_000_000
 RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
+VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history; see view_qos()
 
 MESSAGE_TYPES = {
     STATE_TOPIC: JointState,
@@ -368,4 +369,17 @@ def rig_qos(publisher: bool = True):
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RIG_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if publisher
+                      else DurabilityPolicy.VOLATILE)
+
+
+def view_qos(durable: bool = False):
+    """QoS of the view node: reliable, keep-last ``VIEW_QOS_DEPTH``. Its publishers
+    (``tether/markers``, ``tether/view_signals``) are volatile: the recorder records every
+    view, a late viewer gets the next. Its subscriptions to the rig's topics
+    (``durable``) ask for transient-local, so a view node that starts after the loop shows
+    the latest state at once (the plant's publishers keep a history)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=VIEW_QOS_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if durable
                       else DurabilityPolicy.VOLATILE)

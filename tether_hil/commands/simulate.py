@@ -6,6 +6,7 @@ from pathlib import Path
 
 from tether_hil.commands.common import (add_params_options, check_bag_target, finite_float,
                                         print_result, warn)
+from tether_rig.errors import ConfigError
 
 HELP = 'run the closed loop offline and summarise it'
 
@@ -16,6 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bag', type=Path, default=None, help='also write the run as a bag here')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag folder')
+    parser.add_argument('--view', action='store_true',
+                        help='with --bag: also write the view (tether/markers, '
+                             'tether/view_signals) for Foxglove, as the view node would')
 
 
 def run_parameters(params_file: Path) -> dict[str, dict]:
@@ -28,6 +32,15 @@ def run_parameters(params_file: Path) -> dict[str, dict]:
             CONTROLLER_NODE: controller_values(params_file)}
 
 
+def view_config(params_file: Path):
+    """The view node's settings from its ``tether_view`` section (and the shared one)."""
+    from tether_hil.view import ViewConfig
+    from tether_rig.names import VIEW_NODE
+    from tether_rig.params import node_values, read_params_file
+
+    return ViewConfig.from_values(node_values(read_params_file(params_file), VIEW_NODE))
+
+
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
@@ -35,6 +48,9 @@ def main(args: argparse.Namespace) -> int:
                                      terminal_progress)
     from tether_sim.params import load_plant_config
 
+    if args.view and args.bag is None:
+        raise ConfigError('--view: writes the view into the bag, so it needs --bag DIR')
+    view = view_config(args.params_file) if args.view else None
     plant_config = load_plant_config(args.params_file)
     law = derive(load_controller_config(args.params_file))
     steps = steps_for_orbits(plant_config, args.orbits)
@@ -47,6 +63,6 @@ def main(args: argparse.Namespace) -> int:
         from tether_hil.simbag import write_trajectory
 
         summary['bag'] = str(write_trajectory(args.bag, traj, law, run_parameters(
-            args.params_file), overwrite=args.overwrite).parent)
+            args.params_file), overwrite=args.overwrite, view=view).parent)
     print_result(summary, args.json, f'closed loop from {args.params_file}')
     return 0
