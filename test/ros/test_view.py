@@ -1,12 +1,17 @@
-"""The view node over DDS: markers of the latest true state at its rate bound, and a run
-with ``--view`` that records them and still passes ``bag check``."""
+"""The view node over DDS: markers of the latest true state at its rate bound, its live
+Foxglove server answering a real WebSocket client, and a run with ``--view`` that records
+the markers and still passes ``bag check``."""
+import asyncio
 import json
 import math
+import socket
+import struct
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import websockets
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import MarkerArray
 
@@ -63,6 +68,70 @@ def test_view_node_publishes_the_latest_state_at_its_rate_bound(
                                    subsatellite_position(sent[stamp]), rtol=1e-12)
     stamps = [r[1] for r in received]
     assert stamps == sorted(set(stamps))  # each view newer than the one before
+
+
+def free_port() -> int:
+    """A port the system gives (bind 0), free when this returns."""
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+async def first_marker_frame(port: int, driver, publish, timeout: float) -> bytes:
+    """Connect (retrying while the node starts), subscribe to /tether/markers per the
+    Foxglove WebSocket protocol and return the first message frame, publishing states."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            ws = await websockets.connect(f'ws://127.0.0.1:{port}',
+                                          subprotocols=['foxglove.sdk.v1'], open_timeout=5)
+            break
+        except OSError:
+            assert time.monotonic() < deadline, f'no Foxglove server on port {port}'
+            driver.spin_for(0.2)
+    async with ws:
+        channels = {}
+        while '/' + messages.MARKERS_TOPIC not in channels:
+            assert time.monotonic() < deadline, f'no advertisement: {channels}'
+            msg = json.loads(await asyncio.wait_for(ws.recv(), timeout))
+            if msg['op'] == 'advertise':
+                channels.update({c['topic']: c['id'] for c in msg['channels']})
+        assert {'/' + t for t in (messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC,
+                                  messages.COMMAND_TOPIC, messages.VIEW_SIGNALS_TOPIC)} \
+            <= set(channels)
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': 1, 'channelId': channels['/' + messages.MARKERS_TOPIC]}]}))
+        while True:
+            assert time.monotonic() < deadline, 'no marker frame from the Foxglove server'
+            publish()
+            driver.spin_for(0.02)
+            try:
+                frame = await asyncio.wait_for(ws.recv(), 0.05)
+            except TimeoutError:
+                continue
+            if isinstance(frame, bytes):
+                return frame
+
+
+def test_view_node_serves_the_markers_to_a_foxglove_client(driver, start_node, params_file):
+    port = free_port()
+    start_node('view', params_file(), '-p', f'foxglove_port:={port}', '-p', 'view_rate:=20.0')
+    pub = driver.publisher(messages.STATE_TRUE_TOPIC)
+    driver.wait_matched(pub)
+    state = (0.1, 0.0, 0.2, 0.0, 20_000.0, 0.0)
+    count = [0]
+
+    def publish() -> None:
+        count[0] += 1
+        pub.publish(messages.state_to_msg(state, count[0] * messages.NS_PER_S, -40.0, -40.0))
+    frame = asyncio.run(first_marker_frame(port, driver, publish, START_TIMEOUT_S))
+    opcode, subscription = struct.unpack_from('<BI', frame)
+    assert (opcode, subscription) == (1, 1)
+    stamp, frame_id, shapes = messages.msg_to_shapes(messages.deserialize(
+        frame[struct.calcsize('<BIQ'):], messages.MARKERS_TOPIC))
+    assert frame_id == FRAME_ID and 1 <= stamp // messages.NS_PER_S <= count[0]
+    np.testing.assert_allclose(subsatellite(shapes) * M_PER_KM, subsatellite_position(state),
+                               rtol=1e-12)
 
 
 def test_run_with_view_records_markers_and_passes_bag_check(tmp_path, run_program):
