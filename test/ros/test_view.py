@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import websockets
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import MarkerArray
@@ -68,6 +69,16 @@ def test_view_node_publishes_the_latest_state_at_its_rate_bound(
                                    subsatellite_position(sent[stamp]), rtol=1e-12)
     stamps = [r[1] for r in received]
     assert stamps == sorted(set(stamps))  # each view newer than the one before
+
+
+@pytest.mark.parametrize('argument, name', [
+    ('view_rate:=0.0', 'view_rate'), ('foxglove_port:=70000', 'foxglove_port'),
+    ('trail_pts:=3', 'trail_pts')])
+def test_bad_view_parameters_exit_2_with_one_line(start_node, params_file, argument, name):
+    view = start_node('view', params_file(), '-p', argument)
+    assert view.wait(START_TIMEOUT_S) == 2, view.output()
+    lines = [line for line in view.output().splitlines() if line.strip()]
+    assert len(lines) == 1 and '[ERROR]' in lines[0] and name in lines[0], lines
 
 
 def free_port() -> int:
