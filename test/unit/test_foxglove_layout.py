@@ -12,11 +12,14 @@ ROOT = Path(__file__).resolve().parents[2]
 PATH = re.compile(r'^/(?P<topic>[\w/]+)\.(?P<field>position|velocity|effort)\[(?P<i>\d)\]$')
 
 
-def panels(node):
-    if node.get('type') == 'panel':
+def leaves(node):
+    """The panel ids of the layout tree, in order."""
+    if isinstance(node, str):
         yield node
-    for item in node.get('items', []):
-        yield from panels(item['content'])
+    else:
+        assert node['direction'] in ('row', 'column') and 0 < node['splitPercentage'] < 100
+        yield from leaves(node['first'])
+        yield from leaves(node['second'])
 
 
 def test_committed_layout_is_the_generated_one():
@@ -24,16 +27,20 @@ def test_committed_layout_is_the_generated_one():
 
 
 def test_layout_shows_the_markers_and_plots_the_view_signals():
-    content = json.loads(layout_json())['content']
-    found = list(panels(content))
-    scenes = [p for p in found if p['panelType'] == 'ThreeDee']
-    plots = [p for p in found if p['panelType'] == 'Plot']
-    assert len(scenes) == 1 and len(plots) == 4
-    assert set(scenes[0]['config']['topics']) == {'/' + messages.MARKERS_TOPIC}
-    assert scenes[0]['config']['fixedFrame'] == FRAME_ID
+    app = json.loads(layout_json())
+    ids = list(leaves(app['layout']))
+    assert sorted(ids) == sorted(app['configById'])  # every panel placed once
+    scenes = [app['configById'][i] for i in ids if i.startswith('3D!')]
+    plots = [app['configById'][i] for i in ids if i.startswith('Plot!')]
+    assert len(scenes) == 1 and len(plots) == 4 and ids[0].startswith('3D!')
+    assert set(scenes[0]['topics']) == {'/' + messages.MARKERS_TOPIC}
+    assert scenes[0]['fixedFrame'] == FRAME_ID
     plotted = set()
     for plot in plots:
-        for series in plot['config']['paths']:
+        assert plot['foxglovePanelTitle']
+        for series in plot['paths']:
+            assert series['enabled'] is True and series['timestampMethod'] == 'headerStamp'
+
             match = PATH.match(series['value'])
             assert match, series['value']
             topic, index = match['topic'], int(match['i'])
