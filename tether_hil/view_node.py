@@ -22,7 +22,7 @@ Parameters: ``SHARED_PARAMS`` + ``VIEW_PARAMS`` (``tether_rig.params``), checked
 """
 from __future__ import annotations
 
-from typing import Optional
+from typing import Callable, Optional
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -45,7 +45,6 @@ class ViewNode(Node):
         super().__init__(VIEW_NODE)
         self.config = ViewConfig.from_values(declare_spec_parameters(self, SPECS))
         self.scene = Scene(self.config.scene)
-        self.views = 0
         self._latest: Optional[bytes] = None  # the newest true state not yet shown
         self._markers_pub = self.create_publisher(MarkerArray, messages.MARKERS_TOPIC,
                                                   messages.view_qos())
@@ -55,6 +54,7 @@ class ViewNode(Node):
         if self.config.foxglove_port:
             self.live = self._start_live()
         state_true = self.resolve_topic_name(messages.STATE_TRUE_TOPIC)
+        self._forward_true = self._forwarder(state_true) if self.live is not None else None
         for topic in FORWARDED if self.live is not None else (messages.STATE_TRUE_TOPIC,):
             name = self.resolve_topic_name(topic)
             self.create_subscription(
@@ -76,16 +76,16 @@ class ViewNode(Node):
                                f'{live.port}')
         return live
 
-    def _forwarder(self, topic: str):
+    def _forwarder(self, topic: str) -> Callable[[bytes], None]:
+        """A callback sending a message's bytes to the live server's ``topic`` channel."""
         def forward(data: bytes) -> None:
             self.live.log(topic, data, self.get_clock().now().nanoseconds)
         return forward
 
     def _on_state_true(self, data: bytes) -> None:
         self._latest = data
-        if self.live is not None:
-            self.live.log(self.resolve_topic_name(messages.STATE_TRUE_TOPIC), data,
-                          self.get_clock().now().nanoseconds)
+        if self._forward_true is not None:
+            self._forward_true(data)
 
     def publish_view(self) -> None:
         """The scene and the signals of the newest true state, if one came since the last."""
@@ -103,7 +103,6 @@ class ViewNode(Node):
             view_signals(state, applied, self.config.system, self.config.limits), stamp)
         self._markers_pub.publish(markers)
         self._signals_pub.publish(signals)
-        self.views += 1
         if self.live is not None:
             now = self.get_clock().now().nanoseconds
             for topic, msg in ((messages.MARKERS_TOPIC, markers),
