@@ -111,7 +111,7 @@ class LiveView:
         try:
             self._server = foxglove.start_server(name=name, host=host, port=port,
                                                  context=self._context)
-        except Exception as err:  # the SDK raises its own error type for a busy port
+        except RuntimeError as err:  # FoxgloveError: a busy port, an unknown host
             raise ConfigError(f'foxglove_host:foxglove_port = {host}:{port}: cannot start '
                               f'the Foxglove server ({err})') from None
         self._channels = {
