@@ -5,6 +5,7 @@ The table (names, types, defaults) is ``tether_rig.params.CONTROLLER_PARAMS``.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -12,13 +13,13 @@ from typing import Any, Mapping, Optional
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
-                               DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION, node_values,
-                               read_params_file)
+                               DEFAULT_PUMP, DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION,
+                               node_values, read_params_file)
 from tether_sim.model import TetherSystem
 from tether_sim.params import (TensionLimits, limits_from_values, require_finite,
                                require_holds_nominal, system_from_values)
 
-LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled')
+LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
 
 # The laws that use each parameter. Set for another law to anything but its default (None,
@@ -26,21 +27,26 @@ MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m
 # beside closed_loop_poles); linear keeps accepting (and ignoring) n_bar, decay_per_orbit,
 # m_bar and p_bar, as it always has.
 USED_BY = {  # ControllerConfig field -> laws
-    'gains': ('centre_manifold', 'linear', 'scheduled'),
-    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled'),
+    'gains': ('centre_manifold', 'linear', 'scheduled', 'pump'),
+    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled', 'pump'),
     'n_bar': ('centre_manifold', 'linear'),
     'decay_per_orbit': ('centre_manifold', 'linear'),
     'rupp_a': ('rupp',),
     'rupp_b': ('rupp',),
     'schedule_fraction': ('scheduled',),
     'n_bar_max': ('scheduled',),
+    'pump_swing': ('pump',),
+    'pump_phase': ('pump',),
+    'pump_off_amplitude': ('pump',),
     'm_bar': ('centre_manifold', 'linear', 'scheduled'),
     'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
 WHY_UNUSED = {
     'rupp': 'its K is (0, 0, rupp_a Omega^2, rupp_b Omega) and u~ = 0',
     'scheduled': 'n_bar follows the amplitude, up to n_bar_max',
+    'pump': 'the linear law of eq. (7) plus the pump forcing, u~ = 0',
 }
+MAX_PUMP_SWING = 0.5  # the path constraint 0.5 l* <= l <= 1.5 l* of issue 14
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,9 @@ class ControllerConfig:
     rupp_b: Optional[float] = None  # [-], law rupp
     schedule_fraction: Optional[float] = None  # (0, 1], law scheduled
     n_bar_max: Optional[float] = None  # [s^2/rad], law scheduled
+    pump_swing: Optional[float] = None  # D, fraction of l* in (0, 0.5], law pump
+    pump_phase: Optional[float] = None  # psi [rad], law pump
+    pump_off_amplitude: Optional[float] = None  # A_off [rad] > 0, law pump
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -104,7 +113,27 @@ class ControllerConfig:
             if self.n_bar_max <= 0.0:
                 raise ConfigError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
                                   '|n_bar|; the sign is the one that makes lambda < 0)')
+        self._check_pump()
         require_holds_nominal(self.system, self.limits)
+
+    def _check_pump(self) -> None:
+        if self.pump_swing is not None:
+            require_finite('pump_swing', self.pump_swing)
+            if not 0.0 < self.pump_swing <= MAX_PUMP_SWING:
+                raise ConfigError(f'pump_swing = {self.pump_swing!r}: must be in (0, '
+                                  f'{MAX_PUMP_SWING:g}] (a fraction of l*; the tether must '
+                                  'stay within 0.5 l* .. 1.5 l*)')
+        if self.pump_phase is not None:
+            require_finite('pump_phase', self.pump_phase)
+            if not -math.pi <= self.pump_phase <= math.pi:
+                raise ConfigError(f'pump_phase = {self.pump_phase!r}: must be in [-pi, pi] '
+                                  '[rad] (-pi/2 drains phi fastest)')
+        if self.pump_off_amplitude is not None:
+            require_finite('pump_off_amplitude', self.pump_off_amplitude)
+            if not 0.0 < self.pump_off_amplitude < 0.5 * math.pi:
+                raise ConfigError(f'pump_off_amplitude = {self.pump_off_amplitude!r}: must be '
+                                  'in (0, pi/2) [rad] (the amplitude below which the pumping '
+                                  'stops)')
 
     def _refuse_unused(self) -> None:
         """A parameter the law does not use must stay unset (see ``USED_BY``)."""
@@ -152,6 +181,12 @@ class ControllerConfig:
                 else self.schedule_fraction,
                 DEFAULT_N_BAR_MAX if self.n_bar_max is None else self.n_bar_max)
 
+    @property
+    def pump(self) -> tuple[float, float, float]:
+        """(pump_swing, pump_phase, pump_off_amplitude) of law pump, defaults filled in."""
+        return tuple(d if v is None else v for v, d in zip(
+            (self.pump_swing, self.pump_phase, self.pump_off_amplitude), DEFAULT_PUMP))
+
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'ControllerConfig':
         ks = [values[f'k{i}'] for i in range(1, 5)]
@@ -167,7 +202,9 @@ class ControllerConfig:
                    decay_per_orbit=values['decay_per_orbit'],
                    rupp_a=values['rupp_a'], rupp_b=values['rupp_b'],
                    schedule_fraction=values['schedule_fraction'],
-                   n_bar_max=values['n_bar_max'])
+                   n_bar_max=values['n_bar_max'], pump_swing=values['pump_swing'],
+                   pump_phase=values['pump_phase'],
+                   pump_off_amplitude=values['pump_off_amplitude'])
 
 
 # each field's unset value: its default (None, or 0.0 for m_bar and p_bar); see USED_BY

@@ -67,6 +67,9 @@ DEFAULT_DECAY_PER_ORBIT = 40.0  # slope of 1/A^2 [rad^-2 per orbit]
 DEFAULT_RUPP = (6.0, 4.0)
 DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
 DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
+# law pump: length swing D [fraction of l*], its phase psi behind cos 2s [rad] and the
+# hand-over amplitude A_off [rad] (0.8 deg); chosen by a scan on the default case (README)
+DEFAULT_PUMP = (0.22, -0.5 * math.pi, math.radians(0.8))
 
 
 @dataclass(frozen=True)
@@ -152,7 +155,8 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'str', 'centre_manifold',
               'centre_manifold (Ji & Gao), linear (the linear part alone, u~ = 0), rupp '
-              '(length/length-rate baseline) or scheduled (n_bar scheduled on the amplitude)'),
+              '(length/length-rate baseline), scheduled (n_bar scheduled on the amplitude) or '
+              'pump (the tether reeled at twice the libration frequency, phase-locked to phi)'),
     ParamSpec('k1', 'float', None, 'K1 [1/s^2] of eq. (7), on theta~; unset: use poles'),
     ParamSpec('k2', 'float', None, 'K2 [1/s] of eq. (7), on omega_theta'),
     ParamSpec('k3', 'float', None, 'K3 [1/s^2] of eq. (7), on l~ = l - l*'),
@@ -183,6 +187,15 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('n_bar_max', 'float', None,
               'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '
               f'{DEFAULT_N_BAR_MAX:g}'),
+    ParamSpec('pump_swing', 'float', None,
+              'law pump: D, amplitude of the length swing at twice the libration frequency on '
+              f'the linearised loop, a fraction of l* in (0, 0.5]; default {DEFAULT_PUMP[0]:g}'),
+    ParamSpec('pump_phase', 'float', None,
+              'law pump: psi [rad], phase of the length swing behind cos 2s (phi = A cos s); '
+              f'-pi/2 drains phi fastest; default {DEFAULT_PUMP[1]:.6g}'),
+    ParamSpec('pump_off_amplitude', 'float', None,
+              'law pump: A_off [rad], out-of-plane amplitude below which the pumping stops '
+              f'(linear law alone), > 0; default {DEFAULT_PUMP[2]:.6g} (0.8 deg)'),
 )
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (

@@ -30,7 +30,8 @@ def remainder_array(x: np.ndarray, y: float) -> np.ndarray:
 class LawBank:
     """Tensions of many trajectories at once, trajectory i under ``laws[which[i]]``.
 
-    Mirrors :meth:`TensionLaw._evaluate` operation for operation (IEEE arithmetic gives the
+    Mirrors :meth:`TensionLaw._evaluate` (law pump: ``_evaluate_pump``) operation for
+    operation (IEEE arithmetic gives the
     same bits elementwise; remainder by :func:`remainder_array`), so a batch run follows
     the scalar one. All laws must share the system and the tension limits.
     """
@@ -54,6 +55,8 @@ class LawBank:
         self.columns = tuple(table[self.which].T)
         self.scheduled = tuple((law.schedule, np.flatnonzero(self.which == j))
                                for j, law in enumerate(self.laws) if law.schedule is not None)
+        self.pumped = tuple((law.pump, np.flatnonzero(self.which == j))
+                            for j, law in enumerate(self.laws) if law.pump is not None)
         self.limits = first.limits
 
     def take(self, keep: np.ndarray) -> 'LawBank':
@@ -74,8 +77,13 @@ class LawBank:
                 u11[rows] = u11[rows] + n * du11[rows]
                 u02[rows] = u02[rows] + n * du02[rows]
         dth = remainder_array(th - c.theta_eq, TWO_PI)
-        return c.m * (-c.u - k1 * dth - k2 * wth - k3 * (ln - c.l_star) - k4 * v
-                      + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
+        t = c.m * (-c.u - k1 * dth - k2 * wth - k3 * (ln - c.l_star) - k4 * v
+                   + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
+        for pump, rows in self.pumped:  # as TensionLaw._evaluate_pump (u~ = 0 there)
+            f = pump.forcing_array(phi[rows], wphi[rows])
+            t[rows] = c.m * (-c.u - k1[rows] * dth[rows] - k2[rows] * wth[rows]
+                             - k3[rows] * (ln[rows] - c.l_star) - k4[rows] * v[rows] + f)
+        return t
 
     def command(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(T clamped to the limits [N], clamped mask), as TensionLimits.clamp elementwise;

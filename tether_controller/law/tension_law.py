@@ -22,6 +22,7 @@ from tether_controller.law.bank import LawBank
 from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, check_hurwitz, closed_loop,
                                               decay_per_orbit, expand, lambda_of, linear_gains,
                                               solve_manifold)
+from tether_controller.law.pump import Pump, derive_pump
 from tether_controller.law.schedule import Schedule, derive_schedule
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
 from tether_rig.errors import ConfigError
@@ -84,6 +85,7 @@ class TensionLaw:
     lam: float  # lambda of eq. (18) [s^2]
     predicted_decay_per_orbit: float  # [rad^-2 / orbit]
     schedule: Optional[Schedule] = None  # law scheduled only
+    pump: Optional[Pump] = None  # law pump only: T = m (-u - K xi + f(phi, omega_phi))
     coefficients: Coefficients = field(init=False, repr=False, compare=False)  # what T reads
 
     def __post_init__(self) -> None:
@@ -131,6 +133,8 @@ class TensionLaw:
     def _evaluate(self, x) -> float:
         if self.schedule is not None:
             return self._evaluate_scheduled(x)
+        if self.pump is not None:
+            return self._evaluate_pump(x)
         c = self.coefficients
         phi, wphi, th, wth, ln, v = x
         dth = math.remainder(th - c.theta_eq, TWO_PI)
@@ -147,6 +151,14 @@ class TensionLaw:
         return c.m * (-c.u - c.k1 * dth - c.k2 * wth - c.k3 * (ln - c.l_star) - c.k4 * v
                       + (c.u20 + n * c.du20) * phi * phi + (c.u11 + n * c.du11) * phi * wphi
                       + (c.u02 + n * c.du02) * wphi * wphi)
+
+    def _evaluate_pump(self, x) -> float:
+        """Eq. (7) plus the pump's forcing f(phi, omega_phi) (u~ = 0)."""
+        c = self.coefficients
+        phi, wphi, th, wth, ln, v = x
+        f = self.pump.forcing(phi, wphi)
+        dth = math.remainder(th - c.theta_eq, TWO_PI)
+        return c.m * (-c.u - c.k1 * dth - c.k2 * wth - c.k3 * (ln - c.l_star) - c.k4 * v + f)
 
     def summary(self) -> dict:
         """Plain-data description (JSON keys are stable; see the README)."""
@@ -172,7 +184,9 @@ class TensionLaw:
             'lambda': self.lam,
             'predicted_decay_per_orbit': self.predicted_decay_per_orbit,
             'tension_band_N': [self.limits.tension_min, self.limits.tension_max],
-        } | ({} if self.schedule is None else self.schedule.summary(sys_.orbit_rate))
+        } | ({} if self.schedule is None else self.schedule.summary(sys_.orbit_rate)) | (
+            {} if self.pump is None else self.pump.summary(sys_.nominal_length,
+                                                           sys_.subsatellite_mass))
 
 
 def derive(config: ControllerConfig) -> TensionLaw:
@@ -180,7 +194,8 @@ def derive(config: ControllerConfig) -> TensionLaw:
 
     Refused: A^- not Hurwitz (for rupp: its rupp_a, rupp_b); lambda >= 0 for the
     centre-manifold law (with the sign n_bar needs) and for the scheduled law at n_bar_max.
-    The linear and rupp laws report their lambda without refusing: they are baselines.
+    The linear and rupp laws report their lambda without refusing: they are baselines. Law
+    pump is the linear law (its lambda, u~ = 0) plus :class:`~tether_controller.law.pump.Pump`.
     """
     sys_ = config.system
     exp = expand(sys_)
@@ -190,7 +205,7 @@ def derive(config: ControllerConfig) -> TensionLaw:
               if config.law == 'rupp' else '')
     eig, routh = check_hurwitz(a_minus, gains, source)
     m_bar, p_bar = config.m_bar, config.p_bar
-    schedule = None
+    schedule = pump = None
 
     def manifold(n_bar: float) -> tuple[np.ndarray, np.ndarray, float]:
         eta, u = solve_manifold(exp, a_minus, config.law, (m_bar, n_bar, p_bar))
@@ -199,6 +214,8 @@ def derive(config: ControllerConfig) -> TensionLaw:
     if config.law not in MANIFOLD_LAWS:
         eta, u, lam = manifold(0.0)
         n_bar = float(eta[FREE_ETA[1]])
+        if config.law == 'pump':
+            pump = derive_pump(config, exp.a1, a_minus)
     elif config.law == 'scheduled':
         schedule = derive_schedule(config, exp.a1, manifold)
         n_bar = schedule.sign * schedule.n_bar_max
@@ -225,4 +242,4 @@ def derive(config: ControllerConfig) -> TensionLaw:
                       eigenvalues=eig, routh=routh, n_bar=n_bar, eta=eta,
                       quadratic=tuple(float(c) for c in u), lam=lam,
                       predicted_decay_per_orbit=decay_per_orbit(lam, exp.a1, sys_.orbit_rate),
-                      schedule=schedule)
+                      schedule=schedule, pump=pump)
