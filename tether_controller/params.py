@@ -14,7 +14,7 @@ from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
                                DEFAULT_PUMP, DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION,
-                               node_values, read_params_file)
+                               DEFAULT_SETTLE_POLES, node_values, read_params_file)
 from tether_sim.model import TetherSystem
 from tether_sim.params import (TensionLimits, limits_from_values, require_finite,
                                require_holds_nominal, system_from_values)
@@ -35,9 +35,11 @@ USED_BY = {  # ControllerConfig field -> laws
     'rupp_b': ('rupp',),
     'schedule_fraction': ('scheduled',),
     'n_bar_max': ('scheduled',),
-    'pump_swing': ('pump',),
+    'pump_gain': ('pump',),
     'pump_phase': ('pump',),
+    'pump_on_amplitude': ('pump',),
     'pump_off_amplitude': ('pump',),
+    'pump_settle_poles': ('pump',),
     'm_bar': ('centre_manifold', 'linear', 'scheduled'),
     'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
@@ -46,7 +48,16 @@ WHY_UNUSED = {
     'scheduled': 'n_bar follows the amplitude, up to n_bar_max',
     'pump': 'the linear law of eq. (7) plus the pump forcing, u~ = 0',
 }
-MAX_PUMP_SWING = 0.5  # the path constraint 0.5 l* <= l <= 1.5 l* of issue 14
+
+
+def check_poles(name: str, poles: tuple[float, ...]) -> None:
+    """Four finite negative poles [Omega], or ConfigError naming ``name``."""
+    if len(poles) != 4:
+        raise ConfigError(f'{name} = {list(poles)!r}: needs 4 values')
+    for i, p in enumerate(poles):
+        require_finite(f'{name}[{i}]', p)
+        if p >= 0.0:
+            raise ConfigError(f'{name}[{i}] = {p!r}: must be < 0 (A^- must be Hurwitz)')
 
 
 @dataclass(frozen=True)
@@ -66,9 +77,11 @@ class ControllerConfig:
     rupp_b: Optional[float] = None  # [-], law rupp
     schedule_fraction: Optional[float] = None  # (0, 1], law scheduled
     n_bar_max: Optional[float] = None  # [s^2/rad], law scheduled
-    pump_swing: Optional[float] = None  # D, fraction of l* in (0, 0.5], law pump
-    pump_phase: Optional[float] = None  # psi [rad], law pump
-    pump_off_amplitude: Optional[float] = None  # A_off [rad] > 0, law pump
+    pump_gain: Optional[float] = None  # [-] > 0: F = pump_gain m u, law pump
+    pump_phase: Optional[float] = None  # delta [rad] in [-pi, pi], law pump
+    pump_on_amplitude: Optional[float] = None  # A_on [rad], law pump
+    pump_off_amplitude: Optional[float] = None  # A_off [rad], 0 < A_off < A_on, law pump
+    pump_settle_poles: Optional[tuple[float, ...]] = None  # [Omega], law pump
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -80,14 +93,7 @@ class ControllerConfig:
             for i, k in enumerate(self.gains, start=1):
                 require_finite(f'k{i}', k)
         if self.closed_loop_poles is not None:
-            poles = self.closed_loop_poles
-            if len(poles) != 4:
-                raise ConfigError(f'closed_loop_poles = {list(poles)!r}: needs 4 values')
-            for i, p in enumerate(poles):
-                require_finite(f'closed_loop_poles[{i}]', p)
-                if p >= 0.0:
-                    raise ConfigError(f'closed_loop_poles[{i}] = {p!r}: must be < 0 '
-                                      '(A^- must be Hurwitz)')
+            check_poles('closed_loop_poles', self.closed_loop_poles)
         for name in ('m_bar', 'p_bar'):
             require_finite(name, getattr(self, name))
         if self.n_bar is not None:
@@ -117,23 +123,29 @@ class ControllerConfig:
         require_holds_nominal(self.system, self.limits)
 
     def _check_pump(self) -> None:
-        if self.pump_swing is not None:
-            require_finite('pump_swing', self.pump_swing)
-            if not 0.0 < self.pump_swing <= MAX_PUMP_SWING:
-                raise ConfigError(f'pump_swing = {self.pump_swing!r}: must be in (0, '
-                                  f'{MAX_PUMP_SWING:g}] (a fraction of l*; the tether must '
-                                  'stay within 0.5 l* .. 1.5 l*)')
+        if self.pump_gain is not None:
+            require_finite('pump_gain', self.pump_gain)
+            if not self.pump_gain > 0.0:
+                raise ConfigError(f'pump_gain = {self.pump_gain!r}: must be > 0 (the tension '
+                                  'wave\'s amplitude in nominal tensions)')
         if self.pump_phase is not None:
             require_finite('pump_phase', self.pump_phase)
             if not -math.pi <= self.pump_phase <= math.pi:
                 raise ConfigError(f'pump_phase = {self.pump_phase!r}: must be in [-pi, pi] '
-                                  '[rad] (-pi/2 drains phi fastest)')
-        if self.pump_off_amplitude is not None:
-            require_finite('pump_off_amplitude', self.pump_off_amplitude)
-            if not 0.0 < self.pump_off_amplitude < 0.5 * math.pi:
-                raise ConfigError(f'pump_off_amplitude = {self.pump_off_amplitude!r}: must be '
-                                  'in (0, pi/2) [rad] (the amplitude below which the pumping '
-                                  'stops)')
+                                  '[rad]')
+        for name in ('pump_on_amplitude', 'pump_off_amplitude'):
+            value = getattr(self, name)
+            if value is not None:
+                require_finite(name, value)
+                if not 0.0 < value < 0.5 * math.pi:
+                    raise ConfigError(f'{name} = {value!r}: must be in (0, pi/2) [rad] (an '
+                                      'out-of-plane amplitude)')
+        on, off = self.pump[2:]
+        if self.law == 'pump' and not off < on:
+            raise ConfigError(f'pump_off_amplitude = {off!r} must be < pump_on_amplitude = '
+                              f'{on!r} [rad] (the pumping fades from A_on down to A_off)')
+        if self.pump_settle_poles is not None:
+            check_poles('pump_settle_poles', self.pump_settle_poles)
 
     def _refuse_unused(self) -> None:
         """A parameter the law does not use must stay unset (see ``USED_BY``)."""
@@ -182,10 +194,18 @@ class ControllerConfig:
                 DEFAULT_N_BAR_MAX if self.n_bar_max is None else self.n_bar_max)
 
     @property
-    def pump(self) -> tuple[float, float, float]:
-        """(pump_swing, pump_phase, pump_off_amplitude) of law pump, defaults filled in."""
+    def pump(self) -> tuple[float, float, float, float]:
+        """(pump_gain, pump_phase, pump_on_amplitude, pump_off_amplitude) of law pump,
+        defaults filled in."""
         return tuple(d if v is None else v for v, d in zip(
-            (self.pump_swing, self.pump_phase, self.pump_off_amplitude), DEFAULT_PUMP))
+            (self.pump_gain, self.pump_phase, self.pump_on_amplitude,
+             self.pump_off_amplitude), DEFAULT_PUMP))
+
+    @property
+    def settle_poles(self) -> tuple[float, ...]:
+        """The settling poles of law pump [Omega], default filled in."""
+        return (DEFAULT_SETTLE_POLES if self.pump_settle_poles is None
+                else self.pump_settle_poles)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'ControllerConfig':
@@ -202,9 +222,12 @@ class ControllerConfig:
                    decay_per_orbit=values['decay_per_orbit'],
                    rupp_a=values['rupp_a'], rupp_b=values['rupp_b'],
                    schedule_fraction=values['schedule_fraction'],
-                   n_bar_max=values['n_bar_max'], pump_swing=values['pump_swing'],
+                   n_bar_max=values['n_bar_max'], pump_gain=values['pump_gain'],
                    pump_phase=values['pump_phase'],
-                   pump_off_amplitude=values['pump_off_amplitude'])
+                   pump_on_amplitude=values['pump_on_amplitude'],
+                   pump_off_amplitude=values['pump_off_amplitude'],
+                   pump_settle_poles=None if values['pump_settle_poles'] is None
+                   else tuple(values['pump_settle_poles']))
 
 
 # each field's unset value: its default (None, or 0.0 for m_bar and p_bar); see USED_BY

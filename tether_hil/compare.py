@@ -3,7 +3,7 @@
 The laws (:func:`comparison_configs`), all from one params file's physics and controller
 section: ``linear`` (its poles, u~ = 0), ``rupp`` (default or given rupp_a, rupp_b),
 ``centre_manifold`` (the file's law, or its centre_manifold variant), ``tuned``
-(``tether-hil tune`` run here, or a given tuned file) and ``scheduled``. Each runs with
+(``tether-hil tune`` run here, or a given tuned file), ``scheduled`` and ``pump``. Each runs with
 :func:`tether_hil.simulate.simulate`, the code path a lockstep HIL run reproduces bit for
 bit, from the file's initial offset.
 """
@@ -29,9 +29,9 @@ from tether_sim.plant import NS_PER_S
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
 
-LAW_ORDER = ('linear', 'rupp', 'centre_manifold', 'tuned', 'scheduled')
+LAW_ORDER = ('linear', 'rupp', 'centre_manifold', 'tuned', 'scheduled', 'pump')
 COLOURS = {'linear': 'tab:gray', 'rupp': 'tab:brown', 'centre_manifold': 'tab:blue',
-           'tuned': 'tab:green', 'scheduled': 'tab:red'}
+           'tuned': 'tab:green', 'scheduled': 'tab:red', 'pump': 'tab:purple'}
 TARGET_DEG = 1.0
 
 
@@ -39,7 +39,7 @@ def comparison_configs(base: ControllerConfig,
                        tuned: Optional[ControllerConfig]) -> dict[str, ControllerConfig]:
     """The configurations compared, keyed by LAW_ORDER (``tuned`` omitted when None)."""
     out = {law: base if base.law == law else base.with_law(law)
-           for law in ('linear', 'rupp', 'centre_manifold', 'scheduled')}
+           for law in ('linear', 'rupp', 'centre_manifold', 'scheduled', 'pump')}
     if tuned is not None:
         if tuned.system != base.system or tuned.limits != base.limits:
             raise ConfigError('the tuned params file has other physics or tension limits '

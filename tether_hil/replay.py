@@ -495,7 +495,10 @@ def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
 def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
     out = [check_band(run, plant, law)]
     orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
-    if law.config.law not in MANIFOLD_LAWS:
+    if law.pump is not None:
+        out.append(skip('decay', 'law pump: no averaged decay rate to hold it to (its '
+                        'bang-bang pumping saturates the band); its commands are replayed'))
+    elif law.config.law not in MANIFOLD_LAWS:
         out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
                            'baseline, whose slow decay (predicted '
                            f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '

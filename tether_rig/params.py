@@ -67,9 +67,11 @@ DEFAULT_DECAY_PER_ORBIT = 40.0  # slope of 1/A^2 [rad^-2 per orbit]
 DEFAULT_RUPP = (6.0, 4.0)
 DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
 DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
-# law pump: length swing D [fraction of l*], its phase psi behind cos 2s [rad] and the
-# hand-over amplitude A_off [rad] (0.8 deg); chosen by a scan on the default case (README)
-DEFAULT_PUMP = (0.22, -0.5 * math.pi, math.radians(0.8))
+# law pump (tether_controller/law/pump.py): pump_gain [-], pump_phase delta [rad],
+# pump_on_amplitude and pump_off_amplitude [rad]; chosen by a scan over the shipped cases
+# (README, law pump); the settling poles default to 1.95 x DEFAULT_POLES
+DEFAULT_PUMP = (3.17, math.radians(212.0) - 2.0 * math.pi, math.radians(0.92), math.radians(0.79))
+DEFAULT_SETTLE_POLES = tuple(1.95 * p for p in DEFAULT_POLES)  # [Omega]
 
 
 @dataclass(frozen=True)
@@ -187,15 +189,24 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('n_bar_max', 'float', None,
               'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '
               f'{DEFAULT_N_BAR_MAX:g}'),
-    ParamSpec('pump_swing', 'float', None,
-              'law pump: D, amplitude of the length swing at twice the libration frequency on '
-              f'the linearised loop, a fraction of l* in (0, 0.5]; default {DEFAULT_PUMP[0]:g}'),
+    ParamSpec('pump_gain', 'float', None,
+              'law pump: amplitude of the tension wave at twice the libration frequency, in '
+              'nominal tensions (F = pump_gain m u), > 0; a few saturate it (bang-bang); '
+              f'default {DEFAULT_PUMP[0]:g}'),
     ParamSpec('pump_phase', 'float', None,
-              'law pump: psi [rad], phase of the length swing behind cos 2s (phi = A cos s); '
-              f'-pi/2 drains phi fastest; default {DEFAULT_PUMP[1]:.6g}'),
+              'law pump: delta [rad], phase of the tension wave behind cos 2s (psi = l phi = '
+              f'A cos s), in [-pi, pi]; default {DEFAULT_PUMP[1]:.6g}'),
+    ParamSpec('pump_on_amplitude', 'float', None,
+              'law pump: A_on [rad], amplitude above which the pumping is full; default '
+              f'{DEFAULT_PUMP[2]:.6g} ({math.degrees(DEFAULT_PUMP[2]):g} deg)'),
     ParamSpec('pump_off_amplitude', 'float', None,
-              'law pump: A_off [rad], out-of-plane amplitude below which the pumping stops '
-              f'(linear law alone), > 0; default {DEFAULT_PUMP[2]:.6g} (0.8 deg)'),
+              'law pump: A_off [rad], amplitude below which it stops (the linear law with '
+              f'pump_settle_poles), 0 < A_off < A_on; default {DEFAULT_PUMP[3]:.6g} '
+              f'({math.degrees(DEFAULT_PUMP[3]):g} deg)'),
+    ParamSpec('pump_settle_poles', 'float_array', None,
+              'law pump: four negative real poles of A^- [Omega] of the settling gains, used '
+              'as the pumping fades; default '
+              + ', '.join(f'{p:g}' for p in DEFAULT_SETTLE_POLES)),
 )
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (

@@ -22,7 +22,7 @@ from tether_sim.params import load_plant_config
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 DEFAULT = CONFIG / 'default.yaml'
 SCHEDULED = CONFIG / 'scheduled.yaml'
-LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled')
+LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
 
 
 def config_for(law: str) -> ControllerConfig:
@@ -270,7 +270,7 @@ def test_compare_smoke(tmp_path, capsys):
     assert code == 0, err
     rows = json.loads(out)['runs']
     assert [r['law'] for r in rows] == ['linear', 'rupp', 'centre_manifold', 'tuned',
-                                        'scheduled']
+                                        'scheduled', 'pump']
     assert all(5.0 <= r['tension_min_N'] <= r['tension_max_N'] <= 100.0 for r in rows)
     assert (tmp_path / 'c.png').stat().st_size > 10_000
 
@@ -281,9 +281,9 @@ def test_roa_smoke(tmp_path, capsys):
                          '-o', tmp_path / 'r.png', '--json')
     assert code == 0, err
     summary = json.loads(out)
-    assert set(summary['laws']) == {'linear', 'rupp', 'centre_manifold', 'scheduled'}
+    assert set(summary['laws']) == {'linear', 'rupp', 'centre_manifold', 'scheduled', 'pump'}
     for row in summary['laws'].values():
         assert row['converged'] + row['not converged'] + row['failed'] == pytest.approx(1.0)
-    assert summary['trajectories'] == 4 * 6
+    assert summary['trajectories'] == 5 * 6
     assert (tmp_path / 'r.png').stat().st_size > 10_000
     assert 'roa: chunk' in err  # progress on stderr

@@ -80,9 +80,14 @@ class LawBank:
         t = c.m * (-c.u - k1 * dth - k2 * wth - k3 * (ln - c.l_star) - k4 * v
                    + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
         for pump, rows in self.pumped:  # as TensionLaw._evaluate_pump (u~ = 0 there)
-            f = pump.forcing_array(phi[rows], wphi[rows])
-            t[rows] = c.m * (-c.u - k1[rows] * dth[rows] - k2[rows] * wth[rows]
-                             - k3[rows] * (ln[rows] - c.l_star) - k4[rows] * v[rows] + f)
+            w, f = pump.terms_array(phi[rows], wphi[rows], dth[rows], wth[rows], ln[rows],
+                                    v[rows])
+            s1, s2, s3, s4 = pump.settle
+            r = 1.0 - w
+            t[rows] = c.m * (-c.u - (w * k1[rows] + r * s1) * dth[rows]
+                             - (w * k2[rows] + r * s2) * wth[rows]
+                             - (w * k3[rows] + r * s3) * (ln[rows] - c.l_star)
+                             - (w * k4[rows] + r * s4) * v[rows] + f)
         return t
 
     def command(self, x) -> tuple[np.ndarray, np.ndarray]:

@@ -1,129 +1,136 @@
-"""Law ``pump`` (beyond the paper): reel the tether at twice the libration frequency,
-phase-locked to (phi, omega_phi), to pump energy out of phi; the linear law of eq. (7)
-alone near the equilibrium.
+"""Law ``pump`` (beyond the paper): the tension pumps energy out of phi at twice the
+libration frequency, phase-locked to (phi, omega_phi), on the linear law of eq. (7); the
+linear law alone near the equilibrium.
 
-Idea (the structure of the time-optimal control of issue 14). Near the equilibrium the
-out-of-plane motion is, to leading order in l*/r0 and in the amplitude,
+Why the tension can drain phi (the mechanism of the time-optimal control of issue 14).
+The out-of-plane motion is, to leading order in l*/r0 and in the amplitude (eq. (5) with
+the corrected sign of its length-rate term),
 
-    phi'' = -a1^2 phi - 2 (v / l) omega_phi + (in-plane coupling),   a1 ~ 2 Omega,
+    phi'' = -a1^2 phi - 2 (v / l) omega_phi,   a1 ~ 2 Omega  [rad/s].
 
-(eq. (5) with the corrected sign of the length-rate term). With the energy
-E = (omega_phi^2 + a1^2 phi^2) / 2 [rad^2/s^2], dE/dt = -2 (v / l) omega_phi^2 + ...: a
-reel paying out (v > 0) while omega_phi^2 is large, at the crossings of phi = 0, and
-hauling in (v < 0) at the turning points drains E. On the libration phi = A cos s,
-omega_phi = -a1 A sin s (s = a1 t), omega_phi^2 = a1^2 A^2 (1 - cos 2s) / 2, so the length
-must swing at 2 s: l~ = D l* cos(2 s - psi), v / l ~ -2 a1 D sin(2 s - psi). Averaged over
-a libration, <sin(2s - psi) (1 - cos 2s)> = sin(psi) / 2, so
+With psi = l phi [m] (the out-of-plane offset of the subsatellite, the Liouville
+variable of this equation) the length-rate term disappears:
 
-    dE/dt = a1^3 D sin(psi) A^2,   d(A^2)/dt = (2 / a1^2) dE/dt = 2 a1 D sin(psi) A^2,
+    psi'' = -(a1^2 - v' / l) psi,   E = (psi'^2 + a1^2 psi^2) / 2,   dE/dt = (v' / l) psi psi',
 
-fastest at psi = -90 deg: d(A^2)/dt = -2 a1 D A^2, that is A^2 falls by e^(8 pi D) per orbit
-(a1 = 2 Omega). The decay is exponential at a rate set by the swing D (a fraction of l*),
-not by A: the centre-manifold law's u~ ~ A^2 only gives d(A^2)/dt ~ A^4, the paper's
-algebraic decay. On the full model (in-plane coupling, the band's clipping and the 5 s
-hold) a scan of psi puts the fastest decay at -90 deg too, at about 2/3 of that rate
-(README, law pump).
+and v' = T / m + N(x) (eq. (5): gravity gradient, centrifugal and Coriolis terms N): the
+tension modulates the stiffness of psi directly. On the libration psi = A cos s,
+psi' = -a1 A sin s (s ~ a1 t), psi psi' = -(a1 A^2 / 2) sin 2s: E falls when the tether is
+pulled harder (T / m more negative) while sin 2s < 0 and slackened while sin 2s > 0: a
+tension wave at 2 s, twice the libration frequency, at the band's limits when it is large:
+the optimal's bang-bang with about 8 switches per orbit. Its rate is set by the tension
+swing relative to m a1^2 l*, not by A: d(A^2)/dt ~ -A^2, an exponential decay, where the
+centre-manifold law's quadratic u~ only gives d(A^2)/dt ~ -A^4 (the paper's algebraic one).
 
-Feedback (memoryless, replayable bit for bit). The phase 2 s is read from the state with no
-trigonometry: with r = omega_phi / a1 and A^2 = phi^2 + r^2,
+The feedback (memoryless: the replay recomputes every command from the recorded state).
+The amplitude and phase come from psi, scaled by l*, with no trigonometry:
 
-    cos 2s = (phi^2 - r^2) / A^2,   sin 2s = -2 phi r / A^2.
+    x = l phi / l*,   y = (l omega_phi + v phi) / (a1 l*)   [rad],   A^2 = x^2 + y^2,
+    cos 2s = (x^2 - y^2) / A^2,   sin 2s = -2 x y / A^2,
 
-The in-plane loop is the linear law of eq. (7), T = m (-u - K xi), with A^- = B - e4 K
-Hurwitz. Added to it, an acceleration forcing f = Re(F e^{2 i s}) [m/s^2] drives the
-closed loop at w = 2 a1; its steady response is xi = Re(G F e^{2 i s}) with
-G = (i w I - A^-)^{-1} e4, so F = D l* e^{-i psi} / G_l (G_l: the l~ row of G [s^2]) makes
-the length swing l~ = D l* cos(2 s - psi) exactly on the linearised loop. In the state,
+(l-corrected: phi, omega_phi alone misread the phase once l swings by tens of %). Then
 
-    f = g(A) (F_c (phi^2 - r^2) + F_s phi r) / A^2,  F_c = Re F,  F_s = 2 Im F,
-    g(A) = 1 - A_off^2 / A^2 for A > A_off, else 0,
+    f = w F cos(2s - delta)   [m/s^2],   F = pump_gain * u   (u = -T* / m, eq. 6),
+    T = m (-u - K(w) xi + f), clamped to the band,
 
-so T = m (-u - K xi + f), clamped to the band. Where the band clips the forcing the
-command is bang-bang between the band's limits, as the optimal one. The taper g hands
-over to the linear law: the swing shrinks as A falls to the hand-over amplitude A_off and
-is zero below it, where the in-plane loop settles on its own poles (the issue's terminal
-box asks |l~| <= 0.02 l* at A <= 1 deg, so the swing must be gone by then).
+where the phase delta (pump_phase) places the tension wave against the libration. The
+greedy choice from dE/dt alone is delta = +90 deg (pull while sin 2s < 0); on the full
+model the in-plane loop lags the forcing (l and theta answer it through A^-) and a scan
+puts the fastest decay near delta = 180..195 deg (README, law pump). With pump_gain a few
+times the nominal tension the wave saturates: the command is bang-bang between the band's
+limits, as the optimal one, and the in-plane loop K xi acts on the switching times.
 
-Units: phi [rad], omega_phi [rad/s], r [rad], A [rad], F [m/s^2 per rad^0], f [m/s^2].
+The hand-over: w = clip((A^2 - A_off^2) / (A_on^2 - A_off^2), 0, 1) fades the pumping
+between pump_on_amplitude A_on and pump_off_amplitude A_off, and the gains blend from the
+pumping gains K_pump (closed_loop_poles) to the settling gains K_settle
+(pump_settle_poles), K(w) = w K_pump + (1 - w) K_settle, so below A_off the law is the
+linear law of eq. (7) with the settling poles, which brings the in-plane motion back to
+station keeping (the issue's terminal box) while phi stays below A_off. The pumping also
+fades with the in-plane swing, w -> w h, h = clip((GUARD_END - rho) / GUARD_WIDTH, 0, 1),
+
+    rho = max(|(l~, v / w2)| / l*, |(theta~, omega_theta / w2)| 0.5 / 30 deg),  w2 = 2 a1,
+
+the swing's amplitudes at the forcing frequency, scaled so that the path constraints
+(|l~| <= 0.5 l*, |theta~| <= 30 deg) are rho = 0.5: when the swing grows towards them the
+in-plane loop gets the whole band back (the radial motion is unstable without the
+tension's feedback, and a saturated loop can lose the tether).
+
+Units: phi [rad], omega_phi [rad/s], l, l~ [m], v [m/s], x, y, A [rad], F, f [m/s^2].
 """
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from tether_controller.params import ControllerConfig
-from tether_rig.errors import ConfigError
-
-L_ROW = 2  # l~ in xi = (theta~, omega_theta, l~, v)
+GUARD_END = 0.40  # in-plane swing rho where the pumping has faded out (path limits: 0.5)
+GUARD_WIDTH = 0.24  # over which it fades: full pumping below rho = 0.16
+THETA_LIMIT = math.pi / 6.0  # the path constraint |theta~| <= 30 deg, as rho = 0.5
 
 
 @dataclass(frozen=True)
 class Pump:
-    """The forcing f(phi, omega_phi) [m/s^2] of law pump, added to eq. (7)'s u + K xi."""
+    """The pumping part of law pump: w(x) and f(x) (see the module docstring)."""
 
-    swing: float  # D: length swing amplitude on the linearised loop, fraction of l* [-]
-    phase: float  # psi: phase of l~ behind cos 2s [rad]
-    off_amplitude: float  # A_off: below it the forcing is zero [rad]
+    l_star: float  # l* [m]
     inv_a1: float  # 1 / a1 [s/rad]
-    f_c: float  # Re F [m/s^2], on (phi^2 - r^2) / A^2
-    f_s: float  # 2 Im F [m/s^2], on phi r / A^2
+    inv_w: float  # 1 / (2 a1) [s/rad]: the swing's rates at the forcing frequency
+    off2: float  # A_off^2 [rad^2]
+    inv_span: float  # 1 / (A_on^2 - A_off^2) [rad^-2]
+    f_c: float  # F cos(delta) [m/s^2]
+    f_s: float  # F sin(delta) [m/s^2]
+    settle: tuple[float, float, float, float]  # K_settle [1/s^2, 1/s, 1/s^2, 1/s]
 
     def __post_init__(self) -> None:
-        for name in ('f_c', 'f_s', 'inv_a1'):
+        for name in ('l_star', 'inv_a1', 'inv_w', 'off2', 'inv_span', 'f_c', 'f_s'):
             if not math.isfinite(getattr(self, name)):
-                raise RuntimeError(f'law pump: the forcing has a non-finite coefficient '
-                                   f'{name} = {getattr(self, name)!r}')
+                raise RuntimeError(f'law pump: a non-finite coefficient {name} = '
+                                   f'{getattr(self, name)!r}')
 
-    @property
-    def off2(self) -> float:
-        """A_off^2 [rad^2]."""
-        return self.off_amplitude * self.off_amplitude
+    def terms(self, phi: float, wphi: float, dth: float, wth: float, ln: float,
+              v: float) -> tuple[float, float]:
+        """(w, f [m/s^2]) at the state (dth = theta~ wrapped): the pumping weight and the
+        forcing."""
+        x = ln * phi / self.l_star
+        y = (ln * wphi + v * phi) * self.inv_a1 / self.l_star
+        a2 = x * x + y * y
+        dl, rl, rt = (ln - self.l_star) / self.l_star, v * self.inv_w / self.l_star, \
+            wth * self.inv_w
+        rho = max(math.sqrt(dl * dl + rl * rl),
+                  math.sqrt(dth * dth + rt * rt) * (0.5 / THETA_LIMIT))
+        w = (max(0.0, min(1.0, (a2 - self.off2) * self.inv_span))
+             * max(0.0, min(1.0, (GUARD_END - rho) / GUARD_WIDTH)))
+        if not w > 0.0:
+            return 0.0, 0.0
+        return w, w / a2 * (self.f_c * (x * x - y * y) - self.f_s * (2.0 * x * y))
 
-    def forcing(self, phi: float, wphi: float) -> float:
-        """f [m/s^2] at (phi [rad], omega_phi [rad/s]); 0 at A <= A_off."""
-        r = wphi * self.inv_a1
-        a2 = phi * phi + r * r
-        off2 = self.off2
-        if not a2 > off2:
-            return 0.0
-        return (a2 - off2) / (a2 * a2) * (self.f_c * (phi * phi - r * r) + self.f_s * (phi * r))
-
-    def forcing_array(self, phi: np.ndarray, wphi: np.ndarray) -> np.ndarray:
-        """:meth:`forcing` on arrays, operation for operation."""
-        r = wphi * self.inv_a1
-        a2 = phi * phi + r * r
-        off2 = self.off2
-        on = a2 > off2
+    def terms_array(self, phi: np.ndarray, wphi: np.ndarray, dth: np.ndarray,
+                    wth: np.ndarray, ln: np.ndarray, v: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`terms` on arrays, operation for operation."""
+        x = ln * phi / self.l_star
+        y = (ln * wphi + v * phi) * self.inv_a1 / self.l_star
+        a2 = x * x + y * y
+        dl, rl, rt = (ln - self.l_star) / self.l_star, v * self.inv_w / self.l_star, \
+            wth * self.inv_w
+        rho = np.maximum(np.sqrt(dl * dl + rl * rl),
+                         np.sqrt(dth * dth + rt * rt) * (0.5 / THETA_LIMIT))
+        w = (np.maximum(0.0, np.minimum(1.0, (a2 - self.off2) * self.inv_span))
+             * np.maximum(0.0, np.minimum(1.0, (GUARD_END - rho) / GUARD_WIDTH)))
+        on = w > 0.0
         safe = np.where(on, a2, 1.0)
-        f = (a2 - off2) / (safe * safe) * (self.f_c * (phi * phi - r * r) + self.f_s * (phi * r))
-        return np.where(on, f, 0.0)
-
-    def summary(self, nominal_length: float, mass: float) -> dict:
-        """The pump's keys in :meth:`TensionLaw.summary`."""
-        return {
-            'pump_swing': self.swing,
-            'pump_phase': self.phase,
-            'pump_off_amplitude': self.off_amplitude,
-            'pump_forcing_m_s2': [self.f_c, self.f_s],
-            'pump_forcing_amplitude_N': mass * math.hypot(self.f_c, 0.5 * self.f_s),
-            'pump_length_swing_m': self.swing * nominal_length,
-        }
+        f = w / safe * (self.f_c * (x * x - y * y) - self.f_s * (2.0 * x * y))
+        return np.where(on, w, 0.0), np.where(on, f, 0.0)
 
 
-def derive_pump(config: ControllerConfig, a1: float, a_minus: np.ndarray) -> Pump:
-    """The :class:`Pump` of law pump on the closed in-plane loop ``a_minus`` (A^-, eq. 8).
-
-    ConfigError if the loop does not respond in length at 2 a1 (no forcing can swing l).
-    """
-    swing, phase, off = config.pump
-    w = 2.0 * a1
-    g = np.linalg.solve(1j * w * np.eye(4) - a_minus, np.eye(4)[3])[L_ROW]  # [s^2]
-    if not abs(g) > 0.0:
-        raise ConfigError('law pump: the closed in-plane loop has no length response at twice '
-                          'the libration frequency, so no tension can swing the tether')
-    f = swing * config.system.nominal_length * cmath.exp(-1j * phase) / complex(g)
-    return Pump(swing=swing, phase=phase, off_amplitude=off, inv_a1=1.0 / a1,
-                f_c=f.real, f_s=2.0 * f.imag)
+def make_pump(config, a1: float, nominal_acceleration: float,
+              settle: tuple[float, float, float, float]) -> Pump:
+    """The :class:`Pump` of ``config`` (a ControllerConfig of law pump); ``settle`` are the
+    gains K_settle placed at pump_settle_poles."""
+    gain, phase, on, off = config.pump
+    force = gain * nominal_acceleration
+    return Pump(l_star=config.system.nominal_length, inv_a1=1.0 / a1, inv_w=0.5 / a1,
+                off2=off * off,
+                inv_span=1.0 / (on * on - off * off), f_c=force * math.cos(phase),
+                f_s=force * math.sin(phase), settle=tuple(float(k) for k in settle))

@@ -21,8 +21,8 @@ import numpy as np
 from tether_controller.law.bank import LawBank
 from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, check_hurwitz, closed_loop,
                                               decay_per_orbit, expand, lambda_of, linear_gains,
-                                              solve_manifold)
-from tether_controller.law.pump import Pump, derive_pump
+                                              place_poles, solve_manifold)
+from tether_controller.law.pump import Pump, make_pump
 from tether_controller.law.schedule import Schedule, derive_schedule
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
 from tether_rig.errors import ConfigError
@@ -153,12 +153,15 @@ class TensionLaw:
                       + (c.u02 + n * c.du02) * wphi * wphi)
 
     def _evaluate_pump(self, x) -> float:
-        """Eq. (7) plus the pump's forcing f(phi, omega_phi) (u~ = 0)."""
+        """T = m (-u - K(w) xi + f), K(w) = w K + (1 - w) K_settle (law pump, u~ = 0)."""
         c = self.coefficients
         phi, wphi, th, wth, ln, v = x
-        f = self.pump.forcing(phi, wphi)
         dth = math.remainder(th - c.theta_eq, TWO_PI)
-        return c.m * (-c.u - c.k1 * dth - c.k2 * wth - c.k3 * (ln - c.l_star) - c.k4 * v + f)
+        w, f = self.pump.terms(phi, wphi, dth, wth, ln, v)
+        s1, s2, s3, s4 = self.pump.settle
+        r = 1.0 - w
+        return c.m * (-c.u - (w * c.k1 + r * s1) * dth - (w * c.k2 + r * s2) * wth
+                      - (w * c.k3 + r * s3) * (ln - c.l_star) - (w * c.k4 + r * s4) * v + f)
 
     def summary(self) -> dict:
         """Plain-data description (JSON keys are stable; see the README)."""
@@ -185,8 +188,16 @@ class TensionLaw:
             'predicted_decay_per_orbit': self.predicted_decay_per_orbit,
             'tension_band_N': [self.limits.tension_min, self.limits.tension_max],
         } | ({} if self.schedule is None else self.schedule.summary(sys_.orbit_rate)) | (
-            {} if self.pump is None else self.pump.summary(sys_.nominal_length,
-                                                           sys_.subsatellite_mass))
+            {} if self.pump is None else pump_summary(self.config, self.pump))
+
+
+def pump_summary(config: ControllerConfig, pump: Pump) -> dict:
+    """The keys law pump adds to :meth:`TensionLaw.summary`."""
+    gain, phase, on, off = config.pump
+    wave = config.system.subsatellite_mass * math.hypot(pump.f_c, pump.f_s)
+    return {'pump_gain': gain, 'pump_phase': phase, 'pump_on_amplitude': on,
+            'pump_off_amplitude': off, 'pump_settle_poles': list(config.settle_poles),
+            'pump_settle_k': list(pump.settle), 'pump_wave_amplitude_N': wave}
 
 
 def derive(config: ControllerConfig) -> TensionLaw:
@@ -215,7 +226,10 @@ def derive(config: ControllerConfig) -> TensionLaw:
         eta, u, lam = manifold(0.0)
         n_bar = float(eta[FREE_ETA[1]])
         if config.law == 'pump':
-            pump = derive_pump(config, exp.a1, a_minus)
+            settle = place_poles(exp.open_loop, np.asarray(config.settle_poles, dtype=float)
+                                 * sys_.orbit_rate)
+            check_hurwitz(closed_loop(exp, settle), settle, 'pump_settle_poles')
+            pump = make_pump(config, exp.a1, sys_.nominal_acceleration(), tuple(settle))
     elif config.law == 'scheduled':
         schedule = derive_schedule(config, exp.a1, manifold)
         n_bar = schedule.sign * schedule.n_bar_max
