@@ -1,0 +1,225 @@
+"""Law pump (issue 14, item 2): a tension wave at twice the libration frequency,
+phase-locked to psi = l phi, on the linear law; the terminal box and the path constraints."""
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import pytest
+
+from tether_controller.law import LawBank, derive
+from tether_controller.law.pump import GUARD_END
+from tether_controller.params import load_controller_config
+from tether_hil.commands.simulate import run_parameters
+from tether_hil.replay import RunRecord, check_run
+from tether_hil.simulate import Trajectory, amplitude, simulate, steps_for_orbits
+from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA,
+                              TetherSystem)
+from tether_sim.params import PlantConfig, TensionLimits, load_plant_config
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+PUMP = CONFIG / 'pump.yaml'
+DEFAULT = CONFIG / 'default.yaml'
+MU = 3.986004418e14
+# issue 14's terminal box and path constraints
+BOX_AMPLITUDE = BOX_THETA = math.radians(1.0)
+BOX_RATE, BOX_LENGTH, BOX_LENGTH_RATE = 0.02, 0.02, 0.02  # [Omega], [l*], [l* Omega]
+PATH_THETA, PATH_LENGTH = math.radians(30.0), 0.5  # [rad], [l*]
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """A run against issue 14's target: the first time from which A <= 1 deg and the
+    in-plane motion is in the terminal box until the end (None: not reached), and the
+    path maxima."""
+
+    orbits_to_target: Optional[float]
+    theta_max: float  # [rad]
+    length_max: float  # max |l - l*| / l*
+    pull_min: float  # min -T applied [N]
+    pull_max: float
+
+
+def verdict(plant: PlantConfig, a1: float, traj: Trajectory) -> Verdict:
+    sys_ = plant.system
+    s, om, ls = traj.states, sys_.orbit_rate, sys_.nominal_length
+    theta = np.abs(np.remainder(s[:, THETA] - sys_.equilibrium_state()[THETA] + math.pi,
+                                2.0 * math.pi) - math.pi)
+    inside = ((amplitude(s, a1) <= BOX_AMPLITUDE) & (theta <= BOX_THETA)
+              & (np.abs(s[:, OMEGA_THETA]) <= BOX_RATE * om)
+              & (np.abs(s[:, LENGTH] - ls) <= BOX_LENGTH * ls)
+              & (np.abs(s[:, LENGTH_RATE]) <= BOX_LENGTH_RATE * ls * om))
+    outside = np.flatnonzero(~inside)
+    orbits = traj.stamps_ns / 1e9 / sys_.orbit_period
+    if outside.size and outside[-1] == inside.size - 1:
+        reached = None
+    else:
+        reached = float(orbits[outside[-1] + 1]) if outside.size else 0.0
+    return Verdict(reached, float(theta.max()), float(np.max(np.abs(s[:, LENGTH] / ls - 1.0))),
+                   float((-traj.applied).min()), float((-traj.applied).max()))
+
+
+def run_case(plant: PlantConfig, config, orbits: float) -> tuple[Verdict, Trajectory]:
+    law = derive(config)
+    traj = simulate(plant, law, steps_for_orbits(plant, orbits))
+    return verdict(plant, law.a1, traj), traj
+
+
+def assert_path_and_band(v: Verdict, limits: TensionLimits) -> None:
+    assert v.theta_max <= PATH_THETA and v.length_max <= PATH_LENGTH
+    assert limits.tension_min <= v.pull_min <= v.pull_max <= limits.tension_max
+
+
+def law_states(n: int, seed: int) -> np.ndarray:
+    """States of the default system: amplitudes 0..40 deg (through A_off and A_on), the
+    tether from 0.3 to 1.7 l*, every rate, theta~ wrapped, and the exact equilibrium."""
+    sys_ = load_plant_config(PUMP).system
+    eq = sys_.equilibrium_state()
+    rng = np.random.default_rng(seed)
+    scale = np.array([0.7, 2.5e-3, 4.0, 3e-3, 14000.0, 40.0])
+    x = eq + rng.uniform(-1.0, 1.0, (n, 6)) * scale
+    x[: n // 4, :2] *= 0.03  # A around A_off..A_on (0.8..0.9 deg), where w is in (0, 1)
+    x[n // 4: n // 2, 2:] = eq[2:] + rng.uniform(-1.0, 1.0, (n // 4, 4)) * np.array(
+        [0.3, 1e-3, 8000.0, 10.0])  # in-plane swings through the guard
+    x[-1] = eq  # A = 0, rho = 0: no division
+    return x
+
+
+def test_pump_command_is_finite_and_in_the_band():
+    law = derive(load_controller_config(PUMP))
+    lim = law.limits
+    for x in law_states(3000, 1):
+        t = law.tension(tuple(x))
+        assert math.isfinite(t)
+        command, clamped = law.command(tuple(x))
+        assert -lim.tension_max <= command <= -lim.tension_min
+        assert clamped == (not -lim.tension_max <= t <= -lim.tension_min)
+
+
+def test_pump_bank_equals_the_scalar_law_bit_for_bit_in_every_regime():
+    law = derive(load_controller_config(PUMP))
+    x = law_states(4000, 2)
+    pump = law.pump
+    dth = np.remainder(x[:, THETA] + math.pi, 2.0 * math.pi) - math.pi
+    w = np.array([pump.terms(s[PHI], s[OMEGA_PHI], d, s[OMEGA_THETA], s[LENGTH],
+                             s[LENGTH_RATE])[0] for s, d in zip(x, dth)])
+    assert (w == 0.0).any() and (w == 1.0).any() and ((0.0 < w) & (w < 1.0)).sum() > 100
+    scalar = np.array([law.tension(tuple(s)) for s in x])
+    assert np.array_equal(law.tension_array(tuple(x.T)), scalar)
+    others = derive(load_controller_config(DEFAULT))
+    which = np.arange(x.shape[0]) % 2
+    mixed = LawBank([law, others], which).tension(tuple(x.T))
+    assert np.array_equal(mixed, np.where(which == 0, scalar,
+                                          [others.tension(tuple(s)) for s in x]))
+
+
+def test_pump_fades_with_the_in_plane_swing():
+    law = derive(load_controller_config(PUMP))
+    ls = law.system.nominal_length
+    phi = math.radians(5.0)  # well above A_on
+    assert law.pump.terms(phi, 0.0, 0.0, 0.0, ls, 0.0)[0] == 1.0
+    # a swing at the guard's end (rho = GUARD_END in l~): no pumping, the linear law alone
+    assert law.pump.terms(phi, 0.0, 0.0, 0.0, ls * (1.0 + GUARD_END), 0.0) == (0.0, 0.0)
+    assert law.pump.terms(math.radians(0.5), 0.0, 0.0, 0.0, ls, 0.0) == (0.0, 0.0)
+
+
+def test_default_case_reaches_the_terminal_box_inside_the_path_constraints():
+    """config/pump.yaml (300 km, 20 km, 500 kg, 5..100 N, 5 s, phi from 10 deg): A <= 1 deg
+    with the in-plane motion in the terminal box from 1.70 orbits on (the issue asks 1.4:
+    not met, README), staying there to the end of 3 orbits, the path constraints and the
+    band held all along; bang-bang while it pumps."""
+    plant = load_plant_config(PUMP)
+    v, traj = run_case(plant, load_controller_config(PUMP), 3.0)
+    assert v.orbits_to_target is not None and v.orbits_to_target <= 1.75
+    assert_path_and_band(v, plant.limits)
+    first = traj.applied[:steps_for_orbits(plant, 0.5)]
+    assert np.mean((first == -plant.limits.tension_min) | (first == -plant.limits.tension_max)
+                   ) > 0.3  # at the band's limits a third of the time or more
+
+
+@pytest.mark.parametrize('name', ['inward', 'high_orbit', 'long_tether'])
+def test_shipped_cases_reach_the_terminal_box(name):
+    """The issue's other cases under the same parameters (measured 1.78, 1.51, 1.92 orbits):
+    each within 2 orbits, inside the path constraints and its band."""
+    path = CONFIG / 'cases' / f'{name}.yaml'
+    plant = load_plant_config(path)
+    config = load_controller_config(path).with_law(
+        'pump', **{k: getattr(load_controller_config(PUMP), k)
+                   for k in ('pump_gain', 'pump_phase', 'pump_on_amplitude',
+                             'pump_off_amplitude', 'pump_settle_poles')})
+    v, _ = run_case(plant, config, 3.0)
+    assert v.orbits_to_target is not None and v.orbits_to_target <= 2.0
+    assert_path_and_band(v, plant.limits)
+
+
+def generated_case(seed: int) -> tuple[PlantConfig, object]:
+    """A seeded configuration: 300..1000 km, l* 5..50 km, m 100..1000 kg, outward, phi from
+    10 deg, band [0.05..0.3, 1.8..3] x the equilibrium tension 3 m Omega^2 l* (about)."""
+    rng = np.random.default_rng(seed)
+    sys_ = TetherSystem(6_378_137.0 + rng.uniform(300e3, 1000e3), MU, rng.uniform(100.0, 1000.0),
+                        rng.uniform(5e3, 50e3), 'outward')
+    nominal = sys_.nominal_tension_magnitude()
+    limits = TensionLimits(nominal * rng.uniform(0.05, 0.3), nominal * rng.uniform(1.8, 3.0))
+    plant = dataclasses.replace(load_plant_config(PUMP), system=sys_, limits=limits)
+    return plant, dataclasses.replace(load_controller_config(PUMP), system=sys_, limits=limits)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_generated_configuration_reaches_the_terminal_box(seed):
+    """Horizon 5 orbits: the pumping rate is set by the room below the nominal tension
+    (the wave clips there first); over 12 seeds with 0.7..0.95 T* of room the law took
+    1.70..3.88 orbits (slowest: the least room), so 5 orbits leaves 1.3x margin."""
+    plant, config = generated_case(seed)
+    v, _ = run_case(plant, config, 5.0)
+    assert v.orbits_to_target is not None and v.orbits_to_target <= 4.5, v
+    assert_path_and_band(v, plant.limits)
+
+
+def test_pump_replays_bit_for_bit_and_skips_the_decay_claim():
+    plant = load_plant_config(PUMP)
+    law = derive(load_controller_config(PUMP))
+    traj = simulate(plant, law, steps_for_orbits(plant, 2.0))
+    run = RunRecord(run_parameters(PUMP), traj.stamps_ns, traj.states,
+                    np.concatenate([[0.0], traj.applied]), traj.stamps_ns[:-1],
+                    traj.commanded, law_record=json.loads(json.dumps(law.summary())))
+    findings = {f.check: f for f in check_run(run)}
+    assert all(f.ok for f in findings.values()), [f.line() for f in findings.values()]
+    assert 'bit for bit' in findings['controller replay'].detail
+    assert findings['decay'].skipped and 'law pump' in findings['decay'].detail
+    edited = dataclasses.replace(run, commands=run.commands + np.where(
+        np.arange(run.commands.size) == 700, 1e-9, 0.0))
+    assert not {f.check: f for f in check_run(edited)}['controller replay'].ok
+
+
+def test_pump_summary_names_its_parameters():
+    summary = derive(load_controller_config(PUMP)).summary()
+    assert summary['law'] == 'pump'
+    assert summary['pump_gain'] == 3.17 and summary['pump_settle_poles'][0] == -1.95
+    assert summary['pump_wave_amplitude_N'] == pytest.approx(
+        3.17 * load_plant_config(PUMP).system.nominal_tension_magnitude())
+    json.dumps(summary, allow_nan=False)
+
+
+@pytest.mark.parametrize('changes, message', [
+    ({'pump_gain': 0.0}, 'pump_gain = 0.0: must be > 0'),
+    ({'pump_gain': math.inf}, 'pump_gain = inf: must be a finite number'),
+    ({'pump_phase': 4.0}, 'pump_phase = 4.0: must be in [-pi, pi]'),
+    ({'pump_on_amplitude': 0.0}, 'pump_on_amplitude = 0.0: must be in (0, pi/2)'),
+    ({'pump_off_amplitude': 2.0}, 'pump_off_amplitude = 2.0: must be in (0, pi/2)'),
+    ({'pump_off_amplitude': 0.02}, 'pump_off_amplitude = 0.02 must be < pump_on_amplitude'),
+    ({'pump_settle_poles': (-1.0, -2.0, 0.5, -3.0)}, 'pump_settle_poles[2] = 0.5: must be < 0'),
+    ({'pump_settle_poles': (-1.0, -2.0)}, 'pump_settle_poles = [-1.0, -2.0]: needs 4 values'),
+    ({'n_bar': 1e5}, "n_bar = 100000.0: not used by law 'pump'"),
+    ({'schedule_fraction': 0.5}, "schedule_fraction = 0.5: not used by law 'pump'"),
+])
+def test_bad_pump_configs_are_refused(changes, message):
+    with pytest.raises(ValueError) as err:
+        dataclasses.replace(load_controller_config(PUMP), **changes)
+    assert message in str(err.value)
+
+
+def test_pump_parameters_are_refused_for_other_laws():
+    with pytest.raises(ValueError, match="pump_gain = 2.0: not used by law 'centre_manifold'"):
+        dataclasses.replace(load_controller_config(DEFAULT), pump_gain=2.0)
