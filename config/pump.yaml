@@ -28,4 +28,4 @@ tether_controller:
     pump_phase: -2.5830872929516078    # delta [rad]: 212 deg, behind cos 2s
     pump_on_amplitude: 0.016057029118347832   # A_on [rad]: 0.92 deg, full pumping above
     pump_off_amplitude: 0.013788101090755204  # A_off [rad]: 0.79 deg, linear law below
-    pump_settle_poles: [-1.95, -2.925, -3.9, -4.875]   # settling A^- poles [Omega]
+    pump_settle_poles: [-2.9, -2.9, -3.55, -4.75]   # settling A^- poles [Omega]

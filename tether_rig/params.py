@@ -69,9 +69,9 @@ DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
 DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
 # law pump (tether_controller/law/pump.py): pump_gain [-], pump_phase delta [rad],
 # pump_on_amplitude and pump_off_amplitude [rad]; chosen by a scan over the shipped cases
-# (README, law pump); the settling poles default to 1.95 x DEFAULT_POLES
+# (README, law pump), and the settling poles by a second search with those fixed
 DEFAULT_PUMP = (3.17, math.radians(212.0) - 2.0 * math.pi, math.radians(0.92), math.radians(0.79))
-DEFAULT_SETTLE_POLES = tuple(1.95 * p for p in DEFAULT_POLES)  # [Omega]
+DEFAULT_SETTLE_POLES = (-2.9, -2.9, -3.55, -4.75)  # [Omega]
 
 
 @dataclass(frozen=True)

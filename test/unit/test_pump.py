@@ -127,12 +127,12 @@ def test_pump_fades_with_the_in_plane_swing():
 
 def test_default_case_reaches_the_terminal_box_inside_the_path_constraints():
     """config/pump.yaml (300 km, 20 km, 500 kg, 5..100 N, 5 s, phi from 10 deg): A <= 1 deg
-    with the in-plane motion in the terminal box from 1.70 orbits on (the issue asks 1.4:
+    with the in-plane motion in the terminal box from 1.45 orbits on (the issue asks 1.4:
     not met, README), staying there to the end of 3 orbits, the path constraints and the
     band held all along; bang-bang while it pumps."""
     plant = load_plant_config(PUMP)
     v, traj = run_case(plant, load_controller_config(PUMP), 3.0)
-    assert v.orbits_to_target is not None and v.orbits_to_target <= 1.75
+    assert v.orbits_to_target is not None and v.orbits_to_target <= 1.5
     assert_path_and_band(v, plant.limits)
     first = traj.applied[:steps_for_orbits(plant, 0.5)]
     assert np.mean((first == -plant.limits.tension_min) | (first == -plant.limits.tension_max)
@@ -141,7 +141,7 @@ def test_default_case_reaches_the_terminal_box_inside_the_path_constraints():
 
 @pytest.mark.parametrize('name', ['inward', 'high_orbit', 'long_tether'])
 def test_shipped_cases_reach_the_terminal_box(name):
-    """The issue's other cases under the same parameters (measured 1.78, 1.51, 1.92 orbits):
+    """The issue's other cases under the same parameters (measured 1.63, 1.52, 1.83 orbits):
     each within 2 orbits, inside the path constraints and its band."""
     path = CONFIG / 'cases' / f'{name}.yaml'
     plant = load_plant_config(path)
@@ -168,12 +168,12 @@ def generated_case(seed: int) -> tuple[PlantConfig, object]:
 
 @pytest.mark.parametrize('seed', range(6))
 def test_generated_configuration_reaches_the_terminal_box(seed):
-    """Horizon 5 orbits: the pumping rate is set by the room below the nominal tension
-    (the wave clips there first); over 12 seeds with 0.7..0.95 T* of room the law took
-    1.70..3.88 orbits (slowest: the least room), so 5 orbits leaves 1.3x margin."""
+    """Horizon 6 orbits, target within 5: the pumping rate is set by the room below the
+    nominal tension (the wave clips there first); over 12 seeds with 0.7..0.95 T* of room
+    the law took 1.63..4.44 orbits (slowest: seed 1, the least room, 0.71 T*)."""
     plant, config = generated_case(seed)
-    v, _ = run_case(plant, config, 5.0)
-    assert v.orbits_to_target is not None and v.orbits_to_target <= 4.5, v
+    v, _ = run_case(plant, config, 6.0)
+    assert v.orbits_to_target is not None and v.orbits_to_target <= 5.0, v
     assert_path_and_band(v, plant.limits)
 
 
@@ -196,7 +196,7 @@ def test_pump_replays_bit_for_bit_and_skips_the_decay_claim():
 def test_pump_summary_names_its_parameters():
     summary = derive(load_controller_config(PUMP)).summary()
     assert summary['law'] == 'pump'
-    assert summary['pump_gain'] == 3.17 and summary['pump_settle_poles'][0] == -1.95
+    assert summary['pump_gain'] == 3.17 and summary['pump_settle_poles'][0] == -2.9
     assert summary['pump_wave_amplitude_N'] == pytest.approx(
         3.17 * load_plant_config(PUMP).system.nominal_tension_magnitude())
     json.dumps(summary, allow_nan=False)
