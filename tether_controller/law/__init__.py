@@ -8,6 +8,8 @@ One module per seam (import the names from here: they stay importable as before)
   eq. (18), and the predicted growth of 1/A^2 per orbit;
 * :mod:`~tether_controller.law.schedule`: law ``scheduled`` (beyond the paper), n_bar set by
   the out-of-plane amplitude so that the quadratic tension swing fits the band;
+* :mod:`~tether_controller.law.pump`: law ``pump`` (beyond the paper, issue 14), a tension
+  wave at twice the libration frequency, phase-locked to psi = l phi, on the linear law;
 * :mod:`~tether_controller.law.tension_law`: :func:`derive` (config -> :class:`TensionLaw`)
   and the scalar law T = m (-u - K xi + u~(phi, omega_phi)), reading its named
   :class:`Coefficients`;
@@ -15,8 +17,9 @@ One module per seam (import the names from here: they stay importable as before)
   states, bit for bit.
 
 Laws: ``linear`` (eq. (7), u~ = 0), ``rupp`` (T = -m (u + Omega^2 (a l~ + b v / Omega)), the
-linear law with K = (0, 0, a Omega^2, b Omega)), ``centre_manifold`` (Ji & Gao) and
-``scheduled``; see ``docs/beyond_the_paper.md`` for the last two's method and limits.
+linear law with K = (0, 0, a Omega^2, b Omega)), ``centre_manifold`` (Ji & Gao),
+``scheduled`` and ``pump``; see ``docs/beyond_the_paper.md`` for the centre-manifold and
+scheduled laws' method and limits, the README (law pump) for pump's.
 """
 from tether_controller.law.bank import LawBank, remainder_array
 from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, STRUCTURE_RTOL, XI,
