@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate the beyond-the-paper results (docs/beyond_the_paper.md) on the default case:
 # the tuned law (config/tuned.yaml), the comparison (docs/compare.png + table) and the
-# region-of-attraction estimate (docs/roa.png + table), then the README's view screenshot
+# region-of-attraction estimate (docs/roa.png + table), the robustness of law pump
+# (docs/robustness_pump.md), the campaign, then the README's view screenshot
 # (docs/view.png). Run from anywhere; `docs/regenerate.sh view` makes the screenshot alone.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -12,6 +13,8 @@ if [ "${1:-all}" != view ]; then
     --orbits 40 -o docs/compare.png | tee docs/compare.txt
 ./dev tether-hil roa --params-file config/default.yaml --tuned config/tuned.yaml \
     --samples 2000 --orbits 10 --jobs 2 -o docs/roa.png | tee docs/roa.txt
+./dev tether-hil robustness --params-file config/pump.yaml --orbits 10 --target-deg 1 \
+    --source config/pump.yaml -o docs/robustness_pump.md --overwrite
 # the Monte Carlo campaign of README "Campaigns" (its table in docs/campaign.txt)
 campaign_out=$(mktemp -d)
 ./dev tether-hil campaign config/campaigns/default.yaml -o "$campaign_out" --jobs 1 \

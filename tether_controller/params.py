@@ -5,6 +5,7 @@ The table (names, types, defaults) is ``tether_rig.params.CONTROLLER_PARAMS``.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -12,13 +13,13 @@ from typing import Any, Mapping, Optional
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
-                               DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION, node_values,
-                               read_params_file)
+                               DEFAULT_PUMP, DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION,
+                               DEFAULT_SETTLE_POLES, node_values, read_params_file)
 from tether_sim.model import TetherSystem
 from tether_sim.params import (TensionLimits, limits_from_values, require_finite,
                                require_holds_nominal, system_from_values)
 
-LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled')
+LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
 
 # The laws that use each parameter. Set for another law to anything but its default (None,
@@ -26,21 +27,37 @@ MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m
 # beside closed_loop_poles); linear keeps accepting (and ignoring) n_bar, decay_per_orbit,
 # m_bar and p_bar, as it always has.
 USED_BY = {  # ControllerConfig field -> laws
-    'gains': ('centre_manifold', 'linear', 'scheduled'),
-    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled'),
+    'gains': ('centre_manifold', 'linear', 'scheduled', 'pump'),
+    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled', 'pump'),
     'n_bar': ('centre_manifold', 'linear'),
     'decay_per_orbit': ('centre_manifold', 'linear'),
     'rupp_a': ('rupp',),
     'rupp_b': ('rupp',),
     'schedule_fraction': ('scheduled',),
     'n_bar_max': ('scheduled',),
+    'pump_gain': ('pump',),
+    'pump_phase': ('pump',),
+    'pump_on_amplitude': ('pump',),
+    'pump_off_amplitude': ('pump',),
+    'pump_settle_poles': ('pump',),
     'm_bar': ('centre_manifold', 'linear', 'scheduled'),
     'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
 WHY_UNUSED = {
     'rupp': 'its K is (0, 0, rupp_a Omega^2, rupp_b Omega) and u~ = 0',
     'scheduled': 'n_bar follows the amplitude, up to n_bar_max',
+    'pump': 'the linear law of eq. (7) plus the pump forcing, u~ = 0',
 }
+
+
+def check_poles(name: str, poles: tuple[float, ...]) -> None:
+    """Four finite negative poles [Omega], or ConfigError naming ``name``."""
+    if len(poles) != 4:
+        raise ConfigError(f'{name} = {list(poles)!r}: needs 4 values')
+    for i, p in enumerate(poles):
+        require_finite(f'{name}[{i}]', p)
+        if p >= 0.0:
+            raise ConfigError(f'{name}[{i}] = {p!r}: must be < 0 (A^- must be Hurwitz)')
 
 
 @dataclass(frozen=True)
@@ -60,6 +77,11 @@ class ControllerConfig:
     rupp_b: Optional[float] = None  # [-], law rupp
     schedule_fraction: Optional[float] = None  # (0, 1], law scheduled
     n_bar_max: Optional[float] = None  # [s^2/rad], law scheduled
+    pump_gain: Optional[float] = None  # [-] > 0: F = pump_gain m u, law pump
+    pump_phase: Optional[float] = None  # delta [rad] in [-pi, pi], law pump
+    pump_on_amplitude: Optional[float] = None  # A_on [rad], law pump
+    pump_off_amplitude: Optional[float] = None  # A_off [rad], 0 < A_off < A_on, law pump
+    pump_settle_poles: Optional[tuple[float, ...]] = None  # [Omega], law pump
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -71,14 +93,7 @@ class ControllerConfig:
             for i, k in enumerate(self.gains, start=1):
                 require_finite(f'k{i}', k)
         if self.closed_loop_poles is not None:
-            poles = self.closed_loop_poles
-            if len(poles) != 4:
-                raise ConfigError(f'closed_loop_poles = {list(poles)!r}: needs 4 values')
-            for i, p in enumerate(poles):
-                require_finite(f'closed_loop_poles[{i}]', p)
-                if p >= 0.0:
-                    raise ConfigError(f'closed_loop_poles[{i}] = {p!r}: must be < 0 '
-                                      '(A^- must be Hurwitz)')
+            check_poles('closed_loop_poles', self.closed_loop_poles)
         for name in ('m_bar', 'p_bar'):
             require_finite(name, getattr(self, name))
         if self.n_bar is not None:
@@ -104,7 +119,33 @@ class ControllerConfig:
             if self.n_bar_max <= 0.0:
                 raise ConfigError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
                                   '|n_bar|; the sign is the one that makes lambda < 0)')
+        self._check_pump()
         require_holds_nominal(self.system, self.limits)
+
+    def _check_pump(self) -> None:
+        if self.pump_gain is not None:
+            require_finite('pump_gain', self.pump_gain)
+            if not self.pump_gain > 0.0:
+                raise ConfigError(f'pump_gain = {self.pump_gain!r}: must be > 0 (the tension '
+                                  'wave\'s amplitude in nominal tensions)')
+        if self.pump_phase is not None:
+            require_finite('pump_phase', self.pump_phase)
+            if not -math.pi <= self.pump_phase <= math.pi:
+                raise ConfigError(f'pump_phase = {self.pump_phase!r}: must be in [-pi, pi] '
+                                  '[rad]')
+        for name in ('pump_on_amplitude', 'pump_off_amplitude'):
+            value = getattr(self, name)
+            if value is not None:
+                require_finite(name, value)
+                if not 0.0 < value < 0.5 * math.pi:
+                    raise ConfigError(f'{name} = {value!r}: must be in (0, pi/2) [rad] (an '
+                                      'out-of-plane amplitude)')
+        on, off = self.pump[2:]
+        if self.law == 'pump' and not off < on:
+            raise ConfigError(f'pump_off_amplitude = {off!r} must be < pump_on_amplitude = '
+                              f'{on!r} [rad] (the pumping fades from A_on down to A_off)')
+        if self.pump_settle_poles is not None:
+            check_poles('pump_settle_poles', self.pump_settle_poles)
 
     def _refuse_unused(self) -> None:
         """A parameter the law does not use must stay unset (see ``USED_BY``)."""
@@ -152,6 +193,20 @@ class ControllerConfig:
                 else self.schedule_fraction,
                 DEFAULT_N_BAR_MAX if self.n_bar_max is None else self.n_bar_max)
 
+    @property
+    def pump(self) -> tuple[float, float, float, float]:
+        """(pump_gain, pump_phase, pump_on_amplitude, pump_off_amplitude) of law pump,
+        defaults filled in."""
+        return tuple(d if v is None else v for v, d in zip(
+            (self.pump_gain, self.pump_phase, self.pump_on_amplitude,
+             self.pump_off_amplitude), DEFAULT_PUMP))
+
+    @property
+    def settle_poles(self) -> tuple[float, ...]:
+        """The settling poles of law pump [Omega], default filled in."""
+        return (DEFAULT_SETTLE_POLES if self.pump_settle_poles is None
+                else self.pump_settle_poles)
+
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'ControllerConfig':
         ks = [values[f'k{i}'] for i in range(1, 5)]
@@ -167,7 +222,12 @@ class ControllerConfig:
                    decay_per_orbit=values['decay_per_orbit'],
                    rupp_a=values['rupp_a'], rupp_b=values['rupp_b'],
                    schedule_fraction=values['schedule_fraction'],
-                   n_bar_max=values['n_bar_max'])
+                   n_bar_max=values['n_bar_max'], pump_gain=values['pump_gain'],
+                   pump_phase=values['pump_phase'],
+                   pump_on_amplitude=values['pump_on_amplitude'],
+                   pump_off_amplitude=values['pump_off_amplitude'],
+                   pump_settle_poles=None if values['pump_settle_poles'] is None
+                   else tuple(values['pump_settle_poles']))
 
 
 # each field's unset value: its default (None, or 0.0 for m_bar and p_bar); see USED_BY

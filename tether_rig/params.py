@@ -67,6 +67,11 @@ DEFAULT_DECAY_PER_ORBIT = 40.0  # slope of 1/A^2 [rad^-2 per orbit]
 DEFAULT_RUPP = (6.0, 4.0)
 DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
 DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
+# law pump (tether_controller/law/pump.py): pump_gain [-], pump_phase delta [rad],
+# pump_on_amplitude and pump_off_amplitude [rad]; chosen by a scan over the shipped cases
+# (README, law pump), and the settling poles by a second search with those fixed
+DEFAULT_PUMP = (3.17, math.radians(212.0) - 2.0 * math.pi, math.radians(0.92), math.radians(0.79))
+DEFAULT_SETTLE_POLES = (-2.9, -2.9, -3.55, -4.75)  # [Omega]
 
 
 @dataclass(frozen=True)
@@ -152,7 +157,8 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'str', 'centre_manifold',
               'centre_manifold (Ji & Gao), linear (the linear part alone, u~ = 0), rupp '
-              '(length/length-rate baseline) or scheduled (n_bar scheduled on the amplitude)'),
+              '(length/length-rate baseline), scheduled (n_bar scheduled on the amplitude) or '
+              'pump (the tether reeled at twice the libration frequency, phase-locked to phi)'),
     ParamSpec('k1', 'float', None, 'K1 [1/s^2] of eq. (7), on theta~; unset: use poles'),
     ParamSpec('k2', 'float', None, 'K2 [1/s] of eq. (7), on omega_theta'),
     ParamSpec('k3', 'float', None, 'K3 [1/s^2] of eq. (7), on l~ = l - l*'),
@@ -184,6 +190,24 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('n_bar_max', 'float', None,
               'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '
               f'{DEFAULT_N_BAR_MAX:g}'),
+    ParamSpec('pump_gain', 'float', None,
+              'law pump: amplitude of the tension wave at twice the libration frequency, in '
+              'nominal tensions (F = pump_gain m u), > 0; a few saturate it (bang-bang); '
+              f'default {DEFAULT_PUMP[0]:g}'),
+    ParamSpec('pump_phase', 'float', None,
+              'law pump: delta [rad], phase of the tension wave behind cos 2s (psi = l phi = '
+              f'A cos s), in [-pi, pi]; default {DEFAULT_PUMP[1]:.6g}'),
+    ParamSpec('pump_on_amplitude', 'float', None,
+              'law pump: A_on [rad], amplitude above which the pumping is full; default '
+              f'{DEFAULT_PUMP[2]:.6g} ({math.degrees(DEFAULT_PUMP[2]):g} deg)'),
+    ParamSpec('pump_off_amplitude', 'float', None,
+              'law pump: A_off [rad], amplitude below which it stops (the linear law with '
+              f'pump_settle_poles), 0 < A_off < A_on; default {DEFAULT_PUMP[3]:.6g} '
+              f'({math.degrees(DEFAULT_PUMP[3]):g} deg)'),
+    ParamSpec('pump_settle_poles', 'float_array', None,
+              'law pump: four negative real poles of A^- [Omega] of the settling gains, used '
+              'as the pumping fades; default '
+              + ', '.join(f'{p:g}' for p in DEFAULT_SETTLE_POLES)),
 )
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (

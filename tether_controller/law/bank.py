@@ -32,7 +32,8 @@ def remainder_array(x: np.ndarray, y: float) -> np.ndarray:
 class LawBank:
     """Tensions of many trajectories at once, trajectory i under ``laws[which[i]]``.
 
-    Mirrors :meth:`TensionLaw._evaluate` operation for operation (IEEE arithmetic gives the
+    Mirrors :meth:`TensionLaw._evaluate` (law pump: ``_evaluate_pump``) operation for
+    operation (IEEE arithmetic gives the
     same bits elementwise; remainder by :func:`remainder_array`), so a batch run follows
     the scalar one. The laws must share the tension limits; their systems may differ (a
     dispersed campaign derives one law per sampled system): every coefficient, the
@@ -61,6 +62,8 @@ class LawBank:
             rows = np.array([law.schedule.row() if law.schedule is not None else (0.0,) * 18
                              for law in self.laws])
             self.schedule_columns = tuple(rows[self.which[self.scheduled_rows]].T)
+        self.pumped = tuple((law.pump, np.flatnonzero(self.which == j))
+                            for j, law in enumerate(self.laws) if law.pump is not None)
         self.limits = first.limits
 
     def take(self, keep: np.ndarray) -> 'LawBank':
@@ -81,8 +84,18 @@ class LawBank:
             u11[rows] = u11[rows] + n * du11[rows]
             u02[rows] = u02[rows] + n * du02[rows]
         dth = remainder_array(th - theta_eq, TWO_PI)
-        return m * (-u - k1 * dth - k2 * wth - k3 * (ln - l_star) - k4 * v
-                    + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
+        t = m * (-u - k1 * dth - k2 * wth - k3 * (ln - l_star) - k4 * v
+                 + u20 * phi * phi + u11 * phi * wphi + u02 * wphi * wphi)
+        for pump, rows in self.pumped:  # as TensionLaw._evaluate_pump (u~ = 0 there)
+            w, f = pump.terms_array(phi[rows], wphi[rows], dth[rows], wth[rows], ln[rows],
+                                    v[rows])
+            s1, s2, s3, s4 = pump.settle
+            r = 1.0 - w
+            t[rows] = m[rows] * (-u[rows] - (w * k1[rows] + r * s1) * dth[rows]
+                                 - (w * k2[rows] + r * s2) * wth[rows]
+                                 - (w * k3[rows] + r * s3) * (ln[rows] - l_star[rows])
+                                 - (w * k4[rows] + r * s4) * v[rows] + f)
+        return t
 
     def command(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(T clamped to the limits [N], clamped mask), as TensionLimits.clamp elementwise;
