@@ -1,27 +1,58 @@
 """Where batch work runs: in this process, or on a Dask cluster (local or remote).
 
 Every batch tool (``roa``, ``robustness``, ``tune``, ``campaign``) hands its work to
-:func:`run_tasks` as a list of tasks, each a picklable tuple of arguments to one top-level
-function, and gets the results back in task order, whatever the number of workers and the
-order in which they finish: given the seed, the results are the same everywhere.
+:func:`run_tasks` (or :meth:`Engine.run`, to keep one cluster for several calls) as a list
+of tasks, each a picklable tuple of arguments to one top-level function of a core module,
+and gets the results back in task order, whatever the number of workers and the order in
+which they finish. A task carries its own data and seeds (no global state is read on the
+worker) and the tools split their work into tasks by its size alone (:func:`split`), never
+by the number of workers, so given the seed the results are the same everywhere.
 
 Settings (:class:`EngineSettings`, from ``--jobs`` and ``--scheduler``):
 
 * ``jobs = 1`` and no scheduler: in this process, one task after the other (debugging);
-* ``jobs = N > 1``: a ``dask.distributed.LocalCluster`` of N worker processes;
-* ``scheduler = ADDRESS``: a running ``dask.distributed`` scheduler (``jobs`` unused).
+* ``jobs = N > 1``: a ``dask.distributed.LocalCluster`` of N single-threaded worker
+  processes on 127.0.0.1, started when the engine opens and closed when it closes; its
+  logs are silenced below ERROR, its dashboard served on a free port;
+* ``scheduler = ADDRESS``: a running ``dask.distributed`` scheduler (``jobs`` unused). Its
+  workers must run this package and numpy at the versions this process runs (checked when
+  the engine opens). A scheduler that does not answer within ``CONNECT_TIMEOUT_S``, or has
+  no worker within ``WORKER_WAIT_S``, is a ConfigError (exit 2: the address the user gave
+  does not lead to a cluster; nothing has run).
 
-Skeleton: only the in-process path is built here; the Dask paths raise ConfigError.
+Failures: a ConfigError or RuntimeError raised by a task reaches the caller as itself (the
+first one to arrive; the other tasks are cancelled), exactly as in this process. A worker
+lost mid-task (killed, out of memory) costs only time: the scheduler runs its tasks again
+elsewhere (``distributed.scheduler.allowed-failures`` times, 3 by default and here) and,
+tasks being deterministic, the results are the same. Any other exception raised by a task
+is retried ``RETRIES`` times (``retries`` of ``Client.submit``) before it reaches the caller
+with its traceback. A cluster left with no worker for ``WORKER_WAIT_S``, or a scheduler
+that goes away, is a RuntimeError (exit 3), never a hang.
 """
 from __future__ import annotations
 
+import logging
+import math
+import time
+import uuid
 from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
 from typing import Any, Callable, Optional, Sequence, TypeVar
 
-from tether_rig.errors import ConfigError
+import numpy as np
+
+from tether_rig.errors import ConfigError, TetherHilError
 
 T = TypeVar('T')
 Report = Callable[[int, int], None]  # (tasks done, tasks in all)
+Say = Callable[[str], None]  # one line of news for the terminal
+
+CONNECT_TIMEOUT_S = 10.0  # [s] for a scheduler to answer
+WORKER_WAIT_S = 30.0  # [s] a cluster may stay without a worker
+POLL_S = 1.0  # [s] between checks of the cluster while tasks run
+RETRIES = 2  # re-runs of a task that raised an exception other than ours
+ALLOWED_FAILURES = 3  # workers that may die running one task (LocalCluster's scheduler)
+TASK_TRAJECTORIES = 2500  # trajectories per batch task: bench/campaign_scaling.py
 
 
 @dataclass(frozen=True)
@@ -44,14 +75,217 @@ class EngineSettings:
         return self.jobs == 1 and self.scheduler is None
 
 
+def split(n: int, size: int = TASK_TRAJECTORIES) -> list[np.ndarray]:
+    """``range(n)`` as ceil(n / size) consecutive index arrays of near-equal length: the
+    partition of a batch into tasks, which depends on ``n`` alone (not on the workers)."""
+    if n < 1 or size < 1:
+        raise ConfigError(f'split({n}, {size}): need n >= 1 and size >= 1')
+    return np.array_split(np.arange(n), math.ceil(n / size))
+
+
+def environment() -> dict[str, str]:
+    """Versions that decide a task's result, as a worker reports them."""
+    def of(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return 'not installed'
+    return {'tether_hil': of('tether_hil'), 'numpy': of('numpy')}
+
+
+@dataclass(frozen=True)
+class _Failed:
+    """A task's own error (ConfigError, RuntimeError), carried back as a value so Dask
+    neither retries it nor wraps it."""
+
+    error: Exception
+
+
+def _call(fn: Callable[..., T], task: tuple[Any, ...]) -> Any:
+    """What a worker runs: ``fn(*task)``, the project's errors returned as _Failed."""
+    try:
+        return fn(*task)
+    except (TetherHilError, RuntimeError) as err:
+        return _Failed(err)
+
+
+def progress_lines(say: Say, what: str = 'task') -> Report:
+    """A Report printing ``{what} i/N done after t s`` through ``say``."""
+    start = time.monotonic()
+    return lambda done, total: say(f'{what} {done}/{total} done after '
+                                   f'{time.monotonic() - start:.1f} s')
+
+
+class Engine:
+    """Where tasks run, open for several :meth:`run` calls (a context manager).
+
+    ``say`` gets one line when a cluster opens (its workers and dashboard link).
+    """
+
+    def __init__(self, settings: EngineSettings, say: Optional[Say] = None) -> None:
+        self.settings = settings
+        self._say = say or (lambda line: None)
+        self._cluster = None
+        self._client = None
+        self.dashboard_link: Optional[str] = None
+
+    @property
+    def where(self) -> str:
+        """The scheduler's address, 'local cluster' or 'in process'."""
+        s = self.settings
+        return s.scheduler or ('in process' if s.in_process else 'local cluster')
+
+    @property
+    def workers(self) -> int:
+        """Worker processes now (1 in process)."""
+        if self._client is None:
+            return 1
+        return len(self._client.scheduler_info(n_workers=-1)['workers'])
+
+    def __enter__(self) -> 'Engine':
+        if self.settings.in_process:
+            return self
+        try:
+            if self.settings.scheduler is None:
+                self._start_local()
+            else:
+                self._connect(self.settings.scheduler)
+            self._check_workers()
+        except BaseException:
+            self.close()
+            raise
+        link = self.dashboard_link and f', dashboard {self.dashboard_link}'
+        self._say(f'{self.workers} Dask worker(s) at {self.where}{link or ""}')
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        for part in (self._client, self._cluster):
+            if part is not None:
+                part.close()
+        self._client = self._cluster = None
+
+    def _start_local(self) -> None:
+        import dask
+        from distributed import Client, LocalCluster
+
+        try:
+            import bokeh  # noqa: F401  (the dashboard needs it)
+            dashboard: Optional[str] = '127.0.0.1:0'
+        except ImportError:
+            dashboard = None
+        with dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES}):
+            self._cluster = LocalCluster(
+                n_workers=self.settings.jobs, threads_per_worker=1, processes=True,
+                host='127.0.0.1', dashboard_address=dashboard, silence_logs=logging.ERROR)
+        self._client = Client(self._cluster, timeout=CONNECT_TIMEOUT_S)
+        if dashboard is not None:
+            self.dashboard_link = self._cluster.dashboard_link
+
+    def _connect(self, address: str) -> None:
+        from distributed import Client
+
+        logging.getLogger('distributed').setLevel(logging.ERROR)
+        try:
+            self._client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        except OSError as err:
+            raise ConfigError(f'scheduler {address}: no dask scheduler answered within '
+                              f'{CONNECT_TIMEOUT_S:g} s ({err})') from None
+        except (ValueError, TypeError) as err:
+            raise ConfigError(f'scheduler {address!r}: not an address such as '
+                              f'tcp://127.0.0.1:8786 ({err})') from None
+        try:
+            self._client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except TimeoutError:
+            raise ConfigError(f'scheduler {address}: no worker joined within '
+                              f'{WORKER_WAIT_S:g} s (start some: dask worker {address})') \
+                from None
+        if 'dashboard' in self._client.scheduler_info(n_workers=0).get('services', {}):
+            self.dashboard_link = self._client.dashboard_link
+
+    def _check_workers(self) -> None:
+        """ConfigError unless every worker imports this package at this process's
+        versions (else the results could differ, or no task could run)."""
+        ours = environment()
+        try:
+            theirs = self._client.run(environment)
+        except Exception as err:  # what a worker raised: it cannot run our tasks
+            raise ConfigError(f'{self.where}: a worker cannot import tether_hil '
+                              f'({type(err).__name__}: {err}); install it there') from None
+        for worker, env in sorted(theirs.items()):
+            if env != ours:
+                raise ConfigError(f'{self.where}: worker {worker} runs {env}, this process '
+                                  f'{ours}: its results could differ; install the same '
+                                  'versions there')
+
+    def run(self, fn: Callable[..., T], tasks: Sequence[tuple[Any, ...]],
+            report: Optional[Report] = None) -> list[T]:
+        """``[fn(*task) for task in tasks]``, run where the settings say, in task order;
+        ``report(done, total)`` as tasks complete."""
+        tasks = list(tasks)
+        if self._client is None and not self.settings.in_process:
+            raise RuntimeError('Engine.run outside its with block')
+        results: list[Any] = [None] * len(tasks)
+        if self._client is None:
+            for i, task in enumerate(tasks):
+                results[i] = _unwrap(_call(fn, task))
+                if report is not None:
+                    report(i + 1, len(tasks))
+            return results
+        from distributed import KilledWorker, wait
+
+        run = uuid.uuid4().hex[:8]
+        futures = [self._client.submit(_call, fn, task, key=f'{fn.__name__}-{run}-{i}',
+                                       retries=RETRIES, pure=False)
+                   for i, task in enumerate(tasks)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        pending, done, lonely_since = set(futures), 0, None
+        try:
+            while pending:
+                if self._client.status not in ('running', 'connecting'):
+                    raise RuntimeError(f'{self.where}: lost the Dask scheduler mid-run')
+                try:
+                    finished, pending = wait(pending, timeout=POLL_S,
+                                             return_when='FIRST_COMPLETED')
+                except TimeoutError:
+                    finished = set()
+                for future in finished:
+                    if future.status not in ('finished', 'error'):
+                        raise RuntimeError(f'{self.where}: task {future.key} was '
+                                           f'{future.status} (the scheduler went away?)')
+                    try:
+                        results[index[future.key]] = _unwrap(future.result())
+                    except KilledWorker as err:
+                        raise RuntimeError(f'{self.where}: {err}') from None
+                    done += 1
+                    if report is not None:
+                        report(done, len(tasks))
+                lonely_since = None if finished else self._watch(lonely_since)
+        finally:
+            self._client.cancel(list(pending))
+        return results
+
+    def _watch(self, lonely_since: Optional[float]) -> Optional[float]:
+        """When the cluster first had no worker; RuntimeError after WORKER_WAIT_S."""
+        if self.workers:
+            return None
+        now = time.monotonic()
+        if lonely_since is not None and now - lonely_since > WORKER_WAIT_S:
+            raise RuntimeError(f'{self.where}: no worker left for {WORKER_WAIT_S:g} s')
+        return now if lonely_since is None else lonely_since
+
+
+def _unwrap(result: Any) -> Any:
+    if isinstance(result, _Failed):
+        raise result.error
+    return result
+
+
 def run_tasks(fn: Callable[..., T], tasks: Sequence[tuple[Any, ...]], settings: EngineSettings,
-              report: Optional[Report] = None) -> list[T]:
-    """``[fn(*task) for task in tasks]``, run where ``settings`` says, in task order."""
-    if not settings.in_process:
-        raise ConfigError('only --jobs 1 is built yet')
-    results = []
-    for done, task in enumerate(tasks, start=1):
-        results.append(fn(*task))
-        if report is not None:
-            report(done, len(tasks))
-    return results
+              report: Optional[Report] = None, *, say: Optional[Say] = None) -> list[T]:
+    """``[fn(*task) for task in tasks]``, run where ``settings`` say, in task order (a
+    cluster, when one is used, opened and closed for this call: see :class:`Engine`)."""
+    with Engine(settings, say) as engine:
+        return engine.run(fn, tasks, report)

@@ -24,9 +24,7 @@ an inner estimate of the region of attraction.
 from __future__ import annotations
 
 import math
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -39,6 +37,7 @@ from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.batch import FAILURES, Batch, run_batch
 from tether_hil.compare import COLOURS
+from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, progress_lines, split
 from tether_hil.simulate import amplitude, steps_for_orbits
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA
 from tether_sim.params import PlantConfig
@@ -135,7 +134,7 @@ class RoaResult:
     failure: np.ndarray  # (laws, n) index into FAILURES
     wall_s: float
     steps: int
-    jobs: int
+    jobs: int  # worker processes (1: in this process)
 
     @property
     def trajectories(self) -> int:
@@ -170,32 +169,22 @@ class RoaResult:
 
 
 def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings: RoaSettings,
-             jobs: int = 1, report: Callable[[str], None] = lambda line: None) -> RoaResult:
-    """Run every law on the same sampled offsets, split over ``jobs`` processes."""
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ConfigError(f'jobs = {jobs!r}: must be an integer >= 1')
+             engine: Optional[Engine] = None,
+             report: Callable[[str], None] = lambda line: None) -> RoaResult:
+    """Run every law on the same sampled offsets, in tasks of about TASK_TRAJECTORIES
+    trajectories (every law on a share of the offsets) on ``engine`` (default: in this
+    process); the split depends on the sample count alone, so the result does not depend
+    on the engine."""
+    engine = engine or Engine(EngineSettings())
     names = tuple(configs)
     a1 = derive(next(iter(configs.values()))).a1
     offsets = sample_offsets(settings, plant, a1)
     steps = steps_for_orbits(plant, settings.orbits)
     tail = steps_for_orbits(plant, 1.0)
-    chunks = np.array_split(np.arange(settings.samples), max(1, min(settings.samples,
-                                                                    4 * jobs)))
-    chunks = [c for c in chunks if c.size]
+    chunks = split(settings.samples, max(1, TASK_TRAJECTORIES // len(names)))
     start = time.monotonic()
-    parts: list[Optional[Batch]] = [None] * len(chunks)
-    args = [(plant, list(configs.values()), offsets[c], steps, tail) for c in chunks]
-    if jobs == 1:
-        for i, a in enumerate(args):
-            parts[i] = _run_chunk(*a)
-            report(f'chunk {i + 1}/{len(chunks)} done after {time.monotonic() - start:.1f} s')
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_run_chunk, *a): i for i, a in enumerate(args)}
-            for done, future in enumerate(_as_completed(futures), start=1):
-                parts[futures[future]] = future.result()
-                report(f'chunk {done}/{len(chunks)} done after '
-                       f'{time.monotonic() - start:.1f} s')
+    parts = engine.run(_run_chunk, [(plant, list(configs.values()), offsets[c], steps, tail)
+                                    for c in chunks], progress_lines(report, 'chunk'))
     wall = time.monotonic() - start
     verdict = np.empty((len(names), settings.samples), dtype=int)
     failure = np.empty_like(verdict)
@@ -203,16 +192,7 @@ def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings:
         v = classify(part, settings, plant.system.nominal_length).reshape(len(names), c.size)
         verdict[:, c] = v
         failure[:, c] = part.failure.reshape(len(names), c.size)
-    return RoaResult(settings, names, offsets, verdict, failure, wall, steps, jobs)
-
-
-def _as_completed(futures):
-    from concurrent.futures import as_completed
-    return as_completed(futures)
-
-
-def default_jobs() -> int:
-    return max(1, min(2, os.cpu_count() or 1))
+    return RoaResult(settings, names, offsets, verdict, failure, wall, steps, engine.workers)
 
 
 def plot(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title: str) -> Path:

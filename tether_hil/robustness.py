@@ -21,11 +21,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
 from tether_controller.law import TensionLaw
+from tether_hil.engine import Engine, EngineSettings, Report
 from tether_hil.simulate import (Trajectory, amplitude, fitted_decay_per_orbit, simulate,
                                  steps_for_orbits)
 from tether_rig.errors import ConfigError
@@ -111,18 +112,25 @@ def row(name: str, traj: Trajectory, law: TensionLaw, config: PlantConfig,
                float(np.mean(traj.clamped)))
 
 
-def robustness(config: PlantConfig, law: TensionLaw, orbits: float, target_deg: float = 2.0,
-               progress: Optional[Callable[[str], None]] = None) -> list[Row]:
-    steps = steps_for_orbits(config, orbits)
+def check_target(target_deg: float) -> None:
+    """ConfigError unless an amplitude can cross ``target_deg``."""
     if not 0.0 < target_deg < math.degrees(PHI_LIMIT):
         raise ConfigError(f'target_deg = {target_deg!r}: must be in '
                           f'(0, {math.degrees(PHI_LIMIT):g}) deg')
+
+
+def robustness(config: PlantConfig, law: TensionLaw, orbits: float, target_deg: float = 2.0,
+               engine: Optional[Engine] = None, report: Optional[Report] = None) -> list[Row]:
+    """One row per case of :func:`cases`, each case a task (a scalar :func:`simulate`) on
+    ``engine`` (default: in this process), ``report(done, total)`` as they complete."""
+    steps = steps_for_orbits(config, orbits)
+    check_target(target_deg)
+    all_cases = cases(config)
+    tasks = [(dataclasses.replace(config, faults=dataclasses.replace(
+        config.faults, seed=SEED, **case.changes)), law, steps) for case in all_cases]
+    trajectories = (engine or Engine(EngineSettings())).run(simulate, tasks, report)
     rows: list[Row] = []
-    for case in cases(config):
-        if progress is not None:
-            progress(case.name)
-        faults = dataclasses.replace(config.faults, seed=SEED, **case.changes)
-        traj = simulate(dataclasses.replace(config, faults=faults), law, steps)
+    for case, traj in zip(all_cases, trajectories):
         rows.append(row(case.name, traj, law, config,
                         rows[0].fitted_decay_per_orbit if rows else None, target_deg))
     return rows

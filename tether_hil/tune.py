@@ -34,9 +34,10 @@ import yaml
 from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, TensionLaw, derive
 from tether_controller.params import ControllerConfig, load_controller_config
-from tether_hil.batch import run_batch
+from tether_hil.batch import Batch, run_batch
+from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, Report, split
 from tether_hil.replay import DECAY_RTOL
-from tether_hil.simulate import (Progress, fitted_decay_per_orbit, fitted_slope, simulate,
+from tether_hil.simulate import (fitted_decay_per_orbit, fitted_slope, simulate,
                                  steps_for_orbits, summarize)
 from tether_rig.names import CONTROLLER_NODE, ROS_PARAMETERS
 from tether_rig.params import read_params_file
@@ -114,33 +115,48 @@ class Verdict:
     tension_range_N: tuple[float, float]  # applied -T over all offsets
 
 
+def run_laws(laws: Sequence[TensionLaw], plant: PlantConfig, offsets: np.ndarray,
+             steps: int) -> Batch:
+    """One task of :func:`judge`: every law on every offset (law-major rows)."""
+    k = offsets.shape[0]
+    return run_batch(plant, LawBank(laws, np.repeat(np.arange(len(laws)), k)),
+                     np.tile(offsets, (len(laws), 1)), steps)
+
+
 def judge(laws: Sequence[TensionLaw], plant: PlantConfig, settings: TuneSettings,
-          offsets: Sequence[tuple], progress: Optional[Progress] = None) -> list[Verdict]:
-    """Run every law on every offset in one batch and judge each law."""
+          offsets: Sequence[tuple], engine: Optional[Engine] = None,
+          report: Optional[Report] = None) -> list[Verdict]:
+    """Run every law on every offset, in tasks of about TASK_TRAJECTORIES trajectories on
+    ``engine`` (default: in this process), and judge each law."""
     k = len(offsets)
-    which = np.repeat(np.arange(len(laws)), k)
-    batch = run_batch(plant, LawBank(laws, which), np.tile(np.array(offsets), (len(laws), 1)),
-                      steps_for_orbits(plant, settings.orbits), progress=progress)
-    out = []
-    for j, law in enumerate(laws):
-        rows = slice(j * k, (j + 1) * k)
-        done = batch.completed[rows]
-        ratios = tuple(fitted_slope(batch.sample_orbits, batch.amplitude[r],
-                                    settings.settle_orbits) / law.predicted_decay_per_orbit
-                       if ok else math.nan
-                       for r, ok in zip(range(j * k, (j + 1) * k), done))
-        tension = (float(batch.tension_min[rows].min()), float(batch.tension_max[rows].max()))
-        if not done.all():
-            reason = 'a run reached a singular state'
-        elif batch.clamped_steps[rows].any():
-            reason = f'clamped ({int(batch.clamped_steps[rows].sum())} commands)'
-        elif max(abs(r - 1.0) for r in ratios) > DECAY_RTOL:
-            reason = (f'fitted decay {min(ratios):.3f}..{max(ratios):.3f} x predicted, '
-                      f'beyond {DECAY_RTOL:.0%}')
-        else:
-            reason = 'ok'
-        out.append(Verdict(reason == 'ok', reason, ratios, tension))
-    return out
+    steps = steps_for_orbits(plant, settings.orbits)
+    chunks = split(len(laws), max(1, TASK_TRAJECTORIES // k))
+    batches = (engine or Engine(EngineSettings())).run(
+        run_laws, [([laws[i] for i in c], plant, np.array(offsets), steps) for c in chunks],
+        report)
+    return [_verdict(batch, j, k, law, settings)
+            for c, batch in zip(chunks, batches) for j, law in enumerate(laws[i] for i in c)]
+
+
+def _verdict(batch: Batch, j: int, k: int, law: TensionLaw, settings: TuneSettings) -> Verdict:
+    """Law ``j`` of ``batch``, on its rows j k .. (j + 1) k."""
+    rows = slice(j * k, (j + 1) * k)
+    done = batch.completed[rows]
+    ratios = tuple(fitted_slope(batch.sample_orbits, batch.amplitude[r],
+                                settings.settle_orbits) / law.predicted_decay_per_orbit
+                   if ok else math.nan
+                   for r, ok in zip(range(j * k, (j + 1) * k), done))
+    tension = (float(batch.tension_min[rows].min()), float(batch.tension_max[rows].max()))
+    if not done.all():
+        reason = 'a run reached a singular state'
+    elif batch.clamped_steps[rows].any():
+        reason = f'clamped ({int(batch.clamped_steps[rows].sum())} commands)'
+    elif max(abs(r - 1.0) for r in ratios) > DECAY_RTOL:
+        reason = (f'fitted decay {min(ratios):.3f}..{max(ratios):.3f} x predicted, '
+                  f'beyond {DECAY_RTOL:.0%}')
+    else:
+        reason = 'ok'
+    return Verdict(reason == 'ok', reason, ratios, tension)
 
 
 @dataclass
@@ -182,9 +198,11 @@ def candidate_configs(start: ControllerConfig, n0: float, a1: float,
 
 def tune(plant: PlantConfig, start: ControllerConfig, settings: TuneSettings,
          report: Callable[[str], None] = lambda line: None,
-         progress_for: Callable[[str], Optional[Progress]] = lambda label: None) -> TuneResult:
-    """Search as the module docstring says, from ``start`` (a centre_manifold config);
-    RuntimeError if no candidate is feasible."""
+         progress_for: Callable[[str], Optional[Report]] = lambda label: None,
+         engine: Optional[Engine] = None) -> TuneResult:
+    """Search as the module docstring says, from ``start`` (a centre_manifold config),
+    each round's batch on ``engine`` (default: in this process), ``progress_for(label)``
+    reporting its tasks; RuntimeError if no candidate is feasible."""
     if start.law != 'centre_manifold':
         raise ConfigError(f'tune starts from a centre_manifold law, not {start.law!r}')
     offsets = probe_offsets(settings, plant.system.nominal_length)
@@ -202,7 +220,7 @@ def tune(plant: PlantConfig, start: ControllerConfig, settings: TuneSettings,
     # round 0: the starting law, and every candidate at every grid value
     cands = [_Candidate(c, math.nan, math.nan) for c in grid]
     laws = [start_law] + [law_at(c, d) for c in cands for d in ds]
-    verdicts = judge(laws, plant, settings, shifts, progress_for('tune round 0'))
+    verdicts = judge(laws, plant, settings, shifts, engine, progress_for('tune round 0'))
     start_verdict = verdicts[0]
     for i, c in enumerate(cands):
         row = verdicts[1 + i * len(ds):1 + (i + 1) * len(ds)]
@@ -230,7 +248,7 @@ def tune(plant: PlantConfig, start: ControllerConfig, settings: TuneSettings,
         rounds += 1
         mids = [math.sqrt(c.lo * c.hi) for c in open_]
         verdicts = judge([law_at(c, d) for c, d in zip(open_, mids)], plant, settings, shifts,
-                         progress_for(f'tune round {rounds}'))
+                         engine, progress_for(f'tune round {rounds}'))
         for c, d, v in zip(open_, mids, verdicts):
             if v.feasible:
                 c.lo, c.verdict = d, v
@@ -311,8 +329,8 @@ def centre_manifold_of(config: ControllerConfig) -> ControllerConfig:
 
 def tuned_or_tune(params_file: Path, tuned_file: Optional[Path],
                   report: Callable[[str], None] = lambda line: None,
-                  progress_for: Callable[[str], Optional[Progress]] = lambda label: None,
-                  ) -> ControllerConfig:
+                  progress_for: Callable[[str], Optional[Report]] = lambda label: None,
+                  engine: Optional[Engine] = None) -> ControllerConfig:
     """The tuned law: from ``tuned_file``, else tuned here up to the params file's phi
     offset (ConfigError when it has none)."""
     if tuned_file is not None:
@@ -328,4 +346,4 @@ def tuned_or_tune(params_file: Path, tuned_file: Optional[Path],
                           'pass --tuned FILE')
     report(f'tuning for offsets up to {offset:.3g} deg (pass --tuned FILE to skip)')
     return tune(plant, centre_manifold_of(start), TuneSettings(max_offset_deg=offset), report,
-                progress_for).best.config
+                progress_for, engine).best.config

@@ -128,11 +128,11 @@ def say(command: str) -> Callable[[str], None]:
     return lambda line: print(f'{command}: {line}', file=sys.stderr, flush=True)
 
 
-def progress_for(command: str):
+def progress_for(command: str, unit: str = 'steps'):
     """A per-label progress callback factory for long batch and scalar runs (stderr)."""
     from tether_hil.simulate import terminal_progress
 
-    return lambda label: terminal_progress(f'{command}: {label}')
+    return lambda label: terminal_progress(f'{command}: {label}', unit=unit)
 
 
 def default_params_file() -> Path:

@@ -4,9 +4,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, add_tuned_option,
-                                        check_output_file, finite_float, positive_int,
-                                        print_json, progress_for, say)
+from tether_hil.commands.common import (add_engine_options, add_params_options,
+                                        add_tuned_option, check_output_file,
+                                        engine_settings, finite_float, positive_int,
+                                        print_json, say)
 
 HELP = 'region of attraction of each law by vectorised Monte Carlo over initial offsets'
 
@@ -22,8 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='largest initial out-of-plane amplitude sampled [deg] '
                              '(default 60)')
     parser.add_argument('--seed', type=int, default=1, help='random seed (default 1)')
-    parser.add_argument('--jobs', type=positive_int, default=None,
-                        help='worker processes (default: up to 2, the cores available)')
+    add_engine_options(parser)
     parser.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
 
 
@@ -31,12 +31,12 @@ def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
     from tether_hil.compare import comparison_configs
-    from tether_hil.roa import RoaSettings, default_jobs, estimate, plot
+    from tether_hil.engine import Engine
+    from tether_hil.roa import RoaSettings, estimate, plot
     from tether_hil.simulate import steps_for_orbits
     from tether_hil.tune import tuned_or_tune
     from tether_sim.params import load_plant_config
 
-    jobs = default_jobs() if args.jobs is None else args.jobs
     settings = RoaSettings(samples=args.samples, orbits=args.orbits, seed=args.seed,
                            max_phi_deg=args.max_phi_deg)
     plant_config = load_plant_config(args.params_file)
@@ -44,12 +44,14 @@ def main(args: argparse.Namespace) -> int:
     check_output_file(args.output, '-o')
     base = load_controller_config(args.params_file)
     report = say('roa')
-    tuned = None if args.tuned is None else tuned_or_tune(args.params_file, args.tuned,
-                                                          report, progress_for('roa'))
+    tuned = None if args.tuned is None else tuned_or_tune(args.params_file, args.tuned)
     configs = comparison_configs(base, tuned)
-    report(f'{len(configs)} laws x {args.samples} samples, {args.orbits:g} orbits, '
-           f'{jobs} process(es)')
-    result = estimate(plant_config, configs, settings, jobs=jobs, report=report)
+    for config in configs.values():
+        derive(config)  # refuse a law that cannot work before any work
+    with Engine(engine_settings(args), report) as engine:
+        report(f'{len(configs)} laws x {args.samples} samples, {args.orbits:g} orbits, '
+               f'{engine.workers} process(es) ({engine.where})')
+        result = estimate(plant_config, configs, settings, engine, report)
     a1 = derive(base).a1
     plot(result, plant_config, a1, args.output,
          f'{args.params_file}: converged within {args.orbits:g} orbits')

@@ -6,8 +6,9 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, check_output_file, finite_float,
-                                        json_text, print_json)
+from tether_hil.commands.common import (add_engine_options, add_params_options,
+                                        check_output_file, engine_settings, finite_float,
+                                        json_text, print_json, say)
 
 HELP = 'the law under each injected fault: a Markdown table (--json: the rows)'
 
@@ -23,22 +24,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='replace an existing output file')
     parser.add_argument('--source', default=None,
                         help='how to name the params file in the table (default: its path)')
+    add_engine_options(parser)
 
 
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.robustness import SEED, markdown, robustness
+    from tether_hil.engine import Engine, progress_lines
+    from tether_hil.robustness import SEED, check_target, markdown, robustness
     from tether_hil.simulate import steps_for_orbits
     from tether_sim.params import load_plant_config
 
     plant_config = load_plant_config(args.params_file)
     law = derive(load_controller_config(args.params_file))
     steps_for_orbits(plant_config, args.orbits)  # refuse a bad horizon before any work
+    check_target(args.target_deg)
     if args.output is not None:
         check_output_file(args.output, '-o', overwrite=args.overwrite)
-    rows = robustness(plant_config, law, args.orbits, args.target_deg,
-                      lambda name: print(f'robustness: {name}', file=sys.stderr))
+    report = say('robustness')
+    with Engine(engine_settings(args), report) as engine:
+        rows = robustness(plant_config, law, args.orbits, args.target_deg, engine,
+                          progress_lines(report, 'case'))
     source = args.source or str(args.params_file)
     if args.json:
         result = {'params_file': source, 'orbits': args.orbits, 'target_deg': args.target_deg,

@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, check_output_file, finite_float,
+from tether_hil.commands.common import (add_engine_options, add_params_options,
+                                        check_output_file, engine_settings, finite_float,
                                         print_result, progress_for, say)
 
 HELP = ('search the centre-manifold law for the fastest decay that keeps its tension band '
@@ -20,11 +21,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='write the tuned params file here (the nodes accept it)')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing output file')
+    add_engine_options(parser)
 
 
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
+    from tether_hil.engine import Engine
     from tether_hil.tune import (TuneSettings, centre_manifold_of, tune, tuned_values,
                                  write_params)
     from tether_sim.params import load_plant_config
@@ -35,8 +38,10 @@ def main(args: argparse.Namespace) -> int:
     derive(start)  # refuse a law that cannot work before the search starts
     if args.output is not None:
         check_output_file(args.output, '-o', overwrite=args.overwrite)
-    result = tune(plant_config, centre_manifold_of(start), settings, say('tune'),
-                  progress_for('tune'))
+    report = say('tune')
+    with Engine(engine_settings(args), report) as engine:
+        result = tune(plant_config, centre_manifold_of(start), settings, report,
+                      progress_for('tune', 'tasks'), engine)
     summary = {
         'start_predicted_decay_per_orbit': result.start.predicted_decay_per_orbit,
         'start_meets_constraints': result.start_verdict.feasible,
