@@ -203,7 +203,8 @@ class Engine:
                               f'{WORKER_WAIT_S:g} s (start some: dask worker {address})') \
                 from None
         if 'dashboard' in self._client.scheduler_info(n_workers=0).get('services', {}):
-            self.dashboard_link = self._client.dashboard_link
+            link = self._client.dashboard_link  # its HTTP server: a dashboard with bokeh
+            self.dashboard_link = link if _answers(link) else None
 
     def _check_workers(self) -> None:
         """ConfigError unless every worker imports this package at this process's
@@ -275,6 +276,18 @@ class Engine:
         if lonely_since is not None and now - lonely_since > WORKER_WAIT_S:
             raise RuntimeError(f'{self.where}: no worker left for {WORKER_WAIT_S:g} s')
         return now if lonely_since is None else lonely_since
+
+
+def _answers(url: str) -> bool:
+    """Whether ``url`` serves a page (a scheduler without bokeh has no /status)."""
+    from urllib.error import URLError
+    from urllib.request import urlopen
+
+    try:
+        with urlopen(url, timeout=CONNECT_TIMEOUT_S) as page:
+            return page.status == 200
+    except (URLError, OSError, ValueError):
+        return False
 
 
 def _unwrap(result: Any) -> Any:

@@ -1,0 +1,174 @@
+"""The Dask paths of the engine: a LocalCluster (--jobs 2), a real ``dask scheduler`` with
+two ``dask worker`` processes on 127.0.0.1 (--scheduler), a worker killed mid-run, and a
+task's own errors. Every process is started here and stopped by PID; ports are the
+system's free ones. Marked slow (test/conftest.py SLOW): clusters take seconds to start."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import pytest
+
+from tether_controller.law import derive
+from tether_controller.params import load_controller_config
+from tether_hil.cli import main
+from tether_hil.compare import comparison_configs
+from tether_hil.engine import Engine, EngineSettings, run_tasks, split
+from tether_hil.roa import RoaResult, RoaSettings, estimate
+from tether_hil.supervisor import stop_process
+from tether_rig.errors import ConfigError
+from tether_sim.params import load_plant_config
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+DEFAULT, TUNED = CONFIG / 'default.yaml', CONFIG / 'tuned.yaml'
+BIN = Path(sys.executable).parent
+START_S = 120.0  # deadline for a scheduler or worker to come up on the loaded machine
+RUN_S = 600.0  # deadline of one roa run
+# 5 laws x 2000 samples in 4 tasks of 2500 trajectories, 1 orbit (1086 steps) each
+ROA = RoaSettings(samples=2000, orbits=1.0, seed=3)
+ROA_ARGS = ['roa', '--params-file', str(DEFAULT), '--tuned', str(TUNED), '--samples', '2000',
+            '--orbits', '1', '--seed', '3', '--json']
+TIMING = ('wall_s', 'jobs', 'trajectory_steps_per_s', 'figure')
+
+
+def start(args: list[str], log: Path) -> subprocess.Popen:
+    with open(log, 'wb') as out:
+        return subprocess.Popen([str(BIN / 'dask'), *args], stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+
+def start_worker(address: str, name: str, folder: Path) -> subprocess.Popen:
+    """A single-threaded worker without a nanny (its PID is the worker: killed, it stays
+    dead), that ends itself if the scheduler is gone for 60 s."""
+    return start(['worker', address, '--nthreads', '1', '--no-nanny', '--no-dashboard',
+                  '--host', '127.0.0.1', '--name', name, '--death-timeout', '60'],
+                 folder / f'{name}.log')
+
+
+def logs(folder: Path) -> str:
+    return '\n'.join(f'--- {p.name}\n{p.read_text(errors="replace")[-3000:]}'
+                     for p in sorted(folder.glob('*.log')))
+
+
+@pytest.fixture(scope='module')
+def cluster(tmp_path_factory) -> Iterator[tuple[str, Path]]:
+    """(address, log folder) of a scheduler with two workers ``a`` and ``b``."""
+    from distributed import Client
+
+    folder = tmp_path_factory.mktemp('dask')
+    file = folder / 'scheduler.json'
+    procs = [start(['scheduler', '--host', '127.0.0.1', '--port', '0',
+                    '--dashboard-address', '127.0.0.1:0',
+                    '--scheduler-file', str(file), '--idle-timeout', '1800'],
+                   folder / 'scheduler.log')]
+    try:
+        deadline = time.monotonic() + START_S
+        while not (file.is_file() and file.read_text().strip()):
+            assert procs[0].poll() is None and time.monotonic() < deadline, logs(folder)
+            time.sleep(0.1)
+        address = json.loads(file.read_text())['address']
+        procs += [start_worker(address, name, folder) for name in ('a', 'b')]
+        with Client(address, timeout=START_S) as client:
+            client.wait_for_workers(2, timeout=START_S)
+        yield address, folder
+    finally:
+        for proc in reversed(procs):  # workers first
+            stop_process(proc, 20.0)
+
+
+@pytest.fixture(scope='module')
+def reference() -> RoaResult:
+    """The roa run in this process (--jobs 1)."""
+    return estimate(load_plant_config(DEFAULT), laws(), ROA)
+
+
+def laws() -> dict:
+    return comparison_configs(load_controller_config(DEFAULT), load_controller_config(TUNED))
+
+
+def expected_json(result: RoaResult) -> dict:
+    summary = result.summary(derive(load_controller_config(DEFAULT)).a1)
+    return json.loads(json.dumps({k: v for k, v in summary.items() if k not in TIMING}))
+
+
+def cli_json(out: str) -> dict:
+    return {k: v for k, v in json.loads(out).items() if k not in TIMING}
+
+
+def test_roa_is_the_same_in_process_on_a_local_cluster_and_on_a_scheduler(
+        cluster, reference, tmp_path, capsys):
+    address, folder = cluster
+    assert reference.jobs == 1
+    for settings in (EngineSettings(jobs=2), EngineSettings(scheduler=address)):
+        with Engine(settings) as engine:
+            result = estimate(load_plant_config(DEFAULT), laws(), ROA, engine)
+        assert result.jobs == 2, settings
+        assert np.array_equal(result.verdict, reference.verdict), settings
+        assert np.array_equal(result.failure, reference.failure), settings
+    assert main([*ROA_ARGS, '--scheduler', address, '-o', str(tmp_path / 'r.png')]) == 0
+    out, err = capsys.readouterr()
+    assert cli_json(out) == expected_json(reference), logs(folder)
+    dashboard = json.loads((folder / 'scheduler.json').read_text())['services']['dashboard']
+    assert (f'roa: 2 Dask worker(s) at {address}, dashboard '
+            f'http://127.0.0.1:{dashboard}/status\n') in err
+    assert 'roa: chunk 4/4 done after' in err
+
+
+def test_a_worker_killed_mid_run_costs_time_not_results(cluster, reference, tmp_path):
+    """A third worker joins, is killed (SIGKILL) while it runs a task of the roa run, and
+    the scheduler runs that task again on the others: same results."""
+    from distributed import Client
+
+    address, folder = cluster
+    victim = start_worker(address, 'victim', folder)
+    run = None
+    try:
+        with Client(address, timeout=START_S) as client:
+            client.wait_for_workers(3, timeout=START_S)
+            where = next(w for w, info in client.scheduler_info(n_workers=-1)['workers']
+                         .items() if info['name'] == 'victim')
+            run = subprocess.Popen([str(BIN / 'tether-hil'), *ROA_ARGS, '--scheduler',
+                                    address, '-o', str(tmp_path / 'r.png')],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            deadline = time.monotonic() + RUN_S
+            while not client.processing(workers=[where]).get(where):
+                assert run.poll() is None, 'the run ended before the victim had a task'
+                assert time.monotonic() < deadline, logs(folder)
+                time.sleep(0.05)
+            lost = client.processing(workers=[where])[where]
+            victim.send_signal(signal.SIGKILL)
+            victim.wait(timeout=START_S)
+        out, err = run.communicate(timeout=RUN_S)
+        assert run.returncode == 0, err + logs(folder)
+        assert lost and all(key.startswith('_run_chunk-') for key in lost)
+        assert cli_json(out) == expected_json(reference)
+        assert 'roa: chunk 4/4 done after' in err
+    finally:
+        for proc in (run, victim):
+            if proc is not None:
+                stop_process(proc, 20.0)
+
+
+def test_a_tasks_own_errors_reach_the_caller_as_in_process():
+    in_process, local = EngineSettings(), EngineSettings(jobs=2)
+    messages = []
+    for settings in (in_process, local):
+        with pytest.raises(ConfigError) as err:
+            run_tasks(split, [(5, 2), (0, 2), (3, 1)], settings)
+        messages.append(str(err.value))
+    assert messages == ['split(0, 2): need n >= 1 and size >= 1'] * 2
+    solver_fails = "raise RuntimeError('no solution from 1.5')"  # what a solver raises
+    with pytest.raises(RuntimeError, match=r'^no solution from 1\.5$'):
+        run_tasks(exec, [('pass',), (solver_fails,)], local)
+    seen = []
+    results = run_tasks(split, [(n, 2) for n in range(1, 9)], local,
+                        lambda done, total: seen.append((done, total)))
+    assert [[p.tolist() for p in r] for r in results] == [
+        [p.tolist() for p in split(n, 2)] for n in range(1, 9)]
+    assert seen == [(i, 8) for i in range(1, 9)]
