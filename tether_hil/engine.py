@@ -35,6 +35,7 @@ import logging
 import math
 import time
 import uuid
+from concurrent.futures import CancelledError
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any, Callable, Optional, Sequence, TypeVar
@@ -187,7 +188,9 @@ class Engine:
     def _connect(self, address: str) -> None:
         from distributed import Client
 
-        logging.getLogger('distributed').setLevel(logging.ERROR)
+        for name in list(logging.root.manager.loggerDict):  # our lines say what matters
+            if name.split('.')[0] == 'distributed':
+                logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             self._client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except OSError as err:
@@ -252,10 +255,13 @@ class Engine:
                                              return_when='FIRST_COMPLETED')
                 except TimeoutError:
                     finished = set()
+                except (CancelledError, OSError) as err:  # the scheduler has gone
+                    raise RuntimeError(f'{self.where}: lost the Dask scheduler mid-run '
+                                       f'({type(err).__name__})') from None
                 for future in finished:
                     if future.status not in ('finished', 'error'):
-                        raise RuntimeError(f'{self.where}: task {future.key} was '
-                                           f'{future.status} (the scheduler went away?)')
+                        raise RuntimeError(f'{self.where}: lost the Dask scheduler mid-run '
+                                           f'(task {future.key} {future.status})')
                     try:
                         results[index[future.key]] = _unwrap(future.result())
                     except KilledWorker as err:

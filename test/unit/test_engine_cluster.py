@@ -4,13 +4,14 @@ task's own errors. Every process is started here and stopped by PID; ports are t
 system's free ones. Marked slow (test/conftest.py SLOW): clusters take seconds to start."""
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import numpy as np
 import pytest
@@ -56,12 +57,12 @@ def logs(folder: Path) -> str:
                      for p in sorted(folder.glob('*.log')))
 
 
-@pytest.fixture(scope='module')
-def cluster(tmp_path_factory) -> Iterator[tuple[str, Path]]:
-    """(address, log folder) of a scheduler with two workers ``a`` and ``b``."""
+@contextlib.contextmanager
+def dask_cluster(folder: Path, workers: Sequence[str]) -> Iterator[tuple[str, list]]:
+    """(address, [scheduler, workers...] processes) of a scheduler on a free port, its
+    dashboard on another, with the named workers; all stopped by PID at the end."""
     from distributed import Client
 
-    folder = tmp_path_factory.mktemp('dask')
     file = folder / 'scheduler.json'
     procs = [start(['scheduler', '--host', '127.0.0.1', '--port', '0',
                     '--dashboard-address', '127.0.0.1:0',
@@ -73,13 +74,21 @@ def cluster(tmp_path_factory) -> Iterator[tuple[str, Path]]:
             assert procs[0].poll() is None and time.monotonic() < deadline, logs(folder)
             time.sleep(0.1)
         address = json.loads(file.read_text())['address']
-        procs += [start_worker(address, name, folder) for name in ('a', 'b')]
+        procs += [start_worker(address, name, folder) for name in workers]
         with Client(address, timeout=START_S) as client:
-            client.wait_for_workers(2, timeout=START_S)
-        yield address, folder
+            client.wait_for_workers(len(workers), timeout=START_S)
+        yield address, procs
     finally:
         for proc in reversed(procs):  # workers first
             stop_process(proc, 20.0)
+
+
+@pytest.fixture(scope='module')
+def cluster(tmp_path_factory) -> Iterator[tuple[str, Path]]:
+    """(address, log folder) of a scheduler with two workers ``a`` and ``b``."""
+    folder = tmp_path_factory.mktemp('dask')
+    with dask_cluster(folder, ('a', 'b')) as (address, _):
+        yield address, folder
 
 
 @pytest.fixture(scope='module')
@@ -172,3 +181,27 @@ def test_a_tasks_own_errors_reach_the_caller_as_in_process():
     assert [[p.tolist() for p in r] for r in results] == [
         [p.tolist() for p in split(n, 2)] for n in range(1, 9)]
     assert seen == [(i, 8) for i in range(1, 9)]
+
+
+def test_a_scheduler_lost_mid_run_is_one_line_exit_3(tmp_path):
+    from distributed import Client
+
+    with dask_cluster(tmp_path, ('only',)) as (address, procs):
+        run = subprocess.Popen([str(BIN / 'tether-hil'), *ROA_ARGS, '--scheduler', address,
+                                '-o', str(tmp_path / 'r.png')], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+        try:
+            with Client(address, timeout=START_S) as client:
+                deadline = time.monotonic() + RUN_S
+                while not any(client.processing().values()):
+                    assert run.poll() is None, 'the run ended before it had a task running'
+                    assert time.monotonic() < deadline, logs(tmp_path)
+                    time.sleep(0.05)
+            procs[0].send_signal(signal.SIGKILL)
+            out, err = run.communicate(timeout=RUN_S)
+        finally:
+            stop_process(run, 20.0)
+    assert run.returncode == 3, err
+    assert out == '' and 'Traceback' not in err
+    assert err.splitlines()[-1].startswith(f'tether-hil: failed: {address}: lost the Dask '
+                                           'scheduler mid-run')
