@@ -5,6 +5,7 @@ system's free ones. Marked slow (test/conftest.py SLOW): clusters take seconds t
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import signal
 import subprocess
@@ -20,9 +21,10 @@ from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.cli import main
 from tether_hil.compare import comparison_configs
-from tether_hil.engine import Engine, EngineSettings, run_tasks, split
+from tether_hil.engine import Engine, EngineSettings, split
 from tether_hil.roa import RoaResult, RoaSettings, estimate
 from tether_hil.supervisor import stop_process
+from tether_hil.tune import TuneSettings, judge, probe_offsets
 from tether_rig.errors import ConfigError
 from tether_sim.params import load_plant_config
 
@@ -164,23 +166,29 @@ def test_a_worker_killed_mid_run_costs_time_not_results(cluster, reference, tmp_
                 stop_process(proc, 20.0)
 
 
-def test_a_tasks_own_errors_reach_the_caller_as_in_process():
-    in_process, local = EngineSettings(), EngineSettings(jobs=2)
-    messages = []
-    for settings in (in_process, local):
-        with pytest.raises(ConfigError) as err:
-            run_tasks(split, [(5, 2), (0, 2), (3, 1)], settings)
-        messages.append(str(err.value))
-    assert messages == ['split(0, 2): need n >= 1 and size >= 1'] * 2
+def test_on_a_local_cluster_errors_order_and_tune_verdicts_are_as_in_process():
+    in_process = Engine(EngineSettings())
     solver_fails = "raise RuntimeError('no solution from 1.5')"  # what a solver raises
-    with pytest.raises(RuntimeError, match=r'^no solution from 1\.5$'):
-        run_tasks(exec, [('pass',), (solver_fails,)], local)
-    seen = []
-    results = run_tasks(split, [(n, 2) for n in range(1, 9)], local,
-                        lambda done, total: seen.append((done, total)))
+    plant, start = load_plant_config(DEFAULT), load_controller_config(DEFAULT)
+    settings = TuneSettings(max_offset_deg=8.0, orbits=1.0, settle_orbits=0.5)
+    candidates = [derive(dataclasses.replace(start, decay_per_orbit=d)) for d in (20.0, 400.0)]
+    offsets = [o for _, o in probe_offsets(settings, plant.system.nominal_length)]
+    with Engine(EngineSettings(jobs=2)) as local:
+        for engine in (in_process, local):
+            with pytest.raises(ConfigError, match=r'^split\(0, 2\): need n >= 1 and size '
+                                                  r'>= 1$'):
+                engine.run(split, [(5, 2), (0, 2), (3, 1)])
+            with pytest.raises(RuntimeError, match=r'^no solution from 1\.5$'):
+                engine.run(exec, [('pass',), (solver_fails,)])
+        seen = []
+        results = local.run(split, [(n, 2) for n in range(1, 9)],
+                            lambda done, total: seen.append((done, total)))
+        verdicts = judge(candidates, plant, settings, offsets, local)
     assert [[p.tolist() for p in r] for r in results] == [
         [p.tolist() for p in split(n, 2)] for n in range(1, 9)]
     assert seen == [(i, 8) for i in range(1, 9)]
+    assert verdicts == judge(candidates, plant, settings, offsets)
+    assert [v.reason.split()[0] for v in verdicts] == ['fitted', 'clamped']  # two verdicts
 
 
 def test_a_scheduler_lost_mid_run_is_one_line_exit_3(tmp_path):
