@@ -21,22 +21,19 @@ from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.cli import main
 from tether_hil.compare import comparison_configs
-from tether_hil.engine import Engine, EngineSettings, split
+from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, split
 from tether_hil.roa import RoaResult, RoaSettings, estimate
 from tether_hil.supervisor import stop_process
 from tether_hil.tune import TuneSettings, judge, probe_offsets
 from tether_rig.errors import ConfigError
 from tether_sim.params import load_plant_config
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config'
-DEFAULT, TUNED = CONFIG / 'default.yaml', CONFIG / 'tuned.yaml'
+DEFAULT = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 BIN = Path(sys.executable).parent
 START_S = 120.0  # deadline for a scheduler or worker to come up on the loaded machine
 RUN_S = 600.0  # deadline of one roa run
-# 5 laws x 2000 samples in 4 tasks of 2500 trajectories, 1 orbit (1086 steps) each
-ROA = RoaSettings(samples=2000, orbits=1.0, seed=3)
-ROA_ARGS = ['roa', '--params-file', str(DEFAULT), '--tuned', str(TUNED), '--samples', '2000',
-            '--orbits', '1', '--seed', '3', '--json']
+# 4 laws x 2500 samples in 4 tasks of 2500 trajectories, 1 orbit (~270 steps of 20 s) each
+ROA = RoaSettings(samples=2500, orbits=1.0, seed=3)
 TIMING = ('wall_s', 'jobs', 'trajectory_steps_per_s', 'figure')
 
 
@@ -94,17 +91,32 @@ def cluster(tmp_path_factory) -> Iterator[tuple[str, Path]]:
 
 
 @pytest.fixture(scope='module')
-def reference() -> RoaResult:
+def params(tmp_path_factory) -> Path:
+    """The default case with a 20 s control period: a quarter of its steps per orbit."""
+    path = tmp_path_factory.mktemp('params') / 'p20.yaml'
+    text = DEFAULT.read_text()
+    assert 'control_period: 5.0 ' in text
+    path.write_text(text.replace('control_period: 5.0 ', 'control_period: 20.0 '))
+    return path
+
+
+def roa_args(params: Path) -> list[str]:
+    return ['roa', '--params-file', str(params), '--samples', str(ROA.samples), '--orbits',
+            '1', '--seed', str(ROA.seed), '--json']
+
+
+@pytest.fixture(scope='module')
+def reference(params) -> RoaResult:
     """The roa run in this process (--jobs 1)."""
-    return estimate(load_plant_config(DEFAULT), laws(), ROA)
+    return estimate(load_plant_config(params), laws(params), ROA)
 
 
-def laws() -> dict:
-    return comparison_configs(load_controller_config(DEFAULT), load_controller_config(TUNED))
+def laws(params: Path) -> dict:
+    return comparison_configs(load_controller_config(params), None)
 
 
-def expected_json(result: RoaResult) -> dict:
-    summary = result.summary(derive(load_controller_config(DEFAULT)).a1)
+def expected_json(result: RoaResult, params: Path) -> dict:
+    summary = result.summary(derive(load_controller_config(params)).a1)
     return json.loads(json.dumps({k: v for k, v in summary.items() if k not in TIMING}))
 
 
@@ -112,26 +124,33 @@ def cli_json(out: str) -> dict:
     return {k: v for k, v in json.loads(out).items() if k not in TIMING}
 
 
+@pytest.mark.parametrize('where', ['jobs 2', 'scheduler'])
 def test_roa_is_the_same_in_process_on_a_local_cluster_and_on_a_scheduler(
-        cluster, reference, tmp_path, capsys):
+        cluster, params, reference, where):
+    settings = EngineSettings(jobs=2) if where == 'jobs 2' else EngineSettings(
+        scheduler=cluster[0])
+    with Engine(settings) as engine:
+        result = estimate(load_plant_config(params), laws(params), ROA, engine)
+    assert reference.jobs == 1 and result.jobs == 2
+    assert len(split(ROA.samples, TASK_TRAJECTORIES // len(result.names))) == 4  # 2 a worker
+    assert np.array_equal(result.verdict, reference.verdict)
+    assert np.array_equal(result.failure, reference.failure)
+    assert 0 < np.mean(result.verdict == 0) < 1  # converged and not: a verdict could differ
+
+
+def test_roa_cli_on_a_scheduler_prints_the_local_runs_summary_and_the_dashboard(
+        cluster, params, reference, tmp_path, capsys):
     address, folder = cluster
-    assert reference.jobs == 1
-    for settings in (EngineSettings(jobs=2), EngineSettings(scheduler=address)):
-        with Engine(settings) as engine:
-            result = estimate(load_plant_config(DEFAULT), laws(), ROA, engine)
-        assert result.jobs == 2, settings
-        assert np.array_equal(result.verdict, reference.verdict), settings
-        assert np.array_equal(result.failure, reference.failure), settings
-    assert main([*ROA_ARGS, '--scheduler', address, '-o', str(tmp_path / 'r.png')]) == 0
+    assert main([*roa_args(params), '--scheduler', address, '-o', str(tmp_path / 'r.png')]) == 0
     out, err = capsys.readouterr()
-    assert cli_json(out) == expected_json(reference), logs(folder)
+    assert cli_json(out) == expected_json(reference, params), logs(folder)
     dashboard = json.loads((folder / 'scheduler.json').read_text())['services']['dashboard']
     assert (f'roa: 2 Dask worker(s) at {address}, dashboard '
             f'http://127.0.0.1:{dashboard}/status\n') in err
     assert 'roa: chunk 4/4 done after' in err
 
 
-def test_a_worker_killed_mid_run_costs_time_not_results(cluster, reference, tmp_path):
+def test_a_worker_killed_mid_run_costs_time_not_results(cluster, params, reference, tmp_path):
     """A third worker joins, is killed (SIGKILL) while it runs a task of the roa run, and
     the scheduler runs that task again on the others: same results."""
     from distributed import Client
@@ -144,21 +163,20 @@ def test_a_worker_killed_mid_run_costs_time_not_results(cluster, reference, tmp_
             client.wait_for_workers(3, timeout=START_S)
             where = next(w for w, info in client.scheduler_info(n_workers=-1)['workers']
                          .items() if info['name'] == 'victim')
-            run = subprocess.Popen([str(BIN / 'tether-hil'), *ROA_ARGS, '--scheduler',
-                                    address, '-o', str(tmp_path / 'r.png')],
+            run = subprocess.Popen([str(BIN / 'tether-hil'), *roa_args(params),
+                                    '--scheduler', address, '-o', str(tmp_path / 'r.png')],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             deadline = time.monotonic() + RUN_S
-            while not client.processing(workers=[where]).get(where):
+            while not (lost := client.processing(workers=[where]).get(where)):
                 assert run.poll() is None, 'the run ended before the victim had a task'
                 assert time.monotonic() < deadline, logs(folder)
                 time.sleep(0.05)
-            lost = client.processing(workers=[where])[where]
             victim.send_signal(signal.SIGKILL)
             victim.wait(timeout=START_S)
         out, err = run.communicate(timeout=RUN_S)
         assert run.returncode == 0, err + logs(folder)
-        assert lost and all(key.startswith('_run_chunk-') for key in lost)
-        assert cli_json(out) == expected_json(reference)
+        assert all(key.startswith('_run_chunk-') for key in lost)
+        assert cli_json(out) == expected_json(reference, params)
         assert 'roa: chunk 4/4 done after' in err
     finally:
         for proc in (run, victim):
@@ -191,12 +209,12 @@ def test_on_a_local_cluster_errors_order_and_tune_verdicts_are_as_in_process():
     assert [v.reason.split()[0] for v in verdicts] == ['fitted', 'clamped']  # two verdicts
 
 
-def test_a_scheduler_lost_mid_run_is_one_line_exit_3(tmp_path):
+def test_a_scheduler_lost_mid_run_is_one_line_exit_3(params, tmp_path):
     from distributed import Client
 
     with dask_cluster(tmp_path, ('only',)) as (address, procs):
-        run = subprocess.Popen([str(BIN / 'tether-hil'), *ROA_ARGS, '--scheduler', address,
-                                '-o', str(tmp_path / 'r.png')], stdout=subprocess.PIPE,
+        run = subprocess.Popen([str(BIN / 'tether-hil'), *roa_args(params), '--scheduler',
+                                address, '-o', str(tmp_path / 'r.png')], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
         try:
             with Client(address, timeout=START_S) as client:
