@@ -1,0 +1,233 @@
+"""The Dask paths of the engine: a LocalCluster (--jobs 2), a real ``dask scheduler`` with
+two ``dask worker`` processes on 127.0.0.1 (--scheduler), a worker killed mid-run, and a
+task's own errors. Every process is started here and stopped by PID; ports are the
+system's free ones. Marked slow (test/conftest.py SLOW): clusters take seconds to start."""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+import pytest
+
+from tether_controller.law import derive
+from tether_controller.params import load_controller_config
+from tether_hil.cli import main
+from tether_hil.compare import comparison_configs
+from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, split
+from tether_hil.roa import RoaResult, RoaSettings, estimate
+from tether_hil.supervisor import stop_process
+from tether_hil.tune import TuneSettings, judge, probe_offsets
+from tether_rig.errors import ConfigError
+from tether_sim.params import load_plant_config
+
+DEFAULT = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+BIN = Path(sys.executable).parent
+START_S = 120.0  # deadline for a scheduler or worker to come up on the loaded machine
+RUN_S = 600.0  # deadline of one roa run
+# 4 laws x 2500 samples in 4 tasks of 2500 trajectories, 1 orbit (~270 steps of 20 s) each
+ROA = RoaSettings(samples=2500, orbits=1.0, seed=3)
+TIMING = ('wall_s', 'jobs', 'trajectory_steps_per_s', 'figure')
+
+
+def start(args: list[str], log: Path) -> subprocess.Popen:
+    with open(log, 'wb') as out:
+        return subprocess.Popen([str(BIN / 'dask'), *args], stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+
+def start_worker(address: str, name: str, folder: Path) -> subprocess.Popen:
+    """A single-threaded worker without a nanny (its PID is the worker: killed, it stays
+    dead), that ends itself if the scheduler is gone for 60 s."""
+    return start(['worker', address, '--nthreads', '1', '--no-nanny', '--no-dashboard',
+                  '--host', '127.0.0.1', '--name', name, '--death-timeout', '60'],
+                 folder / f'{name}.log')
+
+
+def logs(folder: Path) -> str:
+    return '\n'.join(f'--- {p.name}\n{p.read_text(errors="replace")[-3000:]}'
+                     for p in sorted(folder.glob('*.log')))
+
+
+@contextlib.contextmanager
+def dask_cluster(folder: Path, workers: Sequence[str]) -> Iterator[tuple[str, list]]:
+    """(address, [scheduler, workers...] processes) of a scheduler on a free port, its
+    dashboard on another, with the named workers; all stopped by PID at the end."""
+    from distributed import Client
+
+    file = folder / 'scheduler.json'
+    procs = [start(['scheduler', '--host', '127.0.0.1', '--port', '0',
+                    '--dashboard-address', '127.0.0.1:0',
+                    '--scheduler-file', str(file), '--idle-timeout', '1800'],
+                   folder / 'scheduler.log')]
+    try:
+        deadline = time.monotonic() + START_S
+        while not (file.is_file() and file.read_text().strip()):
+            assert procs[0].poll() is None and time.monotonic() < deadline, logs(folder)
+            time.sleep(0.1)
+        address = json.loads(file.read_text())['address']
+        procs += [start_worker(address, name, folder) for name in workers]
+        with Client(address, timeout=START_S) as client:
+            client.wait_for_workers(len(workers), timeout=START_S)
+        yield address, procs
+    finally:
+        for proc in reversed(procs):  # workers first
+            stop_process(proc, 20.0)
+
+
+@pytest.fixture(scope='module')
+def cluster(tmp_path_factory) -> Iterator[tuple[str, Path]]:
+    """(address, log folder) of a scheduler with two workers ``a`` and ``b``."""
+    folder = tmp_path_factory.mktemp('dask')
+    with dask_cluster(folder, ('a', 'b')) as (address, _):
+        yield address, folder
+
+
+@pytest.fixture(scope='module')
+def params(tmp_path_factory) -> Path:
+    """The default case with a 20 s control period: a quarter of its steps per orbit."""
+    path = tmp_path_factory.mktemp('params') / 'p20.yaml'
+    text = DEFAULT.read_text()
+    assert 'control_period: 5.0 ' in text
+    path.write_text(text.replace('control_period: 5.0 ', 'control_period: 20.0 '))
+    return path
+
+
+def roa_args(params: Path) -> list[str]:
+    return ['roa', '--params-file', str(params), '--samples', str(ROA.samples), '--orbits',
+            '1', '--seed', str(ROA.seed), '--json']
+
+
+@pytest.fixture(scope='module')
+def reference(params) -> RoaResult:
+    """The roa run in this process (--jobs 1)."""
+    return estimate(load_plant_config(params), laws(params), ROA)
+
+
+def laws(params: Path) -> dict:
+    return comparison_configs(load_controller_config(params), None)
+
+
+def expected_json(result: RoaResult, params: Path) -> dict:
+    summary = result.summary(derive(load_controller_config(params)).a1)
+    return json.loads(json.dumps({k: v for k, v in summary.items() if k not in TIMING}))
+
+
+def cli_json(out: str) -> dict:
+    return {k: v for k, v in json.loads(out).items() if k not in TIMING}
+
+
+@pytest.mark.parametrize('where', ['jobs 2', 'scheduler'])
+def test_roa_is_the_same_in_process_on_a_local_cluster_and_on_a_scheduler(
+        cluster, params, reference, where):
+    settings = EngineSettings(jobs=2) if where == 'jobs 2' else EngineSettings(
+        scheduler=cluster[0])
+    with Engine(settings) as engine:
+        result = estimate(load_plant_config(params), laws(params), ROA, engine)
+    assert reference.jobs == 1 and result.jobs == 2
+    assert len(split(ROA.samples, TASK_TRAJECTORIES // len(result.names))) == 4  # 2 a worker
+    assert np.array_equal(result.verdict, reference.verdict)
+    assert np.array_equal(result.failure, reference.failure)
+    assert 0 < np.mean(result.verdict == 0) < 1  # converged and not: a verdict could differ
+
+
+def test_roa_cli_on_a_scheduler_prints_the_local_runs_summary_and_the_dashboard(
+        cluster, params, reference, tmp_path, capsys):
+    address, folder = cluster
+    assert main([*roa_args(params), '--scheduler', address, '-o', str(tmp_path / 'r.png')]) == 0
+    out, err = capsys.readouterr()
+    assert cli_json(out) == expected_json(reference, params), logs(folder)
+    dashboard = json.loads((folder / 'scheduler.json').read_text())['services']['dashboard']
+    assert (f'roa: 2 Dask worker(s) at {address}, dashboard '
+            f'http://127.0.0.1:{dashboard}/status\n') in err
+    assert 'roa: chunk 4/4 done after' in err
+
+
+def test_a_worker_killed_mid_run_costs_time_not_results(cluster, params, reference, tmp_path):
+    """A third worker joins, is killed (SIGKILL) while it runs a task of the roa run, and
+    the scheduler runs that task again on the others: same results."""
+    from distributed import Client
+
+    address, folder = cluster
+    victim = start_worker(address, 'victim', folder)
+    run = None
+    try:
+        with Client(address, timeout=START_S) as client:
+            client.wait_for_workers(3, timeout=START_S)
+            where = next(w for w, info in client.scheduler_info(n_workers=-1)['workers']
+                         .items() if info['name'] == 'victim')
+            run = subprocess.Popen([str(BIN / 'tether-hil'), *roa_args(params),
+                                    '--scheduler', address, '-o', str(tmp_path / 'r.png')],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            deadline = time.monotonic() + RUN_S
+            while not (lost := client.processing(workers=[where]).get(where)):
+                assert run.poll() is None, 'the run ended before the victim had a task'
+                assert time.monotonic() < deadline, logs(folder)
+                time.sleep(0.05)
+            victim.send_signal(signal.SIGKILL)
+            victim.wait(timeout=START_S)
+        out, err = run.communicate(timeout=RUN_S)
+        assert run.returncode == 0, err + logs(folder)
+        assert all(key.startswith('_run_chunk-') for key in lost)
+        assert cli_json(out) == expected_json(reference, params)
+        assert 'roa: chunk 4/4 done after' in err
+    finally:
+        for proc in (run, victim):
+            if proc is not None:
+                stop_process(proc, 20.0)
+
+
+def test_on_a_local_cluster_errors_order_and_tune_verdicts_are_as_in_process():
+    in_process = Engine(EngineSettings())
+    solver_fails = "raise RuntimeError('no solution from 1.5')"  # what a solver raises
+    plant, start = load_plant_config(DEFAULT), load_controller_config(DEFAULT)
+    settings = TuneSettings(max_offset_deg=8.0, orbits=1.0, settle_orbits=0.5)
+    candidates = [derive(dataclasses.replace(start, decay_per_orbit=d)) for d in (20.0, 400.0)]
+    offsets = [o for _, o in probe_offsets(settings, plant.system.nominal_length)]
+    with Engine(EngineSettings(jobs=2)) as local:
+        for engine in (in_process, local):
+            with pytest.raises(ConfigError, match=r'^split\(0, 2\): need n >= 1 and size '
+                                                  r'>= 1$'):
+                engine.run(split, [(5, 2), (0, 2), (3, 1)])
+            with pytest.raises(RuntimeError, match=r'^no solution from 1\.5$'):
+                engine.run(exec, [('pass',), (solver_fails,)])
+        seen = []
+        results = local.run(split, [(n, 2) for n in range(1, 9)],
+                            lambda done, total: seen.append((done, total)))
+        verdicts = judge(candidates, plant, settings, offsets, local)
+    assert [[p.tolist() for p in r] for r in results] == [
+        [p.tolist() for p in split(n, 2)] for n in range(1, 9)]
+    assert seen == [(i, 8) for i in range(1, 9)]
+    assert verdicts == judge(candidates, plant, settings, offsets)
+    assert [v.reason.split()[0] for v in verdicts] == ['fitted', 'clamped']  # two verdicts
+
+
+def test_a_scheduler_lost_mid_run_is_one_line_exit_3(params, tmp_path):
+    from distributed import Client
+
+    with dask_cluster(tmp_path, ('only',)) as (address, procs):
+        run = subprocess.Popen([str(BIN / 'tether-hil'), *roa_args(params), '--scheduler',
+                                address, '-o', str(tmp_path / 'r.png')], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+        try:
+            with Client(address, timeout=START_S) as client:
+                deadline = time.monotonic() + RUN_S
+                while not any(client.processing().values()):
+                    assert run.poll() is None, 'the run ended before it had a task running'
+                    assert time.monotonic() < deadline, logs(tmp_path)
+                    time.sleep(0.05)
+            procs[0].send_signal(signal.SIGKILL)
+            out, err = run.communicate(timeout=RUN_S)
+        finally:
+            stop_process(run, 20.0)
+    assert run.returncode == 3, err
+    assert out == '' and 'Traceback' not in err
+    assert err.splitlines()[-1].startswith(f'tether-hil: failed: {address}: lost the Dask '
+                                           'scheduler mid-run')
