@@ -486,7 +486,7 @@ def run_campaign(campaign: Campaign, settings: EngineSettings,
     say(f'{campaign.samples} samples x {len(laws)} law(s) = {campaign.samples * len(laws)} '
         f'runs of {steps} steps in {len(chunks)} task(s)')
     parts = run_tasks(run_chunk, [(c, controllers, steps, campaign.target.amplitude_deg)
-                                  for c in chunks], settings, report)
+                                  for c in chunks], settings, report, say=say)
     merged = {f.name: (sum((list(getattr(p, f.name)) for p in parts), [])
                        if f.name == 'refusal' else
                        np.concatenate([getattr(p, f.name) for p in parts]))

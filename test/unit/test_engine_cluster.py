@@ -16,9 +16,11 @@ from typing import Iterator, Sequence
 
 import numpy as np
 import pytest
+import yaml
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
+from tether_hil.campaign import load_campaign, read_table, run_campaign, write_table
 from tether_hil.cli import main
 from tether_hil.compare import comparison_configs
 from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, split
@@ -150,12 +152,69 @@ def test_roa_cli_on_a_scheduler_prints_the_local_runs_summary_and_the_dashboard(
     assert 'roa: chunk 4/4 done after' in err
 
 
-def test_a_worker_killed_mid_run_costs_time_not_results(cluster, params, reference, tmp_path):
-    """A third worker joins, is killed (SIGKILL) while it runs a task of the roa run, and
-    the scheduler runs that task again on the others: same results."""
+@pytest.fixture(scope='module')
+def campaign_file(params, tmp_path_factory) -> Path:
+    """A campaign of 1200 samples x 2 laws over 1 orbit of the 20 s case, physics, initial
+    state and faults dispersed: 3 tasks of 400 samples on a cluster."""
+    path = tmp_path_factory.mktemp('campaign') / 'c.yaml'
+    path.write_text(yaml.safe_dump({
+        'params_file': str(params), 'laws': ['centre_manifold', 'scheduled'], 'seed': 5,
+        'samples': 1200, 'horizon_orbits': 1.0,
+        'target': {'amplitude_deg': 8.0, 'theta_max_deg': 20.0, 'length_max': 0.3},
+        'dispersions': {
+            'subsatellite_mass': {'distribution': 'normal', 'relative': 0.05},
+            'initial_offset.phi': {'distribution': 'uniform', 'low': 0.05, 'high': 0.6},
+            'sensor_noise_std.phi': {'distribution': 'uniform', 'low': 0.0, 'high': 0.005},
+            'command_drop_probability': {'distribution': 'uniform', 'low': 0.0,
+                                         'high': 0.1}}}, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope='module')
+def campaign_reference(campaign_file, tmp_path_factory) -> dict:
+    """The campaign's runs table, run in this process (--jobs 1)."""
+    result = run_campaign(load_campaign(campaign_file), EngineSettings(),
+                          chunk_samples=400)
+    table = read_table(write_table(result, tmp_path_factory.mktemp('ref') / 'runs.parquet',
+                                   'parquet'))
+    assert {'converged', 'not converged'} <= set(table['outcome'])  # an outcome could differ
+    return table
+
+
+def same_table(path: Path, reference: dict) -> bool:
+    """The runs table at ``path`` equals ``reference`` value for value (NaN equal to NaN)."""
+    table = read_table(path)
+    return table.keys() == reference.keys() and all(
+        np.array_equal(np.array(table[k], dtype=float), np.array(reference[k], dtype=float),
+                       equal_nan=True) if isinstance(reference[k][0], float)
+        else table[k] == reference[k] for k in reference)
+
+
+def campaign_args(campaign_file: Path, out: Path) -> list[str]:
+    return ['campaign', str(campaign_file), '-o', str(out), '--json']
+
+
+def test_campaign_on_a_scheduler_writes_the_local_runs_table(
+        cluster, campaign_file, campaign_reference, tmp_path, capsys):
+    address, folder = cluster
+    assert main([*campaign_args(campaign_file, tmp_path / 'out'), '--scheduler',
+                 address]) == 0, logs(folder)
+    err = capsys.readouterr().err
+    assert same_table(tmp_path / 'out' / 'runs.parquet', campaign_reference)
+    assert f'campaign: 2 Dask worker(s) at {address}, dashboard' in err
+    assert 'campaign: task 3/3 done after' in err
+
+
+@pytest.mark.parametrize('verb', ['roa', 'campaign'])
+def test_a_worker_killed_mid_run_costs_time_not_results(
+        cluster, params, reference, campaign_file, campaign_reference, tmp_path, verb):
+    """A third worker joins, is killed (SIGKILL) while it runs a task of the roa run or the
+    campaign, and the scheduler runs that task again on the others: same results."""
     from distributed import Client
 
     address, folder = cluster
+    args = (roa_args(params) + ['-o', str(tmp_path / 'r.png')] if verb == 'roa'
+            else campaign_args(campaign_file, tmp_path / 'out'))
     victim = start_worker(address, 'victim', folder)
     run = None
     try:
@@ -163,8 +222,7 @@ def test_a_worker_killed_mid_run_costs_time_not_results(cluster, params, referen
             client.wait_for_workers(3, timeout=START_S)
             where = next(w for w, info in client.scheduler_info(n_workers=-1)['workers']
                          .items() if info['name'] == 'victim')
-            run = subprocess.Popen([str(BIN / 'tether-hil'), *roa_args(params),
-                                    '--scheduler', address, '-o', str(tmp_path / 'r.png')],
+            run = subprocess.Popen([str(BIN / 'tether-hil'), *args, '--scheduler', address],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             deadline = time.monotonic() + RUN_S
             while not (lost := client.processing(workers=[where]).get(where)):
@@ -175,9 +233,14 @@ def test_a_worker_killed_mid_run_costs_time_not_results(cluster, params, referen
             victim.wait(timeout=START_S)
         out, err = run.communicate(timeout=RUN_S)
         assert run.returncode == 0, err + logs(folder)
-        assert all(key.startswith('_run_chunk-') for key in lost)
-        assert cli_json(out) == expected_json(reference, params)
-        assert 'roa: chunk 4/4 done after' in err
+        if verb == 'roa':
+            assert all(key.startswith('_run_chunk-') for key in lost)
+            assert cli_json(out) == expected_json(reference, params)
+            assert 'roa: chunk 4/4 done after' in err
+        else:
+            assert all(key.startswith('run_chunk-') for key in lost)
+            assert same_table(tmp_path / 'out' / 'runs.parquet', campaign_reference)
+            assert 'campaign: task 3/3 done after' in err
     finally:
         for proc in (run, victim):
             if proc is not None:
