@@ -1,6 +1,11 @@
 """The controller node ``tether_controller``: the derived tension law on ROS topics.
 
-Each ``tether/state`` gets exactly one ``tether/tension_command`` with the state's stamp:
+Clock (parameter ``mode``, shared with the plant): in lockstep each ``tether/state`` gets
+exactly one ``tether/tension_command``, at once; in realtime the controller runs on its own
+steady-clock timer at ``control_period / time_scale``, as a hardware controller would, and
+each tick answers the latest state it has received, unless it has answered that one
+already (``idle_ticks`` counts such ticks). Either way a command carries the stamp of the
+state it was computed from, which is how ``bag check`` recomputes it. A command is
 :func:`tether_controller.safe.safe_command` (the law, clamped to the tension band), or the
 fail-safe nominal tension ``-m u`` when the message is malformed, the state non-finite or
 implausible (``check_state``: |phi| at the singular limit, l <= 0) or the law gives a
@@ -12,8 +17,8 @@ tension is never sent). Each command carries the seal of :mod:`tether_rig.pairin
 Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at start-up
 (bad values exit with status 2). At run time a change is checked as a whole new set
 (config and derivation); a refused one returns the reason and the old law keeps running,
-an accepted one swaps the law in a single assignment; ``pairing_token`` cannot change at run
-time (the plant would refuse every later command). ``use_sim_time`` (declared by rclpy)
+an accepted one swaps the law in a single assignment; ``pairing_token`` (the plant would
+refuse every later command) and ``mode`` cannot change at run time. ``use_sim_time`` (declared by rclpy)
 only stamps ``/diagnostics``; every other timing is wall time.
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
@@ -40,6 +45,7 @@ from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS
 from tether_rig.runtime import declare_spec_parameters, rejected, run_node, spec_values
+from tether_sim.params import check_clock
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
@@ -47,13 +53,14 @@ WARN_THROTTLE_S = 2.0
 
 
 class ControllerNode(Node):
-    """Answers every ``tether/state`` with one ``tether/tension_command``."""
+    """Sends ``tether/tension_command``: per state (lockstep) or per tick (realtime)."""
 
     def __init__(self) -> None:
         super().__init__(CONTROLLER_NODE)
         try:
-            self.law: TensionLaw = derive(ControllerConfig.from_values(
-                declare_spec_parameters(self, SPECS)))
+            values = declare_spec_parameters(self, SPECS)
+            self.law: TensionLaw = derive(ControllerConfig.from_values(values))
+            wall = check_clock(values['mode'], values['control_period'], values['time_scale'])
         except (ValueError, RuntimeError) as err:
             raise ConfigError(str(err)) from None
         self.states = 0
@@ -63,16 +70,38 @@ class ControllerNode(Node):
         self.clamp_count = 0
         self.compute_us = 0.0
         self.token = self.get_parameter('pairing_token').value
+        self.mode = self.get_parameter('mode').value
+        self.idle_ticks = 0  # realtime: ticks with no new state to answer
+        self._latest: Optional[JointState] = None  # realtime: the state the next tick answers
         self.instance = pairing.new_instance()
         qos = messages.rig_qos()
         self.command_pub = self.create_publisher(JointState, messages.COMMAND_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
-        self.create_subscription(JointState, messages.STATE_TOPIC, self.on_state,
+        realtime = self.mode == 'realtime'
+        self.create_subscription(JointState, messages.STATE_TOPIC,
+                                 self.keep_latest if realtime else self.on_state,
                                  messages.rig_qos(publisher=False))
         self.add_on_set_parameters_callback(self.on_set_parameters)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+        self.tick_timer = self.create_timer(wall, self.tick, clock=steady) if realtime \
+            else None
         self.log_law('law')
+        self.get_logger().info(f'{self.mode} mode' + (
+            f': a command every {wall:g} s of wall time' if realtime else
+            ': one command per state'))
+
+    def keep_latest(self, msg: JointState) -> None:
+        """Realtime: keep the state for the next tick."""
+        self._latest = msg
+
+    def tick(self) -> None:
+        """Realtime: answer the latest state, unless it was answered already."""
+        msg, self._latest = self._latest, None
+        if msg is None:
+            self.idle_ticks += 1
+        else:
+            self.on_state(msg)
 
     def on_state(self, msg: JointState) -> None:
         law = self.law  # one read: a concurrent swap cannot mix two laws in one answer
@@ -104,16 +133,22 @@ class ControllerNode(Node):
         """
         if not any(p.name in {s.name for s in SPECS} for p in params):
             return SetParametersResult(successful=True)
-        if any(p.name == 'pairing_token' and p.value != self.token for p in params):
-            why = 'restart the controller to change pairing_token'
-            self.get_logger().warning(f'parameter change refused, old law kept: {why}')
-            return rejected(why)
+        for name, now in (('pairing_token', self.token), ('mode', self.mode)):
+            if any(p.name == name and p.value != now for p in params):
+                why = f'restart the controller to change {name}'
+                self.get_logger().warning(f'parameter change refused, old law kept: {why}')
+                return rejected(why)
         try:
-            law = derive(ControllerConfig.from_values(spec_values(self, SPECS, params)))
+            values = spec_values(self, SPECS, params)
+            law = derive(ControllerConfig.from_values(values))
+            wall = check_clock(values['mode'], values['control_period'], values['time_scale'])
         except (ValueError, RuntimeError) as err:
             self.get_logger().warning(f'parameter change refused, old law kept: {err}')
             return rejected(str(err))
         self.law = law
+        if self.tick_timer is not None:
+            self.tick_timer.timer_period_ns = round(wall * messages.NS_PER_S)
+            self.tick_timer.reset()
         self.log_law('new law')
         return SetParametersResult(successful=True)
 
@@ -130,7 +165,9 @@ class ControllerNode(Node):
             'law': law.config.law,
             'lambda': law.lam,
             'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
+            'mode': self.mode,
             'states': self.states,
+            'idle_ticks': self.idle_ticks,
             'clamp_count': self.clamp_count,
             'fail_safe_count': self.fail_safes,
             'last_fail_safe': self.last_fail_safe,

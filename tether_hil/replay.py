@@ -14,8 +14,10 @@ core:
   applied to the true states with the recorded seed, bit for bit (no sensor faults: equal);
 * command-path replay: the applied tensions equal the command path (drops, delay,
   scheduled faults, actuator, band) run on the recorded requested tensions, bit for bit;
-* continuity: state stamps advance by exactly one control period, no command answers an
-  unrecorded state, no state is answered twice;
+* continuity: state stamps advance by exactly one plant step (the control period, or
+  ``1 / plant_rate``: a physics-rate run is re-integrated and replayed step by step), no
+  command answers an unrecorded state (each command carries the stamp of the state it was
+  computed from, also from a controller on its own clock), no state is answered twice;
 * the run it describes: the planned length (``stop_after_steps``) against the recorded
   one, the law record against a re-derivation from the recorded parameters, the first
   state against equilibrium + ``initial_offset``, the mode (lockstep: every state but the
@@ -25,7 +27,9 @@ core:
   (:mod:`tether_rig.pairing`, the recorded ``pairing_token``); the others are counted as
   foreign and kept out of the checks above, and each tension the plant requested
   (``tether/state_true``) is explained by a sealed command answering that state (realtime:
-  one held, stamped at most ``command_timeout`` earlier) or is the fail-safe nominal tension;
+  one held, stamped at most ``command_timeout`` earlier; a bag that records the applied
+  command's stamp per step, ``header.frame_id`` of ``tether/state_true``, is held to exactly
+  that command) or is the fail-safe nominal tension;
 * physics: the applied tension stays in its band; without injected faults (with faults
   the decay is what is being measured, not a rig check), for the centre-manifold law the
   fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the
@@ -87,6 +91,9 @@ class RunRecord:
     sealed: bool = False  # the bag records a pairing_token: commands are sealed
     foreign_commands: int = 0  # recorded commands not sealed by the run's controller
     first_foreign: str = ''  # what the first of them was
+    # (N,) stamp of the command requested over the step to each state, -1: none (the
+    # nominal tension); None: not recorded (lockstep, or a bag from before plant_rate)
+    applied_stamps: Optional[np.ndarray] = None
 
     @property
     def truth(self) -> np.ndarray:
@@ -157,7 +164,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     true_topic = msgs.STATE_TRUE_TOPIC.lstrip('/')
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
-    truth: dict[int, tuple[tuple, float]] = {}  # stamp -> (true state, requested T)
+    truth: dict[int, tuple[tuple, float, int]] = {}  # stamp -> (true state, requested T,
+    # stamp of the requested command, -1: none)
     resent = repeated = foreign = 0
     first_foreign = ''
     answered: dict[int, float] = {}
@@ -175,6 +183,7 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                 msg = msgs.deserialize(data, topic)
                 stamp, state, _ = msgs.msg_to_state(msg)
                 requested_t = msgs.requested_tension(msg)
+                applied_stamp = msgs.command_stamp(msg)
             elif name == command_topic:
                 msg = msgs.deserialize(data, topic)
                 sealed = token is None or sealed_command(token, msg)
@@ -193,7 +202,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             applied.append(tension)
             published.append(item[2] if len(item) > 2 else -1)
         elif name == true_topic:
-            truth.setdefault(stamp, (state, requested_t))
+            truth.setdefault(stamp, (state, requested_t,
+                                     -1 if applied_stamp is None else applied_stamp))
         elif name == command_topic:
             if not sealed:
                 foreign += 1
@@ -208,17 +218,27 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             commands.append(tension)
     if progress is not None:
         progress(total, total)
-    true_states = requested = None
+    true_states = requested = applied_stamps = None
     if truth:
-        missing = ((math.nan,) * 6, math.nan)  # a state without its true state
+        missing = ((math.nan,) * 6, math.nan, -1)  # a state without its true state
         true_states = np.array([truth.get(s, missing)[0] for s in stamps]).reshape(-1, 6)
         requested = np.array([truth.get(s, missing)[1] for s in stamps])
+        if records_applied_stamps(parameters):
+            applied_stamps = np.array([truth.get(s, missing)[2] for s in stamps],
+                                      dtype=np.int64)
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
                      np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
                      np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
                      true_states, requested, np.array(published, dtype=np.int64),
                      sealed=token is not None, foreign_commands=foreign,
-                     first_foreign=first_foreign, **extra)
+                     first_foreign=first_foreign, applied_stamps=applied_stamps, **extra)
+
+
+def records_applied_stamps(parameters: Mapping[str, Mapping[str, Any]]) -> bool:
+    """Whether the plant of these recorded parameters names the applied command's stamp on
+    ``tether/state_true``: a realtime plant that knows ``plant_rate``."""
+    plant = parameters.get(PLANT_NODE, {})
+    return plant.get('mode') == 'realtime' and 'plant_rate' in plant
 
 
 def sealed_command(token: str, msg) -> bool:
@@ -331,6 +351,8 @@ def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Findi
         return Finding('tensions explained', False, 'not checked: no tether/state_true recorded')
     nominal = -plant.system.nominal_tension_magnitude()
     window = 0 if plant.mode == 'lockstep' else round(plant.command_timeout * 1e9)
+    if run.applied_stamps is not None:
+        return check_applied(run, nominal, window)
     by_stamp: dict[int, set[float]] = {}
     for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
         by_stamp.setdefault(stamp, set()).add(tension)
@@ -357,6 +379,41 @@ def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Findi
     return Finding('tensions explained', True,
                    f'{run.states.shape[0] - 1} requested tensions: each a controller command '
                    f'for its state or the fail-safe nominal tension ({fail_safe} fail-safe)')
+
+
+def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
+    """Each step's requested tension is the command the plant names for it (recorded,
+    sealed, not ahead of the step, at most ``window_ns`` old), or none and the nominal
+    tension (before the first command, or fail-safe)."""
+    by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
+    wrong: list[tuple[int, str]] = []
+    held = fail_safe = 0
+    for k in range(run.states.shape[0] - 1):
+        wanted, source = float(run.requested[k + 1]), int(run.applied_stamps[k + 1])
+        start = int(run.state_stamps_ns[k])
+        if source < 0:
+            fail_safe += 1
+            if wanted != nominal:
+                wrong.append((k, f'requested {wanted!r} N without a command'))
+        elif source not in by_stamp:
+            wrong.append((k, f'the applied command ({source} ns) is not recorded'))
+        elif not start - window_ns <= source <= start:
+            wrong.append((k, f'the applied command ({source} ns) is not held at {start} ns'))
+        elif by_stamp[source] != wanted:
+            wrong.append((k, f'requested {wanted!r} N, the applied command ({source} ns) '
+                          f'says {by_stamp[source]!r} N'))
+        else:
+            held += 1
+    if wrong:
+        k, why = wrong[0]
+        return Finding('tensions explained', False,
+                       f'{len(wrong)} step(s) not explained by the command they name; first '
+                       f'over step {k} (t = {int(run.state_stamps_ns[k]) / 1e9:g} s): {why}')
+    used = len(set(run.applied_stamps[run.applied_stamps >= 0].tolist()))
+    return Finding('tensions explained', True,
+                   f'{run.states.shape[0] - 1} steps: {held} under the recorded command they '
+                   f'name ({used} distinct commands), {fail_safe} under the nominal tension '
+                   'without one')
 
 
 def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
@@ -409,9 +466,8 @@ def check_plant(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
 
 def injector(plant: PlantConfig) -> FaultInjector:
     """A fresh command path and sensor model of ``plant``, as the plant started them."""
-    period_ns = round(plant.control_period * 1e9)
-    return FaultInjector(plant.faults, period_ns, -plant.system.nominal_tension_magnitude(),
-                         plant.limits)
+    return FaultInjector(plant.faults, plant.step_ns,
+                         -plant.system.nominal_tension_magnitude(), plant.limits)
 
 
 def check_sensor(run: RunRecord, plant: PlantConfig) -> Finding:
@@ -461,9 +517,8 @@ def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Fi
 
 
 def steps_recorded(run: RunRecord, plant: PlantConfig) -> int:
-    """Control periods between the first and the last recorded state."""
-    return round((run.state_stamps_ns[-1] - run.state_stamps_ns[0])
-                 / (plant.control_period * 1e9))
+    """Plant steps between the first and the last recorded state."""
+    return round((run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / plant.step_ns)
 
 
 def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
@@ -532,7 +587,7 @@ def check_length(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     if planned == 0:
         return skip('planned length', 'stop_after_steps is 0 (the run went on until it was '
                     'shut down)')
-    orbits = planned * plant.control_period / plant.system.orbit_period
+    orbits = planned * plant.physics_period / plant.system.orbit_period
     last = int(run.state_stamps_ns[-1]) if run.state_stamps_ns.size else None
     if last != planned * period_ns:
         where = 'no state' if last is None else \
@@ -585,7 +640,7 @@ def check_mode(run: RunRecord, plant: PlantConfig) -> Finding:
     sent = run.state_publish_ns
     if sent is None or sent.size < 3 or (sent < 0).any():
         return Finding('mode', False, f'{plant.mode}, but the states carry no send times')
-    planned = plant.control_period / plant.time_scale
+    planned = plant.physics_period / plant.time_scale
     spacing = float(np.median(np.diff(sent))) / 1e9
     low, high = PACING_RANGE
     if not low * planned <= spacing <= high * planned:
@@ -612,7 +667,7 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
         plant, law = configs(run)
     except (TetherHilError, ValueError) as err:  # the config classes raise ValueError too
         return [check_recovered(run), Finding('parameters', False, shorten(str(err)))]
-    period_ns = round(plant.control_period * 1e9)
+    period_ns = plant.step_ns  # the control period, or 1 / plant_rate
     findings = [check_recovered(run), check_length(run, plant, period_ns)]
     findings += check_continuity(run, period_ns)
     if run.states.shape[0] < 2:

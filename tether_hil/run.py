@@ -88,12 +88,13 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
     values: dict[str, Any] = {}
     if name == 'plant':  # the first state waits for the controller and the recorder
         values = {'stop_after_steps': steps, 'wait_for_subscribers': 2}
+    else:
+        values = {'use_sim_time': True}
+    if name != 'recorder':  # the controller runs on its own clock in realtime
         if mode is not None:
             values['mode'] = mode
         if time_scale is not None:
             values['time_scale'] = time_scale
-    else:
-        values = {'use_sim_time': True}
     if name == 'recorder':
         values |= {'bag_path': bag_dir, 'overwrite': overwrite}
     elif pairing_token is not None:

@@ -8,6 +8,7 @@ lockstep run reproduces this trajectory bit for bit, faults included (tested in
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -43,18 +44,21 @@ MAX_STEPS = 10_000_000  # ~1.2 GB of trajectory offline (121 bytes per step), ~1
 
 
 def steps_for_orbits(config: PlantConfig, orbits: float) -> int:
-    """Control periods in ``orbits`` orbits; ConfigError outside [MIN_STEPS, MAX_STEPS]."""
-    per_orbit = config.system.orbit_period / config.control_period
+    """Plant steps (control periods, or physics steps at a ``plant_rate``) in ``orbits``
+    orbits; ConfigError outside [MIN_STEPS, MAX_STEPS]."""
+    period = config.physics_period
+    unit = 'physics steps' if config.plant_rate else 'control periods'
+    per_orbit = config.system.orbit_period / period
     if not (isinstance(orbits, (int, float)) and math.isfinite(orbits) and orbits > 0.0):
         raise ConfigError(f'orbits = {orbits!r}: must be a finite number > 0')
     steps = round(orbits * per_orbit)
     if steps < MIN_STEPS:
         raise ConfigError(f'orbits = {orbits:g}: must be at least {MIN_STEPS / per_orbit:.3g} '
-                          f'({MIN_STEPS} control periods of {config.control_period:g} s, the '
+                          f'({MIN_STEPS} {unit} of {period:g} s, the '
                           'shortest run a decay can be fitted to)')
     if steps > MAX_STEPS:
         raise ConfigError(f'orbits = {orbits:g}: must be at most {MAX_STEPS / per_orbit:.6g} '
-                          f'({MAX_STEPS:,} control periods of {config.control_period:g} s, '
+                          f'({MAX_STEPS:,} {unit} of {period:g} s, '
                           'the longest run the tools hold in memory)')
     return steps
 
@@ -64,6 +68,10 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
     """Run ``steps`` control periods of plant + law; RuntimeError if the plant fails."""
     if law.system != config.system:
         raise ConfigError('the law was derived for another system than the plant simulates')
+    if config.plant_rate:
+        raise ConfigError(f'plant_rate = {config.plant_rate!r} Hz: the offline simulation '
+                          'steps once per control period (lockstep); plant_rate is for the '
+                          'realtime plant node')
     plant = Plant(config)
     states = np.empty((steps + 1, len(STATE_NAMES)))
     measured = np.empty_like(states)
@@ -96,6 +104,7 @@ def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
     loop is run: the in-plane feedback answers the quadratic term m u~, so an open-loop
     bound on the swing of u~ alone overstates the tension by far).
     """
+    config = dataclasses.replace(config, plant_rate=0.0)  # the probe runs lockstep
     x0 = Plant(config).state
     out = []
     tension, clamped = law.command(x0)

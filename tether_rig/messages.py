@@ -16,9 +16,13 @@ topic                       type                              content
                                                               same; effort (0, requested T,
                                                               applied T): requested = what
                                                               entered the plant's command path
-                                                              (the command or the fail-safe)
+                                                              (the command or the fail-safe);
+                                                              realtime: frame_id = the stamp
+                                                              [ns, decimal] of the command
+                                                              requested, '' for the fail-safe
 ``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
-                                                              stamp = the answered state's;
+                                                              stamp = the state it was
+                                                              computed from;
                                                               frame_id = the controller's
                                                               seal (tether_rig.pairing)
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
@@ -29,7 +33,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Iterable, Mapping, Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -84,11 +88,16 @@ def stamp_to_ns(stamp: Time) -> int:
 
 
 def state_to_msg(state: Iterable[float], stamp_ns: int, applied_tension: float,
-                 requested_tension: float = 0.0) -> JointState:
-    """A state message; ``requested_tension`` goes in effort[1] (``tether/state_true``)."""
+                 requested_tension: float = 0.0,
+                 command_stamp_ns: Optional[int] = None) -> JointState:
+    """A state message; ``requested_tension`` goes in effort[1] (``tether/state_true``),
+    ``command_stamp_ns`` (the requested command's stamp, realtime) in ``header.frame_id``
+    as a decimal number."""
     phi, wphi, th, wth, ln, v = (float(s) for s in state)
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
+    if command_stamp_ns is not None:
+        msg.header.frame_id = str(command_stamp_ns)
     msg.name = list(STATE_JOINTS)
     msg.position = [phi, th, ln]
     msg.velocity = [wphi, wth, v]
@@ -122,6 +131,18 @@ def requested_tension(msg: JointState) -> float:
     """effort[1] of a ``tether/state_true`` message: T that entered the command path [N]."""
     _check_joint_state(msg, STATE_JOINTS, ('effort',), 'true state')
     return float(msg.effort[1])
+
+
+def command_stamp(msg: JointState) -> Optional[int]:
+    """``header.frame_id`` of a realtime ``tether/state_true``: the stamp [ns] of the
+    command whose tension was requested over the step to this state; None when empty (no
+    command: the nominal or fail-safe tension). ValueError if it is not a decimal number."""
+    text = msg.header.frame_id
+    if not text:
+        return None
+    if not (text.isascii() and text.isdigit()) or len(text) > 19:  # int64 nanoseconds
+        raise ConfigError(f'true state: frame_id {text[:40]!r} is not a command stamp [ns]')
+    return int(text)
 
 
 def command_to_msg(tension: float, stamp_ns: int, seal: str = '') -> JointState:

@@ -80,7 +80,7 @@ class ParamSpec:
     description: str
 
 
-# Shared by every node (the ``/**`` section): physics and actuator limits.
+# Shared by every node (the ``/**`` section): physics, actuator limits and the rig's clock.
 SHARED_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('orbit_radius', 'float', 6_678_137.0,
               'r0 [m]: radius of the main satellite\'s circular orbit'),
@@ -93,7 +93,14 @@ SHARED_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('tension_min', 'float', 5.0, 'smallest tether tension magnitude -T [N], >= 0'),
     ParamSpec('tension_max', 'float', 100.0, 'largest tether tension magnitude -T [N]'),
     ParamSpec('control_period', 'float', 5.0,
-              'simulation time between states / commands [s]; T is held over it'),
+              'simulation time between commands [s] (and between states, unless plant_rate is '
+              'set); T is held over it'),
+    ParamSpec('mode', 'str', 'lockstep',
+              'lockstep (the plant waits for each command, the controller answers each '
+              'state) or realtime (wall clock x time_scale; the controller on its own timer '
+              'at control_period)'),
+    ParamSpec('time_scale', 'float', 1.0,
+              'realtime mode: simulated seconds per wall-clock second'),
     ParamSpec('pairing_token', 'str', '',
               'key of the seal on each tension command (tether_rig.pairing): the plant '
               'obeys only the controller sealing with the same token; tether-hil run draws '
@@ -131,15 +138,20 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('initial_offset', 'float_array', [0.0] * 6,
               'added to the equilibrium state, order ' + ', '.join(STATE_NAMES)
               + ' [rad, rad/s, rad, rad/s, m, m/s]'),
-    ParamSpec('mode', 'str', 'lockstep',
-              'lockstep (wait for each command) or realtime (wall clock x time_scale)'),
-    ParamSpec('time_scale', 'float', 1.0,
-              'realtime mode: simulated seconds per wall-clock second'),
     ParamSpec('command_timeout', 'float', 30.0,
               'realtime mode: a command older than this (simulation time) [s] triggers the '
               'fail-safe nominal tension'),
+    ParamSpec('plant_rate', 'float', 0.0,
+              'realtime mode: physics steps per simulated second [Hz], each integrating '
+              '1/plant_rate with the latest command held and publishing the state; at least '
+              '1/control_period; 0: one step per control_period (lockstep: must be 0)'),
+    ParamSpec('realtime_priority', 'int', 0,
+              'realtime mode: SCHED_FIFO priority (1..99) of the plant\'s loop thread, with '
+              'its memory locked (mlockall), when the system grants it (reported on '
+              '/diagnostics); 0: normal scheduling'),
     ParamSpec('stop_after_steps', 'int', 0,
-              'stop (exit 0) after this many control periods; 0 runs until shut down'),
+              'stop (exit 0) after this many plant steps (control periods, or physics steps '
+              'at plant_rate); 0 runs until shut down'),
     ParamSpec('wait_for_subscribers', 'int', 1,
               'hold the first state until this many subscribers match tether/state '
               '(controller, recorder), so no node misses the start'),

@@ -150,11 +150,17 @@ class RealtimeHold:
     def decide(self, plant_stamp_ns: int) -> tuple[float, bool]:
         """(T for the step from ``plant_stamp_ns``, fail-safe on): the held command, or the
         nominal tension before any command (no fail-safe yet) or after ``timeout_ns``."""
+        tension, stale, _ = self.applying(plant_stamp_ns)
+        return tension, stale
+
+    def applying(self, plant_stamp_ns: int) -> tuple[float, bool, Optional[int]]:
+        """:meth:`decide`, and the stamp of the command it holds (None: the nominal
+        tension, no command): what the plant records on ``tether/state_true``."""
         since = self.start_ns if self.held is None else self.held[0]
         stale = plant_stamp_ns - since > self.timeout_ns
         if stale or self.held is None:
-            return self.nominal_tension, stale
-        return self.held[1], False
+            return self.nominal_tension, stale, None
+        return self.held[1], False, self.held[0]
 
 
 def lockstep_fail_safe_due(commands_came: bool, timeout_s: float, unanswered_s: float

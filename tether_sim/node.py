@@ -43,16 +43,26 @@ lockstep (default)
     one) counts as duplicate, any other as stale.
 
 realtime
-    One step per ``control_period / time_scale`` of wall time, holding the latest command
-    (zero-order hold). A command is accepted when its stamp is newer than the held one and
-    not ahead of the plant. When the held command is older than ``command_timeout`` of
-    simulation time (measured from the state the next step starts from; from the start
-    when no command has come yet), the plant enters fail-safe: it holds the nominal
+    One step per ``physics_period / time_scale`` of wall time (the physics period is
+    ``1 / plant_rate``, or ``control_period`` when ``plant_rate`` is 0), holding the latest
+    command from its arrival (zero-order hold), each step publishing ``/clock`` and the
+    state; ``tether/state_true`` names the stamp of the command requested over the step in
+    its ``header.frame_id`` (empty: the nominal tension). A command is accepted when its
+    stamp is newer than the held one and not ahead of the plant. When the held command is
+    older than ``command_timeout`` of simulation time (measured from the state the next
+    step starts from; from the start when no command has come yet), the plant enters
+    fail-safe: it holds the nominal
     tension ``-m u``, says so on ``/diagnostics`` at WARN, and leaves fail-safe with the next
     fresh command. Before the timeout the nominal tension is held without the flag.
-    An *overrun* is a step whose timer callback starts more than one wall period after its
-    schedule; the schedule is then re-anchored at that instant, so simulated time slips
-    behind ``time_scale`` x wall time instead of bursting to catch up.
+    The steps run in a dedicated thread (:func:`tether_sim.loop.run_loop`) on absolute
+    deadlines of the steady clock, a sleep then a busy-wait finish, publishing from that
+    thread; the executor still spins for the command subscription, parameters and
+    diagnostics, and a lock keeps the two threads apart. ``realtime_priority`` > 0 asks for
+    ``SCHED_FIFO`` and ``mlockall`` for the loop (what was granted is logged and reported
+    as ``scheduling``). An *overrun* is a step that starts more than one wall period after
+    its deadline; the schedule is then re-anchored at that instant, so simulated time slips
+    behind ``time_scale`` x wall time instead of bursting to catch up. ``period_err_*_ms``
+    is the error of the wall period between consecutive steps.
 
 Commands: each one is judged by :class:`tether_sim.command_policy.CommandGate` (bad,
 foreign, non-finite, stale, duplicate or accepted; the realtime hold and its fail-safe are
@@ -79,6 +89,8 @@ a crash.
 from __future__ import annotations
 
 import math
+import sys
+import threading
 import time
 from typing import Mapping, NoReturn, Optional
 
@@ -102,6 +114,7 @@ from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdi
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
+from tether_sim.loop import DeadlineSchedule, request_realtime, run_loop
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
@@ -115,6 +128,7 @@ UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
+SWITCH_INTERVAL_S = 1e-4  # realtime: the loop thread waits at most this for the GIL
 
 
 # --- the plant node ------------------------------------------------------------------------
@@ -137,7 +151,6 @@ class PlantNode(Node):
         self._repairs_logged = 0
         self._foreign_logged_at = -math.inf
         self.resends = 0
-        self.overruns = 0
         self.late_commands = 0  # realtime: steps taken before the current state's answer came
         self.latency = LatencyHistogram()  # state published -> its command received [s]
         self.lockstep_fail_safe_steps = 0
@@ -148,6 +161,13 @@ class PlantNode(Node):
         self.hold = RealtimeHold(self.nominal_tension, self.timeout_ns(),
                                  self.plant.stamp_ns)
         self._rate_mark = (time.monotonic(), self.plant.step_index)
+        # realtime: the loop thread (tether_sim.loop) against the executor's callbacks
+        self.lock = threading.Lock()
+        self.schedule = DeadlineSchedule(self.wall_step_ns())
+        self.scheduling = 'none (lockstep)' if self.config.mode == 'lockstep' else 'not started'
+        self._stop_loop = threading.Event()
+        self._loop: Optional[threading.Thread] = None
+        self._loop_end: Optional[object] = None  # (code, reason) or the loop's exception
 
         qos = messages.rig_qos()
         self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC, qos)
@@ -158,11 +178,13 @@ class PlantNode(Node):
                                  messages.rig_qos(publisher=False))
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self.steady)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.diagnostics_tick, clock=self.steady)
+        self.loop_guard = self.create_guard_condition(self.on_loop_end)
         self.start_timer = self.create_timer(START_CHECK_S, self.start_when_subscribed,
                                              clock=self.steady)
         self.get_logger().info(
             f'{self.config.mode} mode, control period {self.config.control_period:g} s, '
+            f'physics step {self.config.physics_period:g} s, '
             f'nominal tension {self.nominal_tension:.6g} N; waiting for '
             f'{self.config.wait_for_subscribers} subscriber(s) on {messages.STATE_TOPIC}')
         faults = self.config.faults.active()
@@ -176,33 +198,44 @@ class PlantNode(Node):
         self.started = True
         if self.config.mode == 'lockstep':
             self.create_timer(RESEND_CHECK_S, self.resend_if_unanswered, clock=self.steady)
-        else:
-            self.tick_timer = self.create_timer(self.wall_period(), self.realtime_tick,
-                                                clock=self.steady)
-            self._anchor, self._ticks = time.monotonic(), 0
-        self.publish_state()
+            self.publish_state()
+            return
+        with self.lock:
+            self.publish_state()
+            self.schedule.start(time.monotonic_ns())
+        self._loop = threading.Thread(target=self.realtime_loop, name='plant-loop', daemon=True)
+        self._loop.start()
 
     # --- stepping ---------------------------------------------------------------------
 
-    def publish_state(self) -> None:
-        """/clock, the true state, then the measured state (which the controller answers)."""
+    def publish_state(self, command_stamp_ns: Optional[int] = None) -> None:
+        """/clock, the true state (realtime: with the stamp of the command requested over
+        the step, None for the nominal tension), then the measured state."""
         stamp = self.plant.stamp_ns
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
         self.clock_pub.publish(messages.clock_msg(stamp))
         self.true_pub.publish(messages.state_to_msg(self.plant.state, stamp,
                                                     self.applied_tension,
-                                                    self.requested_tension))
+                                                    self.requested_tension, command_stamp_ns))
         self.state_pub.publish(self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
         self.gate.published(self._published_at)
 
     def advance(self, tension: float) -> None:
-        """One control period with ``tension`` requested, then the next state goes out."""
+        """Lockstep: one control period with ``tension`` requested, the next state out."""
+        stop = self.step_plant(tension)
+        if stop is not None:
+            self.halt(*stop)
+
+    def step_plant(self, tension: float, command_stamp_ns: Optional[int] = None
+                   ) -> Optional[tuple[int, str]]:
+        """One step with ``tension`` requested, then the next state goes out; returns
+        (exit code, reason) when the node must stop there, else None."""
         try:
             report = self.plant.step(tension)
         except UnphysicalStateError as err:
-            self.halt(EXIT_FAILURE, f'integration stopped at step {self.plant.step_index} '
-                      f'(t = {self.plant.stamp_ns / messages.NS_PER_S:g} s): {err}')
+            return (EXIT_FAILURE, f'integration stopped at step {self.plant.step_index} '
+                    f'(t = {self.plant.stamp_ns / messages.NS_PER_S:g} s): {err}')
         self.applied_tension = report.applied_tension
         self.requested_tension = tension
         scheduled = report.events & {SILENCED, STUCK_EVENT}
@@ -212,10 +245,11 @@ class PlantNode(Node):
                 'scheduled fault(s) ' + (', '.join(sorted(scheduled)) or 'over') + ' at t = '
                 f'{(self.plant.stamp_ns - self.plant.period_ns) / messages.NS_PER_S:g} s')
             self.publish_diagnostics()
-        self.publish_state()
+        self.publish_state(command_stamp_ns)
         last = self.config.stop_after_steps
         if last and self.plant.step_index >= last:
-            self.halt(0, f'stopped after {self.plant.step_index} steps (stop_after_steps)')
+            return (0, f'stopped after {self.plant.step_index} steps (stop_after_steps)')
+        return None
 
     def halt(self, code: int, reason: str) -> NoReturn:
         """Stop stepping, report ``reason`` on /diagnostics and end the node with ``code``.
@@ -241,6 +275,10 @@ class PlantNode(Node):
 
     def on_command(self, msg: JointState) -> None:
         """Judge the command (:class:`tether_sim.command_policy.CommandGate`) and use it."""
+        with self.lock:
+            self.judge(msg)
+
+    def judge(self, msg: JointState) -> None:
         command: Optional[Command] = None
         try:
             command = Command(*messages.command_fields(msg))
@@ -321,25 +359,56 @@ class PlantNode(Node):
             self.state_pub.publish(self.state_msg)
             self._published_at = time.monotonic()
 
-    def wall_period(self) -> float:
-        return self.config.control_period / self.config.time_scale
+    def wall_step_ns(self) -> int:
+        """Realtime: the wall period of one step [ns], physics_period / time_scale."""
+        return max(1, round(self.config.physics_period / self.config.time_scale
+                            * messages.NS_PER_S))
 
     def timeout_ns(self) -> int:
         return round(self.config.command_timeout * messages.NS_PER_S)
 
-    def realtime_tick(self) -> None:
-        now = time.monotonic()
-        period = self.wall_period()
-        self._ticks += 1
-        if now - (self._anchor + self._ticks * period) > period:
-            self.overruns += 1
-            self._anchor, self._ticks = now, 0
+    @property
+    def overruns(self) -> int:
+        return self.schedule.overruns
+
+    def realtime_loop(self) -> None:
+        """The loop thread: scheduling asked for, then :func:`tether_sim.loop.run_loop`
+        until a stop; a stop or a crash is handed to the executor (``on_loop_end``)."""
+        self.scheduling = request_realtime(self.config.realtime_priority)
+        self.get_logger().info(f'realtime loop: one step every {self.wall_step_ns()} ns of '
+                               f'wall time; {self.scheduling}')
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        try:
+            run_loop(self.schedule, self.realtime_step, self._stop_loop, self.lock)
+        except Exception as err:  # noqa: BLE001 (re-raised in the executor: a crash)
+            self._loop_end = err
+        if self._loop_end is not None:
+            self.loop_guard.trigger()
+
+    def realtime_step(self) -> bool:
+        """One realtime step (the lock held); False once the node must stop."""
         if not self.hold.answered(self.plant.stamp_ns):
             self.late_commands += 1
-        tension, stale = self.hold.decide(self.plant.stamp_ns)
+        tension, stale, stamp = self.hold.applying(self.plant.stamp_ns)
         self.set_fail_safe(stale, f'no fresh tension command for more than '
                            f'{self.config.command_timeout:g} s of simulation time')
-        self.advance(tension)
+        self._loop_end = self.step_plant(tension, stamp)
+        return self._loop_end is None
+
+    def on_loop_end(self) -> None:
+        """In the executor: the loop thread stopped (its last step, an unphysical state)
+        or crashed."""
+        end = self._loop_end
+        if isinstance(end, BaseException):
+            raise end
+        if end is not None:
+            self.halt(*end)
+
+    def destroy_node(self) -> None:
+        self._stop_loop.set()
+        if self._loop is not None and self._loop is not threading.current_thread():
+            self._loop.join(ACK_WAIT_S)
+        super().destroy_node()
 
     def set_fail_safe(self, on: bool, why: str) -> None:
         """Enter or leave fail-safe; log and report a transition."""
@@ -370,12 +439,12 @@ class PlantNode(Node):
         if frozen:
             return self.refuse_change(f'restart the plant to change {", ".join(frozen)}; only '
                                       f'{", ".join(RUNTIME_PARAMS)} can change at run time')
-        rescale = config.time_scale != self.config.time_scale
-        self.config = config
-        self.hold.timeout_ns = self.timeout_ns()
-        if rescale and self.started and config.mode == 'realtime':
-            self.tick_timer.timer_period_ns = round(self.wall_period() * messages.NS_PER_S)
-            self._anchor, self._ticks = time.monotonic(), 0
+        with self.lock:
+            rescale = config.time_scale != self.config.time_scale
+            self.config = config
+            self.hold.timeout_ns = self.timeout_ns()
+            if rescale:
+                self.schedule.rescale(self.wall_step_ns())
         return SetParametersResult(successful=True)
 
     def refuse_change(self, reason: str) -> SetParametersResult:
@@ -408,10 +477,14 @@ class PlantNode(Node):
             'foreign_commands': self.foreign_commands,
             'paired_instance': self.gate.instance or 'none',
             'resends': self.resends,
-            'overruns': self.overruns,
             'late_commands': self.late_commands,
-        } | self.latency.summary_ms() | {f'fault_{event}_steps': n
-                                         for event, n in self.plant.faults.counts.items()}
+            'scheduling': self.scheduling,
+        } | self.schedule.summary() | self.latency.summary_ms() | {
+            f'fault_{event}_steps': n for event, n in self.plant.faults.counts.items()}
+
+    def diagnostics_tick(self) -> None:
+        with self.lock:
+            self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
         if self.stopped is not None:

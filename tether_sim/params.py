@@ -14,6 +14,14 @@ Bounds beyond the physics' own (each message says why):
   orbit, and one step's RK4 substeps (754 an orbit) grow with the period.
 * ``control_period / time_scale`` (the realtime step's wall period) in [0.1 ms, 1e6 s];
   ``command_timeout`` up to ``MAX_SIM_TIME`` (stamps are int64 nanoseconds).
+* ``plant_rate`` (realtime only; 0: one physics step per control period) from
+  1/control_period (a physics step no longer than a command's hold) up to
+  ``MAX_PLANT_RATE``, its wall period ``1 / (plant_rate time_scale)`` in the same range as
+  the realtime step's; the physics step is a whole number of nanoseconds (the stamps are
+  integers), ``round(1e9 / plant_rate)``. The per-period command faults
+  (``command_delay_periods``, ``command_drop_probability``) are defined on the control
+  period and refused with a plant_rate; the actuator lag and rate limit are sampled at
+  the physics step.
 """
 from __future__ import annotations
 
@@ -33,6 +41,9 @@ MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
 MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit, see the module docstring
 MIN_WALL_PERIOD, MAX_WALL_PERIOD = 1e-4, 1e6  # [s]: control_period / time_scale (realtime)
 MAX_SIM_TIME = 9.2e9  # [s]: 2^63 ns, the range of the plant's int64 stamps
+MAX_PLANT_RATE = 10_000.0  # [Hz] of simulation time: 0.1 ms physics steps
+MAX_PRIORITY = 99  # SCHED_FIFO's range is 1..99 on Linux
+NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -79,6 +90,8 @@ class PlantConfig:
     wait_for_subscribers: int = 1
     lockstep_timeout: float = 10.0  # [s] of wall time; 0: wait forever
     faults: Any = None  # a tether_sim.faults.FaultConfig; None: no fault
+    plant_rate: float = 0.0  # [Hz] of simulation time (realtime); 0: 1 / control_period
+    realtime_priority: int = 0  # SCHED_FIFO priority of the realtime loop; 0: none
 
     def __post_init__(self) -> None:
         from tether_sim.faults import FaultConfig  # (faults imports this module)
@@ -113,15 +126,8 @@ class PlantConfig:
             check_state(start, 'initial state (equilibrium + initial_offset)')
         except ValueError as err:  # a parameter's fault, so a ConfigError
             raise ConfigError(str(err)) from None
-        if self.mode not in MODES:
-            raise ConfigError(f'mode = {self.mode!r}: must be one of {", ".join(MODES)}')
-        require_positive('time_scale', self.time_scale)
-        wall = self.control_period / self.time_scale
-        if not MIN_WALL_PERIOD <= wall <= MAX_WALL_PERIOD:
-            raise ConfigError(f'time_scale = {self.time_scale!r}: control_period / time_scale = '
-                              f'{wall:.6g} s must be in [{MIN_WALL_PERIOD:g}, '
-                              f'{MAX_WALL_PERIOD:g}] s (the realtime step period: faster is a '
-                              'busy loop the rig cannot keep, slower is not a realtime run)')
+        check_clock(self.mode, self.control_period, self.time_scale)
+        self._check_plant_rate()
         require_positive('command_timeout', self.command_timeout)
         if self.command_timeout > MAX_SIM_TIME:
             raise ConfigError(f'command_timeout = {self.command_timeout!r} s: must be <= '
@@ -137,6 +143,45 @@ class PlantConfig:
         require_holds_nominal(self.system, self.limits)
         self.faults.check_tensions(self.limits.tension_min, self.limits.tension_max)
 
+    def _check_plant_rate(self) -> None:
+        rate, priority = self.plant_rate, self.realtime_priority
+        if isinstance(priority, bool) or not isinstance(priority, int) \
+                or not 0 <= priority <= MAX_PRIORITY:
+            raise ConfigError(f'realtime_priority = {priority!r}: must be an integer in '
+                              f'[0, {MAX_PRIORITY}] (a SCHED_FIFO priority; 0: none)')
+        require_finite('plant_rate', rate)
+        if rate == 0.0:
+            return
+        if self.mode != 'realtime':
+            raise ConfigError(f'plant_rate = {rate!r}: must be 0 in {self.mode} mode (the '
+                              'lockstep plant steps once per command); set mode: realtime')
+        if not 1.0 / self.control_period <= rate <= MAX_PLANT_RATE:
+            raise ConfigError(f'plant_rate = {rate!r} Hz: must be 0 or in '
+                              f'[1/control_period = {1.0 / self.control_period:.6g}, '
+                              f'{MAX_PLANT_RATE:g}] Hz (a physics step no longer than the '
+                              'control period, and at least 0.1 ms)')
+        wall = 1.0 / (rate * self.time_scale)
+        if not MIN_WALL_PERIOD <= wall <= MAX_WALL_PERIOD:
+            raise ConfigError(f'plant_rate = {rate!r} Hz: 1 / (plant_rate time_scale) = '
+                              f'{wall:.6g} s must be in [{MIN_WALL_PERIOD:g}, '
+                              f'{MAX_WALL_PERIOD:g}] s (the physics step\'s wall period)')
+        for name, value in (('command_delay_periods', self.faults.delay_periods),
+                            ('command_drop_probability', self.faults.drop_probability)):
+            if value:
+                raise ConfigError(f'{name} = {value!r}: must be 0 with plant_rate = {rate!r} '
+                                  'Hz (the fault is defined per control period, and the '
+                                  'physics steps are not control periods)')
+
+    @property
+    def physics_period(self) -> float:
+        """One plant step [s of simulation time]: 1 / plant_rate, or the control period."""
+        return 1.0 / self.plant_rate if self.plant_rate else self.control_period
+
+    @property
+    def step_ns(self) -> int:
+        """One plant step in whole nanoseconds: the spacing of the state stamps."""
+        return round(self.physics_period * NS_PER_S)
+
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'PlantConfig':
         from tether_sim.faults import FaultConfig
@@ -149,7 +194,24 @@ class PlantConfig:
                    stop_after_steps=values['stop_after_steps'],
                    wait_for_subscribers=values['wait_for_subscribers'],
                    lockstep_timeout=values['lockstep_timeout'],
-                   faults=FaultConfig.from_values(values))
+                   faults=FaultConfig.from_values(values),
+                   plant_rate=values['plant_rate'],
+                   realtime_priority=values['realtime_priority'])
+
+
+def check_clock(mode: str, control_period: float, time_scale: float) -> float:
+    """Check ``mode`` and ``time_scale`` (the plant's and the controller's clock); return
+    the realtime wall period ``control_period / time_scale`` [s]."""
+    if mode not in MODES:
+        raise ConfigError(f'mode = {mode!r}: must be one of {", ".join(MODES)}')
+    require_positive('time_scale', time_scale)
+    wall = control_period / time_scale
+    if not MIN_WALL_PERIOD <= wall <= MAX_WALL_PERIOD:
+        raise ConfigError(f'time_scale = {time_scale!r}: control_period / time_scale = '
+                          f'{wall:.6g} s must be in [{MIN_WALL_PERIOD:g}, '
+                          f'{MAX_WALL_PERIOD:g}] s (the realtime step period: faster is a '
+                          'busy loop the rig cannot keep, slower is not a realtime run)')
+    return wall
 
 
 def require_finite(name: str, value: float) -> None:
@@ -197,6 +259,7 @@ def load_plant_config(path: str | Path) -> PlantConfig:
     return PlantConfig.from_values(plant_values(path))
 
 
-__all__ = ['MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'PlantConfig', 'TensionLimits',
+__all__ = ['MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE', 'PlantConfig',
+           'TensionLimits', 'check_clock',
            'plant_values', 'load_plant_config', 'require_finite', 'require_positive',
            'require_holds_nominal', 'system_from_values', 'limits_from_values']

@@ -20,7 +20,7 @@ NS_PER_S = 1_000_000_000
 
 @dataclass(frozen=True)
 class StepReport:
-    """What one control period did."""
+    """What one step (a control period, or a physics step at ``plant_rate``) did."""
 
     commanded_tension: float  # T requested of the command path [N]
     applied_tension: float  # T held over the step: after faults, actuator and band [N]
@@ -34,7 +34,7 @@ class Plant:
 
     def __init__(self, config: PlantConfig) -> None:
         self.config = config
-        self.period_ns = round(config.control_period * NS_PER_S)
+        self.period_ns = config.step_ns  # one step: the control period, or 1 / plant_rate
         if self.period_ns <= 0:
             raise ConfigError(f'control_period = {config.control_period!r} s is below 1 ns')
         self.integrator = ZohIntegrator(config.system, self.period_ns / NS_PER_S)
@@ -50,11 +50,11 @@ class Plant:
 
     @property
     def stamp_ns(self) -> int:
-        """Simulation time of ``state`` [ns], exact (an integer count of periods)."""
+        """Simulation time of ``state`` [ns], exact (an integer count of steps)."""
         return self.step_index * self.period_ns
 
     def step(self, tension: float) -> StepReport:
-        """Hold T, through the command path (faults, actuator, band), for one period."""
+        """Hold T, through the command path (faults, actuator, band), for one step."""
         applied, clamped, events = self.faults.command_path(tension, self.stamp_ns)
         self.state = self.integrator.step(self.state, applied)
         self.measured = self.faults.measure(self.state)

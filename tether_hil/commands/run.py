@@ -91,11 +91,11 @@ def main(args: argparse.Namespace) -> int:
     if plant_config.mode == 'realtime':
         stall_s = max(stall_s, STALL_PERIODS * plant_config.control_period
                       / plant_config.time_scale)
-    steps_per_orbit = plant_config.system.orbit_period / plant_config.control_period
+    steps_per_orbit = plant_config.system.orbit_period / plant_config.physics_period
     print(f'run: {steps} steps ({steps / steps_per_orbit:.4g} orbits) in {plant_config.mode} '
           f'mode on ROS_DOMAIN_ID {domain}, bag {bag_dir}', file=sys.stderr)
     progress = run.terminal_run_progress(steps, steps_per_orbit)
-    outcome = run.execute(args.params_file, bag_dir, steps, plant_config.control_period,
+    outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
                           log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,

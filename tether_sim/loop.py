@@ -1,0 +1,146 @@
+"""The realtime plant loop's pure logic (no ROS): deadlines, overruns, period error, waiting.
+
+The plant node (:mod:`tether_sim.node`) runs its realtime steps in a dedicated thread that
+calls :func:`run_loop`; everything here is tested without DDS
+(``test/unit/test_loop.py``).
+
+:class:`DeadlineSchedule`
+    Absolute deadlines ``anchor + k period`` on the steady clock [ns], so a late wake-up
+    does not push the later steps back (no drift, unlike a relative sleep). A step that
+    starts more than one period after its deadline is an *overrun*: it is counted and the
+    schedule is re-anchored at that instant, so simulated time slips behind wall time
+    instead of bursting to catch up. The *period error* is ``|t_k - t_{k-1} - period|``
+    between consecutive step starts, kept in a :class:`~tether_sim.latency.LatencyHistogram`
+    (bounded memory, percentiles within 1 %).
+:func:`wait_until`
+    Sleeps to ``deadline - spin`` (the OS wakes a sleeper up to a few hundred microseconds
+    late on a loaded machine), then busy-waits the rest on the clock: the step starts within
+    a clock read of its deadline whenever the sleep came back in time.
+:func:`request_realtime`
+    Asks for ``SCHED_FIFO`` at a priority for the calling thread and locks the process's
+    memory (``mlockall``); says what was granted.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+from tether_rig.errors import ConfigError
+from tether_sim.latency import LatencyHistogram
+
+NS_PER_S = 1_000_000_000
+SPIN_NS = 300_000  # busy-wait the last 0.3 ms before a deadline
+MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
+Clock = Callable[[], int]  # steady clock [ns]
+
+
+@dataclass
+class DeadlineSchedule:
+    """Absolute deadlines every ``period_ns``, with overrun and period-error accounting."""
+
+    period_ns: int
+    anchor_ns: int = 0
+    ticks: int = 0  # steps since the anchor
+    steps: int = 0  # steps begun in all
+    overruns: int = 0
+    errors: LatencyHistogram = field(default_factory=LatencyHistogram)  # [s]
+    _last_ns: Optional[int] = None  # start of the previous step
+    _rescaled: Optional[int] = None  # a new period, applied at the next step
+
+    def __post_init__(self) -> None:
+        if isinstance(self.period_ns, bool) or not isinstance(self.period_ns, int) \
+                or self.period_ns <= 0:
+            raise ConfigError(f'period_ns = {self.period_ns!r}: must be an integer > 0')
+
+    def start(self, now_ns: int) -> None:
+        """Anchor the schedule at ``now_ns``: the first deadline is one period later."""
+        self.anchor_ns, self.ticks, self._last_ns = now_ns, 0, now_ns
+
+    @property
+    def deadline_ns(self) -> int:
+        """When the next step is due."""
+        return self.anchor_ns + (self.ticks + 1) * self.period_ns
+
+    def begin(self, now_ns: int) -> bool:
+        """A step starts at ``now_ns``; account for it. Returns whether it is an overrun
+        (then the schedule is re-anchored at ``now_ns``)."""
+        self.steps += 1
+        if self._rescaled is not None:  # a new period: re-anchor, no error for this gap
+            self.period_ns, self._rescaled = self._rescaled, None
+            self.start(now_ns)
+            return False
+        if self._last_ns is not None:
+            self.errors.add(abs(now_ns - self._last_ns - self.period_ns) / NS_PER_S)
+        self._last_ns = now_ns
+        if now_ns - self.deadline_ns > self.period_ns:
+            self.overruns += 1
+            self.anchor_ns, self.ticks = now_ns, 0
+            return True
+        self.ticks += 1
+        return False
+
+    def rescale(self, period_ns: int) -> None:
+        """Use ``period_ns`` from the next step on (re-anchored there)."""
+        DeadlineSchedule(period_ns)  # the same check
+        self._rescaled = period_ns
+
+    def summary(self) -> dict[str, str]:
+        """Diagnostic values: ``overruns``, ``period_count`` and the period error
+        ``period_err_{p50,p99,max}_ms`` (nan before two steps)."""
+        values = {f'period_err_p{q}_ms': self.errors.percentile(q) * 1e3 for q in (50, 99)}
+        values['period_err_max_ms'] = self.errors.max_s * 1e3 if self.errors.count \
+            else float('nan')
+        return {'overruns': str(self.overruns), 'period_count': str(self.errors.count)} \
+            | {k: f'{v:.4f}' for k, v in values.items()}
+
+
+def wait_until(deadline_ns: int, clock: Clock, sleep: Callable[[float], bool],
+               spin_ns: int = SPIN_NS) -> Optional[int]:
+    """Wait for ``deadline_ns`` on ``clock``: ``sleep(seconds)`` (True: stop asked, e.g.
+    :meth:`threading.Event.wait`) to ``spin_ns`` before it, then busy-wait. Returns the
+    clock at the end, or None when the sleep was told to stop."""
+    remaining = deadline_ns - clock()
+    if remaining > spin_ns and sleep((remaining - spin_ns) / NS_PER_S):
+        return None
+    now = clock()
+    while now < deadline_ns:
+        now = clock()
+    return now
+
+
+def run_loop(schedule: DeadlineSchedule, step: Callable[[], bool], stop: threading.Event,
+             lock: threading.Lock, clock: Clock = time.monotonic_ns,
+             spin_ns: int = SPIN_NS) -> None:
+    """Call ``step()`` at each deadline of ``schedule`` (started by the caller) until it
+    returns False or ``stop`` is set. ``lock`` is held around the accounting and the step
+    (the caller's other threads take it to touch the same state)."""
+    while not stop.is_set():
+        now = wait_until(schedule.deadline_ns, clock, stop.wait, spin_ns)
+        if now is None:
+            return
+        with lock:
+            schedule.begin(now)
+            if not step():
+                return
+
+
+def request_realtime(priority: int) -> str:
+    """Ask for ``SCHED_FIFO`` at ``priority`` (1..99) for the calling thread and lock the
+    process's memory; return what was granted, as one line (0: nothing asked)."""
+    if priority == 0:
+        return 'normal scheduling (realtime_priority 0)'
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        sched = f'SCHED_FIFO priority {priority} granted'
+    except (OSError, AttributeError) as err:
+        sched = f'SCHED_FIFO priority {priority} refused ({err})'
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+        lock = 'memory locked'
+    else:
+        lock = f'mlockall refused ({os.strerror(ctypes.get_errno())})'
+    return f'{sched}, {lock}'
