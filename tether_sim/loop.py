@@ -103,10 +103,11 @@ def wait_until(deadline_ns: int, clock: Clock, sleep: Callable[[float], bool],
     """Wait for ``deadline_ns`` on ``clock``: ``sleep(seconds)`` (True: stop asked, e.g.
     :meth:`threading.Event.wait`) to ``spin_ns`` before it, then busy-wait. Returns the
     clock at the end, or None when the sleep was told to stop."""
-    remaining = deadline_ns - clock()
-    if remaining > spin_ns and sleep((remaining - spin_ns) / NS_PER_S):
-        return None
     now = clock()
+    if deadline_ns - now > spin_ns:
+        if sleep((deadline_ns - now - spin_ns) / NS_PER_S):
+            return None
+        now = clock()
     while now < deadline_ns:
         now = clock()
     return now
