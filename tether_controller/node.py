@@ -18,8 +18,8 @@ Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at st
 (bad values exit with status 2). At run time a change is checked as a whole new set
 (config and derivation); a refused one returns the reason and the old law keeps running,
 an accepted one swaps the law in a single assignment; ``pairing_token`` (the plant would
-refuse every later command) and ``mode`` cannot change at run time. ``use_sim_time`` (declared by rclpy)
-only stamps ``/diagnostics``; every other timing is wall time.
+refuse every later command) and ``mode`` cannot change at run time. ``use_sim_time``
+(declared by rclpy) only stamps ``/diagnostics``; every other timing is wall time.
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
 law, lambda, predicted decay, counts, the reason of the last fail-safe and the last compute
