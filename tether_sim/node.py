@@ -203,6 +203,11 @@ class PlantNode(Node):
         with self.lock:
             self.publish_state()
             self.schedule.start(time.monotonic_ns())
+        self.start_loop()
+
+    def start_loop(self) -> None:
+        """Realtime: start the loop thread (``bench/timer_plant.py`` puts the former rclpy
+        timer here instead, to measure the two side by side)."""
         self._loop = threading.Thread(target=self.realtime_loop, name='plant-loop', daemon=True)
         self._loop.start()
 
