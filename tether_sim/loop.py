@@ -2,7 +2,7 @@
 
 The plant node (:mod:`tether_sim.node`) runs its realtime steps in a dedicated thread that
 calls :func:`run_loop`; everything here is tested without DDS
-(``test/unit/test_loop.py``).
+(``test/unit/test_realtime_loop.py``).
 
 :class:`DeadlineSchedule`
     Absolute deadlines ``anchor + k period`` on the steady clock [ns], so a late wake-up
