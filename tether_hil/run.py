@@ -261,11 +261,12 @@ def interrupted(signum: int) -> str:
         f'interrupted ({signal.Signals(signum).name})'
 
 
-def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: float,
+def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress: Optional[RunProgress] = None,
             domain_id: Optional[int] = None, stall_s: float = STALL_S) -> RunOutcome:
-    """Start the three nodes, wait for the plant to finish ``steps``, stop everything.
+    """Start the three nodes, wait for the plant to finish ``steps`` of ``step_s`` [s of
+    simulation time: the control period, or 1 / plant_rate], stop everything.
 
     The overrides (:func:`node_overrides`) are written to ``log_dir/overrides.yaml``;
     ``progress(wall_s, step)`` is called on each poll (step None before the first state);
@@ -282,7 +283,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
         bag_dir, steps, mode, time_scale, overwrite, pairing.new_token()))
-    recorded = RecordedProgress(writes_into(bag_dir, overwrite), control_period_s)
+    recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
     start = time.monotonic()
     reason, ok = '', False
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():

@@ -76,10 +76,12 @@ once a second of wall time, on every fail-safe transition and when a scheduled f
 or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN in
 fail-safe and whenever faults are configured (the message names them), with a count per
 fault event. ``rtt_*`` is the round trip (wall time from a state's first publication
-to the arrival of the command that answers it, over the whole run,
-:class:`tether_sim.latency.LatencyHistogram`); ``late_commands`` (realtime) counts steps
-taken before the current state's answer arrived, ``stale_commands`` answers that came too
-late to be used, ``duplicate_commands`` repeated answers (to a re-sent state).
+to the arrival of the command that answers it, over the whole run, counted only for
+commands answering the current state: at a ``plant_rate`` few do,
+:class:`tether_sim.latency.LatencyHistogram`); ``late_commands`` (realtime, ``plant_rate``
+0) counts steps taken before the current state's answer arrived, ``stale_commands``
+answers that came too late to be used, ``duplicate_commands`` repeated answers (to a
+re-sent state).
 
 Exit status (:mod:`tether_rig.runtime`): 0 on a stop signal or ``stop_after_steps``, 2 for
 parameters it cannot run with (unknown name, wrong type, out of range; one ERROR line names
@@ -392,8 +394,8 @@ class PlantNode(Node):
 
     def realtime_step(self) -> bool:
         """One realtime step (the lock held); False once the node must stop."""
-        if not self.hold.answered(self.plant.stamp_ns):
-            self.late_commands += 1
+        if not self.config.plant_rate and not self.hold.answered(self.plant.stamp_ns):
+            self.late_commands += 1  # (at a plant_rate, commands answer few steps' states)
         tension, stale, stamp = self.hold.applying(self.plant.stamp_ns)
         self.set_fail_safe(stale, f'no fresh tension command for more than '
                            f'{self.config.command_timeout:g} s of simulation time')
