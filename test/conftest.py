@@ -44,6 +44,7 @@ SLOW = frozenset({
     'ros/test_hil_run.py::test_lockstep_run_equals_offline_simulation',
     'ros/test_hil_run.py::test_faulted_lockstep_run_equals_offline_simulation',
     'ros/test_loop.py::test_lockstep_loop_is_the_offline_simulation',
+    'ros/test_plant_rate.py::test_own_clock_realtime_run_passes_its_replay',
 })
 SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
 SESSION_TOKEN = uuid.uuid4().hex
