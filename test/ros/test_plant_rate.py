@@ -30,7 +30,7 @@ def rate_params(path: Path) -> Path:
 
 
 def test_own_clock_realtime_run_passes_its_replay(tmp_path, run_program):
-    """The controller on its own timer, the plant at 10 physics steps per control period."""
+    """The controller on its own timer, the plant at 50 physics steps per control period."""
     params = rate_params(tmp_path / 'rate.yaml')
     bag_dir = tmp_path / 'run'
     done = run_program([sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file',
