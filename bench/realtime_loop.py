@@ -51,6 +51,21 @@ DESIGNS = {'timer': (str(BENCH_DIR / 'timer_plant.py'), 0),
 CONTROL_PERIOD = 0.01  # [s]: a 100 Hz controller
 WARMUP_S = 1.0
 TARGET_P99_MS = {100.0: 0.5, 1000.0: 1.0}
+CASES = tuple((design, rate) for rate in RATES for design in DESIGNS)
+DESCRIPTION = (  # the BENCHMARKS.md section's text (bench/run.py)
+    'Each case runs the rig as `tether-hil run` does (recorder, controller, plant; '
+    '`mode: realtime`, `time_scale` 1, `control_period` 10 ms: a 100 Hz controller on its '
+    'own clock), the plant at `plant_rate` R for the given wall time (`stop_after_steps`), '
+    'in one of three designs: **timer**, `bench/timer_plant.py`, the steps in an rclpy '
+    'steady timer of the executor (the plant before the loop thread); **thread**, the plant '
+    'node: a loop thread on absolute deadlines, sleep then busy-wait (`tether_sim/loop.py`), '
+    'normal scheduling; **thread + SCHED_FIFO**, the same with `realtime_priority: 50` '
+    '(SCHED_FIFO and mlockall for the loop, SCHED_FIFO 49 for the executor thread). The '
+    'period error is |t_k - t_(k-1) - 1/R| between consecutive states\' DDS source '
+    'timestamps as the bag recorded them (stamped at publish, in the loop), after the first '
+    'second; overruns are the plant\'s own count (a step more than one period late, the '
+    'schedule then re-anchored). One run per case; re-run with '
+    '`./dev python bench/realtime_loop.py --seconds 20`.\n\n')
 START_TIMEOUT_S = 60.0
 
 
@@ -133,12 +148,10 @@ def main() -> int:
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory(prefix='realtime_loop_') as tmp:
-        for rate in RATES:
-            for design in DESIGNS:
-                print(f'realtime_loop: {design} at {rate:g} Hz, {args.seconds:g} s',
-                      file=sys.stderr)
-                rows.append(run_case(Path(tmp) / f'{design.split()[0]}{len(rows)}', design,
-                                     rate, args.seconds))
+        for design, rate in CASES:
+            print(f'realtime_loop: {design} at {rate:g} Hz, {args.seconds:g} s',
+                  file=sys.stderr)
+            rows.append(run_case(Path(tmp) / f'case{len(rows)}', design, rate, args.seconds))
     load = ', '.join(f'{x:.2f}' for x in os.getloadavg())
     print(f'load average before the report: {load}\n')
     print(table(rows))

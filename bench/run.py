@@ -29,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
 
 import common  # noqa: E402
+import realtime_loop  # noqa: E402
 from tether_hil import rosenv  # noqa: E402
 from common import REPO, BenchError, Spread  # noqa: E402
 
@@ -60,6 +61,8 @@ class Plan:
     long_steps: int
     long_warmup_s: float
     rss_period_s: float
+    rate_cases: tuple[tuple[str, float], ...] = ()  # (design, plant_rate) of realtime_loop
+    rate_s: float = 20.0  # measured per case
 
 
 CLI_ROW = 'tether-hil run'
@@ -94,11 +97,13 @@ LOOPS: dict[str, Callable[..., rig.LoopResult]] = {  # (params, work, steps, war
 QUICK = Plan(repeats=1, loop_rows=(FLOOR_ROW, RIG_ROW, CLI_ROW), loop_steps=1000,
              loop_warmup=200, loop_timeout_s=60.0,
              realtime_s=3.0, micro_number=2000, micro_repeat=3, offline_steps=5000,
-             long_steps=2000, long_warmup_s=0.5, rss_period_s=0.25)
+             long_steps=2000, long_warmup_s=0.5, rss_period_s=0.25,
+             rate_cases=(('thread + SCHED_FIFO', 1000.0),), rate_s=2.0)
 FULL = Plan(repeats=3, loop_rows=tuple(LOOPS), loop_steps=10_000, loop_warmup=1000,
             loop_timeout_s=300.0,
             realtime_s=60.0, micro_number=20_000, micro_repeat=7, offline_steps=100_000,
-            long_steps=1_000_000, long_warmup_s=120.0, rss_period_s=rig.RSS_PERIOD_S)
+            long_steps=1_000_000, long_warmup_s=120.0, rss_period_s=rig.RSS_PERIOD_S,
+            rate_cases=realtime_loop.CASES, rate_s=60.0)
 
 
 def say(text: str) -> None:
@@ -316,6 +321,24 @@ def realtime(plan: Plan, params: Path, work: Path, report: Report) -> str:
             'one period late; it then re-anchors its schedule) over the window.\n')
 
 
+def realtime_rate(plan: Plan, work: Path, report: Report) -> str:
+    rows = []
+    for design, rate in plan.rate_cases:
+        say(f'  {design} at {rate:g} Hz')
+        rows.append(realtime_loop.run_case(work / f'rate_{len(rows)}', design, rate,
+                                           plan.rate_s))
+        row = rows[-1]
+        for q in ('p50', 'p99', 'max'):
+            report.figure('realtime_rate', f'{design} {rate:g} Hz: period error {q} [ms]',
+                          max(row[f'{q}_ms'], 1e-9))
+        target = realtime_loop.TARGET_P99_MS[rate]
+        report.target(f'plant_rate {rate:g} Hz, {design}: period p99 error < {target:g} ms',
+                      f'{row["p99_ms"]:.3f} ms', row['p99_ms'] < target,
+                      '' if row['p99_ms'] < target else 'see "Real time at a physics rate"')
+    return (realtime_loop.DESCRIPTION + f'{plan.rate_s:g} s per case.\n\n'
+            + realtime_loop.table(rows) + '\n')
+
+
 # --- 5: scale and memory ----------------------------------------------------------------
 
 def long_run(plan: Plan, params: Path, work: Path, report: Report) -> str:
@@ -438,6 +461,7 @@ def main() -> int:
     report.run('Offline simulation speed', lambda: offline(plan, params, report))
     report.run('Per-step costs', lambda: step_costs(plan, params, report))
     report.run('Real-time period keeping', lambda: realtime(plan, params, work, report))
+    report.run('Real time at a physics rate', lambda: realtime_rate(plan, work, report))
     report.run('Scale and memory', lambda: long_run(plan, params, work, report))
     report.run('Start-up', lambda: startup(plan, params, work, report))
     targets = table(['target', 'measured (median)', 'verdict', 'where to look'],

@@ -55,7 +55,7 @@ from tether_hil.simulate import (Trajectory, fitted_decay_per_orbit, fitted_over
                                  steps_for_orbits)
 from tether_rig import pairing
 from tether_rig.errors import ConfigError, DamagedBagError, TetherHilError
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from tether_rig.names import CONTROLLER_NODE, NO_COMMAND, PLANT_NODE, RECORDER_NODE
 from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
@@ -63,6 +63,7 @@ from tether_sim.model import STATE_NAMES
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
+NOT_NAMED = -2  # applied_stamps: the state's tether/state_true names no command
 PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omega)
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
 MIN_DECAY_ORBITS = 2.0  # shorter runs are too short to fit a slope
@@ -91,8 +92,9 @@ class RunRecord:
     sealed: bool = False  # the bag records a pairing_token: commands are sealed
     foreign_commands: int = 0  # recorded commands not sealed by the run's controller
     first_foreign: str = ''  # what the first of them was
-    # (N,) stamp of the command requested over the step to each state, -1: none (the
-    # nominal tension); None: not recorded (lockstep, or a bag from before plant_rate)
+    # (N,) stamp of the command requested over the step to each state, NO_COMMAND (-1):
+    # none, the nominal tension; NOT_NAMED (-2): that state names none. None: no state
+    # names one (lockstep, or a bag from before plant_rate)
     applied_stamps: Optional[np.ndarray] = None
 
     @property
@@ -165,7 +167,7 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
     truth: dict[int, tuple[tuple, float, int]] = {}  # stamp -> (true state, requested T,
-    # stamp of the requested command, -1: none)
+    # stamp of the requested command or NO_COMMAND, NOT_NAMED)
     resent = repeated = foreign = 0
     first_foreign = ''
     answered: dict[int, float] = {}
@@ -203,7 +205,7 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             published.append(item[2] if len(item) > 2 else -1)
         elif name == true_topic:
             truth.setdefault(stamp, (state, requested_t,
-                                     -1 if applied_stamp is None else applied_stamp))
+                                     NOT_NAMED if applied_stamp is None else applied_stamp))
         elif name == command_topic:
             if not sealed:
                 foreign += 1
@@ -220,25 +222,18 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
         progress(total, total)
     true_states = requested = applied_stamps = None
     if truth:
-        missing = ((math.nan,) * 6, math.nan, -1)  # a state without its true state
+        missing = ((math.nan,) * 6, math.nan, NOT_NAMED)  # a state without its true state
         true_states = np.array([truth.get(s, missing)[0] for s in stamps]).reshape(-1, 6)
         requested = np.array([truth.get(s, missing)[1] for s in stamps])
-        if records_applied_stamps(parameters):
-            applied_stamps = np.array([truth.get(s, missing)[2] for s in stamps],
-                                      dtype=np.int64)
+        applied_stamps = np.array([truth.get(s, missing)[2] for s in stamps], dtype=np.int64)
+        if (applied_stamps == NOT_NAMED).all():  # lockstep, or from before plant_rate
+            applied_stamps = None
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
                      np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
                      np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
                      true_states, requested, np.array(published, dtype=np.int64),
                      sealed=token is not None, foreign_commands=foreign,
                      first_foreign=first_foreign, applied_stamps=applied_stamps, **extra)
-
-
-def records_applied_stamps(parameters: Mapping[str, Mapping[str, Any]]) -> bool:
-    """Whether the plant of these recorded parameters names the applied command's stamp on
-    ``tether/state_true``: a realtime plant that knows ``plant_rate``."""
-    plant = parameters.get(PLANT_NODE, {})
-    return plant.get('mode') == 'realtime' and 'plant_rate' in plant
 
 
 def sealed_command(token: str, msg) -> bool:
@@ -391,7 +386,9 @@ def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
     for k in range(run.states.shape[0] - 1):
         wanted, source = float(run.requested[k + 1]), int(run.applied_stamps[k + 1])
         start = int(run.state_stamps_ns[k])
-        if source < 0:
+        if source == NOT_NAMED:
+            wrong.append((k, 'the state names no applied command'))
+        elif source == NO_COMMAND:
             fail_safe += 1
             if wanted != nominal:
                 wrong.append((k, f'requested {wanted!r} N without a command'))

@@ -19,7 +19,8 @@ topic                       type                              content
                                                               (the command or the fail-safe);
                                                               realtime: frame_id = the stamp
                                                               [ns, decimal] of the command
-                                                              requested, '' for the fail-safe
+                                                              requested, 'none' for the
+                                                              nominal tension (no command)
 ``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
                                                               stamp = the state it was
                                                               computed from;
@@ -42,7 +43,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from tether_rig.errors import ConfigError
-from tether_rig.names import STATE_NAMES
+from tether_rig.names import NO_COMMAND, STATE_NAMES
 
 STATE_TOPIC = 'tether/state'
 STATE_TRUE_TOPIC = 'tether/state_true'
@@ -91,13 +92,14 @@ def state_to_msg(state: Iterable[float], stamp_ns: int, applied_tension: float,
                  requested_tension: float = 0.0,
                  command_stamp_ns: Optional[int] = None) -> JointState:
     """A state message; ``requested_tension`` goes in effort[1] (``tether/state_true``),
-    ``command_stamp_ns`` (the requested command's stamp, realtime) in ``header.frame_id``
-    as a decimal number."""
+    ``command_stamp_ns`` (realtime: the requested command's stamp, or ``NO_COMMAND``) in
+    ``header.frame_id`` as a decimal number (``none``); None leaves it empty."""
     phi, wphi, th, wth, ln, v = (float(s) for s in state)
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     if command_stamp_ns is not None:
-        msg.header.frame_id = str(command_stamp_ns)
+        msg.header.frame_id = 'none' if command_stamp_ns == NO_COMMAND \
+            else str(command_stamp_ns)
     msg.name = list(STATE_JOINTS)
     msg.position = [phi, th, ln]
     msg.velocity = [wphi, wth, v]
@@ -135,11 +137,14 @@ def requested_tension(msg: JointState) -> float:
 
 def command_stamp(msg: JointState) -> Optional[int]:
     """``header.frame_id`` of a realtime ``tether/state_true``: the stamp [ns] of the
-    command whose tension was requested over the step to this state; None when empty (no
-    command: the nominal or fail-safe tension). ValueError if it is not a decimal number."""
+    command whose tension was requested over the step to this state, ``NO_COMMAND`` for
+    ``none`` (the nominal or fail-safe tension), None when empty (not recorded: lockstep).
+    ValueError if it is anything else."""
     text = msg.header.frame_id
     if not text:
         return None
+    if text == 'none':
+        return NO_COMMAND
     if not (text.isascii() and text.isdigit()) or len(text) > 19:  # int64 nanoseconds
         raise ConfigError(f'true state: frame_id {text[:40]!r} is not a command stamp [ns]')
     return int(text)

@@ -12,3 +12,6 @@ NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE)
 
 SHARED_SECTION = '/**'  # params-file section that every node reads
 ROS_PARAMETERS = 'ros__parameters'
+# The stamp a realtime tether/state_true names for a step under the nominal tension (no
+# command held); written as frame_id "none" (tether_rig.messages.command_stamp).
+NO_COMMAND = -1

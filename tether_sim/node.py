@@ -47,7 +47,7 @@ realtime
     ``1 / plant_rate``, or ``control_period`` when ``plant_rate`` is 0), holding the latest
     command from its arrival (zero-order hold), each step publishing ``/clock`` and the
     state; ``tether/state_true`` names the stamp of the command requested over the step in
-    its ``header.frame_id`` (empty: the nominal tension). A command is accepted when its
+    its ``header.frame_id`` (``none``: the nominal tension). A command is accepted when its
     stamp is newer than the held one and not ahead of the plant. When the held command is
     older than ``command_timeout`` of simulation time (measured from the state the next
     step starts from; from the start when no command has come yet), the plant enters
@@ -58,8 +58,10 @@ realtime
     deadlines of the steady clock, a sleep then a busy-wait finish, publishing from that
     thread; the executor still spins for the command subscription, parameters and
     diagnostics, and a lock keeps the two threads apart. ``realtime_priority`` > 0 asks for
-    ``SCHED_FIFO`` and ``mlockall`` for the loop (what was granted is logged and reported
-    as ``scheduling``). An *overrun* is a step that starts more than one wall period after
+    ``SCHED_FIFO`` and ``mlockall`` for the loop, and SCHED_FIFO one priority lower for the
+    executor's thread, so that a thread holding the GIL is not preempted by the rest of the
+    machine while the loop waits for it (what was granted is logged and reported as
+    ``scheduling``). An *overrun* is a step that starts more than one wall period after
     its deadline; the schedule is then re-anchored at that instant, so simulated time slips
     behind ``time_scale`` x wall time instead of bursting to catch up. ``period_err_*_ms``
     is the error of the wall period between consecutive steps.
@@ -167,6 +169,7 @@ class PlantNode(Node):
         self.lock = threading.Lock()
         self.schedule = DeadlineSchedule(self.wall_step_ns())
         self.scheduling = 'none (lockstep)' if self.config.mode == 'lockstep' else 'not started'
+        self.executor_scheduling = 'normal'
         self._stop_loop = threading.Event()
         self._loop: Optional[threading.Thread] = None
         self._loop_end: Optional[object] = None  # (code, reason) or the loop's exception
@@ -202,8 +205,11 @@ class PlantNode(Node):
             self.create_timer(RESEND_CHECK_S, self.resend_if_unanswered, clock=self.steady)
             self.publish_state()
             return
+        priority = self.config.realtime_priority
+        if priority:  # this (the executor's) thread too, just below the loop: see loop.py
+            self.executor_scheduling = request_realtime(max(1, priority - 1))
         with self.lock:
-            self.publish_state()
+            self.publish_state(messages.NO_COMMAND)
             self.schedule.start(time.monotonic_ns())
         self.start_loop()
 
@@ -217,7 +223,7 @@ class PlantNode(Node):
 
     def publish_state(self, command_stamp_ns: Optional[int] = None) -> None:
         """/clock, the true state (realtime: with the stamp of the command requested over
-        the step, None for the nominal tension), then the measured state."""
+        the step, ``NO_COMMAND`` for the nominal tension), then the measured state."""
         stamp = self.plant.stamp_ns
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
         self.clock_pub.publish(messages.clock_msg(stamp))
@@ -382,6 +388,8 @@ class PlantNode(Node):
         """The loop thread: scheduling asked for, then :func:`tether_sim.loop.run_loop`
         until a stop; a stop or a crash is handed to the executor (``on_loop_end``)."""
         self.scheduling = request_realtime(self.config.realtime_priority)
+        if self.config.realtime_priority:
+            self.scheduling += f'; executor thread: {self.executor_scheduling}'
         self.get_logger().info(f'realtime loop: one step every {self.wall_step_ns()} ns of '
                                f'wall time; {self.scheduling}')
         sys.setswitchinterval(SWITCH_INTERVAL_S)
@@ -399,7 +407,8 @@ class PlantNode(Node):
         tension, stale, stamp = self.hold.applying(self.plant.stamp_ns)
         self.set_fail_safe(stale, f'no fresh tension command for more than '
                            f'{self.config.command_timeout:g} s of simulation time')
-        self._loop_end = self.step_plant(tension, stamp)
+        self._loop_end = self.step_plant(tension,
+                                         messages.NO_COMMAND if stamp is None else stamp)
         return self._loop_end is None
 
     def on_loop_end(self) -> None:

@@ -13,6 +13,7 @@ GROUPS = {  # --json group -> the BENCHMARKS.md section it backs
     'offline': 'Offline simulation speed',
     'step_costs': 'Per-step costs',
     'realtime': 'Real-time period keeping',
+    'realtime_rate': 'Real time at a physics rate',
     'memory': 'Scale and memory',
     'startup': 'Start-up',
 }

@@ -11,8 +11,8 @@ import pytest
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig
 from tether_controller.safe import safe_command
-from tether_hil.replay import RunRecord, check_run, records_applied_stamps
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+from tether_hil.replay import NOT_NAMED, RunRecord, check_run
+from tether_rig.names import CONTROLLER_NODE, NO_COMMAND, PLANT_NODE
 from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
@@ -35,7 +35,8 @@ def synthetic_run() -> RunRecord:
     law = derive(ControllerConfig.from_values(recorded_values(
         PARAMETERS[CONTROLLER_NODE], SHARED_PARAMS + CONTROLLER_PARAMS)))
     plant = Plant(plant_cfg)
-    stamps, states, applied, requested, sources = [0], [plant.state], [0.0], [0.0], [-1]
+    stamps, states, applied, requested = [0], [plant.state], [0.0], [0.0]
+    sources = [NO_COMMAND]
     cstamps, commands, pending = [], [], []
     held = None
     for j in range(STEPS):
@@ -47,7 +48,8 @@ def synthetic_run() -> RunRecord:
         while pending and pending[0][0] <= j:
             _, stamp, tension = pending.pop(0)
             held = (stamp, tension)
-        tension, stamp = (plant.nominal_tension, -1) if held is None else held[::-1]
+        tension, stamp = (plant.nominal_tension, NO_COMMAND) if held is None \
+            else held[::-1]
         report = plant.step(tension)
         stamps.append(plant.stamp_ns)
         states.append(plant.state)
@@ -69,7 +71,6 @@ def findings(run: RunRecord) -> dict:
 
 def test_a_physics_rate_run_passes_every_replay_check():
     run = synthetic_run()
-    assert records_applied_stamps(run.parameters)
     found = findings(run)
     failed = [f.line() for f in found.values() if not f.ok]
     assert failed == []
@@ -97,10 +98,14 @@ def test_a_step_under_another_command_than_it_names_fails():
 def test_an_unnamed_step_must_be_the_nominal_tension():
     run = synthetic_run()
     sources = run.applied_stamps.copy()
-    sources[-1] = -1
+    sources[-1] = NO_COMMAND
     found = findings(dataclasses.replace(run, applied_stamps=sources))
     assert not found['tensions explained'].ok
     assert 'without a command' in found['tensions explained'].detail
+    sources[-1] = NOT_NAMED  # a state whose true state names nothing
+    detail = findings(dataclasses.replace(run, applied_stamps=sources))[
+        'tensions explained'].detail
+    assert 'names no applied command' in detail
 
 
 @pytest.mark.parametrize('edit, check', [
@@ -110,8 +115,3 @@ def test_an_edited_command_or_state_fails_its_replay(edit, check):
     values = getattr(run, edit).copy()
     values[3] += 1e-6  # a command's tension [N], or a true state's phi [rad]
     assert not findings(dataclasses.replace(run, **{edit: values}))[check].ok
-
-
-def test_a_lockstep_plant_records_no_applied_stamps():
-    assert not records_applied_stamps({PLANT_NODE: {'mode': 'lockstep', 'plant_rate': 0.0}})
-    assert not records_applied_stamps({PLANT_NODE: {'mode': 'realtime'}})  # an older bag
