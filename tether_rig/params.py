@@ -145,10 +145,11 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
               'realtime mode: physics steps per simulated second [Hz], each integrating '
               '1/plant_rate with the latest command held and publishing the state; at least '
               '1/control_period; 0: one step per control_period (lockstep: must be 0)'),
-    ParamSpec('realtime_priority', 'int', 0,
-              'realtime mode: SCHED_FIFO priority (1..99) of the plant\'s loop thread, with '
-              'its memory locked (mlockall), when the system grants it (reported on '
-              '/diagnostics); 0: normal scheduling'),
+    ParamSpec('realtime_priority', 'int', 50,
+              'realtime mode: SCHED_FIFO priority (1..99) of the plant\'s loop thread (its '
+              'executor thread one lower), with its memory locked (mlockall), when the system '
+              'grants it (what was is logged and reported on /diagnostics; refused, the plant '
+              'runs with normal scheduling); 0: normal scheduling'),
     ParamSpec('stop_after_steps', 'int', 0,
               'stop (exit 0) after this many plant steps (control periods, or physics steps '
               'at plant_rate); 0 runs until shut down'),

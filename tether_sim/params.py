@@ -91,7 +91,7 @@ class PlantConfig:
     lockstep_timeout: float = 10.0  # [s] of wall time; 0: wait forever
     faults: Any = None  # a tether_sim.faults.FaultConfig; None: no fault
     plant_rate: float = 0.0  # [Hz] of simulation time (realtime); 0: 1 / control_period
-    realtime_priority: int = 0  # SCHED_FIFO priority of the realtime loop; 0: none
+    realtime_priority: int = 50  # SCHED_FIFO priority of the realtime loop; 0: none
 
     def __post_init__(self) -> None:
         from tether_sim.faults import FaultConfig  # (faults imports this module)
