@@ -27,7 +27,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 from tether_rig.errors import ConfigError
 from tether_sim.latency import LatencyHistogram
@@ -129,16 +129,29 @@ def run_loop(schedule: DeadlineSchedule, step: Callable[[], bool], stop: threadi
                 return
 
 
-def request_realtime(priority: int) -> str:
-    """Ask for ``SCHED_FIFO`` at ``priority`` (1..99) for the calling thread and lock the
-    process's memory; return what was granted, as one line (0: nothing asked)."""
+def process_threads() -> list[int]:
+    """The thread ids of this process (Linux: /proc/self/task)."""
+    return sorted(int(tid) for tid in os.listdir('/proc/self/task'))
+
+
+def request_realtime(priority: int, threads: Sequence[int] = (0,)) -> str:
+    """Ask for ``SCHED_FIFO`` at ``priority`` (1..99) for ``threads`` (0: the calling one)
+    and lock the process's memory; return what was granted, as one line (0: nothing
+    asked)."""
     if priority == 0:
         return 'normal scheduling (realtime_priority 0)'
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        sched = f'SCHED_FIFO priority {priority} granted'
-    except (OSError, AttributeError) as err:
-        sched = f'SCHED_FIFO priority {priority} refused ({err})'
+    refused = []
+    for tid in threads:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except (OSError, AttributeError) as err:
+            refused.append(err)
+    what = 'the calling thread' if list(threads) == [0] else f'{len(threads)} threads'
+    if refused:
+        sched = f'SCHED_FIFO priority {priority} refused for {len(refused)} of {what} ' \
+            f'({refused[0]})'
+    else:
+        sched = f'SCHED_FIFO priority {priority} granted ({what})'
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
         lock = 'memory locked'

@@ -118,7 +118,7 @@ from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdi
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
-from tether_sim.loop import DeadlineSchedule, request_realtime, run_loop
+from tether_sim.loop import DeadlineSchedule, process_threads, request_realtime, run_loop
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
@@ -184,6 +184,7 @@ class PlantNode(Node):
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.diagnostics_tick, clock=self.steady)
+        self._diagnostics_due = False  # realtime: the loop publishes the report
         self.loop_guard = self.create_guard_condition(self.on_loop_end)
         self.start_timer = self.create_timer(START_CHECK_S, self.start_when_subscribed,
                                              clock=self.steady)
@@ -206,8 +207,10 @@ class PlantNode(Node):
             self.publish_state()
             return
         priority = self.config.realtime_priority
-        if priority:  # this (the executor's) thread too, just below the loop: see loop.py
-            self.executor_scheduling = request_realtime(max(1, priority - 1))
+        if priority:  # every thread so far (the executor's, the middleware's) just below the
+            # loop's, so none holding the GIL or a DDS lock is preempted while the loop waits
+            self.executor_scheduling = request_realtime(max(1, priority - 1),
+                                                        process_threads())
         with self.lock:
             self.publish_state(messages.NO_COMMAND)
             self.schedule.start(time.monotonic_ns())
@@ -389,7 +392,7 @@ class PlantNode(Node):
         until a stop; a stop or a crash is handed to the executor (``on_loop_end``)."""
         self.scheduling = request_realtime(self.config.realtime_priority)
         if self.config.realtime_priority:
-            self.scheduling += f'; executor thread: {self.executor_scheduling}'
+            self.scheduling += f'; executor and middleware: {self.executor_scheduling}'
         self.get_logger().info(f'realtime loop: one step every {self.wall_step_ns()} ns of '
                                f'wall time; {self.scheduling}')
         sys.setswitchinterval(SWITCH_INTERVAL_S)
@@ -409,6 +412,9 @@ class PlantNode(Node):
                            f'{self.config.command_timeout:g} s of simulation time')
         self._loop_end = self.step_plant(tension,
                                          messages.NO_COMMAND if stamp is None else stamp)
+        if self._diagnostics_due and self._loop_end is None:
+            self._diagnostics_due = False
+            self.publish_diagnostics()
         return self._loop_end is None
 
     def on_loop_end(self) -> None:
@@ -499,7 +505,12 @@ class PlantNode(Node):
             f'fault_{event}_steps': n for event, n in self.plant.faults.counts.items()}
 
     def diagnostics_tick(self) -> None:
-        with self.lock:
+        """Report now, or (the realtime loop running) have the loop report right after its
+        next step: the report holds the GIL for up to a millisecond, which would otherwise
+        delay a step once a second, and between steps it delays none."""
+        if self._loop is not None and self._loop.is_alive():
+            self._diagnostics_due = True
+        else:
             self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
