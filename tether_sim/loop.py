@@ -33,7 +33,8 @@ from tether_rig.errors import ConfigError
 from tether_sim.latency import LatencyHistogram
 
 NS_PER_S = 1_000_000_000
-SPIN_NS = 300_000  # busy-wait the last 0.3 ms before a deadline
+SPIN_NS = 1_000_000  # busy-wait the last 1 ms before a deadline (the node: at most a third
+# of the period), where the sleep may come back late on a loaded machine
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
 Clock = Callable[[], int]  # steady clock [ns]
 

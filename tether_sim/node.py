@@ -118,7 +118,8 @@ from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdi
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
-from tether_sim.loop import DeadlineSchedule, process_threads, request_realtime, run_loop
+from tether_sim.loop import (SPIN_NS, DeadlineSchedule, process_threads, request_realtime,
+                             run_loop)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
@@ -397,7 +398,8 @@ class PlantNode(Node):
                                f'wall time; {self.scheduling}')
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
-            run_loop(self.schedule, self.realtime_step, self._stop_loop, self.lock)
+            run_loop(self.schedule, self.realtime_step, self._stop_loop, self.lock,
+                     spin_ns=min(SPIN_NS, self.schedule.period_ns // 3))
         except Exception as err:  # noqa: BLE001 (re-raised in the executor: a crash)
             self._loop_end = err
         if self._loop_end is not None:
