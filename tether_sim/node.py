@@ -56,15 +56,17 @@ realtime
     fresh command. Before the timeout the nominal tension is held without the flag.
     The steps run in a dedicated thread (:func:`tether_sim.loop.run_loop`) on absolute
     deadlines of the steady clock, a sleep then a busy-wait finish, publishing from that
-    thread; the executor still spins for the command subscription, parameters and
-    diagnostics, and a lock keeps the two threads apart. ``realtime_priority`` > 0 asks for
-    ``SCHED_FIFO`` and ``mlockall`` for the loop, and SCHED_FIFO one priority lower for the
-    executor's thread, so that a thread holding the GIL is not preempted by the rest of the
-    machine while the loop waits for it (what was granted is logged and reported as
-    ``scheduling``). An *overrun* is a step that starts more than one wall period after
-    its deadline; the schedule is then re-anchored at that instant, so simulated time slips
-    behind ``time_scale`` x wall time instead of bursting to catch up. ``period_err_*_ms``
-    is the error of the wall period between consecutive steps.
+    thread (the 1 Hz diagnostics too, between two steps); the executor still spins for the
+    command subscription and parameters, and a lock keeps the two threads apart.
+    ``realtime_priority`` > 0 (default 50) asks for ``SCHED_FIFO`` and ``mlockall`` for the
+    loop, and SCHED_FIFO one priority lower for the plant's other threads (the executor's,
+    the middleware's), so that none holding the GIL or a DDS lock is preempted by the rest
+    of the machine while the loop waits for it (what was granted is logged and reported as
+    ``scheduling``; refused, the loop runs with normal scheduling). An *overrun* is a step
+    that starts more than one wall period after its deadline; the schedule is then
+    re-anchored at that instant, so simulated time slips behind ``time_scale`` x wall time
+    instead of bursting to catch up. ``period_err_*_ms`` is the error of the wall period
+    between consecutive steps.
 
 Commands: each one is judged by :class:`tether_sim.command_policy.CommandGate` (bad,
 foreign, non-finite, stale, duplicate or accepted; the realtime hold and its fail-safe are
