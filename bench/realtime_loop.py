@@ -60,7 +60,7 @@ DESCRIPTION = (  # the BENCHMARKS.md section's text (bench/run.py)
     'steady timer of the executor (the plant before the loop thread); **thread**, the plant '
     'node: a loop thread on absolute deadlines, sleep then busy-wait (`tether_sim/loop.py`), '
     'normal scheduling; **thread + SCHED_FIFO**, the same with `realtime_priority: 50` '
-    '(SCHED_FIFO and mlockall for the loop, SCHED_FIFO 49 for the executor thread). The '
+    '(SCHED_FIFO and mlockall for the loop, SCHED_FIFO 49 for the plant\'s other threads). The '
     'period error is |t_k - t_(k-1) - 1/R| between consecutive states\' DDS source '
     'timestamps as the bag recorded them (stamped at publish, in the loop), after the first '
     'second; overruns are the plant\'s own count (a step more than one period late, the '
