@@ -90,12 +90,13 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
     values: dict[str, Any] = {}
     if name == 'plant':  # the first state waits for the controller and the recorder
         values = {'stop_after_steps': steps, 'wait_for_subscribers': 2}
+    else:
+        values = {'use_sim_time': True}
+    if name != 'recorder':  # the controller runs on its own clock in realtime
         if mode is not None:
             values['mode'] = mode
         if time_scale is not None:
             values['time_scale'] = time_scale
-    else:
-        values = {'use_sim_time': True}
     if name == 'recorder':
         values |= {'bag_path': bag_dir, 'overwrite': overwrite}
     elif pairing_token is not None and name != 'view':
@@ -268,13 +269,14 @@ def interrupted(signum: int) -> str:
         f'interrupted ({signal.Signals(signum).name})'
 
 
-def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: float,
+def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress: Optional[RunProgress] = None,
             domain_id: Optional[int] = None, stall_s: float = STALL_S,
             view: bool = False) -> RunOutcome:
     """Start the three nodes (four with ``view``: :data:`VIEW`), wait for the plant to
-    finish ``steps``, stop everything.
+    finish ``steps`` of ``step_s`` [s of simulation time: the control period, or
+    1 / plant_rate], stop everything.
 
     The overrides (:func:`node_overrides`) are written to ``log_dir/overrides.yaml``;
     ``progress(wall_s, step)`` is called on each poll (step None before the first state);
@@ -291,7 +293,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
         bag_dir, steps, mode, time_scale, overwrite, pairing.new_token()))
-    recorded = RecordedProgress(writes_into(bag_dir, overwrite), control_period_s)
+    recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
     start = time.monotonic()
     reason, ok = '', False
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
