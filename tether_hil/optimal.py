@@ -535,3 +535,17 @@ def _search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
         else:
             lo = mid
     return best
+
+
+PROFILE_SOURCE = 'tether-hil optimal'
+
+
+def profile_record(result: OptimalResult) -> dict:
+    """The bag's profile record (JSON values): the tensions, bit for bit, and what they are."""
+    s = result.settings
+    return {'source': PROFILE_SOURCE, 'objective': s.objective,
+            'tensions_N': [float(t) for t in result.profile],
+            'orbits_to_target': result.orbits_to_target, 'claim_met': result.claim_met,
+            'settings': {'target_deg': s.target_deg, 'terminal_in_plane': s.terminal_in_plane,
+                         'theta_max_deg': s.theta_max_deg, 'length_min': s.length_min,
+                         'length_max': s.length_max}}

@@ -21,6 +21,11 @@ core:
   state against equilibrium + ``initial_offset``, the mode (lockstep: every state but the
   last answered; realtime: states paced at ``control_period / time_scale`` of wall time),
   and the commands inside the band, clamped exactly where the law clamps;
+* profile replay (a bag of ``tether-hil optimal``, whose commands are a stored profile, not
+  a law): each command equals its period's tension of the bag's profile record, bit for
+  bit, and the profile re-simulated by the plant from the initial state gives the recorded
+  true states bit for bit (this replaces the controller replay; the law's clamping and
+  decay checks do not apply);
 * command integrity: every recorded command is sealed by the run's controller
   (:mod:`tether_rig.pairing`, the recorded ``pairing_token``); the others are counted as
   foreign and kept out of the checks above, and each tension the plant requested
@@ -84,6 +89,7 @@ class RunRecord:
     state_publish_ns: Optional[np.ndarray] = None  # (N,) wall send time of each state
     law_record: Optional[Mapping[str, Any]] = None  # the bag's law record, as recorded
     recovered: Optional[Mapping[str, str]] = None  # the mark of bag recover, if any
+    profile: Optional[Mapping[str, Any]] = None  # the profile record (optimal), as recorded
     sealed: bool = False  # the bag records a pairing_token: commands are sealed
     foreign_commands: int = 0  # recorded commands not sealed by the run's controller
     first_foreign: str = ''  # what the first of them was
@@ -245,7 +251,8 @@ def run_from_bag(recorded, progress: Optional[Progress] = None) -> RunRecord:
     return run_from_messages(recorded.parameters,
                              ((m.topic, m.data, m.publish_time_ns) for m in recorded.messages),
                              str(recorded.directory), progress, len(recorded.messages),
-                             law_record=recorded.law, recovered=recorded.recovered)
+                             law_record=recorded.law, recovered=recorded.recovered,
+                             profile=recorded.profile)
 
 
 def load_run(directory, progress: Optional[PhaseProgress] = None) -> RunRecord:
@@ -268,8 +275,8 @@ def trajectory(run: RunRecord, law: TensionLaw) -> Trajectory:
     """
     by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
     commanded = np.array([by_stamp.get(int(s), math.nan) for s in run.state_stamps_ns[:-1]])
-    clamped = np.array([safe_command(law, tuple(x)).clamped for x in run.states[:-1]],
-                       dtype=bool)
+    clamped = np.array([run.profile is None and safe_command(law, tuple(x)).clamped
+                        for x in run.states[:-1]], dtype=bool)
     return Trajectory(run.state_stamps_ns - run.state_stamps_ns[0], run.truth, commanded,
                       run.applied[1:], clamped, run.states)
 
@@ -378,6 +385,35 @@ def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
                    f'{run.commands.size} commands recomputed bit for bit')
 
 
+def check_profile(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
+    """The commands are the profile record's tensions, and the profile re-simulated by the
+    plant is the recorded run, both bit for bit."""
+    from tether_hil.optimal import resimulate
+
+    tensions = run.profile.get('tensions_N')
+    steps = run.states.shape[0] - 1
+    if not isinstance(tensions, list) or len(tensions) != steps or not all(
+            isinstance(t, float) and math.isfinite(t) for t in tensions):
+        return Finding('profile replay', False, f'the profile record holds no {steps} finite '
+                       'tensions (key tensions_N), one per recorded step')
+    bad = [(s, t) for s, t in zip(run.command_stamps_ns.tolist(), run.commands.tolist())
+           if s % period_ns or not 0 <= s // period_ns < steps
+           or tensions[s // period_ns] != t]
+    if bad:
+        stamp, got = bad[0]
+        return Finding('profile replay', False, f'{len(bad)} of {run.commands.size} commands '
+                       f'differ from the stored profile; first at {stamp} ns: recorded {got!r} N')
+    states = resimulate(plant, np.array(tensions)).states
+    differ = np.flatnonzero(np.any(states != run.truth, axis=1))
+    if differ.size:
+        return Finding('profile replay', False, f'the profile re-simulated by the plant leaves '
+                       f'the recorded run at state {int(differ[0])} ({differ.size} of '
+                       f'{states.shape[0]} states differ)')
+    return Finding('profile replay', True, f'{run.commands.size} commands are the stored '
+                   f'profile ({run.profile.get("source", "?")}); its re-simulation is the '
+                   'recorded run, bit for bit')
+
+
 def check_plant(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     sys_ = plant.system
     integ = ZohIntegrator(sys_, period_ns / 1e9)
@@ -481,6 +517,9 @@ def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
     if outside.size:
         return Finding('tension limits', False, f'{outside.size} command(s) outside {band}; '
                        f'first {run.commands[outside[0]]!r} N')
+    if run.profile is not None:
+        return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
+                       f'within {band}; the commands are a stored profile (no law clamps)')
     index = {int(t): k for k, t in enumerate(run.state_stamps_ns)}
     clamped = sum(safe_command(law, tuple(run.states[index[int(t)]])).clamped
                   for t in run.command_stamps_ns if int(t) in index)
@@ -495,7 +534,9 @@ def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
 def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
     out = [check_band(run, plant, law)]
     orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
-    if law.config.law not in MANIFOLD_LAWS:
+    if run.profile is not None:
+        out.append(skip('decay', 'the commands are a stored profile, not the law'))
+    elif law.config.law not in MANIFOLD_LAWS:
         out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
                            'baseline, whose slow decay (predicted '
                            f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '
@@ -620,7 +661,8 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
     checks: list[Callable[[], Any]] = [
         lambda: check_law_record(run, law), lambda: check_start(run, plant),
         lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns),
-        lambda: check_controller(run, law),
+        lambda: (check_controller(run, law) if run.profile is None
+                 else check_profile(run, plant, period_ns)),
         lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),
         lambda: check_command_path(run, plant, period_ns),
         lambda: check_physics(run, plant, law)]

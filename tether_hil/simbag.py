@@ -12,7 +12,7 @@ the controller instance ``OFFLINE_INSTANCE``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 from tether_controller.law import TensionLaw
 from tether_hil.bag import BagWriter, LAW_RECORD, PARAMETERS_RECORD, law_metadata, \
@@ -27,7 +27,10 @@ OFFLINE_INSTANCE = 'simulate'  # the instance id of the offline controller's sea
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                      parameters: Mapping[str, Mapping[str, Any]],
-                     overwrite: bool = False) -> Path:
+                     overwrite: bool = False,
+                     records: Optional[Mapping[str, Mapping[str, str]]] = None) -> Path:
+    """The bag of ``traj`` in ``directory``; ``records``: further metadata records (bound
+    like the others), e.g. the profile of an optimal run."""
     qos = messages.rig_qos()
     topics = [bag_topics.bag_topic(t, qos) for t in (
         messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
@@ -35,7 +38,7 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
     planned = dict(parameters)  # the offline run was planned for the steps it ran
     planned[PLANT_NODE] = dict(planned[PLANT_NODE], stop_after_steps=int(traj.commanded.size))
     metadata = {PARAMETERS_RECORD: parameters_metadata(planned),
-                LAW_RECORD: law_metadata(law.summary())}
+                LAW_RECORD: law_metadata(law.summary()), **(records or {})}
     clock, true, state, command = (t.name for t in topics)
     measured = traj.states if traj.measured is None else traj.measured
     token = parameters[PLANT_NODE]['pairing_token']

@@ -18,6 +18,7 @@ record                    content
 ``tether_hil.version``    ``package``, ``version``: who wrote the bag (written by the writer)
 ``tether_hil.parameters`` node name -> JSON object of that node's parameters
 ``tether_hil.law``        law summary key -> JSON value (:meth:`TensionLaw.summary`)
+``tether_hil.profile``    the stored tension profile the commands follow (``optimal``)
 ``tether_hil.recovered``  written by :func:`recover`: what it kept and dropped
 ========================= ====================================================================
 
@@ -40,7 +41,7 @@ Versions: a bag is readable when its ``tether_hil.version`` has the reader's maj
 from tether_hil.bag.format import (  # noqa: F401 (the package's public names)
     DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, INFINITE_NS, INT64_MAX, LAW_RECORD, LIBRARY,
     MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE, METADATA_VERSION, NS_PER_S, ORIGINAL_SUFFIX,
-    PACKAGE, PARAMETERS_RECORD, PROFILE, QOS_KEYS, RECOVERED_RECORD, ROS_DISTRO,
+    PACKAGE, PARAMETERS_RECORD, PROFILE, PROFILE_RECORD, QOS_KEYS, RECOVERED_RECORD, ROS_DISTRO,
     ROSBAG2_RECORD, RUN_RECORD_DEFINITION, RUN_RECORD_TOPIC, RUN_RECORD_TYPE, SCHEMA_ENCODING,
     STORAGE_IDENTIFIER, VERSION, VERSION_RECORD, WRITER_RECORDS, QosProfile, TopicSpec,
     law_metadata, parameters_metadata, parse_qos_yaml, qos_yaml, quote, shorten)

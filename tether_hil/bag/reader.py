@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 from tether_hil.bag import format as fmt  # fmt.VERSION: looked up when reading
 from tether_hil.bag.format import (
     LAW_RECORD, MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE, NS_PER_S, PACKAGE,
-    PARAMETERS_RECORD, PROFILE, RECOVERED_RECORD, ROSBAG2_RECORD, RUN_RECORD_TOPIC,
+    PARAMETERS_RECORD, PROFILE, PROFILE_RECORD, RECOVERED_RECORD, ROSBAG2_RECORD, RUN_RECORD_TOPIC,
     SCHEMA_ENCODING, STORAGE_IDENTIFIER, VERSION_RECORD, decode_json_record,
     parse_bound_record, quote, shorten)
 from tether_rig.errors import ConfigError, DamagedBagError
@@ -89,6 +89,13 @@ class Bag:
         """The law summary; None if the recorder never derived it."""
         record = self.metadata.get(LAW_RECORD)
         return None if record is None else decode_json_record(record, LAW_RECORD,
+                                                              str(self.directory))
+
+    @property
+    def profile(self) -> dict[str, Any] | None:
+        """The stored tension profile the commands follow; None for a law's run."""
+        record = self.metadata.get(PROFILE_RECORD)
+        return None if record is None else decode_json_record(record, PROFILE_RECORD,
                                                               str(self.directory))
 
     @property

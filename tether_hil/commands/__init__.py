@@ -5,4 +5,5 @@ Each module has ``HELP`` (one line for ``tether-hil --help``), ``add_arguments(p
 ``VERBS`` and maps the project's errors to exit codes. Heavy imports (matplotlib, the batch
 runner, the bag reader) stay inside each ``main``, so ``--help`` stays fast.
 """
-VERBS = ('law', 'simulate', 'run', 'bag', 'tune', 'compare', 'roa', 'robustness')
+VERBS = ('law', 'simulate', 'run', 'bag', 'tune', 'compare', 'roa', 'robustness',
+         'optimal')
