@@ -22,7 +22,8 @@ the target (tightened by ``MARGIN``). The search:
 
 1. bracket: from ``START_ORBITS`` the horizon doubles until feasible (up to
    ``max_orbits``: beyond, RuntimeError), warm-started from the previous solution;
-2. bisect on N between the last infeasible and the first feasible horizon, each solve
+2. regula falsi on log A(N) between the last infeasible and the first feasible horizon
+   (a bisection step after any step that did not halve the bracket), each solve
    warm-started from the feasible solution nearest above (truncated to N periods: the
    optimal pumping is phase-locked to the libration, so it keeps its phase in absolute time);
 3. spread: at the N found, the NLP is solved again from every initial guess, cold
@@ -526,14 +527,23 @@ def _search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
                                'deg)')
         lo, steps = steps, min(limit, 2 * steps)
         sol = attempt('search', *warm(sol, steps, tr.nominal))
-    best = sol
+    best, low_amp = sol, tr.amplitude_deg(tr.x0[:, None] / tr.scale[:, None])
+    halve = False  # regula falsi on log A(N), bisection after a step that did not halve
+    target = (1.0 - MARGIN) * settings.target_deg
     while best.steps - lo > 1:
-        mid = (lo + best.steps) // 2
+        width = best.steps - lo
+        if halve:
+            mid = (lo + best.steps) // 2
+        else:
+            high_amp = best.terminal_amplitude_deg
+            frac = math.log(low_amp / target) / math.log(low_amp / high_amp)
+            mid = min(best.steps - 1, max(lo + 1, round(lo + frac * width)))
         sol = attempt('search', *warm(best, mid, tr.nominal))
         if sol.feasible:
             best = sol
         else:
-            lo = mid
+            lo, low_amp = mid, sol.terminal_amplitude_deg
+        halve = not halve and best.steps - lo > width // 2
     return best
 
 

@@ -1,0 +1,92 @@
+"""The bag of ``tether-hil optimal``: its commands are a stored profile, which ``bag check``
+replays bit for bit; a tampered profile fails it (the short problem of
+test/unit/test_optimal.py, through the CLI)."""
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tether_hil import bag
+from tether_hil.cli import main
+from tether_hil.replay import check_bag
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+
+
+@pytest.fixture(scope='module')
+def optimal_run(tmp_path_factory):
+    """(the --json output, the bag) of the short problem."""
+    folder = tmp_path_factory.mktemp('optimal')
+    text = (CONFIG / 'default.yaml').read_text()
+    text = text.replace('control_period: 5.0', 'control_period: 20.0').replace(
+        '[0.17453292519943295,', f'[{math.radians(3.0)!r},')
+    params = folder / 'short.yaml'
+    params.write_text(text)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(['optimal', '--params-file', str(params), '--target-deg', '2',
+                     '--guesses', '1', '--max-orbits', '0.5', '--json',
+                     '--bag', str(folder / 'bag')])
+    assert code == 0
+    return json.loads(out.getvalue()), folder / 'bag'
+
+
+def test_json_keys(optimal_run):
+    result, directory = optimal_run
+    for key in ('orbits_to_target', 'claimed_orbits', 'claim_met', 'theta_max_deg',
+                'length_min_fraction', 'length_max_fraction', 'tension_min_N',
+                'tension_max_N', 'switches_per_orbit', 'solver_status', 'guesses',
+                'guesses_converged', 'guesses_best_terminal_amplitude_deg',
+                'guesses_worst_terminal_amplitude_deg', 'search', 'spread', 'solve_seconds'):
+        assert key in result
+    assert result['claim_met'] is True and result['orbits_to_target'] > 0.0
+    assert result['bag'] == str(directory)
+
+
+def test_the_bag_of_the_optimal_run_passes_bag_check(optimal_run):
+    result, directory = optimal_run
+    report = check_bag(directory)
+    assert report.ok, [f.line() for f in report.findings if not f.ok]
+    found = {f.check: f for f in report.findings}
+    assert found['profile replay'].status == 'PASS'
+    assert 'controller replay' not in found
+    assert bag.read_bag(directory).profile['orbits_to_target'] == result['orbits_to_target']
+
+
+def test_a_tampered_profile_fails_bag_check(optimal_run, rewrite, tmp_path):
+    _, directory = optimal_run
+
+    def tamper(records):
+        profile = dict(records[bag.PROFILE_RECORD])
+        tensions = json.loads(profile['tensions_N'])
+        tensions[5] = float(np.nextafter(tensions[5], 0.0))  # one ulp
+        profile['tensions_N'] = json.dumps(tensions)
+        return dict(records, **{bag.PROFILE_RECORD: profile})
+
+    report = check_bag(rewrite(directory, tmp_path / 'forged', edit_metadata=tamper))
+    failed = {f.check: f.detail for f in report.findings if not f.ok}
+    assert list(failed) == ['profile replay']
+    assert '1 of' in failed['profile replay'] and 'differ from the stored profile' \
+        in failed['profile replay']
+
+
+def test_an_edited_profile_record_fails_to_read(optimal_run, tmp_path):
+    _, directory = optimal_run
+    copy = tmp_path / 'edited'
+    copy.mkdir()
+    for path in directory.iterdir():
+        (copy / path.name).write_bytes(path.read_bytes())
+    mcap = next(copy.glob('*.mcap'))
+    data = bytearray(mcap.read_bytes())
+    at = data.index(b'"tether-hil optimal"')  # the profile record, outside the chunks
+    data[at + 1:at + 7] = b'TETHER'
+    mcap.write_bytes(bytes(data))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(['bag', 'check', str(copy)])
+    assert code == 1
+    assert 'edited or corrupt' in err.getvalue()
