@@ -6,6 +6,11 @@ section: ``linear`` (its poles, u~ = 0), ``rupp`` (default or given rupp_a, rupp
 (``tether-hil tune`` run here, or a given tuned file) and ``scheduled``. Each runs with
 :func:`tether_hil.simulate.simulate`, the code path a lockstep HIL run reproduces bit for
 bit, from the file's initial offset.
+
+The anchor: the time-optimal run (:func:`tether_hil.optimal.time_optimal`, to A <= 1 deg with
+the in-plane terminal condition, re-simulated by the plant) is the first row and a black
+curve, and every law's row gives its orbits to 1 deg as a ratio to the optimum's
+(``ratio_to_optimal``).
 """
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.simulate import (Progress, Trajectory, amplitude, fitted_over_predicted,
                                  simulate, steps_for_orbits, summarize)
+from tether_hil.optimal import OptimalSettings, time_optimal
 from tether_sim.model import LENGTH, THETA
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
@@ -30,8 +36,9 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
 
 LAW_ORDER = ('linear', 'rupp', 'centre_manifold', 'tuned', 'scheduled')
-COLOURS = {'linear': 'tab:gray', 'rupp': 'tab:brown', 'centre_manifold': 'tab:blue',
-           'tuned': 'tab:green', 'scheduled': 'tab:red'}
+OPTIMAL = 'time-optimal'  # the anchor row
+COLOURS = {OPTIMAL: 'black', 'linear': 'tab:gray', 'rupp': 'tab:brown',
+           'centre_manifold': 'tab:blue', 'tuned': 'tab:green', 'scheduled': 'tab:red'}
 TARGET_DEG = 1.0
 
 
@@ -70,7 +77,7 @@ class Run:
     """One law's run in the comparison."""
 
     name: str
-    law: TensionLaw
+    a1: float  # out-of-plane libration frequency [rad/s]: the scale of A
     trajectory: Trajectory
     row: dict  # the table row (JSON-ready)
 
@@ -82,16 +89,47 @@ def run_one(name: str, law: TensionLaw, plant: PlantConfig, steps: int,
     orbits = traj.stamps_ns / NS_PER_S / plant.system.orbit_period
     amp = amplitude(traj.states, law.a1)
     row = {'law': name, 'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
-           'initial_amplitude_deg': summary['initial_amplitude_deg'],
-           'final_amplitude_deg': summary['final_amplitude_deg'],
            'orbits_to_1_deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
-           'tension_min_N': summary['tension_min_N'], 'tension_max_N': summary['tension_max_N'],
            'clamped_fraction': summary['clamped_fraction'],
-           'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, plant)))),
-           'length_max_percent': float(100.0 * np.max(np.abs(
-               traj.states[:, LENGTH] / plant.system.nominal_length - 1.0))),
-           'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law)}
-    return Run(name, law, traj, row)
+           'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law),
+           **run_figures(traj, plant, law.a1)}
+    return Run(name, law.a1, traj, row)
+
+
+def run_figures(traj: Trajectory, plant: PlantConfig, a1: float) -> dict:
+    """The row's figures of any run: amplitudes, tension range, worst theta~ and l - l*."""
+    amp = np.degrees(amplitude(traj.states, a1))
+    return {'initial_amplitude_deg': float(amp[0]), 'final_amplitude_deg': float(amp[-1]),
+            'tension_min_N': float(np.min(-traj.applied)),
+            'tension_max_N': float(np.max(-traj.applied)),
+            'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, plant)))),
+            'length_max_percent': float(100.0 * np.max(np.abs(
+                traj.states[:, LENGTH] / plant.system.nominal_length - 1.0)))}
+
+
+def optimal_run(plant: PlantConfig, guesses: int,
+                report: Optional[Callable[[str], None]] = None) -> Run:
+    """The anchor: the time-optimal run to TARGET_DEG, as a row like the laws'."""
+    result = time_optimal(plant, OptimalSettings(target_deg=TARGET_DEG, guesses=guesses),
+                          report)
+    if not result.claim_met:
+        raise RuntimeError(f'the time-optimal profile misses its claim: {result.claim_detail}')
+    traj = result.trajectory
+    row = {'law': OPTIMAL, 'predicted_decay_per_orbit': None,
+           'orbits_to_1_deg': result.orbits_to_target, 'clamped_fraction': 0.0,
+           'fitted_over_predicted': None, **run_figures(traj, plant, result.a1)}
+    return Run(OPTIMAL, result.a1, traj, row)
+
+
+def with_ratios(runs: list[Run]) -> list[Run]:
+    """Each row with ``ratio_to_optimal``: its orbits to 1 deg over the optimum's (None
+    without an optimal run or when 1 deg is not reached)."""
+    best = next((r.row['orbits_to_1_deg'] for r in runs if r.name == OPTIMAL), None)
+    for run in runs:
+        reached = run.row['orbits_to_1_deg']
+        run.row['ratio_to_optimal'] = None if best is None or reached is None \
+            else reached / best
+    return runs
 
 
 def compare(plant: PlantConfig, configs: dict[str, ControllerConfig], orbits: float,
@@ -104,13 +142,17 @@ def compare(plant: PlantConfig, configs: dict[str, ControllerConfig], orbits: fl
 
 def table_lines(runs: list[Run]) -> list[str]:
     """The comparison as a fixed-width text table."""
-    head = (f'{"law":<16} {"decay pred.":>11} {"orbits to 1 deg":>15} {"final A":>8} '
-            f'{"tension [N]":>15} {"clamped":>7} {"max |theta~|":>12} {"max |l~|":>8}')
+    head = (f'{"law":<16} {"decay pred.":>11} {"orbits to 1 deg":>15} {"x optimal":>9} '
+            f'{"final A":>8} {"tension [N]":>15} {"clamped":>7} {"max |theta~|":>12} '
+            f'{"max |l~|":>8}')
     lines = [head, '-' * len(head)]
     for run in runs:
         r = run.row
         reached = 'not reached' if r['orbits_to_1_deg'] is None else f'{r["orbits_to_1_deg"]:.2f}'
-        lines.append(f'{r["law"]:<16} {r["predicted_decay_per_orbit"]:>11.4g} {reached:>15} '
+        decay = '-' if r['predicted_decay_per_orbit'] is None \
+            else f'{r["predicted_decay_per_orbit"]:.4g}'
+        ratio = '-' if r.get('ratio_to_optimal') is None else f'{r["ratio_to_optimal"]:.2f}'
+        lines.append(f'{r["law"]:<16} {decay:>11} {reached:>15} {ratio:>9} '
                      f'{r["final_amplitude_deg"]:>7.3f}° '
                      f'{r["tension_min_N"]:>6.1f} - {r["tension_max_N"]:<6.1f} '
                      f'{100.0 * r["clamped_fraction"]:>6.2f}% {r["theta_max_deg"]:>11.2f}° '
@@ -141,7 +183,7 @@ def plot(runs: list[Run], plant: PlantConfig, path: Path, title: str) -> Path:
     for run in runs:
         traj, colour = run.trajectory, COLOURS[run.name]
         orbits = traj.stamps_ns / NS_PER_S / plant.system.orbit_period
-        amp = np.degrees(amplitude(traj.states, run.law.a1))
+        amp = np.degrees(amplitude(traj.states, run.a1))
         reached = run.row['orbits_to_1_deg']
         label = (f'{run.name}: 1 deg ' + ('not reached' if reached is None
                                           else f'after {reached:.1f} orbits'))

@@ -266,7 +266,7 @@ def test_tune_output_is_accepted_as_the_nodes_read_it_and_meets_its_constraints(
 def test_compare_smoke(tmp_path, capsys):
     code, out, err = run(capsys, 'compare', '--params-file', DEFAULT, '--tuned',
                          CONFIG / 'tuned.yaml', '--orbits', 0.3, '-o', tmp_path / 'c.png',
-                         '--json')
+                         '--json', '--no-optimal')
     assert code == 0, err
     rows = json.loads(out)['runs']
     assert [r['law'] for r in rows] == ['linear', 'rupp', 'centre_manifold', 'tuned',

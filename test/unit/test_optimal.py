@@ -110,3 +110,25 @@ def test_a_profile_that_misses_the_target_fails_the_claim():
     first, met, detail = check_claim(traj, plant, SHORT, tr.a1)
     assert first is None and not met
     assert 'never meets the terminal condition within the 100 periods' in detail
+
+
+def test_compare_anchors_the_laws_on_the_optimum(short, monkeypatch, tmp_path):
+    from tether_controller.params import load_controller_config
+    from tether_hil import compare
+
+    monkeypatch.setattr(compare, 'time_optimal', lambda plant, settings, report: short)
+    plant = short.plant
+    base = load_controller_config(CONFIG / 'default.yaml')
+    runs = compare.compare(plant, {'scheduled': base.with_law('scheduled')}, 3.0)
+    runs = compare.with_ratios([compare.optimal_run(plant, 2)] + runs)
+    anchor, scheduled = runs[0].row, runs[1].row
+    assert anchor['law'] == 'time-optimal' and anchor['ratio_to_optimal'] == 1.0
+    assert anchor['orbits_to_1_deg'] == short.orbits_to_target
+    assert scheduled['orbits_to_1_deg'] is not None
+    assert scheduled['ratio_to_optimal'] == pytest.approx(
+        scheduled['orbits_to_1_deg'] / short.orbits_to_target)
+    assert anchor['theta_max_deg'] == pytest.approx(short.summary()['theta_max_deg'])
+    lines = compare.table_lines(runs)
+    assert 'x optimal' in lines[0] and lines[2].startswith('time-optimal')
+    path = compare.plot(runs, plant, tmp_path / 'c.png', 'anchor')
+    assert path.stat().st_size > 10_000

@@ -4,12 +4,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, add_tuned_option,
+from tether_hil.commands.common import (add_params_options, add_tuned_option, bounded_int,
                                         check_output_file, finite_float, print_json,
                                         progress_for, say)
 
-HELP = ('one initial condition under linear, rupp, centre_manifold, tuned and scheduled: '
-        'table and figure')
+HELP = ('one initial condition under linear, rupp, centre_manifold, tuned and scheduled, '
+        'against the time-optimal run: table and figure')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -17,11 +17,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_tuned_option(parser)
     parser.add_argument('--orbits', type=finite_float, required=True, help='orbits to simulate')
     parser.add_argument('-o', '--output', type=Path, required=True, help='PNG file to write')
+    parser.add_argument('--no-optimal', action='store_true',
+                        help='skip the time-optimal anchor (its solve takes minutes)')
+    parser.add_argument('--optimal-guesses', type=bounded_int(1, 100), default=3,
+                        help='initial guesses of the time-optimal solve (default 3; '
+                             'tether-hil optimal reports their spread)')
 
 
 def main(args: argparse.Namespace) -> int:
     from tether_controller.params import load_controller_config
-    from tether_hil.compare import comparison_configs, compare, plot, table_lines
+    from tether_hil.compare import (comparison_configs, compare, optimal_run, plot,
+                                    table_lines, with_ratios)
     from tether_hil.simulate import steps_for_orbits
     from tether_hil.tune import tuned_or_tune
     from tether_sim.params import load_plant_config
@@ -33,6 +39,9 @@ def main(args: argparse.Namespace) -> int:
     configs = comparison_configs(base, tuned_or_tune(args.params_file, args.tuned,
                                                      say('compare'), progress_for('compare')))
     runs = compare(plant_config, configs, args.orbits, progress_for('compare'))
+    if not args.no_optimal:
+        runs = [optimal_run(plant_config, args.optimal_guesses, say('compare: optimal'))] + runs
+    runs = with_ratios(runs)
     plot(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
     if args.json:
         print_json({'runs': [r.row for r in runs], 'figure': str(args.output)})
