@@ -54,7 +54,7 @@ def test_the_bag_of_the_optimal_run_passes_bag_check(optimal_run):
     found = {f.check: f for f in report.findings}
     assert found['profile replay'].status == 'PASS'
     assert 'controller replay' not in found
-    assert bag.read_bag(directory).profile['orbits_to_target'] == result['orbits_to_target']
+    assert bag.info(directory)['profile']['orbits_to_target'] == result['orbits_to_target']
 
 
 def test_a_tampered_profile_fails_bag_check(optimal_run, rewrite, tmp_path):

@@ -391,8 +391,9 @@ def info(directory: str | Path) -> dict[str, Any]:
     """Summary for ``tether-hil bag info``, from the MCAP summary and the bound records.
 
     Keys: path, version, message_count, start_ns, end_ns, duration_s, topics (name ->
-    type and count), parameters (node -> values), law (summary or None), recovered (the
-    mark of :func:`recover`, or None).
+    type and count), parameters (node -> values), law (summary or None), profile (what
+    the stored profile the commands follow is, without its tensions; None: the law's
+    commands), recovered (the mark of :func:`recover`, or None).
     """
     directory = Path(directory)
     mcap_path = find_mcap(directory)
@@ -411,5 +412,7 @@ def info(directory: str | Path) -> dict[str, Any]:
                    for t in sorted(bag.topics.values(), key=lambda t: t.name)},
         'parameters': bag.parameters,
         'law': bag.law,
+        'profile': None if bag.profile is None else {
+            k: v for k, v in bag.profile.items() if k != 'tensions_N'},
         'recovered': bag.recovered,
     }
