@@ -236,7 +236,7 @@ class Transcription:
             / math.radians(self.settings.target_deg) ** 2
         span = self.band[1] - self.band[0]
         work = casadi.sumsqr((u - self.nominal) / span)
-        limit = (1.0 - MARGIN) ** 2
+        limit = (1.0 - 2.0 * MARGIN) ** 2  # inside the feasibility test's (1 - MARGIN)
         if energy:
             objective, g = work, casadi.vertcat(defects, a2)
             lbg = np.concatenate([np.zeros(6 * n), [-np.inf]])

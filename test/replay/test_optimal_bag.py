@@ -29,7 +29,7 @@ def optimal_run(tmp_path_factory):
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         code = main(['optimal', '--params-file', str(params), '--target-deg', '2',
-                     '--guesses', '1', '--max-orbits', '0.5', '--json',
+                     '--guesses', '1', '--max-orbits', '0.4', '--json',
                      '--bag', str(folder / 'bag')])
     assert code == 0
     return json.loads(out.getvalue()), folder / 'bag'

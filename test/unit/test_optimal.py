@@ -18,7 +18,7 @@ from tether_sim.integrator import rk4_hold
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
-SHORT = OptimalSettings(target_deg=2.0, guesses=2, max_orbits=0.5)
+SHORT = OptimalSettings(target_deg=2.0, guesses=2, max_orbits=0.4)
 
 
 def short_plant():
@@ -132,3 +132,13 @@ def test_compare_anchors_the_laws_on_the_optimum(short, monkeypatch, tmp_path):
     assert 'x optimal' in lines[0] and lines[2].startswith('time-optimal')
     path = compare.plot(runs, plant, tmp_path / 'c.png', 'anchor')
     assert path.stat().st_size > 10_000
+
+
+def test_minimum_energy_at_a_longer_horizon_spends_less_than_the_time_optimum(short):
+    settings = OptimalSettings(target_deg=2.0, objective='energy', horizon_orbits=0.4,
+                               guesses=1, max_orbits=0.4)
+    result = time_optimal(short_plant(), settings)
+    assert result.claim_met, result.claim_detail
+    assert result.steps == math.ceil(0.4 * short.plant.system.orbit_period / 20.0)
+    assert result.steps > short.steps and result.best.energy < short.best.energy
+    assert result.summary()['guesses_best_energy'] == result.best.energy
