@@ -90,7 +90,7 @@ class OptimalSettings:
     seed: int = 0  # of the random guesses
     horizon_orbits: Optional[float] = None  # energy: the horizon; None: ENERGY_HORIZON x N*
     max_orbits: float = 5.0  # the search gives up beyond this horizon
-    max_iter: int = 1000  # IPOPT iterations per solve
+    max_iter: int = 500  # IPOPT iterations per solve (the default case converges in < 250)
 
     def __post_init__(self) -> None:
         _number('target_deg', self.target_deg, 0.0, 90.0)
