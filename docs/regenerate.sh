@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate the beyond-the-paper results (docs/beyond_the_paper.md) on the default case:
 # the tuned law (config/tuned.yaml), the comparison with its time-optimal anchor
-# (docs/compare.png + table) and the
-# region-of-attraction estimate (docs/roa.png + table). Run from the repository root.
+# (docs/compare.png + table) and the region-of-attraction estimate (docs/roa.png + table).
+# Run from the repository root.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ./dev tether-hil tune --params-file config/default.yaml --max-offset-deg 10 \
