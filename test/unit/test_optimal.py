@@ -142,3 +142,21 @@ def test_minimum_energy_at_a_longer_horizon_spends_less_than_the_time_optimum(sh
     assert result.steps == math.ceil(0.4 * short.plant.system.orbit_period / 20.0)
     assert result.steps > short.steps and result.best.energy < short.best.energy
     assert result.summary()['guesses_best_energy'] == result.best.energy
+
+
+@pytest.mark.parametrize('argv, words', [
+    (['--target-deg', '0'], 'target_deg = 0.0: must be a finite number in (0, 90]'),
+    (['--tension-min', '50'], 'tension limits [50.0, 100.0] N cannot hold the nominal'),
+    (['--horizon', '1'], 'only the energy objective has a fixed horizon'),
+    (['--bag', '/nonexistent/b'], '--bag: folder /nonexistent does not exist'),
+])
+def test_the_verb_refuses_before_any_solve(capsys, monkeypatch, argv, words):
+    from tether_hil import cli, optimal
+
+    def no_work(*args, **kwargs):
+        raise AssertionError('the solve started')
+    monkeypatch.setattr(optimal, 'time_optimal', no_work)
+    code = cli.main(['optimal', '--params-file', str(CONFIG / 'default.yaml')] + argv)
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith('tether-hil: error: ') and words in err
+    assert len(err.splitlines()) == 1
