@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Regenerate the beyond-the-paper results (docs/beyond_the_paper.md) on the default case:
-# the tuned law (config/tuned.yaml), the comparison (docs/compare.png + table) and the
-# region-of-attraction estimate (docs/roa.png + table), the robustness of law pump
-# (docs/robustness_pump.md), the campaign, then the README's view screenshot
-# (docs/view.png). Run from anywhere; `docs/regenerate.sh view` makes the screenshot alone.
+# the tuned law (config/tuned.yaml), the comparison with its time-optimal anchor
+# (docs/compare.png + table), the region-of-attraction estimate (docs/roa.png + table), the
+# robustness of law pump (docs/robustness_pump.md), the campaign, the time-optimal bounds
+# (docs/optimal.md), then the README's view screenshot (docs/view.png). Run from anywhere;
+# `docs/regenerate.sh view` makes the screenshot alone.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 if [ "${1:-all}" != view ]; then
@@ -21,6 +22,19 @@ campaign_out=$(mktemp -d)
     | tee docs/campaign.txt
 cp "$campaign_out/dispersions.png" docs/campaign_dispersions.png
 cp "$campaign_out/histograms.png" docs/campaign_histograms.png
+# The time-optimal bound (docs/optimal.md): the default case with 10 guesses (and its bag),
+# the shipped cases with 3, the default case's variants with 2; JSON in docs/optimal/.
+mkdir -p docs/optimal
+optimal() { name=$1; shift; ./dev tether-hil optimal --json "$@" > "docs/optimal/$name.json"; }
+optimal default --params-file config/default.yaml --bag /tmp/optimal_default --overwrite
+optimal high_orbit --params-file config/cases/high_orbit.yaml --guesses 3
+optimal inward --params-file config/cases/inward.yaml --guesses 3
+optimal long_tether --params-file config/cases/long_tether.yaml --guesses 3
+optimal no_terminal --params-file config/default.yaml --no-terminal-in-plane --guesses 2
+optimal band_0_200 --params-file config/default.yaml --tension-min 0 --tension-max 200 \
+    --guesses 2
+optimal target_01 --params-file config/default.yaml --target-deg 0.1 --guesses 2
+./dev tether-hil bag check /tmp/optimal_default
 fi
 
 # The view: `tether-hil view` serves the reference bag's page on a free port, headless

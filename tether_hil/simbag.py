@@ -42,7 +42,10 @@ def view_stride(states: int, limit: int = MAX_VIEWS) -> int:
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                      parameters: Mapping[str, Mapping[str, Any]],
-                     overwrite: bool = False, view: Optional[ViewConfig] = None) -> Path:
+                     overwrite: bool = False, view: Optional[ViewConfig] = None,
+                     records: Optional[Mapping[str, Mapping[str, str]]] = None) -> Path:
+    """The bag of ``traj`` in ``directory``; ``records``: further metadata records (bound
+    like the others), e.g. the profile of an optimal run."""
     qos = messages.rig_qos()
     topics = [bag_topics.bag_topic(t, qos) for t in (
         messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
@@ -52,7 +55,7 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
     planned = dict(parameters)  # the offline run was planned for the steps it ran
     planned[PLANT_NODE] = dict(planned[PLANT_NODE], stop_after_steps=int(traj.commanded.size))
     metadata = {PARAMETERS_RECORD: parameters_metadata(planned),
-                LAW_RECORD: law_metadata(law.summary())}
+                LAW_RECORD: law_metadata(law.summary()), **(records or {})}
     clock, true, state, command = (t.name for t in topics)
     measured = traj.states if traj.measured is None else traj.measured
     token = parameters[PLANT_NODE]['pairing_token']

@@ -34,8 +34,10 @@ DEFAULT = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 BIN = Path(sys.executable).parent
 START_S = 120.0  # deadline for a scheduler or worker to come up on the loaded machine
 RUN_S = 600.0  # deadline of one roa run
-# 4 laws x 2500 samples in 4 tasks of 2500 trajectories, 1 orbit (~270 steps of 20 s) each
+# 5 laws (compare.comparison_configs) x 2500 samples in ROA_TASKS tasks of 2500 trajectories,
+# 1 orbit (~270 steps of 20 s) each
 ROA = RoaSettings(samples=2500, orbits=1.0, seed=3)
+ROA_TASKS = 5
 TIMING = ('wall_s', 'jobs', 'trajectory_steps_per_s', 'figure')
 
 
@@ -134,7 +136,7 @@ def test_roa_is_the_same_in_process_on_a_local_cluster_and_on_a_scheduler(
     with Engine(settings) as engine:
         result = estimate(load_plant_config(params), laws(params), ROA, engine)
     assert reference.jobs == 1 and result.jobs == 2
-    assert len(split(ROA.samples, TASK_TRAJECTORIES // len(result.names))) == 4  # 2 a worker
+    assert len(split(ROA.samples, TASK_TRAJECTORIES // len(result.names))) == ROA_TASKS  # 2+ each
     assert np.array_equal(result.verdict, reference.verdict)
     assert np.array_equal(result.failure, reference.failure)
     assert 0 < np.mean(result.verdict == 0) < 1  # converged and not: a verdict could differ
@@ -149,7 +151,7 @@ def test_roa_cli_on_a_scheduler_prints_the_local_runs_summary_and_the_dashboard(
     dashboard = json.loads((folder / 'scheduler.json').read_text())['services']['dashboard']
     assert (f'roa: 2 Dask worker(s) at {address}, dashboard '
             f'http://127.0.0.1:{dashboard}/status\n') in err
-    assert 'roa: chunk 4/4 done after' in err
+    assert f'roa: chunk {ROA_TASKS}/{ROA_TASKS} done after' in err
 
 
 @pytest.fixture(scope='module')
@@ -236,7 +238,7 @@ def test_a_worker_killed_mid_run_costs_time_not_results(
         if verb == 'roa':
             assert all(key.startswith('_run_chunk-') for key in lost)
             assert cli_json(out) == expected_json(reference, params)
-            assert 'roa: chunk 4/4 done after' in err
+            assert f'roa: chunk {ROA_TASKS}/{ROA_TASKS} done after' in err
         else:
             assert all(key.startswith('run_chunk-') for key in lost)
             assert same_table(tmp_path / 'out' / 'runs.parquet', campaign_reference)

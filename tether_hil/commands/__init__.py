@@ -6,4 +6,4 @@ Each module has ``HELP`` (one line for ``tether-hil --help``), ``add_arguments(p
 runner, the bag reader) stay inside each ``main``, so ``--help`` stays fast.
 """
 VERBS = ('law', 'simulate', 'run', 'bag', 'tune', 'compare', 'roa', 'robustness', 'campaign',
-         'view')
+         'optimal', 'view')
