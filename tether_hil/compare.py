@@ -29,7 +29,7 @@ from tether_hil.simulate import (Progress, Trajectory, amplitude, fitted_over_pr
                                  orbits_to, simulate, steps_for_orbits, summarize,
                                  theta_offset_deg)
 from tether_hil.optimal import OptimalSettings, time_optimal
-from tether_sim.model import LENGTH, THETA
+from tether_sim.model import LENGTH
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
