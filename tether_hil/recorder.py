@@ -137,8 +137,25 @@ class ParameterFetch:
                        for name, value in zip(self._names, response.values)}
 
 
+class LocalParameters:
+    """The parameters of a node in this process, read directly (a :class:`ParameterFetch`
+    that has answered at once)."""
+
+    def __init__(self, node: Node) -> None:
+        self.remote = node.get_name()
+        self.values: Optional[dict[str, Any]] = own_parameters(node)
+
+    def step(self) -> None:
+        """Nothing to ask: the values are there."""
+
+
 class Recorder(Node):
-    def __init__(self) -> None:
+    """The recorder node; a subclass hosting a node of the rig in its process
+    (:mod:`tether_hil.inprocess`) names it in ``local`` (its parameters are read directly)
+    and the topics it hands over as bytes in ``tapped`` (not subscribed: see :meth:`tap`)."""
+
+    def __init__(self, local: tuple[Node, ...] = (), tapped: frozenset[str] = frozenset()
+                 ) -> None:
         super().__init__(RECORDER_NODE)
         # the shared section is type-checked too, though this node only carries it
         self.config = RecorderConfig.from_values(declare_spec_parameters(self, SPECS))
@@ -149,7 +166,11 @@ class Recorder(Node):
                              for topic, t in self._types.items()}
         self._added: set[str] = set()  # topics in the bag so far
         self._recording: dict[str, Any] = {}
-        self._fetches = [ParameterFetch(self, remote) for remote in REMOTE_NODES]
+        self._tapped = frozenset(self.resolve_topic_name(t) for t in tapped)
+        self._writers: dict[str, Callable[[bytes, dict], None]] = {}
+        here = {node.get_name(): node for node in local}
+        self._fetches = [LocalParameters(here[remote]) if remote in here
+                         else ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
         self._commands: Optional[Witnessed] = None  # the command topic's streams, once heard
         self.target = Path(self.config.bag_path)
@@ -157,6 +178,7 @@ class Recorder(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
         self._deferred = self.resolve_topic_name(messages.STATE_TOPIC)
         self._started_at = time.monotonic()
+        self._states_released = False
         self._subscribe_all()
         self._parameter_poll = self.create_timer(PARAMETER_POLL_PERIOD_S,
                                                  self._poll_parameters, clock=wall)
@@ -190,7 +212,7 @@ class Recorder(Node):
         """Subscribe to every rig topic but ``tether/state`` (see the module docstring) at
         once, so nothing published after start is missed."""
         for topic in self._types:
-            if topic != self._deferred:
+            if topic != self._deferred and topic not in self._tapped:
                 self._subscribe(topic)
 
     def _subscribe(self, topic: str) -> None:
@@ -239,15 +261,24 @@ class Recorder(Node):
             type_hash=hashes[0] if hashes else ''))
         self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
 
-    def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
-        clock = self.get_clock()
+    def log_time_ns(self) -> int:
+        """Log time of a message received now: the node clock (simulation time under
+        use_sim_time)."""
+        return self.get_clock().now().nanoseconds
 
+    def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
         def write(data: bytes, info: dict) -> None:
             if topic not in self._added:
                 self._add_topic(topic)
                 self._added.add(topic)
-            self.writer.write(topic, data, clock.now().nanoseconds, info['source_timestamp'])
-        return write
+            self.writer.write(topic, data, self.log_time_ns(), info['source_timestamp'])
+        return self._writers.setdefault(topic, write)
+
+    def tap(self, topic: str, data: bytes) -> None:
+        """Record ``data``, the bytes a node of this process has just published on
+        ``topic`` (one of ``tapped``), as if received now; its publish time is now (system
+        time, as the DDS source timestamp)."""
+        self._writer_for(topic)(data, {'source_timestamp': time.time_ns()})
 
     def _poll_parameters(self) -> None:
         for fetch in self._fetches:
@@ -255,17 +286,24 @@ class Recorder(Node):
         if all(f.values is not None for f in self._fetches):
             self._parameter_poll.cancel()
             self._write_parameters()
-            self._subscribe_deferred()
+            self._release_states()
         elif time.monotonic() - self._started_at > PARAMETER_WAIT_S \
-                and self._deferred not in self._recording:
+                and not self._states_released:
             missing = ', '.join(f.remote for f in self._fetches if f.values is None)
             self.get_logger().warning(f'no parameters from {missing} after '
                                       f'{PARAMETER_WAIT_S:g} s; recording '
                                       f'{self._deferred} without waiting for them')
-            self._subscribe_deferred()
+            self._release_states()
 
-    def _subscribe_deferred(self) -> None:
-        if self._deferred not in self._recording:
+    def _release_states(self) -> None:
+        """The parameters are in (or waited for long enough): let the states come."""
+        if not self._states_released:
+            self._states_released = True
+            self.states_released()
+
+    def states_released(self) -> None:
+        """Subscribe to ``tether/state`` (once), unless it is tapped."""
+        if self._deferred not in self._tapped:
             self._subscribe(self._deferred)
 
     def _write_parameters(self) -> None:

@@ -51,6 +51,11 @@ NODES = (  # name, module; started in this order, stopped in reverse
     ('controller', 'tether_controller.node'),
     ('plant', 'tether_sim.node'),
 )
+IN_PROCESS = 'in-process'  # --recording: the recorder in the plant's process
+RECORDINGS = {  # --recording -> the processes of a run, as NODES
+    'node': NODES,
+    IN_PROCESS: (('controller', 'tether_controller.node'), ('plant', 'tether_hil.inprocess')),
+}
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
 DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
 DRAIN_MAX_S = 60.0
@@ -81,19 +86,22 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
 
 def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = None,
                     time_scale: Optional[Any] = None, overwrite: Any = False,
-                    pairing_token: Optional[Any] = None) -> dict[str, Any]:
+                    pairing_token: Optional[Any] = None, in_process: bool = False
+                    ) -> dict[str, Any]:
     """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
     by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
-    launch substitutions)."""
+    launch substitutions). ``in_process``: the recorder runs in the plant's process
+    (:mod:`tether_hil.inprocess`): the plant waits for the controller alone, and the
+    recorder logs at the plant's simulation time, without ``/clock``."""
     values: dict[str, Any] = {}
     if name == 'plant':  # the first state waits for the controller and the recorder
-        values = {'stop_after_steps': steps, 'wait_for_subscribers': 2}
+        values = {'stop_after_steps': steps, 'wait_for_subscribers': 1 if in_process else 2}
         if mode is not None:
             values['mode'] = mode
         if time_scale is not None:
             values['time_scale'] = time_scale
     else:
-        values = {'use_sim_time': True}
+        values = {'use_sim_time': not (in_process and name == 'recorder')}
     if name == 'recorder':
         values |= {'bag_path': bag_dir, 'overwrite': overwrite}
     elif pairing_token is not None:
@@ -106,7 +114,8 @@ NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RE
 
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
                    time_scale: Optional[float] = None, overwrite: bool = False,
-                   pairing_token: Optional[str] = None) -> dict[str, dict[str, Any]]:
+                   pairing_token: Optional[str] = None, recording: str = 'node'
+                   ) -> dict[str, dict[str, Any]]:
     """The parameters a run sets on each node (:func:`node_parameters`), by node name: they
     win over the user's file (``pairing_token`` too, for plant and controller, when given).
 
@@ -115,7 +124,7 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
     """
     return {NODE_NAMES[name]: node_parameters(
         name, str(bag_dir), int(steps), mode, None if time_scale is None else float(time_scale),
-        bool(overwrite), pairing_token) for name, _ in NODES}
+        bool(overwrite), pairing_token, recording == IN_PROCESS) for name, _ in NODES}
 
 
 def write_overrides(path: Path, overrides: Mapping[str, Mapping[str, Any]]) -> Path:
@@ -263,8 +272,13 @@ def interrupted(signum: int) -> str:
 def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress: Optional[RunProgress] = None,
-            domain_id: Optional[int] = None, stall_s: float = STALL_S) -> RunOutcome:
+            domain_id: Optional[int] = None, stall_s: float = STALL_S,
+            recording: str = 'node') -> RunOutcome:
     """Start the three nodes, wait for the plant to finish ``steps``, stop everything.
+
+    ``recording`` (``RECORDINGS``): ``node``, the recorder in a process of its own;
+    ``in-process``, in the plant's (:mod:`tether_hil.inprocess`), which finalises the bag
+    itself when it stops.
 
     The overrides (:func:`node_overrides`) are written to ``log_dir/overrides.yaml``;
     ``progress(wall_s, step)`` is called on each poll (step None before the first state);
@@ -272,21 +286,21 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
     (``STARTUP_GRACE_S`` before the first) stops the run as hung.
 
     Every way out (the plant's end, a node's failure, an exception, SIGINT, SIGTERM or
-    SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets the
-    recorder drain, then stops it, which finalises the bag.
+    SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets a
+    recorder process drain, then stops it, which finalises the bag.
     """
     env = rosenv.isolated_env()
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
-        bag_dir, steps, mode, time_scale, overwrite, pairing.new_token()))
+        bag_dir, steps, mode, time_scale, overwrite, pairing.new_token(), recording))
     recorded = RecordedProgress(writes_into(bag_dir, overwrite), control_period_s)
     start = time.monotonic()
     reason, ok = '', False
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
         try:
-            for name, module in NODES:
+            for name, module in RECORDINGS[recording]:
                 sup.start(name, [sys.executable, '-m', module] + node_args(params_file,
                                                                            overrides),
                           node=True)
@@ -295,13 +309,13 @@ def execute(params_file: Path, bag_dir: Path, steps: int, control_period_s: floa
             reason = interrupted(stop.signum)
         finally:
             with sup.stopping():
-                procs = sup.children
-                codes = sup.stop(list(reversed(procs[1:])))  # plant, controller
-                if procs:
+                recorder = [p for p in sup.children if p.name == 'recorder']
+                codes = sup.stop([p for p in reversed(sup.children) if p.name != 'recorder'])
+                if recorder:  # plant and controller stopped: the recorder has all there is
                     drain(bag_dir)  # before the recorder's SIGINT, which drops what is unread
-                    if ok and procs[0].exited() is not None:  # stopped from outside
-                        ok, reason = False, died(procs[0])
-                codes |= sup.stop(procs[:1])
+                    if ok and recorder[0].exited() is not None:  # stopped from outside
+                        ok, reason = False, died(recorder[0])
+                codes |= sup.stop(recorder)
     if not reason.startswith('interrupted') and sup.signals:
         ok, reason = False, interrupted(sup.signals[0])  # during the final stop
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
@@ -316,7 +330,7 @@ def died(child: Child) -> str:
 def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, stall_s: float,
           progress: Optional[RunProgress]) -> tuple[bool, str]:
     """Poll the nodes until the plant ends, a node fails or the loop hangs: (ok, reason)."""
-    recorder, controller, plant = procs
+    plant = next(p for p in procs if p.name == 'plant')
     last_step, last_growth = None, time.monotonic()
     while True:
         time.sleep(POLL_S)
@@ -324,8 +338,8 @@ def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, st
         if code is not None:  # 0 after its last step, or 0 when a signal stopped it early
             finished = code == 0 and FINISHED_MARK in plant.output()
             return finished, 'plant finished' if finished else died(plant)
-        for p in (recorder, controller):
-            if p.exited() is not None:
+        for p in procs:
+            if p is not plant and p.exited() is not None:
                 return False, died(p)
         frozen = [p for p in procs if process_state(p.pid) in STOPPED_STATES]
         if frozen:
@@ -333,7 +347,7 @@ def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, st
             return False, (f'{p.name} is stopped (SIGSTOP, Ctrl-Z or a debugger): the loop '
                            f'cannot go on.\n{p.name} log:\n{p.tail(3)}')
         if UNANSWERED_MARK in plant.tail():
-            return False, (f'{controller.name} does not answer (running, but no command for '
+            return False, (f'controller does not answer (running, but no command for '
                            f'the plant\'s lockstep_timeout):\nplant log:\n{plant.tail(3)}')
         now, step = time.monotonic(), recorded.poll()
         if step != last_step:

@@ -80,7 +80,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Mapping, NoReturn, Optional
+from typing import Callable, Mapping, NoReturn, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
@@ -114,6 +114,7 @@ WARN_THROTTLE_S = 2.0
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
+WireTap = Callable[[str, bytes], None]  # (resolved topic, the CDR bytes published)
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
 
 
@@ -122,8 +123,11 @@ RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the re
 class PlantNode(Node):
     """Publishes ``tether/state`` and ``/clock``, steps on ``tether/tension_command``."""
 
-    def __init__(self) -> None:
+    def __init__(self, tap: Optional[WireTap] = None) -> None:
+        """``tap``: called with the bytes of each state and /clock message just published,
+        which go out serialized once (:mod:`tether_hil.inprocess` records them)."""
         super().__init__(PLANT_NODE)
+        self.tap = tap
         try:
             self.config = PlantConfig.from_values(declare_spec_parameters(self, SPECS))
             self.plant = Plant(self.config)
@@ -188,13 +192,22 @@ class PlantNode(Node):
         """/clock, the true state, then the measured state (which the controller answers)."""
         stamp = self.plant.stamp_ns
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
-        self.clock_pub.publish(messages.clock_msg(stamp))
-        self.true_pub.publish(messages.state_to_msg(self.plant.state, stamp,
-                                                    self.applied_tension,
-                                                    self.requested_tension))
-        self.state_pub.publish(self.state_msg)
+        self.send(self.clock_pub, messages.clock_msg(stamp))
+        self.send(self.true_pub, messages.state_to_msg(self.plant.state, stamp,
+                                                       self.applied_tension,
+                                                       self.requested_tension))
+        self.send(self.state_pub, self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
         self.gate.published(self._published_at)
+
+    def send(self, pub, msg) -> None:
+        """Publish ``msg``; with a tap, serialized once and the same bytes to the tap."""
+        if self.tap is None:
+            pub.publish(msg)
+            return
+        data = messages.serialize(msg)
+        pub.publish(data)
+        self.tap(pub.topic_name, data)
 
     def advance(self, tension: float) -> None:
         """One control period with ``tension`` requested, then the next state goes out."""
@@ -318,7 +331,7 @@ class PlantNode(Node):
         after = RESEND_RUNNING_S if self.accepted_commands else RESEND_START_S
         if now - self._published_at >= after:
             self.resends += 1
-            self.state_pub.publish(self.state_msg)
+            self.send(self.state_pub, self.state_msg)
             self._published_at = time.monotonic()
 
     def wall_period(self) -> float:

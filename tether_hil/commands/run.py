@@ -34,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'current folder)')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag folder')
+    parser.add_argument('--recording', choices=('node', 'in-process'), default='node',
+                        help='node: the recorder in a process of its own (default); '
+                             'in-process: in the plant\'s, which records the bytes it '
+                             'publishes (faster on few cores)')
     parser.add_argument('--domain-id', type=bounded_int(0, MAX_DOMAIN_ID), default=None,
                         metavar='N',
                         help='ROS_DOMAIN_ID of the run (default: one reserved for it), e.g. '
@@ -73,7 +77,8 @@ def main(args: argparse.Namespace) -> int:
                               'pass --bag DIR') from None
 
     def overrides(steps: int) -> dict:
-        return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite)
+        return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite,
+                                  recording=args.recording)
 
     # the step count needs the physics, which no override changes
     plant_config, law = check_run_config(args.params_file, overrides(1))
@@ -99,7 +104,7 @@ def main(args: argparse.Namespace) -> int:
                           log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
-                          progress=progress)
+                          progress=progress, recording=args.recording)
     if progress is not None:
         print(file=sys.stderr)  # end the progress line
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
