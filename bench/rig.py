@@ -37,7 +37,7 @@ from common import (BENCH_DIR, NS_PER_S, BenchError, Child, cpu_seconds, descend
                     rss_bytes, start, stop_all)
 from tether_hil import bag
 from tether_rig import messages
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, ROS_PARAMETERS
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
 from tether_rig.params import read_params_file
 from tether_sim.params import load_plant_config
 
@@ -53,6 +53,7 @@ DRAIN_S = 1.0  # after the plant stops: time for its last diagnostics to arrive
 WHATIF = str(BENCH_DIR / 'whatif.py')
 MODULES = {'recorder': 'tether_hil.recorder', 'controller': 'tether_controller.node',
            'plant': 'tether_sim.node'}
+IN_PROCESS_MODULE = 'tether_hil.inprocess'  # the plant with the recorder in its process
 
 
 # --- the monitor node -------------------------------------------------------------------
@@ -183,9 +184,14 @@ def plant_params(base: Path, work: Path, **plant: object) -> Path:
 
 def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
               bag_dir: Optional[Path], sim_time: bool = True, listeners: int = 0,
-              events: bool = False, profile_dir: Optional[Path] = None, bare: bool = False
-              ) -> list[Child]:
+              events: bool = False, profile_dir: Optional[Path] = None, bare: bool = False,
+              in_process: bool = False) -> list[Child]:
     """Recorder (when ``bag_dir``), controller, plant; in that order, as tether-hil run.
+
+    ``in_process``: controller, then the plant with the recorder in its process
+    (:mod:`tether_hil.inprocess`, as ``tether-hil run --recording in-process``); the
+    plant's ``-p`` values and the recorder's go in a second params file, each under its
+    node (a ``-p`` would reach both nodes, and each refuses the other's names).
 
     The plant waits for the recorder and the controller, plus ``listeners`` more
     subscriptions to ``tether/state`` (the monitor's). ``events``, ``bare``: each node under
@@ -193,8 +199,24 @@ def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
     handlers), what-ifs. ``profile_dir``: every node
     under ``python -m cProfile -o profile_dir/NAME.prof`` (written when it exits).
     """
-    names = (['recorder'] if bag_dir is not None else []) + ['controller', 'plant']
+    names = (['recorder'] if bag_dir is not None and not in_process else []) \
+        + ['controller', 'plant']
     plant = ['-p', f'wait_for_subscribers:={len(names) - 1 + listeners}', *plant_extra]
+    modules = dict(MODULES)
+    if in_process:
+        if bag_dir is None:
+            raise BenchError('in-process recording needs a bag folder')
+        modules['plant'] = IN_PROCESS_MODULE
+        log_dir.mkdir(parents=True, exist_ok=True)
+        pairs = [plant[i + 1].split(':=', 1) for i in range(0, len(plant), 2)]
+        if any(plant[i] != '-p' for i in range(0, len(plant), 2)):
+            raise BenchError(f'in-process plant arguments must be -p pairs: {plant}')
+        overrides = log_dir / 'in_process.yaml'
+        overrides.write_text(yaml.safe_dump({
+            PLANT_NODE: {ROS_PARAMETERS: {k: yaml.safe_load(v) for k, v in pairs}},
+            RECORDER_NODE: {ROS_PARAMETERS: {'bag_path': str(bag_dir), 'overwrite': False,
+                                             'use_sim_time': False}}}))
+        plant = ['--params-file', str(overrides)]
 
     def runner(name: str) -> list[str]:
         if events or bare:
@@ -204,7 +226,7 @@ def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
         return ['-m']
     if profile_dir is not None:
         profile_dir.mkdir(parents=True, exist_ok=True)
-    return [start(n, runner(n) + [MODULES[n]] + node_args(
+    return [start(n, runner(n) + [modules[n]] + node_args(
         n, params, bag_dir, plant if n == 'plant' else (), sim_time), log_dir, node=True)
         for n in names]
 
@@ -363,8 +385,11 @@ def pingpong(params: Path, work: Path, steps: int, warmup: int, timeout: float,
 def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bool,
                    timeout: float, sample_rss: bool = False, sim_time: bool = True,
                    events: bool = False, rss_period_s: float = RSS_PERIOD_S,
-                   profile_dir: Optional[Path] = None, bare: bool = False) -> LoopResult:
+                   profile_dir: Optional[Path] = None, bare: bool = False,
+                   in_process: bool = False) -> LoopResult:
     """Plant + controller (+ recorder) in lockstep for ``warmup + steps`` steps.
+
+    ``in_process`` (with ``record``): the recorder in the plant's process.
 
     With the recorder, the rate comes from the bag's state publish times; without, from the
     plant's /diagnostics: steps against this process's receive times, from the first report
@@ -380,7 +405,7 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     try:
         children = start_rig(params, work / 'logs', ['-p', f'stop_after_steps:={total}'],
                              bag_dir, sim_time, listeners=1, events=events,
-                             profile_dir=profile_dir, bare=bare)
+                             profile_dir=profile_dir, bare=bare, in_process=in_process)
         plant = children[-1]
         pids = {c.name: c.pid for c in children}
         sampler = RssSampler(lambda: pids, rss_period_s)
@@ -407,6 +432,7 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
     done = int(last[1]['step']) - int(first[1]['step'])
     cpu = cpu_per_step(before, after, done)
     what = 'plant + controller' + (' + recorder' if record else '') + \
+        (' in the plant\'s process' if in_process else '') + \
         ('' if sim_time else ', use_sim_time off') + (', EventsExecutor' if events else '') \
         + (', no QoS event handlers' if bare else '')
     if bag_dir is None:
@@ -421,8 +447,10 @@ def lockstep_nodes(params: Path, work: Path, steps: int, warmup: int, record: bo
 
 
 def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: float,
-                 sample_rss: bool = False, rss_period_s: float = RSS_PERIOD_S) -> LoopResult:
-    """``tether-hil run`` in lockstep for ``warmup + steps`` steps; the rate from its bag.
+                 sample_rss: bool = False, rss_period_s: float = RSS_PERIOD_S,
+                 recording: str = 'node') -> LoopResult:
+    """``tether-hil run --recording RECORDING`` in lockstep for ``warmup + steps`` steps;
+    the rate from its bag.
 
     Its exit status 1 (the run finished, a replay check failed) still gives a valid
     figure; the failed checks are kept in ``LoopResult.note``.
@@ -431,9 +459,10 @@ def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: flo
     orbits = (warmup + steps) * config.control_period / config.system.orbit_period
     bag_dir = work / 'bag'
     cli = start('tether-hil-run', ['-m', 'tether_hil.cli', 'run', '--params-file', str(params),
-                                   '--orbits', repr(orbits), '--bag', str(bag_dir)],
+                                   '--orbits', repr(orbits), '--bag', str(bag_dir),
+                                   '--recording', recording],
                 work / 'logs')
-    names = {module: name for name, module in MODULES.items()}
+    names = {module: name for name, module in MODULES.items()} | {IN_PROCESS_MODULE: 'plant'}
 
     def pids() -> dict[str, int]:  # the nodes (the CLI itself reads the bag at the end)
         out = {}
@@ -456,7 +485,8 @@ def lockstep_cli(params: Path, work: Path, steps: int, warmup: int, timeout: flo
     rate, n, wall, period = rate_from_states(publish_times(bag_dir, STATE_TOPIC), warmup,
                                              steps)
     failed = [line for line in cli.output().splitlines() if line.startswith('FAIL')]
-    return LoopResult('tether-hil run', rate, n, wall, period, {}, bag_size(bag_dir),
+    what = 'tether-hil run' + ('' if recording == 'node' else f' --recording {recording}')
+    return LoopResult(what, rate, n, wall, period, {}, bag_size(bag_dir),
                       bag.info(bag_dir)['message_count'], sampler.samples,
                       note='; '.join(failed))
 

@@ -63,6 +63,7 @@ class Plan:
 
 
 CLI_ROW = 'tether-hil run'
+IN_PROCESS_ROW = 'tether-hil run --recording in-process'
 FLOOR_ROW = 'ping-pong'
 RIG_ROW = 'plant + controller + recorder'  # the official row while the CLI is missing
 LOOPS: dict[str, Callable[..., rig.LoopResult]] = {  # (params, work, steps, warmup, timeout)
@@ -88,7 +89,12 @@ LOOPS: dict[str, Callable[..., rig.LoopResult]] = {  # (params, work, steps, war
         *a[:4], False, a[4], bare=True),
     'plant + controller + recorder, no QoS event handlers': lambda *a: rig.lockstep_nodes(
         *a[:4], True, a[4], bare=True),
+    'plant + controller + recorder in the plant\'s process': lambda *a: rig.lockstep_nodes(
+        *a[:4], True, a[4], in_process=True),
+    'plant + controller + recorder in the plant\'s process, EventsExecutor':
+        lambda *a: rig.lockstep_nodes(*a[:4], True, a[4], in_process=True, events=True),
     CLI_ROW: lambda *a: rig.lockstep_cli(*a),
+    IN_PROCESS_ROW: lambda *a: rig.lockstep_cli(*a, recording='in-process'),
 }
 
 QUICK = Plan(repeats=1, loop_rows=(FLOOR_ROW, RIG_ROW, CLI_ROW), loop_steps=1000,

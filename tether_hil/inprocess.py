@@ -7,63 +7,103 @@ composable recorder does, the recording component lives in the plant's process:
 
 * the plant (:class:`tether_sim.node.PlantNode`, given a tap) serializes each ``/clock``,
   ``tether/state_true`` and ``tether/state`` message once, publishes those bytes and hands
-  the same bytes to :meth:`tether_hil.recorder.Recorder.tap`, which writes them into the
-  bag at once: the bag holds exactly what went on the wire, with the plant's simulation
-  time as log time and the system time at publication as publish time;
-* the recorder component (:class:`InProcessRecorder`, a :class:`tether_hil.recorder.Recorder`
-  on the same executor) still subscribes to ``tether/tension_command`` with its three QoS
-  (every publisher is recorded: the foreign-command detection and ``bag check``'s command
-  integrity work as before) and to ``/diagnostics``; it logs them at the plant's simulation
-  time, so it needs no ``/clock`` subscription (``use_sim_time`` stays off);
-* the plant's parameters are read directly; the plant joins the executor (and so starts
-  its loop) only once the controller's parameters are in the bag (or after
-  ``PARAMETER_WAIT_S``), as the recorder node's deferred ``tether/state`` subscription
-  holds a run that counts it: a run cannot end before those records are written.
+  the same bytes, with its simulation time (the log time) and the system time (the publish
+  time), to a :class:`tether_hil.tap.TapQueue`: the bag holds exactly what went on the
+  wire, and the plant's loop pays a queue put and a guard condition's trigger per message;
+* the plant spins its own executor in a thread of its own
+  (:class:`tether_hil.tap.LoopThread`), so its wait set is what it was in its own process
+  and the recording runs beside the loop (mostly while the plant waits for the
+  controller's answer), not in it;
+* the recorder component (:class:`InProcessRecorder`, a :class:`tether_hil.recorder.Recorder`,
+  on the main thread's executor) writes the queue into the bag when woken, and still
+  subscribes to ``tether/tension_command`` with its three QoS (every publisher is recorded:
+  the foreign-command detection and ``bag check``'s command integrity work as before) and
+  to ``/diagnostics``; it drains the queue before writing anything else (the bag keeps the
+  order in which things happened) and logs at the plant's simulation time, so it needs no
+  ``/clock`` subscription (``use_sim_time`` stays off). It alone writes the bag;
+* the plant's parameters are read directly; the plant's thread starts (and so its loop)
+  only once the controller's parameters are in the bag (or after ``PARAMETER_WAIT_S``), as
+  the recorder node's deferred ``tether/state`` subscription holds a run that counts it:
+  a run cannot end before those records are written.
 
-Life cycle (:func:`tether_rig.runtime.run_node`, one process): bad parameters of either
-node exit 2 before the bag is opened (the plant is built first); the plant's end
-(``stop_after_steps``: 0, an unphysical state: 1) and SIGINT, SIGTERM, SIGHUP or the
-parent's death finalise the bag before the process exits; SIGKILL leaves a bag for ``bag
-recover``, as a killed recorder does. Run as ``python -m tether_hil.inprocess --ros-args
---params-file F``, with the plant's and the recorder's sections in F
-(``tether-hil run --recording in-process``).
+Life cycle (:func:`tether_rig.runtime.run_node` on the main thread): bad parameters of
+either node exit 2 before the bag is opened (the plant is built first); what ends the
+plant's thread (``stop_after_steps``: 0, an unphysical state: 1, a crash: 3) is raised on
+the main thread within ``CHECK_S``; that and SIGINT, SIGTERM, SIGHUP or the parent's death
+stop the plant's thread and finalise the bag before the process exits; SIGKILL leaves a
+bag for ``bag recover``, as a killed recorder does. Run as ``python -m
+tether_hil.inprocess --ros-args --params-file F``, with the plant's and the recorder's
+sections in F (``tether-hil run --recording in-process``).
 """
 from __future__ import annotations
 
 from typing import Optional
 
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
+
 from tether_hil.recorder import Recorder
+from tether_hil.tap import LoopThread, Tapped, TapQueue
 from tether_rig import messages
 from tether_rig.names import PLANT_NODE
 from tether_rig.runtime import run_node
 from tether_sim.node import PlantNode
 
 TAPPED = frozenset({messages.CLOCK_TOPIC, messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC})
+SPIN_S = 0.1  # [s] the plant thread's longest wait: how soon it sees a stop
+CHECK_S = 0.05  # [s] how often the main thread looks whether the plant's thread has ended
 
 
 class InProcessRecorder(Recorder):
     """The recorder node with the plant node in its process (module docstring)."""
 
     def __init__(self) -> None:
-        self.plant = PlantNode(tap=self.tap)  # first: its parameters are checked
+        self.plant = PlantNode(tap=self._tap)  # first: its parameters are checked
         super().__init__(local=(self.plant,), tapped=TAPPED)
+        wake = self.create_guard_condition(self._drain)
+        self._taps = TapQueue(wake.trigger)
+        self._plant_executor = SingleThreadedExecutor()
+        self._plant_executor.add_node(self.plant)
+        self._loop = LoopThread(lambda: self._plant_executor.spin_once(timeout_sec=SPIN_S),
+                                PLANT_NODE)
+        self.create_timer(CHECK_S, self._loop.raise_if_ended,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _tap(self, topic: str, data: bytes) -> None:
+        """The plant's thread: queue what the plant has just published."""
+        self._taps.put(topic, data, self.plant.plant.stamp_ns)
+
+    def _write_tapped(self, item: Tapped) -> None:
+        super().record(*item)
+
+    def _drain(self) -> None:
+        self._taps.drain(self._write_tapped)
+
+    def record(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """What the plant published before, first."""
+        self._drain()
+        super().record(topic, data, log_time_ns, publish_time_ns)
 
     def log_time_ns(self) -> int:
         """The plant's simulation time: what a recorder with use_sim_time would read."""
         return self.plant.plant.stamp_ns
 
     def states_released(self) -> None:
-        """Start the plant: it joins this node's executor."""
-        self.executor.add_node(self.plant)
+        """Start the plant's thread."""
+        self._loop.start()
         self.get_logger().info(f'{PLANT_NODE} started in this process')
 
     def close(self) -> None:
-        """Finalise the bag (see :meth:`Recorder.close`), then let go of the plant."""
+        """Stop the plant's thread, then write what it published and finalise the bag (see
+        :meth:`Recorder.close`)."""
         try:
+            if not self._loop.stop():
+                self.get_logger().warning(f'{PLANT_NODE} did not stop; finalising the bag '
+                                          'without waiting for it')
+            self._drain()
             super().close()
         finally:
-            if self.plant.executor is not None:
-                self.plant.executor.remove_node(self.plant)
+            self._plant_executor.shutdown(timeout_sec=0)
             self.plant.destroy_node()
 
 

@@ -167,7 +167,6 @@ class Recorder(Node):
         self._added: set[str] = set()  # topics in the bag so far
         self._recording: dict[str, Any] = {}
         self._tapped = frozenset(self.resolve_topic_name(t) for t in tapped)
-        self._writers: dict[str, Callable[[bytes, dict], None]] = {}
         here = {node.get_name(): node for node in local}
         self._fetches = [LocalParameters(here[remote]) if remote in here
                          else ParameterFetch(self, remote) for remote in REMOTE_NODES]
@@ -268,17 +267,16 @@ class Recorder(Node):
 
     def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
         def write(data: bytes, info: dict) -> None:
-            if topic not in self._added:
-                self._add_topic(topic)
-                self._added.add(topic)
-            self.writer.write(topic, data, self.log_time_ns(), info['source_timestamp'])
-        return self._writers.setdefault(topic, write)
+            self.record(topic, data, self.log_time_ns(), info['source_timestamp'])
+        return write
 
-    def tap(self, topic: str, data: bytes) -> None:
-        """Record ``data``, the bytes a node of this process has just published on
-        ``topic`` (one of ``tapped``), as if received now; its publish time is now (system
-        time, as the DDS source timestamp)."""
-        self._writer_for(topic)(data, {'source_timestamp': time.time_ns()})
+    def record(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Write one message (the topic joins the bag with its first); every message of the
+        bag is written here, a ``tapped`` topic's by the subclass."""
+        if topic not in self._added:
+            self._add_topic(topic)
+            self._added.add(topic)
+        self.writer.write(topic, data, log_time_ns, publish_time_ns)
 
     def _poll_parameters(self) -> None:
         for fetch in self._fetches:
