@@ -49,7 +49,8 @@ from tether_rig.names import PLANT_NODE
 from tether_rig.runtime import run_node
 from tether_sim.node import PlantNode
 
-TAPPED = frozenset({messages.CLOCK_TOPIC, messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC})
+TAPPED = frozenset({messages.CLOCK_TOPIC, messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC,
+                    messages.COMMAND_TOPIC})
 SPIN_S = 0.1  # [s] the plant thread's longest wait: how soon it sees a stop
 CHECK_S = 0.05  # [s] how often the main thread looks whether the plant's thread has ended
 
@@ -60,18 +61,21 @@ class InProcessRecorder(Recorder):
     def __init__(self) -> None:
         self.plant = PlantNode(tap=self._tap)  # first: its parameters are checked
         super().__init__(local=(self.plant,), tapped=TAPPED)
-        wake = self.create_guard_condition(self._drain)
-        self._taps = TapQueue(wake.trigger)
+        self._taps = TapQueue()
         self._plant_executor = SingleThreadedExecutor()
         self._plant_executor.add_node(self.plant)
         self._loop = LoopThread(lambda: self._plant_executor.spin_once(timeout_sec=SPIN_S),
                                 PLANT_NODE)
-        self.create_timer(CHECK_S, self._loop.raise_if_ended,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(CHECK_S, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def _tap(self, topic: str, data: bytes) -> None:
-        """The plant's thread: queue what the plant has just published."""
-        self._taps.put(topic, data, self.plant.plant.stamp_ns)
+    def _tap(self, topic: str, data: bytes, publish_time_ns: int) -> None:
+        """The plant's thread: queue what the plant has just sent or received."""
+        self._taps.put(Tapped(topic, data, self.plant.plant.stamp_ns, publish_time_ns))
+
+    def _check(self) -> None:
+        """Write what the plant has queued; raise what ended its thread."""
+        self._drain()
+        self._loop.raise_if_ended()
 
     def _write_tapped(self, item: Tapped) -> None:
         super().record(*item)

@@ -1,7 +1,7 @@
 """The pure parts of in-process recording (:mod:`tether_hil.inprocess`): no ROS client.
 
-* :class:`TapQueue` carries the bytes the plant has just published from the plant's thread
-  to the recorder's, in order, each with the times it was published at;
+* :class:`TapQueue` carries the bytes the plant has just published or received from the
+  plant's thread to the recorder's, in order, each with its log and publish times;
 * :class:`LoopThread` runs a node's executor in a thread of its own and hands what ended it
   (an exception, e.g. the plant's ``NodeStopped``) back to the main thread.
 """
@@ -9,15 +9,14 @@ from __future__ import annotations
 
 import queue
 import threading
-import time
 from typing import Callable, NamedTuple, Optional
 
 JOIN_TIMEOUT_S = 15.0  # [s] wall: the longest close() waits for the loop thread
 
 
 class Tapped(NamedTuple):
-    """One published message: topic, CDR bytes, log time (simulation time when published)
-    and publish time (system time when published) [ns]."""
+    """One message: topic, CDR bytes, log time (the plant's simulation time when it sent or
+    received it) and publish time (system time at publication) [ns]."""
 
     topic: str
     data: bytes
@@ -26,23 +25,15 @@ class Tapped(NamedTuple):
 
 
 class TapQueue:
-    """Thread-safe FIFO from a publishing thread to the writing one.
+    """Thread-safe FIFO from the plant's thread to the writing one, which :meth:`drain`\\ s
+    it now and then (a timer: no wake-up per message) and before writing anything else, so
+    a message is never written before one the plant handled ahead of it."""
 
-    ``wake`` is called after each :meth:`put` (a guard condition's ``trigger``): the writer
-    then :meth:`drain`\\ s. The writer also drains before writing anything else it received,
-    so a message is never written before one the plant published ahead of it.
-    """
-
-    def __init__(self, wake: Callable[[], None] = lambda: None,
-                 wall_ns: Callable[[], int] = time.time_ns) -> None:
+    def __init__(self) -> None:
         self._queue: queue.SimpleQueue[Tapped] = queue.SimpleQueue()
-        self._wake = wake
-        self._wall_ns = wall_ns
 
-    def put(self, topic: str, data: bytes, log_time_ns: int) -> None:
-        """Queue ``data``, published on ``topic`` now, at simulation time ``log_time_ns``."""
-        self._queue.put(Tapped(topic, data, log_time_ns, self._wall_ns()))
-        self._wake()
+    def put(self, item: Tapped) -> None:
+        self._queue.put(item)
 
     def drain(self, write: Callable[[Tapped], None]) -> int:
         """``write`` every queued message in order; how many."""

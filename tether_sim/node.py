@@ -114,7 +114,8 @@ WARN_THROTTLE_S = 2.0
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
-WireTap = Callable[[str, bytes], None]  # (resolved topic, the CDR bytes published)
+# (resolved topic, CDR bytes, publish time [ns, system clock]) of each message sent or received
+WireTap = Callable[[str, bytes, int], None]
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
 
 
@@ -124,8 +125,9 @@ class PlantNode(Node):
     """Publishes ``tether/state`` and ``/clock``, steps on ``tether/tension_command``."""
 
     def __init__(self, tap: Optional[WireTap] = None) -> None:
-        """``tap``: called with the bytes of each state and /clock message just published,
-        which go out serialized once (:mod:`tether_hil.inprocess` records them)."""
+        """``tap``: called with the bytes of each state and /clock message just published
+        (serialized once) and of each command received (:mod:`tether_hil.inprocess`
+        records them)."""
         super().__init__(PLANT_NODE)
         self.tap = tap
         try:
@@ -158,8 +160,10 @@ class PlantNode(Node):
         self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
         self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
-        self.create_subscription(JointState, messages.COMMAND_TOPIC, self.on_command,
-                                 messages.rig_qos(publisher=False))
+        self.command_sub = self.create_subscription(
+            JointState, messages.COMMAND_TOPIC,
+            self.on_command if tap is None else self.on_command_bytes,
+            messages.rig_qos(publisher=False), raw=tap is not None)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self.steady)
@@ -207,7 +211,12 @@ class PlantNode(Node):
             return
         data = messages.serialize(msg)
         pub.publish(data)
-        self.tap(pub.topic_name, data)
+        self.tap(pub.topic_name, data, time.time_ns())
+
+    def on_command_bytes(self, data: bytes, info: dict) -> None:
+        """With a tap: the command's bytes to the tap, then :meth:`on_command`."""
+        self.tap(self.command_sub.topic_name, data, info['source_timestamp'])
+        self.on_command(messages.deserialize(data, messages.COMMAND_TOPIC))
 
     def advance(self, tension: float) -> None:
         """One control period with ``tension`` requested, then the next state goes out."""
