@@ -29,6 +29,7 @@ setup(
             'plant = tether_sim.node:main',
             'controller = tether_controller.node:main',
             'recorder = tether_hil.recorder:main',
+            'plant_recorder = tether_hil.inprocess:main',
             'tether-hil = tether_hil.cli:main',
         ],
     },
