@@ -1,5 +1,6 @@
 """The layers (README "Layers"): each package imports only the ones below it, and only the
-node modules, the message conversion, the node runtime and the recorder import rclpy."""
+node modules, the message conversion, the node runtime, the recorder and its in-process
+composition import rclpy."""
 from __future__ import annotations
 
 import ast
@@ -10,7 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = ('tether_rig', 'tether_sim', 'tether_controller', 'tether_hil')  # bottom first
 RCLPY_MODULES = {'tether_rig/messages.py', 'tether_rig/runtime.py', 'tether_sim/node.py',
-                 'tether_controller/node.py', 'tether_hil/recorder.py'}
+                 'tether_controller/node.py', 'tether_hil/recorder.py',
+                 'tether_hil/inprocess.py'}
 
 
 def imported(path: Path) -> set[str]:
