@@ -6,15 +6,22 @@
 ``--events``: ``rclpy.executors.SingleThreadedExecutor`` is replaced, before the target is
 imported, by :class:`SpinOnceLoop` around the C++ ``rclpy.experimental.EventsExecutor``, so
 the node's own executor (``tether_rig.runtime.run_node``) and ``rclpy.spin``'s global one are
-event-driven. ``--bare``: ``Node.create_publisher`` and ``create_subscription`` get
-``event_callbacks`` with ``use_default_callbacks=False`` unless the caller passes some, so
-no QoS event handler (rclpy's default incompatible-QoS and incompatible-type warnings, one
-waitable each in every wait set) is created. Nothing else changes.
+event-driven. That executor fails on callbacks that take the message info (``SystemError:
+null argument to internal routine`` in ``spin_once``: the recorder's, the in-process plant's
+command tap), so ``--events`` also gives those callbacks a stand-in info: the receive time
+as source timestamp, a counter as sequence number (:func:`without_message_info`).
+``--bare``: ``Node.create_publisher`` and ``create_subscription`` get ``event_callbacks``
+with ``use_default_callbacks=False`` unless the caller passes some, so no QoS event handler
+(rclpy's default incompatible-QoS and incompatible-type warnings, one waitable each in every
+wait set) is created. Nothing else changes.
 """
 from __future__ import annotations
 
+import inspect
+import itertools
 import runpy
 import sys
+import time
 from typing import Optional
 
 import rclpy.context
@@ -69,6 +76,28 @@ def without_default_event_handlers() -> None:
     Node.create_publisher, Node.create_subscription = publisher, subscription
 
 
+def without_message_info() -> None:
+    """Patch :class:`rclpy.node.Node` as ``--events`` says."""
+    create_subscription = Node.create_subscription
+    sequence = itertools.count(1)
+
+    def subscription(self, msg_type, topic, callback, qos_profile, *args, **kwargs):
+        try:
+            inspect.signature(callback).bind(object(), object())
+        except TypeError:
+            return create_subscription(self, msg_type, topic, callback, qos_profile, *args,
+                                       **kwargs)
+
+        def with_info(msg):
+            now = time.time_ns()
+            callback(msg, {'source_timestamp': now, 'received_timestamp': now,
+                           'publication_sequence_number': next(sequence),
+                           'reception_sequence_number': 0})
+        return create_subscription(self, msg_type, topic, with_info, qos_profile, *args,
+                                   **kwargs)
+    Node.create_subscription = subscription
+
+
 def main() -> None:
     flags = {'--events': False, '--bare': False}
     args = sys.argv[1:]
@@ -76,6 +105,7 @@ def main() -> None:
         flags[args.pop(0)] = True
     if flags['--events']:
         rclpy.executors.SingleThreadedExecutor = SpinOnceLoop
+        without_message_info()
     if flags['--bare']:
         without_default_event_handlers()
     target = args[0]

@@ -6,21 +6,25 @@ about half the middleware's ping-pong rate (``BENCHMARKS.md``). Here, as rosbag2
 composable recorder does, the recording component lives in the plant's process:
 
 * the plant (:class:`tether_sim.node.PlantNode`, given a tap) serializes each ``/clock``,
-  ``tether/state_true`` and ``tether/state`` message once, publishes those bytes and hands
-  the same bytes, with its simulation time (the log time) and the system time (the publish
-  time), to a :class:`tether_hil.tap.TapQueue`: the bag holds exactly what went on the
-  wire, and the plant's loop pays a queue put and a guard condition's trigger per message;
+  ``tether/state_true`` and ``tether/state`` message once and publishes those bytes, and
+  takes each ``tether/tension_command`` as bytes (a raw subscription) before decoding it;
+  the tap hands the same bytes, with the plant's simulation time (the log time) and the
+  system time of publication (for a command, its DDS source timestamp), to a
+  :class:`tether_hil.tap.TapQueue`: the bag holds exactly what went on the wire, and the
+  plant's loop pays a queue put per message;
 * the plant spins its own executor in a thread of its own
   (:class:`tether_hil.tap.LoopThread`), so its wait set is what it was in its own process
-  and the recording runs beside the loop (mostly while the plant waits for the
-  controller's answer), not in it;
-* the recorder component (:class:`InProcessRecorder`, a :class:`tether_hil.recorder.Recorder`,
-  on the main thread's executor) writes the queue into the bag when woken, and still
-  subscribes to ``tether/tension_command`` with its three QoS (every publisher is recorded:
-  the foreign-command detection and ``bag check``'s command integrity work as before) and
-  to ``/diagnostics``; it drains the queue before writing anything else (the bag keeps the
-  order in which things happened) and logs at the plant's simulation time, so it needs no
-  ``/clock`` subscription (``use_sim_time`` stays off). It alone writes the bag;
+  and the recording runs beside the loop, not in it;
+* the recorder component (:class:`InProcessRecorder`, a :class:`tether_hil.recorder.Recorder`
+  on the main thread's executor, the only writer of the bag) writes the queue into the bag
+  every ``CHECK_S`` (no wake-up per message) and before anything else it writes, so the bag
+  keeps the order in which the plant sent and received; it subscribes to ``/diagnostics``
+  only, with ``use_sim_time`` off (its log time is the plant's simulation time);
+* commands: the bag holds every command that reached the plant, from any publisher the
+  plant's subscription matches (reliable, volatile or transient-local: the controller, a
+  rogue node, a NaN flood), so the plant's foreign-command count and ``bag check``'s
+  command integrity see the same commands. A best-effort publisher, which the plant never
+  hears, is not recorded (the recorder node's best-effort witness records it);
 * the plant's parameters are read directly; the plant's thread starts (and so its loop)
   only once the controller's parameters are in the bag (or after ``PARAMETER_WAIT_S``), as
   the recorder node's deferred ``tether/state`` subscription holds a run that counts it:
