@@ -5,6 +5,7 @@ killed by SIGKILL leaves no node and a finalised bag."""
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import time
@@ -167,3 +168,22 @@ def test_a_killed_in_process_run_leaves_no_node_and_a_finalised_bag(tmp_path):
     assert_finalised(bag_dir)
     for log in bag_dir.with_name('bag.logs').glob('*.log'):
         assert 'SIGTERM received' in log.read_text(), log.read_text()  # PR_SET_PDEATHSIG
+
+
+def test_a_killed_plant_process_fails_the_run_with_3_and_leaves_a_bag_to_recover(tmp_path):
+    bag_dir = tmp_path / 'bag'
+    with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
+        run = supervisor.start('run', run_args(bag_dir, '20'))
+        wait_running(run, bag_dir)
+        (plant,) = [pid for pid, argv in followers(run.pid).items()
+                    if 'tether_hil.inprocess' in argv]
+        os.kill(plant, signal.SIGKILL)
+        code = run.wait(RUN_TIMEOUT_S)
+        assert not followers(run.pid)
+    line = last_line(run.output())
+    assert code == 3, run.output()
+    assert line.startswith('tether-hil: failed: plant exited early with status -9: '
+                           'killed by signal 9 (SIGKILL)'), line
+    assert 'tether-hil bag recover' in line
+    assert main(['bag', 'recover', str(bag_dir)]) == 0
+    assert load_run(bag_dir).states.shape[0] > 100
