@@ -44,7 +44,7 @@ SLOW = frozenset({
     'ros/test_hil_run.py::test_lockstep_run_equals_offline_simulation',
     'ros/test_hil_run.py::test_faulted_lockstep_run_equals_offline_simulation',
     'ros/test_loop.py::test_lockstep_loop_is_the_offline_simulation',
-    'ros/test_inprocess.py::test_an_in_process_run_records_every_state_and_command_and_passes_bag_check',
+    'ros/test_inprocess.py::test_in_process_run_holds_every_state_and_command',
 })
 SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
 SESSION_TOKEN = uuid.uuid4().hex

@@ -46,7 +46,7 @@ def last_line(output: str) -> str:
     return [line for line in output.splitlines() if line.strip()][-1]
 
 
-def test_an_in_process_run_records_every_state_and_command_and_passes_bag_check(tmp_path):
+def test_in_process_run_holds_every_state_and_command(tmp_path):
     bag_dir = tmp_path / 'bag'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', run_args(bag_dir, '1'))
