@@ -45,7 +45,7 @@ def main() -> int:
         plan = dataclasses.replace(plan, repeats=args.repeats)
     work = Path(tempfile.mkdtemp(prefix='tether_bench_recording_'))
     report = run.Report()
-    load_start = run.load()
+    load_start, commit = run.load(), git_commit()
     report.run('Recording cost: the lockstep loop with and without its bag',
                lambda: run.loops(plan, args.params_file.resolve(), work, report))
     ratios = report.figures.get('lockstep', {})
@@ -58,7 +58,7 @@ def main() -> int:
                    f'{run.TARGET_RATIO:g}: {"met" if ratio >= run.TARGET_RATIO else "missed"}); '
                    f'`tether-hil run` (recorder process) / ping-pong = '
                    f'{ratios["ratio"]:.2f}.\n')
-    text = (f'Commit {git_commit()}, 1-minute load average at the start {load_start}.\n\n'
+    text = (f'Commit {commit}, 1-minute load average at the start {load_start}.\n\n'
             + '\n'.join(report.sections) + verdict)
     print(text)
     if args.output is not None:
