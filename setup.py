@@ -31,6 +31,7 @@ setup(
             'controller = tether_controller.node:main',
             'recorder = tether_hil.recorder:main',
             'view = tether_hil.view_node:main',
+            'plant_recorder = tether_hil.inprocess:main',
             'tether-hil = tether_hil.cli:main',
         ],
     },

@@ -98,7 +98,7 @@ import math
 import sys
 import threading
 import time
-from typing import Mapping, NoReturn, Optional
+from typing import Callable, Mapping, NoReturn, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
@@ -134,6 +134,8 @@ WARN_THROTTLE_S = 2.0
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
+# (resolved topic, CDR bytes, publish time [ns, system clock]) of each message sent or received
+WireTap = Callable[[str, bytes, int], None]
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
 SWITCH_INTERVAL_S = 1e-4  # realtime: the loop thread waits at most this for the GIL
 
@@ -143,8 +145,12 @@ SWITCH_INTERVAL_S = 1e-4  # realtime: the loop thread waits at most this for the
 class PlantNode(Node):
     """Publishes ``tether/state`` and ``/clock``, steps on ``tether/tension_command``."""
 
-    def __init__(self) -> None:
+    def __init__(self, tap: Optional[WireTap] = None) -> None:
+        """``tap``: called with the bytes of each state and /clock message just published
+        (serialized once) and of each command received (:mod:`tether_hil.inprocess`
+        records them)."""
         super().__init__(PLANT_NODE)
+        self.tap = tap
         try:
             self.config = PlantConfig.from_values(declare_spec_parameters(self, SPECS))
             self.plant = Plant(self.config)
@@ -182,8 +188,10 @@ class PlantNode(Node):
         self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
         self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
-        self.create_subscription(JointState, messages.COMMAND_TOPIC, self.on_command,
-                                 messages.rig_qos(publisher=False))
+        self.command_sub = self.create_subscription(
+            JointState, messages.COMMAND_TOPIC,
+            self.on_command if tap is None else self.on_command_bytes,
+            messages.rig_qos(publisher=False), raw=tap is not None)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.diagnostics_tick, clock=self.steady)
@@ -232,13 +240,27 @@ class PlantNode(Node):
         the step, ``NO_COMMAND`` for the nominal tension), then the measured state."""
         stamp = self.plant.stamp_ns
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
-        self.clock_pub.publish(messages.clock_msg(stamp))
-        self.true_pub.publish(messages.state_to_msg(self.plant.state, stamp,
-                                                    self.applied_tension,
-                                                    self.requested_tension, command_stamp_ns))
-        self.state_pub.publish(self.state_msg)
+        self.send(self.clock_pub, messages.clock_msg(stamp))
+        self.send(self.true_pub, messages.state_to_msg(self.plant.state, stamp,
+                                                       self.applied_tension,
+                                                       self.requested_tension, command_stamp_ns))
+        self.send(self.state_pub, self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
         self.gate.published(self._published_at)
+
+    def send(self, pub, msg) -> None:
+        """Publish ``msg``; with a tap, serialized once and the same bytes to the tap."""
+        if self.tap is None:
+            pub.publish(msg)
+            return
+        data = messages.serialize(msg)
+        pub.publish(data)
+        self.tap(pub.topic_name, data, time.time_ns())
+
+    def on_command_bytes(self, data: bytes, info: dict) -> None:
+        """With a tap: the command's bytes to the tap, then :meth:`on_command`."""
+        self.tap(self.command_sub.topic_name, data, info['source_timestamp'])
+        self.on_command(messages.deserialize(data, messages.COMMAND_TOPIC))
 
     def advance(self, tension: float) -> None:
         """Lockstep: one control period with ``tension`` requested, the next state out."""
@@ -375,7 +397,7 @@ class PlantNode(Node):
         after = RESEND_RUNNING_S if self.accepted_commands else RESEND_START_S
         if now - self._published_at >= after:
             self.resends += 1
-            self.state_pub.publish(self.state_msg)
+            self.send(self.state_pub, self.state_msg)
             self._published_at = time.monotonic()
 
     def wall_step_ns(self) -> int:
