@@ -23,9 +23,9 @@ tether_plant:
 tether_controller:
   ros__parameters:
     law: pump
-    closed_loop_poles: [-1.0, -1.5, -2.0, -2.5]   # A^- poles [Omega]
-    pump_gain: 3.17                    # tension wave amplitude, in nominal tensions [-]
-    pump_phase: -2.5830872929516078    # delta [rad]: 212 deg, behind cos 2s
-    pump_on_amplitude: 0.016057029118347832   # A_on [rad]: 0.92 deg, full pumping above
-    pump_off_amplitude: 0.013788101090755204  # A_off [rad]: 0.79 deg, linear law below
-    pump_settle_poles: [-2.9, -2.9, -3.55, -4.75]   # settling A^- poles [Omega]
+    closed_loop_poles: [-1.9, -1.0, -0.92, -0.74]   # A^- poles while pumping [Omega]
+    pump_gain: 2.95                    # tension wave amplitude, in nominal tensions [-]
+    pump_phase: -2.897246558310587     # delta [rad]: 194 deg, behind cos 2s
+    pump_on_amplitude: 0.018500490071139894   # A_on [rad]: 1.06 deg, full pumping above
+    pump_off_amplitude: 0.013962634015954637  # A_off [rad]: 0.80 deg, linear law below
+    pump_settle_poles: [-3.67, -3.39, -2.53, -1.96]   # settling A^- poles [Omega]

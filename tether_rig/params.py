@@ -68,10 +68,11 @@ DEFAULT_RUPP = (6.0, 4.0)
 DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
 DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
 # law pump (tether_controller/law/pump.py): pump_gain [-], pump_phase delta [rad],
-# pump_on_amplitude and pump_off_amplitude [rad]; chosen by a scan over the shipped cases
-# (README, law pump), and the settling poles by a second search with those fixed
-DEFAULT_PUMP = (3.17, math.radians(212.0) - 2.0 * math.pi, math.radians(0.92), math.radians(0.79))
-DEFAULT_SETTLE_POLES = (-2.9, -2.9, -3.55, -4.75)  # [Omega]
+# pump_on_amplitude and pump_off_amplitude [rad] and the settling poles, chosen with the
+# pumping poles of config/pump.yaml by a seeded search on the default and inward cases
+# against issue 14's bounds (README, law pump)
+DEFAULT_PUMP = (2.95, math.radians(194.0) - 2.0 * math.pi, math.radians(1.06), math.radians(0.80))
+DEFAULT_SETTLE_POLES = (-3.67, -3.39, -2.53, -1.96)  # [Omega]
 
 
 @dataclass(frozen=True)
