@@ -27,6 +27,11 @@ MU = 3.986004418e14
 BOX_AMPLITUDE = BOX_THETA = math.radians(1.0)
 BOX_RATE, BOX_LENGTH, BOX_LENGTH_RATE = 0.02, 0.02, 0.02  # [Omega], [l*], [l* Omega]
 PATH_THETA, PATH_LENGTH = math.radians(30.0), 0.5  # [rad], [l*]
+# the time-optimal orbits to the terminal box (tether-hil optimal, re-simulated by the plant)
+TIME_OPTIMAL = {'default': 0.932, 'inward': 0.928, 'high_orbit': 0.640}
+# law pump's parameters, the pumping poles included, as config/pump.yaml gives them
+PUMP_KEYS = ('pump_gain', 'pump_phase', 'pump_on_amplitude', 'pump_off_amplitude',
+             'pump_settle_poles', 'closed_loop_poles')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +85,7 @@ def law_states(n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     scale = np.array([0.7, 2.5e-3, 4.0, 3e-3, 14000.0, 40.0])
     x = eq + rng.uniform(-1.0, 1.0, (n, 6)) * scale
-    x[: n // 4, :2] *= 0.03  # A around A_off..A_on (0.8..0.9 deg), where w is in (0, 1)
+    x[: n // 4, :2] *= 0.03  # A around A_off..A_on (0.80..1.06 deg), where w is in (0, 1)
     x[n // 4: n // 2, 2:] = eq[2:] + rng.uniform(-1.0, 1.0, (n // 4, 4)) * np.array(
         [0.3, 1e-3, 8000.0, 10.0])  # in-plane swings through the guard
     x[-1] = eq  # A = 0, rho = 0: no division
@@ -127,30 +132,33 @@ def test_pump_fades_with_the_in_plane_swing():
 
 def test_default_case_reaches_the_terminal_box_inside_the_path_constraints():
     """config/pump.yaml (300 km, 20 km, 500 kg, 5..100 N, 5 s, phi from 10 deg): A <= 1 deg
-    with the in-plane motion in the terminal box from 1.45 orbits on (the issue asks 1.4:
-    not met, README), staying there to the end of 3 orbits, the path constraints and the
-    band held all along; bang-bang while it pumps."""
+    with the in-plane motion in the terminal box within 1.5 x the time-optimal orbits (the
+    issue's bound; measured 1.39 of 1.398), staying there to the end of 3 orbits, the path
+    constraints and the band held all along; bang-bang while it pumps."""
     plant = load_plant_config(PUMP)
     v, traj = run_case(plant, load_controller_config(PUMP), 3.0)
-    assert v.orbits_to_target is not None and v.orbits_to_target <= 1.5
+    assert v.orbits_to_target is not None
+    assert v.orbits_to_target <= 1.5 * TIME_OPTIMAL['default']
     assert_path_and_band(v, plant.limits)
     first = traj.applied[:steps_for_orbits(plant, 0.5)]
     assert np.mean((first == -plant.limits.tension_min) | (first == -plant.limits.tension_max)
                    ) > 0.3  # at the band's limits a third of the time or more
 
 
-@pytest.mark.parametrize('name', ['inward', 'high_orbit', 'long_tether'])
-def test_shipped_cases_reach_the_terminal_box(name):
-    """The issue's other cases under the same parameters (measured 1.63, 1.52, 1.83 orbits):
-    each within 2 orbits, inside the path constraints and its band."""
+@pytest.mark.parametrize('name, orbits', [
+    ('inward', 1.6 * TIME_OPTIMAL['inward']),  # the issue's bound: met (measured 1.48)
+    ('high_orbit', 2.0),  # 1.6 x 0.640 = 1.02: not met (measured 1.53, README)
+    ('long_tether', 2.0),  # bound not computed (measured 1.93)
+])
+def test_shipped_cases_reach_the_terminal_box(name, orbits):
+    """The issue's other cases under config/pump.yaml's parameters: the terminal box within
+    ``orbits``, inside the path constraints and the case's band."""
     path = CONFIG / 'cases' / f'{name}.yaml'
     plant = load_plant_config(path)
     config = load_controller_config(path).with_law(
-        'pump', **{k: getattr(load_controller_config(PUMP), k)
-                   for k in ('pump_gain', 'pump_phase', 'pump_on_amplitude',
-                             'pump_off_amplitude', 'pump_settle_poles')})
+        'pump', **{k: getattr(load_controller_config(PUMP), k) for k in PUMP_KEYS})
     v, _ = run_case(plant, config, 3.0)
-    assert v.orbits_to_target is not None and v.orbits_to_target <= 2.0
+    assert v.orbits_to_target is not None and v.orbits_to_target <= orbits
     assert_path_and_band(v, plant.limits)
 
 
@@ -168,12 +176,12 @@ def generated_case(seed: int) -> tuple[PlantConfig, object]:
 
 @pytest.mark.parametrize('seed', range(6))
 def test_generated_configuration_reaches_the_terminal_box(seed):
-    """Horizon 6 orbits, target within 5: the pumping rate is set by the room below the
+    """Horizon 6 orbits, target within 3.5: the pumping rate is set by the room below the
     nominal tension (the wave clips there first); over 12 seeds with 0.7..0.95 T* of room
-    the law took 1.63..4.44 orbits (slowest: seed 1, the least room, 0.71 T*)."""
+    the law took 1.44..2.86 orbits (slowest: seed 1, the least room, 0.71 T*)."""
     plant, config = generated_case(seed)
     v, _ = run_case(plant, config, 6.0)
-    assert v.orbits_to_target is not None and v.orbits_to_target <= 5.0, v
+    assert v.orbits_to_target is not None and v.orbits_to_target <= 3.5, v
     assert_path_and_band(v, plant.limits)
 
 
@@ -196,9 +204,9 @@ def test_pump_replays_bit_for_bit_and_skips_the_decay_claim():
 def test_pump_summary_names_its_parameters():
     summary = derive(load_controller_config(PUMP)).summary()
     assert summary['law'] == 'pump'
-    assert summary['pump_gain'] == 3.17 and summary['pump_settle_poles'][0] == -2.9
+    assert summary['pump_gain'] == 2.95 and summary['pump_settle_poles'][0] == -3.67
     assert summary['pump_wave_amplitude_N'] == pytest.approx(
-        3.17 * load_plant_config(PUMP).system.nominal_tension_magnitude())
+        2.95 * load_plant_config(PUMP).system.nominal_tension_magnitude())
     json.dumps(summary, allow_nan=False)
 
 
