@@ -36,8 +36,8 @@ The amplitude and phase come from psi, scaled by l*, with no trigonometry:
 where the phase delta (pump_phase) places the tension wave against the libration. The
 greedy choice from dE/dt alone is delta = +90 deg (pull while sin 2s < 0); on the full
 model the in-plane loop answers the forcing with a lag (l and theta through A^-, which
-feed back into phi), and a seeded search over the shipped cases puts the fastest robust
-decay at delta = 212 deg (-148 deg; README, law pump). With pump_gain a few
+feed back into phi), and a seeded search against issue 14's bounds puts the fastest robust
+approach to the terminal box at delta = 194 deg (-166 deg; README, law pump). With pump_gain a few
 times the nominal tension the wave saturates: the command is bang-bang between the band's
 limits, as the optimal one, and the in-plane loop K xi acts on the switching times.
 
