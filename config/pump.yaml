@@ -23,9 +23,9 @@ tether_plant:
 tether_controller:
   ros__parameters:
     law: pump
-    closed_loop_poles: [-1.9, -1.0, -0.92, -0.74]   # A^- poles while pumping [Omega]
-    pump_gain: 2.95                    # tension wave amplitude, in nominal tensions [-]
-    pump_phase: -2.897246558310587     # delta [rad]: 194 deg, behind cos 2s
-    pump_on_amplitude: 0.018500490071139894   # A_on [rad]: 1.06 deg, full pumping above
-    pump_off_amplitude: 0.013962634015954637  # A_off [rad]: 0.80 deg, linear law below
-    pump_settle_poles: [-3.67, -3.39, -2.53, -1.96]   # settling A^- poles [Omega]
+    closed_loop_poles: [-2.09, -0.96, -0.91, -0.77]   # A^- poles while pumping [Omega]
+    pump_gain: 2.91                    # tension wave amplitude, in nominal tensions [-]
+    pump_phase: -2.8623399732707004    # delta [rad]: 196 deg, behind cos 2s
+    pump_on_amplitude: 0.01832595714594046    # A_on [rad]: 1.05 deg, full pumping above
+    pump_off_amplitude: 0.015009831567151233  # A_off [rad]: 0.86 deg, linear law below
+    pump_settle_poles: [-3.61, -3.22, -2.81, -2.15]   # settling A^- poles [Omega]

@@ -71,8 +71,8 @@ DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
 # pump_on_amplitude and pump_off_amplitude [rad] and the settling poles, chosen with the
 # pumping poles of config/pump.yaml by a seeded search on the default and inward cases
 # against issue 14's bounds (README, law pump)
-DEFAULT_PUMP = (2.95, math.radians(194.0) - 2.0 * math.pi, math.radians(1.06), math.radians(0.80))
-DEFAULT_SETTLE_POLES = (-3.67, -3.39, -2.53, -1.96)  # [Omega]
+DEFAULT_PUMP = (2.91, math.radians(196.0) - 2.0 * math.pi, math.radians(1.05), math.radians(0.86))
+DEFAULT_SETTLE_POLES = (-3.61, -3.22, -2.81, -2.15)  # [Omega]
 
 
 @dataclass(frozen=True)

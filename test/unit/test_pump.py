@@ -85,7 +85,7 @@ def law_states(n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     scale = np.array([0.7, 2.5e-3, 4.0, 3e-3, 14000.0, 40.0])
     x = eq + rng.uniform(-1.0, 1.0, (n, 6)) * scale
-    x[: n // 4, :2] *= 0.03  # A around A_off..A_on (0.80..1.06 deg), where w is in (0, 1)
+    x[: n // 4, :2] *= 0.03  # A around A_off..A_on (0.86..1.05 deg), where w is in (0, 1)
     x[n // 4: n // 2, 2:] = eq[2:] + rng.uniform(-1.0, 1.0, (n // 4, 4)) * np.array(
         [0.3, 1e-3, 8000.0, 10.0])  # in-plane swings through the guard
     x[-1] = eq  # A = 0, rho = 0: no division
@@ -133,7 +133,7 @@ def test_pump_fades_with_the_in_plane_swing():
 def test_default_case_reaches_the_terminal_box_inside_the_path_constraints():
     """config/pump.yaml (300 km, 20 km, 500 kg, 5..100 N, 5 s, phi from 10 deg): A <= 1 deg
     with the in-plane motion in the terminal box within 1.5 x the time-optimal orbits (the
-    issue's bound; measured 1.39 of 1.398), staying there to the end of 3 orbits, the path
+    issue's bound; measured 1.394 of 1.398), staying there to the end of 3 orbits, the path
     constraints and the band held all along; bang-bang while it pumps."""
     plant = load_plant_config(PUMP)
     v, traj = run_case(plant, load_controller_config(PUMP), 3.0)
@@ -146,9 +146,9 @@ def test_default_case_reaches_the_terminal_box_inside_the_path_constraints():
 
 
 @pytest.mark.parametrize('name, orbits', [
-    ('inward', 1.6 * TIME_OPTIMAL['inward']),  # the issue's bound: met (measured 1.48)
-    ('high_orbit', 2.0),  # 1.6 x 0.640 = 1.02: not met (measured 1.53, README)
-    ('long_tether', 2.0),  # bound not computed (measured 1.93)
+    ('inward', 1.6 * TIME_OPTIMAL['inward']),  # the issue's bound: met (measured 1.478)
+    ('high_orbit', 2.0),  # 1.6 x 0.640 = 1.02: not met (measured 1.57, README)
+    ('long_tether', 2.0),  # bound not computed (measured 1.95)
 ])
 def test_shipped_cases_reach_the_terminal_box(name, orbits):
     """The issue's other cases under config/pump.yaml's parameters: the terminal box within
@@ -178,7 +178,7 @@ def generated_case(seed: int) -> tuple[PlantConfig, object]:
 def test_generated_configuration_reaches_the_terminal_box(seed):
     """Horizon 6 orbits, target within 3.5: the pumping rate is set by the room below the
     nominal tension (the wave clips there first); over 12 seeds with 0.7..0.95 T* of room
-    the law took 1.44..2.86 orbits (slowest: seed 1, the least room, 0.71 T*)."""
+    the law took 1.47..2.98 orbits (slowest: seed 1, the least room, 0.71 T*)."""
     plant, config = generated_case(seed)
     v, _ = run_case(plant, config, 6.0)
     assert v.orbits_to_target is not None and v.orbits_to_target <= 3.5, v
@@ -204,9 +204,9 @@ def test_pump_replays_bit_for_bit_and_skips_the_decay_claim():
 def test_pump_summary_names_its_parameters():
     summary = derive(load_controller_config(PUMP)).summary()
     assert summary['law'] == 'pump'
-    assert summary['pump_gain'] == 2.95 and summary['pump_settle_poles'][0] == -3.67
+    assert summary['pump_gain'] == 2.91 and summary['pump_settle_poles'][0] == -3.61
     assert summary['pump_wave_amplitude_N'] == pytest.approx(
-        2.95 * load_plant_config(PUMP).system.nominal_tension_magnitude())
+        2.91 * load_plant_config(PUMP).system.nominal_tension_magnitude())
     json.dumps(summary, allow_nan=False)
 
 

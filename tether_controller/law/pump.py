@@ -37,9 +37,9 @@ where the phase delta (pump_phase) places the tension wave against the libration
 greedy choice from dE/dt alone is delta = +90 deg (pull while sin 2s < 0); on the full
 model the in-plane loop answers the forcing with a lag (l and theta through A^-, which
 feed back into phi), and a seeded search against issue 14's bounds puts the fastest robust
-approach to the terminal box at delta = 194 deg (-166 deg; README, law pump). With pump_gain a few
-times the nominal tension the wave saturates: the command is bang-bang between the band's
-limits, as the optimal one, and the in-plane loop K xi acts on the switching times.
+approach to the terminal box at delta = 196 deg (-164 deg; README, law pump). With pump_gain
+a few times the nominal tension the wave saturates: the command is bang-bang between the
+band's limits, as the optimal one, and the in-plane loop K xi acts on the switching times.
 
 The hand-over: w = clip((A^2 - A_off^2) / (A_on^2 - A_off^2), 0, 1) fades the pumping
 between pump_on_amplitude A_on and pump_off_amplitude A_off, and the gains blend from the
