@@ -23,9 +23,9 @@ tether_plant:
 tether_controller:
   ros__parameters:
     law: pump
-    closed_loop_poles: [-1.0, -1.5, -2.0, -2.5]   # A^- poles [Omega]
-    pump_gain: 3.17                    # tension wave amplitude, in nominal tensions [-]
-    pump_phase: -2.5830872929516078    # delta [rad]: 212 deg, behind cos 2s
-    pump_on_amplitude: 0.016057029118347832   # A_on [rad]: 0.92 deg, full pumping above
-    pump_off_amplitude: 0.013788101090755204  # A_off [rad]: 0.79 deg, linear law below
-    pump_settle_poles: [-2.9, -2.9, -3.55, -4.75]   # settling A^- poles [Omega]
+    closed_loop_poles: [-2.09, -0.96, -0.91, -0.77]   # A^- poles while pumping [Omega]
+    pump_gain: 2.91                    # tension wave amplitude, in nominal tensions [-]
+    pump_phase: -2.8623399732707004    # delta [rad]: 196 deg, behind cos 2s
+    pump_on_amplitude: 0.01832595714594046    # A_on [rad]: 1.05 deg, full pumping above
+    pump_off_amplitude: 0.015009831567151233  # A_off [rad]: 0.86 deg, linear law below
+    pump_settle_poles: [-3.61, -3.22, -2.81, -2.15]   # settling A^- poles [Omega]
