@@ -30,6 +30,8 @@ optimal default --params-file config/default.yaml --bag /tmp/optimal_default --o
 optimal high_orbit --params-file config/cases/high_orbit.yaml --guesses 3
 optimal inward --params-file config/cases/inward.yaml --guesses 3
 optimal long_tether --params-file config/cases/long_tether.yaml --guesses 3
+optimal scaled_500km --params-file config/cases/scaled_500km.yaml --guesses 3
+optimal scaled_800km --params-file config/cases/scaled_800km.yaml --guesses 3
 optimal no_terminal --params-file config/default.yaml --no-terminal-in-plane --guesses 2
 optimal band_0_200 --params-file config/default.yaml --tension-min 0 --tension-max 200 \
     --guesses 2
