@@ -23,7 +23,7 @@ tether_plant:
 tether_controller:
   ros__parameters:
     law: pump
-    closed_loop_poles: [-2.09, -0.96, -0.91, -0.77]   # A^- poles while pumping [Omega]
+    closed_loop_poles: [-2.09, -0.96, -0.91, -0.77]   # A^- poles while pumping [Omega] (its default)
     pump_gain: 2.91                    # tension wave amplitude, in nominal tensions [-]
     pump_phase: -2.8623399732707004    # delta [rad]: 196 deg, behind cos 2s
     pump_on_amplitude: 0.01832595714594046    # A_on [rad]: 1.05 deg, full pumping above

@@ -13,7 +13,8 @@ from typing import Any, Mapping, Optional
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
-                               DEFAULT_PUMP, DEFAULT_RUPP, DEFAULT_SCHEDULE_FRACTION,
+                               DEFAULT_PUMP, DEFAULT_PUMP_POLES, DEFAULT_RUPP,
+                               DEFAULT_SCHEDULE_FRACTION,
                                DEFAULT_SETTLE_POLES, node_values, read_params_file)
 from tether_sim.model import TetherSystem
 from tether_sim.params import (TensionLimits, limits_from_values, require_finite,
@@ -162,8 +163,11 @@ class ControllerConfig:
 
     @property
     def poles(self) -> tuple[float, ...]:
-        """The poles to place when k1..k4 are not given."""
-        return self.closed_loop_poles if self.closed_loop_poles is not None else DEFAULT_POLES
+        """The poles to place when k1..k4 are not given (law pump's own by default: its
+        pumping poles were chosen with its wave)."""
+        if self.closed_loop_poles is not None:
+            return self.closed_loop_poles
+        return DEFAULT_PUMP_POLES if self.law == 'pump' else DEFAULT_POLES
 
     @property
     def target_decay(self) -> Optional[float]:

@@ -9,11 +9,13 @@ bit, from the file's initial offset.
 
 The anchor: the time-optimal run (:func:`tether_hil.optimal.time_optimal`, to A <= 1 deg with
 the in-plane terminal condition, re-simulated by the plant) is the first row and a black
-curve, and every law's row gives its orbits to 1 deg as a ratio to the optimum's
-(``ratio_to_optimal``).
+curve, and every row is also measured to the optimum's terminal condition
+(``orbits_to_target``: A <= 1 deg with the in-plane motion back at station keeping, held to the
+end of the run), whose ratio to the optimum's is ``ratio_to_optimal``.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +30,7 @@ from tether_controller.params import ControllerConfig
 from tether_hil.simulate import (Progress, Trajectory, amplitude, fitted_over_predicted,
                                  orbits_to, simulate, steps_for_orbits, summarize,
                                  theta_offset_deg)
-from tether_hil.optimal import OptimalSettings, time_optimal
+from tether_hil.optimal import OptimalSettings, orbits_to_terminal, time_optimal
 from tether_sim.model import LENGTH
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
@@ -42,13 +44,19 @@ COLOURS = {OPTIMAL: 'black', 'linear': 'tab:gray', 'rupp': 'tab:brown',
            'centre_manifold': 'tab:blue', 'tuned': 'tab:green', 'scheduled': 'tab:red',
            'pump': 'tab:purple'}
 TARGET_DEG = 1.0
+# the optimum's target, which every row is also measured to: A <= 1 deg with the in-plane
+# motion back at station keeping (optimal.OptimalSettings' terminal condition)
+TARGET = OptimalSettings(target_deg=TARGET_DEG)
 
 
 def comparison_configs(base: ControllerConfig,
                        tuned: Optional[ControllerConfig]) -> dict[str, ControllerConfig]:
     """The configurations compared, keyed by LAW_ORDER (``tuned`` omitted when None)."""
     out = {law: base if base.law == law else base.with_law(law)
-           for law in ('linear', 'rupp', 'centre_manifold', 'scheduled', 'pump')}
+           for law in ('linear', 'rupp', 'centre_manifold', 'scheduled')}
+    # pump's in-plane gains while pumping are its own (chosen with its wave), not the file's
+    out['pump'] = (base if base.law == 'pump'
+                   else base.with_law('pump', closed_loop_poles=None, gains=None))
     if tuned is not None:
         if tuned.system != base.system or tuned.limits != base.limits:
             raise ConfigError('the tuned params file has other physics or tension limits '
@@ -75,6 +83,7 @@ def run_one(name: str, law: TensionLaw, plant: PlantConfig, steps: int,
     amp = amplitude(traj.states, law.a1)
     row = {'law': name, 'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
            'orbits_to_1_deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
+           'orbits_to_target': orbits_to_terminal(traj, plant, law.a1, TARGET),
            'clamped_fraction': summary['clamped_fraction'],
            'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law),
            **run_figures(traj, plant, law.a1)}
@@ -95,23 +104,27 @@ def run_figures(traj: Trajectory, plant: PlantConfig, a1: float) -> dict:
 def optimal_run(plant: PlantConfig, guesses: int,
                 report: Optional[Callable[[str], None]] = None) -> Run:
     """The anchor: the time-optimal run to TARGET_DEG, as a row like the laws'."""
-    result = time_optimal(plant, OptimalSettings(target_deg=TARGET_DEG, guesses=guesses),
-                          report)
+    result = time_optimal(plant, dataclasses.replace(TARGET, guesses=guesses), report)
     if not result.claim_met:
         raise RuntimeError(f'the time-optimal profile misses its claim: {result.claim_detail}')
     traj = result.trajectory
     row = {'law': OPTIMAL, 'predicted_decay_per_orbit': None,
-           'orbits_to_1_deg': result.orbits_to_target, 'clamped_fraction': 0.0,
+           'orbits_to_1_deg': orbits_to(amplitude(traj.states, result.a1),
+                                        traj.stamps_ns / NS_PER_S / plant.system.orbit_period,
+                                        math.radians(TARGET_DEG)),
+           'orbits_to_target': result.orbits_to_target,
+           'clamped_fraction': 0.0,
            'fitted_over_predicted': None, **run_figures(traj, plant, result.a1)}
     return Run(OPTIMAL, result.a1, traj, row)
 
 
 def with_ratios(runs: list[Run]) -> list[Run]:
-    """Each row with ``ratio_to_optimal``: its orbits to 1 deg over the optimum's (None
-    without an optimal run or when 1 deg is not reached)."""
-    best = next((r.row['orbits_to_1_deg'] for r in runs if r.name == OPTIMAL), None)
+    """Each row with ``ratio_to_optimal``: its orbits to the optimum's terminal condition
+    (``orbits_to_target``) over the optimum's (None without an optimal run or when the
+    row does not reach it)."""
+    best = next((r.row['orbits_to_target'] for r in runs if r.name == OPTIMAL), None)
     for run in runs:
-        reached = run.row['orbits_to_1_deg']
+        reached = run.row['orbits_to_target']
         run.row['ratio_to_optimal'] = None if best is None or reached is None \
             else reached / best
     return runs
@@ -127,17 +140,18 @@ def compare(plant: PlantConfig, configs: dict[str, ControllerConfig], orbits: fl
 
 def table_lines(runs: list[Run]) -> list[str]:
     """The comparison as a fixed-width text table."""
-    head = (f'{"law":<16} {"decay pred.":>11} {"orbits to 1 deg":>15} {"x optimal":>9} '
-            f'{"final A":>8} {"tension [N]":>15} {"clamped":>7} {"max |theta~|":>12} '
-            f'{"max |l~|":>8}')
+    head = (f'{"law":<16} {"decay pred.":>11} {"orbits to 1 deg":>15} {"to target":>11} '
+            f'{"x optimal":>9} {"final A":>8} {"tension [N]":>15} {"clamped":>7} '
+            f'{"max |theta~|":>12} {"max |l~|":>8}')
     lines = [head, '-' * len(head)]
     for run in runs:
         r = run.row
-        reached = 'not reached' if r['orbits_to_1_deg'] is None else f'{r["orbits_to_1_deg"]:.2f}'
+        reached, target = ('not reached' if r[k] is None else f'{r[k]:.2f}'
+                           for k in ('orbits_to_1_deg', 'orbits_to_target'))
         decay = '-' if r['predicted_decay_per_orbit'] is None \
             else f'{r["predicted_decay_per_orbit"]:.4g}'
         ratio = '-' if r.get('ratio_to_optimal') is None else f'{r["ratio_to_optimal"]:.2f}'
-        lines.append(f'{r["law"]:<16} {decay:>11} {reached:>15} {ratio:>9} '
+        lines.append(f'{r["law"]:<16} {decay:>11} {reached:>15} {target:>11} {ratio:>9} '
                      f'{r["final_amplitude_deg"]:>7.3f}° '
                      f'{r["tension_min_N"]:>6.1f} - {r["tension_max_N"]:<6.1f} '
                      f'{100.0 * r["clamped_fraction"]:>6.2f}% {r["theta_max_deg"]:>11.2f}° '

@@ -414,6 +414,19 @@ def terminal_mask(states: np.ndarray, plant: PlantConfig, settings: OptimalSetti
     return ok
 
 
+def orbits_to_terminal(traj: Trajectory, plant: PlantConfig, a1: float,
+                       settings: OptimalSettings = OptimalSettings()) -> Optional[float]:
+    """The first time [orbits] from which every state of ``traj`` to its end meets the
+    terminal condition of ``settings`` (None: its last state does not): any run measured
+    as the optimum is, so a law's figure and the bound compare like for like."""
+    inside = terminal_mask(traj.states, plant, settings, a1)
+    if not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    first = int(outside[-1]) + 1 if outside.size else 0
+    return float(traj.stamps_ns[first] / NS_PER_S / plant.system.orbit_period)
+
+
 def check_claim(traj: Trajectory, plant: PlantConfig, settings: OptimalSettings, a1: float
                 ) -> tuple[Optional[int], bool, str]:
     """(first state meeting the terminal condition, claim met, why) of a re-simulation."""

@@ -73,6 +73,7 @@ DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
 # against issue 14's bounds (README, law pump)
 DEFAULT_PUMP = (2.91, math.radians(196.0) - 2.0 * math.pi, math.radians(1.05), math.radians(0.86))
 DEFAULT_SETTLE_POLES = (-3.61, -3.22, -2.81, -2.15)  # [Omega]
+DEFAULT_PUMP_POLES = (-2.09, -0.96, -0.91, -0.77)  # law pump's A^- poles while pumping [Omega]
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,9 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('k4', 'float', None, 'K4 [1/s] of eq. (7), on v'),
     ParamSpec('closed_loop_poles', 'float_array', None,
               'four negative real poles of A^- [Omega], instead of k1..k4; default '
-              + ', '.join(f'{p:g}' for p in DEFAULT_POLES) + ' when neither is set'),
+              + ', '.join(f'{p:g}' for p in DEFAULT_POLES) + ' when neither is set (law '
+              'pump, its poles while pumping: ' + ', '.join(f'{p:g}' for p in DEFAULT_PUMP_POLES)
+              + ')'),
     ParamSpec('m_bar', 'float', 0.0,
               'free manifold parameter eta_1^11 of eq. (24) [s/rad]: theta~ per phi omega_phi'),
     ParamSpec('n_bar', 'float', None,

@@ -108,7 +108,7 @@ def test_launch_file_names_installed_executables(workspace):
     tree = ast.parse(launch.read_text())
     named = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
              for kw in node.keywords if kw.arg == 'executable'}
-    assert named == set(EXECUTABLES)
+    assert named == set(EXECUTABLES) | {'view'}  # the view node with view:=true
     lib = ws / 'install' / 'tether_hil' / 'lib' / 'tether_hil'
     for exe in named:
         assert os.access(lib / exe, os.X_OK), exe

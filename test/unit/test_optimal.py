@@ -123,10 +123,11 @@ def test_compare_anchors_the_laws_on_the_optimum(short, monkeypatch, tmp_path):
     runs = compare.with_ratios([compare.optimal_run(plant, 2)] + runs)
     anchor, scheduled = runs[0].row, runs[1].row
     assert anchor['law'] == 'time-optimal' and anchor['ratio_to_optimal'] == 1.0
-    assert anchor['orbits_to_1_deg'] == short.orbits_to_target
-    assert scheduled['orbits_to_1_deg'] is not None
+    assert anchor['orbits_to_target'] == short.orbits_to_target
+    assert scheduled['orbits_to_target'] is not None
+    assert scheduled['orbits_to_target'] >= scheduled['orbits_to_1_deg']
     assert scheduled['ratio_to_optimal'] == pytest.approx(
-        scheduled['orbits_to_1_deg'] / short.orbits_to_target)
+        scheduled['orbits_to_target'] / short.orbits_to_target)
     assert anchor['theta_max_deg'] == pytest.approx(short.summary()['theta_max_deg'])
     lines = compare.table_lines(runs)
     assert 'x optimal' in lines[0] and lines[2].startswith('time-optimal')
