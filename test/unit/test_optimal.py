@@ -124,10 +124,13 @@ def test_compare_anchors_the_laws_on_the_optimum(short, monkeypatch, tmp_path):
     anchor, scheduled = runs[0].row, runs[1].row
     assert anchor['law'] == 'time-optimal' and anchor['ratio_to_optimal'] == 1.0
     assert anchor['orbits_to_target'] == short.orbits_to_target
-    assert scheduled['orbits_to_target'] is not None
-    assert scheduled['orbits_to_target'] >= scheduled['orbits_to_1_deg']
-    assert scheduled['ratio_to_optimal'] == pytest.approx(
-        scheduled['orbits_to_target'] / short.orbits_to_target)
+    # A falls below 1 deg, but scheduled's in-plane motion is not back at station keeping
+    # within 3 orbits: no figure to the optimum's target, so no ratio
+    assert scheduled['orbits_to_1_deg'] is not None
+    assert scheduled['orbits_to_target'] is None and scheduled['ratio_to_optimal'] is None
+    reaching = compare.Run('reaching', runs[1].a1, runs[1].trajectory,
+                           dict(scheduled, orbits_to_target=2.0 * short.orbits_to_target))
+    assert compare.with_ratios([runs[0], reaching])[1].row['ratio_to_optimal'] == 2.0
     assert anchor['theta_max_deg'] == pytest.approx(short.summary()['theta_max_deg'])
     lines = compare.table_lines(runs)
     assert 'x optimal' in lines[0] and lines[2].startswith('time-optimal')
