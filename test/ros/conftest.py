@@ -158,3 +158,17 @@ def digest(directory: Path) -> str:
 def folder_digest() -> Callable[[Path], str]:
     """:func:`digest`, for tests that check that a bag was left as it was."""
     return digest
+
+
+@pytest.fixture
+def wait_running() -> Callable[[Any, Path, float], None]:
+    """``wait(run, bag_dir, timeout_s)``: until the run's bag holds 50 kB (the loop is going);
+    fails with the run's output when it stops first or ``timeout_s`` passes."""
+    def wait(run, bag_dir: Path, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        mcap = bag_dir / 'bag_0.mcap'
+        while not (mcap.exists() and mcap.stat().st_size > 50_000):
+            if time.monotonic() > deadline or not run.running():
+                pytest.fail(f'the run did not get going:\n{run.output()}')
+            time.sleep(0.05)
+    return wait

@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 from sensor_msgs.msg import JointState
 
@@ -121,15 +120,6 @@ def test_a_foreign_publisher_is_recorded_and_flagged_in_process(driver, start_no
     assert main(['bag', 'check', str(bag_dir)]) == 1
 
 
-def wait_running(run, bag_dir: Path) -> None:
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    mcap = bag_dir / 'bag_0.mcap'
-    while not (mcap.exists() and mcap.stat().st_size > 50_000):
-        if time.monotonic() > deadline or not run.running():
-            pytest.fail(f'the run did not get going:\n{run.output()}')
-        time.sleep(0.05)
-
-
 def assert_finalised(bag_dir: Path) -> None:
     recorded = read_bag(bag_dir)  # finalised: the seeking reader opens it
     assert recorded.recovered is None
@@ -138,11 +128,11 @@ def assert_finalised(bag_dir: Path) -> None:
     assert math.isfinite(run.states[-1, 0])
 
 
-def test_a_sigint_to_an_in_process_run_finalises_its_bag(tmp_path):
+def test_a_sigint_to_an_in_process_run_finalises_its_bag(tmp_path, wait_running):
     bag_dir = tmp_path / 'bag'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', run_args(bag_dir, '20'))
-        wait_running(run, bag_dir)
+        wait_running(run, bag_dir, RUN_TIMEOUT_S)
         run.popen.send_signal(signal.SIGINT)
         code = run.wait(RUN_TIMEOUT_S)
         assert not followers(run.pid)
@@ -153,11 +143,11 @@ def test_a_sigint_to_an_in_process_run_finalises_its_bag(tmp_path):
     assert 'closed: ' in plant_log.read_text()  # the recorder's last line
 
 
-def test_a_killed_in_process_run_leaves_no_node_and_a_finalised_bag(tmp_path):
+def test_a_killed_in_process_run_leaves_no_node_and_a_finalised_bag(tmp_path, wait_running):
     bag_dir = tmp_path / 'bag'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', run_args(bag_dir, '20'))
-        wait_running(run, bag_dir)
+        wait_running(run, bag_dir, RUN_TIMEOUT_S)
         assert len(followers(run.pid)) == 2  # controller, plant with the recorder
         run.popen.kill()
         assert run.wait(RUN_TIMEOUT_S) == -signal.SIGKILL
@@ -170,11 +160,12 @@ def test_a_killed_in_process_run_leaves_no_node_and_a_finalised_bag(tmp_path):
         assert 'SIGTERM received' in log.read_text(), log.read_text()  # PR_SET_PDEATHSIG
 
 
-def test_a_killed_plant_process_fails_the_run_with_3_and_leaves_a_bag_to_recover(tmp_path):
+def test_a_killed_plant_process_fails_the_run_with_3_and_leaves_a_bag_to_recover(
+        tmp_path, wait_running):
     bag_dir = tmp_path / 'bag'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', run_args(bag_dir, '20'))
-        wait_running(run, bag_dir)
+        wait_running(run, bag_dir, RUN_TIMEOUT_S)
         (plant,) = [pid for pid, argv in followers(run.pid).items()
                     if 'tether_hil.inprocess' in argv]
         os.kill(plant, signal.SIGKILL)

@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 
 from tether_hil.bag import read_bag
 from tether_hil.recorder_params import staging_dir
@@ -37,20 +36,11 @@ def last_line(output: str) -> str:
     return [line for line in output.splitlines() if line.strip()][-1]
 
 
-def wait_running(run, bag_dir: Path) -> None:
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    mcap = bag_dir / 'bag_0.mcap'
-    while not (mcap.exists() and mcap.stat().st_size > 50_000):
-        if time.monotonic() > deadline or not run.running():
-            pytest.fail(f'the run did not get going:\n{run.output()}')
-        time.sleep(0.05)
-
-
-def test_a_killed_run_leaves_no_node_and_a_finalised_bag(tmp_path):
+def test_a_killed_run_leaves_no_node_and_a_finalised_bag(tmp_path, wait_running):
     bag_dir = tmp_path / 'bag'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', run_args(bag_dir))
-        wait_running(run, bag_dir)
+        wait_running(run, bag_dir, RUN_TIMEOUT_S)
         nodes = followers(run.pid)
         assert len(nodes) == 3
         run.popen.kill()
@@ -65,11 +55,11 @@ def test_a_killed_run_leaves_no_node_and_a_finalised_bag(tmp_path):
         assert 'SIGTERM received' in log.read_text(), log.read_text()  # PR_SET_PDEATHSIG
 
 
-def test_a_killed_recorder_fails_the_run_with_3_naming_the_signal(tmp_path):
+def test_a_killed_recorder_fails_the_run_with_3_naming_the_signal(tmp_path, wait_running):
     bag_dir = tmp_path / 'bag'
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
         run = supervisor.start('run', run_args(bag_dir))
-        wait_running(run, bag_dir)
+        wait_running(run, bag_dir, RUN_TIMEOUT_S)
         os.kill(recorder_pid(run.pid), signal.SIGKILL)
         code = run.wait(RUN_TIMEOUT_S)
         assert not followers(run.pid)
