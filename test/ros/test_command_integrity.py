@@ -31,9 +31,10 @@ from tether_rig import messages
 from tether_sim.params import load_plant_config
 
 TIMEOUT_S = 120.0  # three node processes start and the loop runs, on a loaded machine
-# tether-hil run of 3 orbits (3258 steps, ~10 s at load 9): the rogue joins its domain once
-# a node of the run has started, and is discovered within a few seconds
-RUN_ORBITS = 3.0
+# tether-hil run of 10 orbits (10,862 steps, ~17 s idle, longer under load): the rogue joins
+# its domain once a node of the run has started, and is discovered within a few seconds (3
+# orbits, ~5 s on an idle machine, once ended before a loaded CI run discovered it)
+RUN_ORBITS = 10.0
 RUN_TIMEOUT_S = 280.0  # the run, its checks and its bag (pytest's limit is 300 s)
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 STEPS = 150
