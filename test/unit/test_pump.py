@@ -13,8 +13,9 @@ from tether_controller.law import LawBank, derive
 from tether_controller.law.pump import GUARD_END
 from tether_controller.params import load_controller_config
 from tether_hil.commands.simulate import run_parameters
+from tether_hil.optimal import orbits_to_terminal
 from tether_hil.replay import RunRecord, check_run
-from tether_hil.simulate import Trajectory, amplitude, simulate, steps_for_orbits
+from tether_hil.simulate import Trajectory, simulate, steps_for_orbits
 from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA,
                               TetherSystem)
 from tether_sim.params import PlantConfig, TensionLimits, load_plant_config
@@ -23,9 +24,7 @@ CONFIG = Path(__file__).resolve().parents[2] / 'config'
 PUMP = CONFIG / 'pump.yaml'
 DEFAULT = CONFIG / 'default.yaml'
 MU = 3.986004418e14
-# issue 14's terminal box and path constraints
-BOX_AMPLITUDE = BOX_THETA = math.radians(1.0)
-BOX_RATE, BOX_LENGTH, BOX_LENGTH_RATE = 0.02, 0.02, 0.02  # [Omega], [l*], [l* Omega]
+# issue 14's path constraints (its terminal box: tether_hil.optimal.terminal_mask)
 PATH_THETA, PATH_LENGTH = math.radians(30.0), 0.5  # [rad], [l*]
 # the time-optimal orbits to the terminal box (tether-hil optimal, re-simulated by the plant)
 TIME_OPTIMAL = {'default': 0.932, 'inward': 0.928, 'high_orbit': 0.640}
@@ -49,20 +48,11 @@ class Verdict:
 
 def verdict(plant: PlantConfig, a1: float, traj: Trajectory) -> Verdict:
     sys_ = plant.system
-    s, om, ls = traj.states, sys_.orbit_rate, sys_.nominal_length
+    s, ls = traj.states, sys_.nominal_length
     theta = np.abs(np.remainder(s[:, THETA] - sys_.equilibrium_state()[THETA] + math.pi,
                                 2.0 * math.pi) - math.pi)
-    inside = ((amplitude(s, a1) <= BOX_AMPLITUDE) & (theta <= BOX_THETA)
-              & (np.abs(s[:, OMEGA_THETA]) <= BOX_RATE * om)
-              & (np.abs(s[:, LENGTH] - ls) <= BOX_LENGTH * ls)
-              & (np.abs(s[:, LENGTH_RATE]) <= BOX_LENGTH_RATE * ls * om))
-    outside = np.flatnonzero(~inside)
-    orbits = traj.stamps_ns / 1e9 / sys_.orbit_period
-    if outside.size and outside[-1] == inside.size - 1:
-        reached = None
-    else:
-        reached = float(orbits[outside[-1] + 1]) if outside.size else 0.0
-    return Verdict(reached, float(theta.max()), float(np.max(np.abs(s[:, LENGTH] / ls - 1.0))),
+    return Verdict(orbits_to_terminal(traj, plant, a1), float(theta.max()),
+                   float(np.max(np.abs(s[:, LENGTH] / ls - 1.0))),
                    float((-traj.applied).min()), float((-traj.applied).max()))
 
 
