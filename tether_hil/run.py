@@ -100,11 +100,12 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
         values = {'stop_after_steps': steps, 'wait_for_subscribers': 1 if in_process else 2}
     else:
         values = {'use_sim_time': not (in_process and name == 'recorder')}
-    if name != 'recorder':  # the controller runs on its own clock in realtime
-        if mode is not None:
-            values['mode'] = mode
-        if time_scale is not None:
-            values['time_scale'] = time_scale
+    # every node (the recorder and the view too, which only record them) shares the run's
+    # clock: the controller runs on its own in realtime
+    if mode is not None:
+        values['mode'] = mode
+    if time_scale is not None:
+        values['time_scale'] = time_scale
     if name == 'recorder':
         values |= {'bag_path': bag_dir, 'overwrite': overwrite}
     elif pairing_token is not None and name != 'view':

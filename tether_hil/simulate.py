@@ -103,13 +103,15 @@ def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
     the run will not show the law's predicted behaviour: the first command is clamped to
     the band, or the closed loop saturates during its first ``PROBE_ORBITS`` (the whole
     loop is run: the in-plane feedback answers the quadratic term m u~, so an open-loop
-    bound on the swing of u~ alone overstates the tension by far).
+    bound on the swing of u~ alone overstates the tension by far). Law pump saturates the
+    band by design (bang-bang) and predicts no decay rate: only a failing loop is said.
     """
     config = dataclasses.replace(config, plant_rate=0.0)  # the probe runs lockstep
     x0 = Plant(config).state
     out = []
+    saturates = law.pump is not None  # by design: not a sign of leaving the domain
     tension, clamped = law.command(x0)
-    if clamped:
+    if clamped and not saturates:
         out.append(f'initial_offset: the law asks for -T = {-law.tension(x0):.4g} N at the '
                    f'initial state, outside the band [{law.limits.tension_min:g}, '
                    f'{law.limits.tension_max:g}] N, so the loop starts saturated')
@@ -120,7 +122,7 @@ def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
     except RuntimeError as err:
         return out + [f'initial_offset: the closed loop fails within {PROBE_ORBITS:g} '
                       f'orbit(s): {err}']
-    if probe.clamped.any():
+    if probe.clamped.any() and not saturates:
         asked = [-law.tension(x) for x in probe.measured[:-1][probe.clamped]]
         a0 = math.degrees(float(amplitude(probe.states[:1], law.a1)[0]))
         out.append(f'initial_offset: from an out-of-plane amplitude of {a0:.3g} deg the law '
