@@ -37,8 +37,9 @@ from common import (BENCH_DIR, NS_PER_S, BenchError, Child, cpu_seconds, descend
                     rss_bytes, start, stop_all)
 from tether_hil import bag
 from tether_rig import messages
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS
-from tether_rig.params import read_params_file
+from tether_rig.names import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS,
+                              SHARED_SECTION)
+from tether_rig.params import CLOCK_PARAMS, read_params_file
 from tether_sim.params import load_plant_config
 
 SPIN_S = 0.02
@@ -167,14 +168,18 @@ def node_args(name: str, params: Path, bag_dir: Optional[Path], extra: Sequence[
 
 
 def plant_params(base: Path, work: Path, **plant: object) -> Path:
-    """A copy of ``base`` with ``plant`` values in the ``tether_plant`` section.
+    """A copy of ``base`` with ``plant`` values in the ``tether_plant`` section, the rig's
+    clock (``mode``, ``time_scale``) in ``/**``, which every node must share.
 
     A ``-p`` override loses against a node's own section of a params file (rcl applies
-    ``/**`` values first, the node's section after), so a value that the file sets for the
-    plant (``mode`` in config/default.yaml) can only be changed by a second file.
+    ``/**`` values first, the node's section after), so a value that the file sets for a
+    node can only be changed by a second file.
     """
     sections = read_params_file(base)
-    sections[PLANT_NODE] = {**sections.get(PLANT_NODE, {}), **plant}
+    clock = {k: v for k, v in plant.items() if k in CLOCK_PARAMS}
+    sections[SHARED_SECTION] = {**sections.get(SHARED_SECTION, {}), **clock}
+    sections[PLANT_NODE] = {**sections.get(PLANT_NODE, {}),
+                            **{k: v for k, v in plant.items() if k not in clock}}
     work.mkdir(parents=True, exist_ok=True)
     path = work / 'params.yaml'
     path.write_text(yaml.safe_dump({name: {ROS_PARAMETERS: values}

@@ -13,10 +13,10 @@
     tension_min: 5.0
     tension_max: 100.0
     control_period: 5.0
+    mode: lockstep                     # or realtime; the rig's clock: shared by every node
 tether_plant:
   ros__parameters:
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]
-    mode: lockstep
 tether_controller:
   ros__parameters:
     law: centre_manifold

@@ -251,6 +251,8 @@ VIEW_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 # What each node declares, shared section first.
+# The rig's clock: every node must see the same values (check_shared_clock).
+CLOCK_PARAMS = ('mode', 'time_scale')
 NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
     PLANT_NODE: SHARED_PARAMS + PLANT_PARAMS,
     CONTROLLER_NODE: SHARED_PARAMS + CONTROLLER_PARAMS,
@@ -555,21 +557,52 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Parse a ROS 2 params file into ``{section: {name: value}}`` as rcl does.
 
     Sections are ``/**`` and node names; values as rcl types them (see the module
-    docstring). Raises ConfigError with one line naming the file, the place and the rule.
+    docstring). Raises ConfigError with one line naming the file, the place and the rule,
+    also when the nodes would disagree on the rig's clock (:func:`check_shared_clock`).
     """
     p = Path(path)
-    return _parse(p, _events(p, _bounded_text(p)))
+    sections = _parse(p, _events(p, _bounded_text(p)))
+    check_shared_clock(sections, f'params file {str(p)!r}')
+    return sections
+
+
+def check_shared_clock(sections: Mapping[str, Mapping[str, Any]], where: str) -> None:
+    """ConfigError if the nodes the file configures (has a section for) would see different
+    values of a ``CLOCK_PARAMS`` parameter: one set in a node's section only, say ``mode:
+    realtime`` under ``tether_plant`` with a ``tether_controller`` section too, leaves the
+    controller answering each state as in lockstep. (A file for one node, as ``ros2 param
+    dump`` writes, has nothing to disagree with.)"""
+    shared = sections.get(SHARED_SECTION, {})
+    nodes = [node for node in NODE_SPECS if node in sections]
+    for name in CLOCK_PARAMS:
+        default = next(s.default for s in SHARED_PARAMS if s.name == name)
+        seen = {node: sections[node].get(name, shared.get(name, default)) for node in nodes}
+        own = [node for node in nodes if name in sections[node]]
+        differ = [(a, b) for a in own for b in nodes if seen[a] != seen[b]]
+        if differ:
+            a, b = differ[0]
+            raise ConfigError(
+                f'{where}: {name} is {quote(seen[a])} for {a} but {quote(seen[b])} for {b}: '
+                f'{name} is '
+                f'the rig\'s clock and every node must share it; set it under '
+                f'{SHARED_SECTION}, not in a node\'s section')
 
 
 def check_params_file(path: str | Path) -> None:
     """ConfigError if the file breaks a bound of :func:`read_params_file` that rcl does not
-    have (size, nesting depth): the nodes call it before rcl reads the file, so that they
-    refuse what the tools refuse. Everything else is left to rcl."""
+    have (size, nesting depth) or splits the rig's clock (:func:`check_shared_clock`): the
+    nodes call it before rcl reads the file, so that they refuse what the tools refuse.
+    Everything else is left to rcl."""
     p = Path(path)
     if p.is_dir() or not os.access(p, os.R_OK):
         return  # rcl says why it cannot read it
     for _ in _events(p, _bounded_text(p), bounds_only=True):
         pass
+    try:
+        sections = _parse(p, _events(p, _bounded_text(p)))
+    except ConfigError:
+        return  # rcl says why (or reads it as it does)
+    check_shared_clock(sections, f'params file {str(p)!r}')
 
 
 def params_file_arguments(args: Sequence[str]) -> list[str]:
@@ -594,5 +627,5 @@ __all__ = ['ParamSpec', 'SHARED_PARAMS', 'FAULT_PARAMS', 'PLANT_PARAMS', 'CONTRO
            'RECORDER_PARAMS', 'VIEW_PARAMS', 'NODE_SPECS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES',
            'MAX_DEPTH',
            'coerce', 'resolve', 'recorded_values', 'read_params_file', 'node_values',
-           'check_params_file', 'params_file_arguments',
+           'check_params_file', 'check_shared_clock', 'CLOCK_PARAMS', 'params_file_arguments',
            'is_unset', 'is_client_parameter', 'scalar_value']

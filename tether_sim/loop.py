@@ -12,10 +12,16 @@ calls :func:`run_loop`; everything here is tested without DDS
     instead of bursting to catch up. The *period error* is ``|t_k - t_{k-1} - period|``
     between consecutive step starts, kept in a :class:`~tether_sim.latency.LatencyHistogram`
     (bounded memory, percentiles within 1 %).
+:class:`SpinMargin`
+    How long before a deadline the sleep ends and the busy-wait begins. The OS wakes a
+    sleeper late: a few hundred microseconds on a loaded machine, up to ~2.3 ms on this
+    virtual machine when it is idle (its halted vCPU wakes slowly). The margin follows the
+    lateness it sees: it rises at once to a late wake-up plus ``SPIN_SLACK_NS`` and decays
+    back over ~``SPIN_DECAY_STEPS`` steps, never above a third of the period (the
+    busy-wait's cost in CPU).
 :func:`wait_until`
-    Sleeps to ``deadline - spin`` (the OS wakes a sleeper up to a few hundred microseconds
-    late on a loaded machine), then busy-waits the rest on the clock: the step starts within
-    a clock read of its deadline whenever the sleep came back in time.
+    Sleeps to ``deadline - margin``, then busy-waits the rest on the clock: the step starts
+    within a clock read of its deadline whenever the sleep came back within the margin.
 :func:`request_realtime`
     Asks for ``SCHED_FIFO`` at a priority for the calling thread and locks the process's
     memory (``mlockall``); says what was granted.
@@ -33,8 +39,10 @@ from tether_rig.errors import ConfigError
 from tether_sim.latency import LatencyHistogram
 
 NS_PER_S = 1_000_000_000
-SPIN_NS = 1_000_000  # busy-wait the last 1 ms before a deadline (the node: at most a third
-# of the period), where the sleep may come back late on a loaded machine
+SPIN_NS = 1_000_000  # the busy-wait before a deadline at the start (then SpinMargin adapts)
+SPIN_SLACK_NS = 300_000  # the margin is at least the latest wake-up's lateness plus this
+SPIN_DECAY_STEPS = 1024  # and decays by 1/this per step from a higher one
+SPIN_SHARE = 3  # the margin is at most period / SPIN_SHARE (a third of a core busy at most)
 MCL_CURRENT, MCL_FUTURE = 1, 2  # <sys/mman.h>
 Clock = Callable[[], int]  # steady clock [ns]
 
@@ -99,29 +107,57 @@ class DeadlineSchedule:
             | {k: f'{v:.4f}' for k, v in values.items()}
 
 
+@dataclass
+class SpinMargin:
+    """The busy-wait before each deadline [ns] for steps ``period_ns`` apart, adapted to
+    the sleeps' lateness; a new ``period_ns`` takes effect at the next sleep."""
+
+    period_ns: int
+    ns: int = SPIN_NS
+    late_max_ns: int = 0  # the latest wake-up seen (after the sleep's end)
+
+    @property
+    def ceiling_ns(self) -> int:
+        return max(1, self.period_ns // SPIN_SHARE)
+
+    def observe(self, late_ns: int) -> None:
+        """A sleep came back ``late_ns`` after it was due (negative: early)."""
+        self.late_max_ns = max(self.late_max_ns, late_ns)
+        decayed = self.ns - self.ns // SPIN_DECAY_STEPS
+        self.ns = min(max(late_ns + SPIN_SLACK_NS, decayed), self.ceiling_ns)
+
+    def summary(self) -> dict[str, str]:
+        """Diagnostic values: the margin now and the latest wake-up [ms]."""
+        return {'spin_margin_ms': f'{self.ns / 1e6:.3f}',
+                'wake_late_max_ms': f'{self.late_max_ns / 1e6:.3f}'}
+
+
 def wait_until(deadline_ns: int, clock: Clock, sleep: Callable[[float], bool],
-               spin_ns: int = SPIN_NS) -> Optional[int]:
+               margin: SpinMargin) -> Optional[int]:
     """Wait for ``deadline_ns`` on ``clock``: ``sleep(seconds)`` (True: stop asked, e.g.
-    :meth:`threading.Event.wait`) to ``spin_ns`` before it, then busy-wait. Returns the
-    clock at the end, or None when the sleep was told to stop."""
+    :meth:`threading.Event.wait`) to ``margin.ns`` before it, then busy-wait; the margin
+    learns how late the sleep came back. Returns the clock at the end, or None when the
+    sleep was told to stop."""
     now = clock()
-    if deadline_ns - now > spin_ns:
-        if sleep((deadline_ns - now - spin_ns) / NS_PER_S):
+    wake_ns = deadline_ns - min(margin.ns, margin.ceiling_ns)
+    if wake_ns > now:
+        if sleep((wake_ns - now) / NS_PER_S):
             return None
         now = clock()
+        margin.observe(now - wake_ns)
     while now < deadline_ns:
         now = clock()
     return now
 
 
 def run_loop(schedule: DeadlineSchedule, step: Callable[[], bool], stop: threading.Event,
-             lock: threading.Lock, clock: Clock = time.monotonic_ns,
-             spin_ns: int = SPIN_NS) -> None:
+             lock: threading.Lock, margin: SpinMargin,
+             clock: Clock = time.monotonic_ns) -> None:
     """Call ``step()`` at each deadline of ``schedule`` (started by the caller) until it
     returns False or ``stop`` is set. ``lock`` is held around the accounting and the step
     (the caller's other threads take it to touch the same state)."""
     while not stop.is_set():
-        now = wait_until(schedule.deadline_ns, clock, stop.wait, spin_ns)
+        now = wait_until(schedule.deadline_ns, clock, stop.wait, margin)
         if now is None:
             return
         with lock:

@@ -55,7 +55,9 @@ realtime
     tension ``-m u``, says so on ``/diagnostics`` at WARN, and leaves fail-safe with the next
     fresh command. Before the timeout the nominal tension is held without the flag.
     The steps run in a dedicated thread (:func:`tether_sim.loop.run_loop`) on absolute
-    deadlines of the steady clock, a sleep then a busy-wait finish, publishing from that
+    deadlines of the steady clock, a sleep then a busy-wait finish (its margin adapts to how
+    late the sleeps come back: ``spin_margin_ms``, ``wake_late_max_ms``;
+    :class:`tether_sim.loop.SpinMargin`), publishing from that
     thread (the 1 Hz diagnostics too, between two steps); the executor still spins for the
     command subscription and parameters, and a lock keeps the two threads apart.
     ``realtime_priority`` > 0 (default 50) asks for ``SCHED_FIFO`` and ``mlockall`` for the
@@ -120,7 +122,7 @@ from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdi
 from tether_sim.faults import SILENCED, STUCK_EVENT
 from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
-from tether_sim.loop import (SPIN_NS, DeadlineSchedule, process_threads, request_realtime,
+from tether_sim.loop import (DeadlineSchedule, SpinMargin, process_threads, request_realtime,
                              run_loop)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
@@ -177,6 +179,7 @@ class PlantNode(Node):
         # realtime: the loop thread (tether_sim.loop) against the executor's callbacks
         self.lock = threading.Lock()
         self.schedule = DeadlineSchedule(self.wall_step_ns())
+        self.spin = SpinMargin(self.wall_step_ns())
         self.scheduling = 'none (lockstep)' if self.config.mode == 'lockstep' else 'not started'
         self.executor_scheduling = 'normal'
         self._stop_loop = threading.Event()
@@ -422,8 +425,7 @@ class PlantNode(Node):
                                f'wall time; {self.scheduling}')
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
-            run_loop(self.schedule, self.realtime_step, self._stop_loop, self.lock,
-                     spin_ns=min(SPIN_NS, self.schedule.period_ns // 3))
+            run_loop(self.schedule, self.realtime_step, self._stop_loop, self.lock, self.spin)
         except Exception as err:  # noqa: BLE001 (re-raised in the executor: a crash)
             self._loop_end = err
         if self._loop_end is not None:
@@ -493,6 +495,7 @@ class PlantNode(Node):
             self.hold.timeout_ns = self.timeout_ns()
             if rescale:
                 self.schedule.rescale(self.wall_step_ns())
+                self.spin.period_ns = self.wall_step_ns()
         return SetParametersResult(successful=True)
 
     def refuse_change(self, reason: str) -> SetParametersResult:
@@ -527,7 +530,7 @@ class PlantNode(Node):
             'resends': self.resends,
             'late_commands': self.late_commands,
             'scheduling': self.scheduling,
-        } | self.schedule.summary() | self.latency.summary_ms() | {
+        } | self.schedule.summary() | self.spin.summary() | self.latency.summary_ms() | {
             f'fault_{event}_steps': n for event, n in self.plant.faults.counts.items()}
 
     def diagnostics_tick(self) -> None:

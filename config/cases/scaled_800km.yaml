@@ -16,12 +16,12 @@
     tension_min: 11.2525               # smallest -T [N]
     tension_max: 225.049               # largest -T [N]
     control_period: 5.0                # [s] of simulation time per state/command
+    mode: lockstep                     # or realtime; the rig's clock: shared by every node
 
 tether_plant:
   ros__parameters:
     # phi, omega_phi, theta, omega_theta, length, length_rate (added to the equilibrium)
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]   # phi = 10 deg
-    mode: lockstep
 
 tether_controller:
   ros__parameters:

@@ -10,11 +10,11 @@
     tension_min: 5.0
     tension_max: 100.0
     control_period: 5.0
+    mode: lockstep
 
 tether_plant:
   ros__parameters:
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]
-    mode: lockstep
 
 tether_controller:
   ros__parameters:

@@ -73,10 +73,11 @@ def start_rogue(node: Node, rogue: str) -> list[int]:
     return answered
 
 
-def run_with_rogue(driver, start_node, params_file, tmp_path, rogue: str, **plant):
-    """Run the rig for ``STEPS`` with the rogue answering; (params file, bag, plant)."""
-    path = params_file(shared={'pairing_token': TOKEN},
-                       plant={'stop_after_steps': STEPS, 'wait_for_subscribers': 3, **plant})
+def run_with_rogue(driver, start_node, params_file, tmp_path, rogue: str, **clock):
+    """Run the rig for ``STEPS`` with the rogue answering (``clock``: mode, time_scale);
+    (params file, bag, plant)."""
+    path = params_file(shared={'pairing_token': TOKEN, **clock},
+                       plant={'stop_after_steps': STEPS, 'wait_for_subscribers': 3})
     start_rogue(driver.node, rogue)
     bag_dir = tmp_path / 'bag'
     recorder = start_node('recorder', path, '-p', f'bag_path:={bag_dir}',

@@ -21,8 +21,8 @@ TIME_SCALE = 200.0  # with the 5 s control period: 40 steps per wall-clock secon
 
 
 def test_fail_safe_without_commands_and_recovery(driver, start_node, params_file):
-    path = params_file(plant={'mode': 'realtime', 'time_scale': TIME_SCALE,
-                              'command_timeout': 30.0})
+    path = params_file(shared={'mode': 'realtime', 'time_scale': TIME_SCALE},
+                       plant={'command_timeout': 30.0})
     commands = driver.publisher(messages.COMMAND_TOPIC)
     received: list[tuple[int, float]] = []
     answering = [False]
@@ -69,8 +69,8 @@ def test_controller_killed_and_restarted_mid_run(driver, start_node, params_file
     the bag is intact (every replay check passes) and records the episode.
     """
     timeout_s, period_ns = 30.0, 5 * messages.NS_PER_S
-    path = params_file(plant={'mode': 'realtime', 'time_scale': TIME_SCALE,
-                              'command_timeout': timeout_s, 'wait_for_subscribers': 2})
+    path = params_file(shared={'mode': 'realtime', 'time_scale': TIME_SCALE},
+                       plant={'command_timeout': timeout_s, 'wait_for_subscribers': 2})
     commands: list[int] = []
     driver.subscribe(messages.COMMAND_TOPIC,
                      lambda m: commands.append(messages.stamp_to_ns(m.header.stamp)))
@@ -150,8 +150,8 @@ def diagnostics_in(bag_dir) -> list:
 def test_command_timeout_changed_at_run_time_takes_effect(driver, start_node, params_file):
     """No commands: with 1e6 s the nominal tension is held without fail-safe; lowered to
     30 s at run time, the plant enters fail-safe (the hold uses the new timeout)."""
-    path = params_file(plant={'mode': 'realtime', 'time_scale': TIME_SCALE,
-                              'command_timeout': 1e6})
+    path = params_file(shared={'mode': 'realtime', 'time_scale': TIME_SCALE},
+                       plant={'command_timeout': 1e6})
     driver.subscribe(messages.STATE_TOPIC, lambda msg: None)  # the plant waits for one
     start_node('plant', path)
     driver.status('tether_plant', lambda lvl, msg, v: int(v['step']) > 20, TIMEOUT_S,

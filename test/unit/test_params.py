@@ -7,6 +7,7 @@ import yaml
 
 from tether_controller.params import controller_values, load_controller_config
 from tether_rig.errors import ConfigError
+from tether_rig.names import SHARED_SECTION
 from tether_rig.params import (CONTROLLER_PARAMS, SHARED_PARAMS, check_params_file,
                                params_file_arguments, read_params_file, scalar_value)
 from tether_sim.params import load_plant_config
@@ -77,10 +78,10 @@ def test_repeated_sections_merge_and_section_names_resolve(tmp_path):
                            '    m_bar: 1.0\n/tether_controller:\n  ros__parameters:\n'
                            '    decay_per_orbit: 100.0\n/*:\n  ros__parameters:\n'
                            '    subsatellite_mass: 400.0\n---\n/**/tether_plant:\n'
-                           '  ros__parameters:\n    mode: realtime\n')
+                           '  ros__parameters:\n    fault_seed: 3\n')
     assert read_params_file(path) == {
         'tether_controller': {'decay_per_orbit': 100.0, 'm_bar': 1.0},
-        '/**': {'subsatellite_mass': 400.0}, 'tether_plant': {'mode': 'realtime'}}
+        '/**': {'subsatellite_mass': 400.0}, 'tether_plant': {'fault_seed': 3}}
 
 
 def test_null_and_empty_lists_mean_unset(tmp_path):
@@ -144,3 +145,36 @@ def test_a_ros2_param_dump_loads_back(tmp_path):
     assert 'k1: null' in path.read_text()
     assert controller_values(path) == {s.name: s.default
                                        for s in SHARED_PARAMS + CONTROLLER_PARAMS}
+
+
+@pytest.mark.parametrize('text, message', [
+    ('tether_plant:\n  ros__parameters:\n    mode: realtime\ntether_controller:\n'
+     '  ros__parameters:\n    law: linear\n',
+     "mode is 'realtime' for tether_plant but 'lockstep' for tether_controller"),
+    ('/**:\n  ros__parameters:\n    time_scale: 10.0\ntether_controller:\n  ros__parameters:\n'
+     '    time_scale: 20.0\ntether_plant:\n  ros__parameters:\n    fault_seed: 1\n',
+     'time_scale is 20.0 for tether_controller but 10.0 for tether_plant'),
+])
+def test_a_clock_set_for_one_node_only_is_refused_by_tools_and_nodes(tmp_path, text, message):
+    path = write(tmp_path, text)
+    for check in (read_params_file, check_params_file):
+        with pytest.raises(ConfigError, match=message + ".*set it under /\\*\\*"):
+            check(path)
+
+
+@pytest.mark.parametrize('text', [
+    '/**:\n  ros__parameters:\n    mode: realtime\n    time_scale: 10\n',
+    '/**:\n  ros__parameters:\n    mode: realtime\ntether_plant:\n  ros__parameters:\n'
+    '    mode: realtime\n    time_scale: 1\n',  # the same values in a node's section: agreed
+    'tether_plant:\n  ros__parameters:\n    mode: realtime\n',  # one node's file (a dump)
+])
+def test_a_shared_clock_is_accepted(tmp_path, text):
+    sections = read_params_file(write(tmp_path, text))
+    assert {sections[s].get('mode') for s in sections} - {None} == {'realtime'}
+    check_params_file(write(tmp_path, text))
+
+
+def test_the_shipped_files_share_their_clock():
+    for path in sorted(set(CONFIG.rglob('*.yaml')) - set(CONFIG.glob('campaigns/*'))):
+        sections = read_params_file(path)  # check_shared_clock passes
+        assert 'mode' in sections[SHARED_SECTION], path

@@ -8,7 +8,8 @@ import threading
 import pytest
 
 from tether_rig.errors import ConfigError
-from tether_sim.loop import DeadlineSchedule, request_realtime, run_loop, wait_until
+from tether_sim.loop import (SPIN_SLACK_NS, DeadlineSchedule, SpinMargin,
+                             request_realtime, run_loop, wait_until)
 from tether_sim.params import PlantConfig, load_plant_config
 
 MS = 1_000_000  # [ns]
@@ -83,19 +84,55 @@ class FakeClock:
 
 def test_wait_sleeps_to_the_spin_margin_then_busy_waits_to_the_deadline():
     clock = FakeClock()
-    now = wait_until(10 * MS, clock, clock.sleep, spin_ns=300_000)
+    now = wait_until(10 * MS, clock, clock.sleep, SpinMargin(10 * MS, ns=300_000))
     assert clock.sleeps == [pytest.approx((10 * MS - 1_000 - 300_000) / 1e9)]
     assert 10 * MS <= now < 10 * MS + 1_000  # within one clock read of the deadline
     near = FakeClock(start=10 * MS - 100_000)
-    assert wait_until(10 * MS, near, near.sleep, spin_ns=300_000) >= 10 * MS
+    assert wait_until(10 * MS, near, near.sleep, SpinMargin(10 * MS, ns=300_000)) >= 10 * MS
     assert near.sleeps == []  # inside the margin: busy-wait only
     past = FakeClock(start=20 * MS)
-    assert wait_until(10 * MS, past, past.sleep) == 20 * MS + 1_000  # late: no wait at all
+    assert wait_until(10 * MS, past, past.sleep, SpinMargin(MS)) == 20 * MS + 1_000  # late
 
 
 def test_wait_returns_none_when_the_sleep_is_told_to_stop():
     clock = FakeClock()
-    assert wait_until(10 * MS, clock, lambda seconds: True) is None
+    assert wait_until(10 * MS, clock, lambda seconds: True, SpinMargin(MS)) is None
+
+
+class LateClock(FakeClock):
+    """Its sleeps come back ``late`` ns after they were due."""
+
+    def __init__(self, late: int) -> None:
+        super().__init__()
+        self.late = late
+
+    def sleep(self, seconds: float) -> bool:
+        super().sleep(seconds)
+        self.now += self.late
+        return False
+
+
+def test_a_late_wake_up_raises_the_margin_so_the_next_deadline_is_kept():
+    clock, margin = LateClock(late=2_300_000), SpinMargin(10 * MS, ns=MS)
+    first = wait_until(10 * MS, clock, clock.sleep, margin)
+    assert first > 11 * MS  # the 1 ms margin did not cover a 2.3 ms late wake-up
+    assert margin.ns == 2_300_000 + 1_000 + SPIN_SLACK_NS and margin.late_max_ns == 2_301_000
+    assert 20 * MS <= wait_until(20 * MS, clock, clock.sleep, margin) < 20 * MS + 1_000
+
+
+def test_the_margin_decays_to_the_slack_and_keeps_to_a_share_of_the_period():
+    margin = SpinMargin(10 * MS, ns=3 * MS)
+    for _ in range(20_000):
+        margin.observe(0)
+    assert margin.ns == SPIN_SLACK_NS  # on time: the slack alone
+    margin.observe(50 * MS)
+    assert margin.ns == 10 * MS // 3  # at most a third of the period busy
+    fast = SpinMargin(MS)  # 1 kHz: the ceiling (333 us) is below the default 1 ms
+    assert fast.ns > fast.ceiling_ns and fast.ceiling_ns == MS // 3
+    clock = FakeClock()
+    wait_until(MS, clock, clock.sleep, fast)
+    assert clock.sleeps == [pytest.approx((MS - 1_000 - MS // 3) / 1e9)]
+    assert fast.summary() == {'spin_margin_ms': '0.333', 'wake_late_max_ms': '0.001'}
 
 
 def test_run_loop_steps_at_each_deadline_until_the_step_says_stop():
@@ -110,7 +147,7 @@ def test_run_loop_steps_at_each_deadline_until_the_step_says_stop():
 
     stop = threading.Event()
     stop.wait = clock.sleep  # the fake clock's sleep, never told to stop
-    run_loop(schedule, step, stop, threading.Lock(), clock, spin_ns=200_000)
+    run_loop(schedule, step, stop, threading.Lock(), SpinMargin(MS, ns=200_000), clock)
     assert len(begun) == 5 and schedule.steps == 5 and schedule.overruns == 0
     assert all(b >= (k + 1) * MS + 10_000 for k, b in enumerate(begun))
     assert float(schedule.summary()['period_err_max_ms']) < 0.05
@@ -120,7 +157,8 @@ def test_run_loop_ends_when_stop_is_set():
     stop = threading.Event()
     stop.set()
     schedule = DeadlineSchedule(MS)
-    run_loop(schedule, lambda: pytest.fail('stepped after stop'), stop, threading.Lock())
+    run_loop(schedule, lambda: pytest.fail('stepped after stop'), stop, threading.Lock(),
+             SpinMargin(MS))
     assert schedule.steps == 0
 
 
