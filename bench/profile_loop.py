@@ -1,12 +1,13 @@
 """Where the lockstep loop's time goes: cProfile of the rig's nodes, per step.
 
-    ./dev python bench/profile_loop.py [--steps 20000] [--no-recorder] [--top 12]
+    ./dev python bench/profile_loop.py [--steps 20000] [--no-recorder] [--bare] [--top 12]
 
-Starts the rig as :func:`rig.lockstep_nodes` does, each node under ``python -m cProfile``,
-runs ``--steps`` lockstep steps and prints, per node, the Python time per step by place
-(rclpy's executor, the rest of rclpy, this package, everything else) and the top functions
-by own time, in microseconds per step (the whole process life divided by the steps, so
-start-up is included: about 0.3 s per node, under 20 us per step at 20,000 steps).
+Starts the rig as :func:`rig.lockstep_nodes` does, each node under ``python -m cProfile``
+(``--bare``: also under ``bench/whatif.py --bare``), runs ``--steps`` lockstep steps and
+prints, per node, the Python time per step by place (rclpy's executor, the rest of rclpy,
+this package, everything else) and the top functions by own time, in microseconds per step
+(the whole process life divided by the steps, so start-up is included: about 0.3 s per
+node, under 20 us per step at 20,000 steps).
 cProfile slows Python code about twice; the shares are what to read.
 """
 from __future__ import annotations
@@ -67,12 +68,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=20_000)
     parser.add_argument('--no-recorder', action='store_true')
+    parser.add_argument('--bare', action='store_true',
+                        help='the nodes without QoS event handlers (bench/whatif.py --bare)')
     parser.add_argument('--top', type=int, default=12)
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix='tether_profile_'))
     result = rig.lockstep_nodes(common.DEFAULT_PARAMS, work, args.steps, 0,
                                 not args.no_recorder, max(120.0, args.steps / 50.0),
-                                profile_dir=work / 'prof')
+                                profile_dir=work / 'prof', bare=args.bare)
     print(f'{result.what}: {args.steps:,} lockstep steps, {result.steps_per_s:,.0f} steps/s '
           'under cProfile; CPU per step [us]: '
           + ', '.join(f'{k} {v:,.0f}' for k, v in result.cpu_us_per_step.items()) + '\n')

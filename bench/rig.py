@@ -201,7 +201,7 @@ def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
     The plant waits for the recorder and the controller, plus ``listeners`` more
     subscriptions to ``tether/state`` (the monitor's). ``events``, ``bare``: each node under
     bench/whatif.py with ``--events`` (rclpy's EventsExecutor), ``--bare`` (no QoS event
-    handlers), what-ifs. ``profile_dir``: every node
+    handlers), what-ifs. ``profile_dir``: every node (what-if or not)
     under ``python -m cProfile -o profile_dir/NAME.prof`` (written when it exits).
     """
     names = (['recorder'] if bag_dir is not None and not in_process else []) \
@@ -224,11 +224,11 @@ def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
         plant = ['--params-file', str(overrides)]
 
     def runner(name: str) -> list[str]:
+        profile = [] if profile_dir is None else \
+            ['-m', 'cProfile', '-o', str(profile_dir / f'{name}.prof')]
         if events or bare:
-            return [WHATIF] + ['--events'] * events + ['--bare'] * bare
-        if profile_dir is not None:
-            return ['-m', 'cProfile', '-o', str(profile_dir / f'{name}.prof'), '-m']
-        return ['-m']
+            return profile + [WHATIF] + ['--events'] * events + ['--bare'] * bare
+        return profile + ['-m']
     if profile_dir is not None:
         profile_dir.mkdir(parents=True, exist_ok=True)
     return [start(n, runner(n) + [modules[n]] + node_args(

@@ -23,7 +23,8 @@ refuse every later command) and ``mode`` cannot change at run time. ``use_sim_ti
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
 law, lambda, predicted decay, counts, the reason of the last fail-safe and the last compute
-time; WARN when a fail-safe command went out since the previous report.
+time; WARN when a fail-safe command went out since the previous report, or while a peer on
+the graph cannot talk to the controller (``qos_conflicts``; :class:`tether_rig.runtime.RigNode`).
 """
 from __future__ import annotations
 
@@ -33,7 +34,6 @@ from typing import Optional
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -44,7 +44,8 @@ from tether_rig import messages, pairing
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS
-from tether_rig.runtime import declare_spec_parameters, rejected, run_node, spec_values
+from tether_rig.runtime import (RigNode, declare_spec_parameters, rejected, run_node,
+                                spec_values)
 from tether_sim.params import check_clock
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
@@ -52,7 +53,7 @@ DIAGNOSTICS_PERIOD_S = 1.0  # wall time
 WARN_THROTTLE_S = 2.0
 
 
-class ControllerNode(Node):
+class ControllerNode(RigNode):
     """Sends ``tether/tension_command``: per state (lockstep) or per tick (realtime)."""
 
     def __init__(self) -> None:
@@ -161,6 +162,7 @@ class ControllerNode(Node):
 
     def publish_diagnostics(self) -> None:
         law = self.law
+        self.check_qos()
         values = {
             'law': law.config.law,
             'lambda': law.lam,
@@ -173,9 +175,11 @@ class ControllerNode(Node):
             'last_fail_safe': self.last_fail_safe,
             'last_compute_us': f'{self.compute_us:.1f}',
             'instance': self.instance,
-        }
+        } | self.qos_values()
         if self.fail_safes > self._fail_safes_reported:
             level, message = 'WARN', 'fail-safe nominal tension sent since the last report'
+        elif self.conflicts:
+            level, message = 'WARN', f'QoS or type conflict: {self.conflicts[0]}'
         else:
             level, message = 'OK', 'running'
         self._fail_safes_reported = self.fail_safes

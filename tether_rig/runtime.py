@@ -23,6 +23,10 @@ Life cycle (:func:`run_node`):
 * SIGXFSZ (a file size limit, ``ulimit -f``) is ignored, so a write beyond it fails with
   EFBIG like a full disk (ENOSPC) instead of killing the node without a word.
 
+The loop's nodes are :class:`RigNode`: their endpoints carry no QoS event handlers, and
+:meth:`RigNode.qos_conflicts` finds the incompatibilities those handlers would have warned
+of, on the graph, once a second.
+
 Exit status (:mod:`tether_rig.process`): ``EXIT_OK`` (0) clean stop, ``EXIT_FAILURE`` (1)
 a node's own failure (the plant's unphysical state, raised as ``NodeStopped(1)``),
 ``EXIT_CONFIG`` (2) parameters it cannot run with (one ERROR line), ``EXIT_CRASH`` (3)
@@ -42,11 +46,13 @@ from typing import Any, Callable, Iterable, Optional, Sequence
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 
 from tether_rig.errors import ConfigError
@@ -58,6 +64,75 @@ from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CR
 STOP_CHECK_S = 0.1  # [s] the longest a requested stop or a lost parent waits to be noticed
 DISK_FULL = (errno.EFBIG, errno.ENOSPC)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+class RigNode(Node):
+    """A node of the lockstep loop (plant, controller): no QoS event handlers.
+
+    rclpy gives every publisher and subscription (rclpy's own ``/parameter_events`` and the
+    time source's ``/clock`` too) default handlers for incompatible QoS and types, each a
+    waitable that the executor walks on each of its two wait-set builds per message
+    (``bench/FINDINGS.md``: without them the loop runs ~20 % faster, each node ~20 % less
+    CPU per step). :meth:`qos_conflicts` finds the same incompatibilities on the graph;
+    :meth:`check_qos`, called once a second by the node, logs a change at WARN and keeps
+    them for /diagnostics (:meth:`qos_values`).
+    """
+
+    conflicts: tuple[str, ...] = ()
+
+    def check_qos(self) -> None:
+        found = tuple(self.qos_conflicts())
+        if found != self.conflicts:
+            if found:
+                self.get_logger().warning(
+                    f'{len(found)} endpoint(s) on the graph cannot talk to this node, no '
+                    'messages pass between them: ' + '; '.join(found))
+            else:
+                self.get_logger().info('no QoS or type conflicts on the graph any more')
+        self.conflicts = found
+
+    def qos_values(self) -> dict[str, object]:
+        """Diagnostic values: ``qos_conflicts`` (a count) and the first one."""
+        return {'qos_conflicts': len(self.conflicts),
+                'qos_conflict': self.conflicts[0] if self.conflicts else 'none'}
+
+    def create_publisher(self, *args: Any, **kwargs: Any):
+        kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args: Any, **kwargs: Any):
+        kwargs.setdefault('event_callbacks',
+                          SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
+
+    def qos_conflicts(self) -> list[str]:
+        """One line per peer endpoint that cannot talk to one of this node's (incompatible
+        QoS or another message type): the topic, the peer's node and the reason. Both
+        profiles come from the graph (an endpoint's own profile says 0 where the graph
+        says infinite)."""
+        me = (self.get_namespace(), self.get_name())
+        found = []
+        for topic in sorted({e.topic_name for e in (*self.publishers, *self.subscriptions)}):
+            pubs = self.get_publishers_info_by_topic(topic)
+            subs = self.get_subscriptions_info_by_topic(topic)
+            for writer in pubs:
+                for reader in subs:
+                    mine = [e for e in (writer, reader) if (e.node_namespace, e.node_name) == me]
+                    if len(mine) != 1:
+                        continue  # not ours, or both ours
+                    peer = reader if mine[0] is writer else writer
+                    role = 'subscriber' if peer is reader else 'publisher'
+                    compatible, reason = qos_check_compatible(writer.qos_profile,
+                                                              reader.qos_profile)
+                    if peer.topic_type != mine[0].topic_type:
+                        reason = f'type {peer.topic_type}, not {mine[0].topic_type}'
+                    elif compatible != QoSCompatibility.ERROR:
+                        continue
+                    who = f'{peer.node_namespace.rstrip("/")}/{peer.node_name}'
+                    why = '; '.join(part.strip().removeprefix('ERROR: ')
+                                    for part in reason.split(';') if part.strip())
+                    found.append(f'{topic}: {role} {who}: {why}')
+        return sorted(set(found))
 
 
 class NodeStopped(Exception):

@@ -77,17 +77,18 @@ seal (:mod:`tether_rig.pairing`, parameter ``pairing_token``) counts as ``foreig
 turns the status WARN and is logged at most every ``WARN_THROTTLE_S`` with the publishers on
 the command topic; a refused parameter change is logged at WARN with its reason.
 
-Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go out
-once a second of wall time, on every fail-safe transition and when a scheduled fault starts
-or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN in
-fail-safe and whenever faults are configured (the message names them), with a count per
-fault event. ``rtt_*`` is the round trip (wall time from a state's first publication
-to the arrival of the command that answers it, over the whole run, counted only for
-commands answering the current state: at a ``plant_rate`` few do,
-:class:`tether_sim.latency.LatencyHistogram`); ``late_commands`` (realtime, ``plant_rate``
-0) counts steps taken before the current state's answer arrived, ``stale_commands``
-answers that came too late to be used, ``duplicate_commands`` repeated answers (to a
-re-sent state).
+Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go
+out once a second of wall time, on every fail-safe transition and when a scheduled fault
+starts or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN
+in fail-safe, whenever faults are configured (the message names them), with a count per
+fault event, and while a peer on the graph cannot talk to the plant (``qos_conflicts``: the
+node has no QoS event handlers, :class:`tether_rig.runtime.RigNode`). ``rtt_*`` is the
+round trip (wall time from a state's first publication to the arrival of the command that
+answers it, over the whole run, counted only for commands answering the current state: at a
+``plant_rate`` few do, :class:`tether_sim.latency.LatencyHistogram`); ``late_commands``
+(realtime, ``plant_rate`` 0) counts steps taken before the current state's answer arrived,
+``stale_commands`` answers that came too late to be used, ``duplicate_commands`` repeated
+answers (to a re-sent state).
 
 Exit status (:mod:`tether_rig.runtime`): 0 on a stop signal or ``stop_after_steps``, 2 for
 parameters it cannot run with (unknown name, wrong type, out of range; one ERROR line names
@@ -106,7 +107,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -115,8 +115,8 @@ from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
 from tether_rig.params import PLANT_PARAMS, SHARED_PARAMS
-from tether_rig.runtime import (EXIT_FAILURE, NodeStopped, declare_spec_parameters, rejected,
-                                run_node, spec_values)
+from tether_rig.runtime import (EXIT_FAILURE, NodeStopped, RigNode, declare_spec_parameters,
+                                rejected, run_node, spec_values)
 from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdict,
                                        lockstep_fail_safe_due)
 from tether_sim.faults import SILENCED, STUCK_EVENT
@@ -144,7 +144,7 @@ SWITCH_INTERVAL_S = 1e-4  # realtime: the loop thread waits at most this for the
 
 # --- the plant node ------------------------------------------------------------------------
 
-class PlantNode(Node):
+class PlantNode(RigNode):
     """Publishes ``tether/state`` and ``/clock``, steps on ``tether/tension_command``."""
 
     def __init__(self, tap: Optional[WireTap] = None) -> None:
@@ -239,16 +239,19 @@ class PlantNode(Node):
     # --- stepping ---------------------------------------------------------------------
 
     def publish_state(self, command_stamp_ns: Optional[int] = None) -> None:
-        """/clock, the true state (realtime: with the stamp of the command requested over
-        the step, ``NO_COMMAND`` for the nominal tension), then the measured state."""
+        """/clock, the measured state, then the true state (realtime: with the stamp of the
+        command requested over the step, ``NO_COMMAND`` for the nominal tension). All
+        three are built first and the state follows /clock at once: in realtime the
+        state's send time is what a consumer sees of the step's timing."""
         stamp = self.plant.stamp_ns
+        clock = messages.clock_msg(stamp)
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
-        self.send(self.clock_pub, messages.clock_msg(stamp))
-        self.send(self.true_pub, messages.state_to_msg(self.plant.state, stamp,
-                                                       self.applied_tension,
-                                                       self.requested_tension, command_stamp_ns))
+        true = messages.state_to_msg(self.plant.state, stamp, self.applied_tension,
+                                     self.requested_tension, command_stamp_ns)
+        self.send(self.clock_pub, clock)
         self.send(self.state_pub, self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
+        self.send(self.true_pub, true)
         self.gate.published(self._published_at)
 
     def send(self, pub, msg) -> None:
@@ -530,13 +533,16 @@ class PlantNode(Node):
             'resends': self.resends,
             'late_commands': self.late_commands,
             'scheduling': self.scheduling,
-        } | self.schedule.summary() | self.spin.summary() | self.latency.summary_ms() | {
+        } | self.schedule.summary() | self.spin.summary() | self.latency.summary_ms() \
+            | self.qos_values() | {
             f'fault_{event}_steps': n for event, n in self.plant.faults.counts.items()}
 
     def diagnostics_tick(self) -> None:
         """Report now, or (the realtime loop running) have the loop report right after its
         next step: the report holds the GIL for up to a millisecond, which would otherwise
-        delay a step once a second, and between steps it delays none."""
+        delay a step once a second, and between steps it delays none. The graph's QoS
+        check runs here, in the executor."""
+        self.check_qos()
         if self._loop is not None and self._loop.is_alive():
             self._diagnostics_due = True
         else:
@@ -545,6 +551,8 @@ class PlantNode(Node):
     def publish_diagnostics(self) -> None:
         if self.stopped is not None:
             level, message = self.stopped
+        elif self.conflicts:  # (before the start too: it may be why a subscriber is missing)
+            level, message = 'WARN', f'QoS or type conflict: {self.conflicts[0]}'
         elif not self.started:
             level, message = 'OK', (f'waiting for {self.config.wait_for_subscribers} '
                                     f'subscriber(s) on {messages.STATE_TOPIC}')
