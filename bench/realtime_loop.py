@@ -20,7 +20,11 @@ designs:
 
 The period error is ``|t_k - t_{k-1} - 1/R|`` between consecutive states' DDS source
 timestamps as the bag recorded them (stamped at publish, in the plant's loop), after the
-first second; overruns are the plant's own count (a step more than one period late).
+first second; overruns are the plant's own count (a step more than one period late). Beside
+it, where the error comes from: the loop's own period error between step starts (the
+plant's ``period_err_p99_ms``), the time from /clock to the state (published one after the
+other at the end of a step), and the loop's busy-wait margin with the latest wake-up it saw
+(``spin_margin_ms``, ``wake_late_max_ms``: :class:`tether_sim.loop.SpinMargin`).
 """
 from __future__ import annotations
 
@@ -64,7 +68,11 @@ DESCRIPTION = (  # the BENCHMARKS.md section's text (bench/run.py)
     'period error is |t_k - t_(k-1) - 1/R| between consecutive states\' DDS source '
     'timestamps as the bag recorded them (stamped at publish, in the loop), after the first '
     'second; overruns are the plant\'s own count (a step more than one period late, the '
-    'schedule then re-anchored). One run per case; re-run with '
+    'schedule then re-anchored). Where the error comes from: the loop\'s own period error '
+    'between step starts (the plant\'s `period_err_p99_ms`), the time from /clock to the '
+    'state (published one after the other at the end of the step), and the loop\'s adaptive '
+    'busy-wait margin with the latest wake-up it saw (`spin_margin_ms`, `wake_late_max_ms`). '
+    'One run per case; re-run with '
     '`./dev python bench/realtime_loop.py --seconds 20`.\n\n')
 START_TIMEOUT_S = 60.0
 
@@ -119,6 +127,9 @@ def run_case(work: Path, design: str, rate: float, seconds: float) -> dict:
     period_ns = NS_PER_S / rate
     err_ms = np.abs(np.diff(sent[warm:]) - period_ns) / 1e6
     status = last_status(read_bag(bag_dir).messages, PLANT_NODE)
+    clock = publish_times(bag_dir, '/clock')
+    n = min(clock.size, sent.size)  # /clock goes out just before each state
+    after_clock_ms = (sent[warm:n] - clock[warm:n]) / 1e6
     wall = (sent[-1] - sent[warm]) / NS_PER_S
     return {'design': design, 'rate_hz': rate, 'steps': int(sent.size - 1 - warm),
             'steps_per_s': float((sent.size - 1 - warm) / wall),
@@ -126,18 +137,25 @@ def run_case(work: Path, design: str, rate: float, seconds: float) -> dict:
             'p99_ms': float(np.percentile(err_ms, 99)), 'max_ms': float(err_ms.max()),
             'overruns': int(status.get('overruns', -1)),
             'plant_p99_ms': float(status.get('period_err_p99_ms', float('nan'))),
+            'clock_to_state_p99_ms': float(np.percentile(after_clock_ms, 99)),
+            'spin_margin_ms': float(status.get('spin_margin_ms', float('nan'))),
+            'wake_late_max_ms': float(status.get('wake_late_max_ms', float('nan'))),
             'scheduling': str(status.get('scheduling', '?'))}
 
 
 def table(rows: list[dict]) -> str:
     out = ['| rate | design | steps/s | period error p50 / p99 / max [ms] | overruns | '
-           'p99 target | scheduling |', '|---|---|---|---|---|---|---|']
+           'p99 target | loop: step starts p99 [ms] | /clock to state p99 [ms] | '
+           'busy-wait margin / latest wake-up [ms] | scheduling |',
+           '|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         target = TARGET_P99_MS[r['rate_hz']]
         met = 'met' if r['p99_ms'] < target else 'missed'
         out.append(f'| {r["rate_hz"]:g} Hz | {r["design"]} | {r["steps_per_s"]:,.0f} | '
                    f'{r["p50_ms"]:.3f} / {r["p99_ms"]:.3f} / {r["max_ms"]:.1f} | '
-                   f'{r["overruns"]} | < {target:g} ms: {met} | {r["scheduling"]} |')
+                   f'{r["overruns"]} | < {target:g} ms: {met} | {r["plant_p99_ms"]:.3f} | '
+                   f'{r["clock_to_state_p99_ms"]:.3f} | {r["spin_margin_ms"]:.2f} / '
+                   f'{r["wake_late_max_ms"]:.2f} | {r["scheduling"]} |')
     return '\n'.join(out)
 
 

@@ -4,7 +4,9 @@
     ./dev python bench/recording.py --quick        # one short repeat, under a minute
     ./dev python bench/recording.py --events       # also the EventsExecutor what-if
 
-Rows (bench/run.py's, same code): the bare rclpy ping-pong (the floor), plant + controller
+Rows (bench/run.py's, same code): the bare rclpy ping-pong (the floor), the ping-pong with
+the rig's /clock (ping publishes it before each message, pong runs with ``use_sim_time``,
+as plant and controller do), plant + controller
 without a bag, ``tether-hil run`` with the recorder in its own process (``--recording
 node``) and with the recorder in the plant's process (``--recording in-process``,
 :mod:`tether_hil.inprocess`). ``--events`` adds the in-process rig under
@@ -26,7 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAF
 import run  # noqa: E402  (isolates this process's ROS domain before rclpy is imported)
 from common import DEFAULT_PARAMS, git_commit  # noqa: E402
 
-ROWS = (run.FLOOR_ROW, 'plant + controller', run.CLI_ROW, run.IN_PROCESS_ROW)
+CLOCK_FLOOR_ROW = 'ping-pong + /clock'  # the floor with the rig's /clock traffic (issue 5)
+ROWS = (run.FLOOR_ROW, CLOCK_FLOOR_ROW, 'plant + controller', run.CLI_ROW, run.IN_PROCESS_ROW)
 EVENTS_ROW = 'plant + controller + recorder in the plant\'s process, EventsExecutor'
 
 
@@ -50,6 +53,7 @@ def main() -> int:
                lambda: run.loops(plan, args.params_file.resolve(), work, report))
     ratios = report.figures.get('lockstep', {})
     floor = ratios.get(f'{run.FLOOR_ROW}: steps/s')
+    clock_floor = ratios.get(f'{CLOCK_FLOOR_ROW}: steps/s')
     in_process = ratios.get(f'{run.IN_PROCESS_ROW}: steps/s')
     verdict = ''
     if floor and in_process:
@@ -58,6 +62,10 @@ def main() -> int:
                    f'{run.TARGET_RATIO:g}: {"met" if ratio >= run.TARGET_RATIO else "missed"}); '
                    f'`tether-hil run` (recorder process) / ping-pong = '
                    f'{ratios["ratio"]:.2f}.\n')
+        if clock_floor:
+            verdict += (f'Against the ping-pong with /clock: in-process '
+                        f'{in_process / clock_floor:.2f}, recorder process '
+                        f'{ratios["ratio"] * floor / clock_floor:.2f}.\n')
     text = (f'Commit {commit}, 1-minute load average at the start {load_start}.\n\n'
             + '\n'.join(report.sections) + verdict)
     print(text)

@@ -37,7 +37,9 @@ TIMEOUT_S = 120.0  # three node processes start and the loop runs, on a loaded m
 RUN_ORBITS = 10.0
 RUN_TIMEOUT_S = 280.0  # the run, its checks and its bag (pytest's limit is 300 s)
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
-STEPS = 150
+# The rogue, in this test's process, answers from a 10-deep queue at its own pace: a 150-step
+# lockstep run (3 s) once ended before the rogue's first answer reached the plant.
+STEPS = 500
 TOKEN = 'run-test-pairing'
 WARN = 1
 FLOOD = 20  # NaN commands per state
@@ -120,7 +122,7 @@ def test_bag_of_a_realtime_run_with_a_rogue_fails_bag_check(driver, start_node, 
                                                             tmp_path, rogue):
     """Realtime: every tension the plant requested is one of its controller's commands."""
     path, bag_dir, _ = run_with_rogue(driver, start_node, params_file, tmp_path, rogue,
-                                      mode='realtime', time_scale=200.0)
+                                      mode='realtime', time_scale=500.0)
     run = assert_bag_check_fails_on_integrity_only(bag_dir)
     nominal = -load_plant_config(path).system.nominal_tension_magnitude()
     assert set(run.requested[1:].tolist()) <= set(run.commands.tolist()) | {nominal}

@@ -22,7 +22,6 @@ def rate_params(path: Path) -> Path:
     """config/default.yaml in realtime (mode and time_scale shared, so the controller runs
     on its own clock) at PLANT_RATE."""
     doc = yaml.safe_load(CONFIG.read_text())
-    doc['tether_plant']['ros__parameters'].pop('mode')
     doc['/**']['ros__parameters'] |= {'mode': 'realtime', 'time_scale': TIME_SCALE}
     doc['tether_plant']['ros__parameters']['plant_rate'] = PLANT_RATE
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
