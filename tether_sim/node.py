@@ -140,6 +140,7 @@ SPECS = SHARED_PARAMS + PLANT_PARAMS
 WireTap = Callable[[str, bytes, int], None]
 RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
 SWITCH_INTERVAL_S = 1e-4  # realtime: the loop thread waits at most this for the GIL
+STEP_SWITCH_INTERVAL_S = 5e-3  # ... and keeps it this long once its step has begun
 
 
 # --- the plant node ------------------------------------------------------------------------
@@ -435,7 +436,17 @@ class PlantNode(RigNode):
             self.loop_guard.trigger()
 
     def realtime_step(self) -> bool:
-        """One realtime step (the lock held); False once the node must stop."""
+        """One realtime step (the lock held); False once the node must stop. While it runs
+        the GIL's switch interval is long, so the executor thread, taking a command that
+        arrived meanwhile, cannot take the GIL from the step half-way (it waits for the
+        lock anyway); between steps it is short, so the loop gets the GIL at once."""
+        sys.setswitchinterval(STEP_SWITCH_INTERVAL_S)
+        try:
+            return self._realtime_step()
+        finally:
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+    def _realtime_step(self) -> bool:
         if not self.config.plant_rate and not self.hold.answered(self.plant.stamp_ns):
             self.late_commands += 1  # (at a plant_rate, commands answer few steps' states)
         tension, stale, stamp = self.hold.applying(self.plant.stamp_ns)
