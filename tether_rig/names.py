@@ -12,6 +12,7 @@ VIEW_NODE = 'tether_view'
 NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)
 
 SHARED_SECTION = '/**'  # params-file section that every node reads
+MODES = ('lockstep', 'realtime')  # parameter mode: the rig's clock
 ROS_PARAMETERS = 'ros__parameters'
 # The stamp a realtime tether/state_true names for a step under the nominal tension (no
 # command held); written as frame_id "none" (tether_rig.messages.command_stamp).

@@ -50,7 +50,7 @@ from typing import Any, Iterator, Mapping, Optional, Sequence
 import yaml
 
 from tether_rig.errors import QUOTE_LIMIT, ConfigError, quote
-from tether_rig.names import (CONTROLLER_NODE, NODE_NAMES, PLANT_NODE, RECORDER_NODE,
+from tether_rig.names import (CONTROLLER_NODE, MODES, NODE_NAMES, PLANT_NODE, RECORDER_NODE,
                               ROS_PARAMETERS, SHARED_SECTION, STATE_NAMES, VIEW_NODE)
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB; the shipped files are ~2 kB
@@ -575,8 +575,10 @@ def check_shared_clock(sections: Mapping[str, Mapping[str, Any]], where: str) ->
     shared = sections.get(SHARED_SECTION, {})
     nodes = [node for node in NODE_SPECS if node in sections]
     for name in CLOCK_PARAMS:
-        default = next(s.default for s in SHARED_PARAMS if s.name == name)
-        seen = {node: sections[node].get(name, shared.get(name, default)) for node in nodes}
+        spec = next(s for s in SHARED_PARAMS if s.name == name)
+        seen = {node: sections[node].get(name, shared.get(name, spec.default)) for node in nodes}
+        if not all(_valid_clock(spec, value) for value in seen.values()):
+            continue  # a bad value: its own error (naming the parameter and rule) comes later
         own = [node for node in nodes if name in sections[node]]
         differ = [(a, b) for a in own for b in nodes if seen[a] != seen[b]]
         if differ:
@@ -586,6 +588,14 @@ def check_shared_clock(sections: Mapping[str, Mapping[str, Any]], where: str) ->
                 f'{name} is '
                 f'the rig\'s clock and every node must share it; set it under '
                 f'{SHARED_SECTION}, not in a node\'s section')
+
+
+def _valid_clock(spec: ParamSpec, value: Any) -> bool:
+    try:
+        value = coerce(spec, value)
+    except ConfigError:
+        return False
+    return value in MODES if spec.name == 'mode' else math.isfinite(value) and value > 0
 
 
 def check_params_file(path: str | Path) -> None:

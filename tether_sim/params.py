@@ -31,12 +31,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from tether_rig.errors import ConfigError
-from tether_rig.names import PLANT_NODE, STATE_NAMES
+from tether_rig.names import MODES, PLANT_NODE, STATE_NAMES
 from tether_rig.errors import quote
 from tether_rig.params import node_values, read_params_file
 from tether_sim.model import TetherSystem, check_state
 
-MODES = ('lockstep', 'realtime')
 MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
 MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit, see the module docstring
 MIN_WALL_PERIOD, MAX_WALL_PERIOD = 1e-4, 1e6  # [s]: control_period / time_scale (realtime)

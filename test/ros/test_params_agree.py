@@ -54,7 +54,7 @@ CASES = {
                   'tether_controller:\n  <<: *b\n', REFUSE),
     'alias bomb': ('plant', alias_bomb(), REFUSE),
     'leading slash': ('plant', RIG + '/tether_plant:\n  ros__parameters:\n'
-                      '    time_scale: 2.0\n', ACCEPT),
+                      '    fault_seed: 7\n', ACCEPT),
     'underscores in a number': ('plant', RIG.replace('6678137.0', '6_678_137.0'), REFUSE),
     'fault_seed 1e30': ('plant', plant('    fault_seed: 1e30\n'), REFUSE),
     'fault_seed 0x10 (strtol)': ('plant', plant('    fault_seed: 0x10\n'), ACCEPT),

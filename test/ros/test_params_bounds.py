@@ -60,7 +60,8 @@ BOUND_CASES = {
     'control_period 1e9': (shared('control_period: 5.0', 'control_period: 1.0e9'),
                            r'control_period = 1000000000.0 s: must be <= one orbit period '
                            r'\(5431.\d+ s\)'),
-    'time_scale 1e-300': (plant('time_scale: 1.0e-300'),
+    'time_scale 1e-300': (shared('control_period: 5.0',
+                                 'control_period: 5.0\n    time_scale: 1.0e-300'),
                           r'control_period / time_scale = 5e\+300 s must be in '
                           r'\[0.0001, 1e\+06\]'),
     'command_timeout 1e300': (plant('command_timeout: 1.0e300'),

@@ -178,3 +178,11 @@ def test_the_shipped_files_share_their_clock():
     for path in sorted(set(CONFIG.rglob('*.yaml')) - set(CONFIG.glob('campaigns/*'))):
         sections = read_params_file(path)  # check_shared_clock passes
         assert 'mode' in sections[SHARED_SECTION], path
+
+
+def test_a_bad_clock_value_gets_its_own_error_not_the_split_clock_one(tmp_path):
+    path = write(tmp_path, 'tether_plant:\n  ros__parameters:\n    mode: turbo\n'
+                           'tether_controller:\n  ros__parameters:\n    law: linear\n')
+    check_params_file(path)  # the node leaves it to the parameter's own check
+    with pytest.raises(ConfigError, match='mode.*must be one of lockstep, realtime'):
+        load_plant_config(path)
