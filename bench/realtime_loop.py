@@ -81,9 +81,9 @@ def params_for(work: Path, rate: float, priority: int, steps: int) -> Path:
     sections = read_params_file(DEFAULT_PARAMS)
     sections[SHARED_SECTION] = {**sections.get(SHARED_SECTION, {}), 'mode': 'realtime',
                                 'time_scale': 1.0, 'control_period': CONTROL_PERIOD}
-    plant = {k: v for k, v in sections.get(PLANT_NODE, {}).items() if k != 'mode'}
-    sections[PLANT_NODE] = plant | {'plant_rate': rate, 'realtime_priority': priority,
-                                    'stop_after_steps': steps, 'command_timeout': 1.0}
+    sections[PLANT_NODE] = sections.get(PLANT_NODE, {}) | {
+        'plant_rate': rate, 'realtime_priority': priority, 'stop_after_steps': steps,
+        'command_timeout': 1.0}
     work.mkdir(parents=True, exist_ok=True)
     path = work / 'params.yaml'
     path.write_text(yaml.safe_dump({name: {ROS_PARAMETERS: values}

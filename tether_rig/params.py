@@ -250,9 +250,9 @@ VIEW_PARAMS: tuple[ParamSpec, ...] = (
               'address the Foxglove server listens on (default: this machine only)'),
 )
 
-# What each node declares, shared section first.
 # The rig's clock: every node must see the same values (check_shared_clock).
 CLOCK_PARAMS = ('mode', 'time_scale')
+# What each node declares, shared section first.
 NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
     PLANT_NODE: SHARED_PARAMS + PLANT_PARAMS,
     CONTROLLER_NODE: SHARED_PARAMS + CONTROLLER_PARAMS,
@@ -585,8 +585,7 @@ def check_shared_clock(sections: Mapping[str, Mapping[str, Any]], where: str) ->
             a, b = differ[0]
             raise ConfigError(
                 f'{where}: {name} is {quote(seen[a])} for {a} but {quote(seen[b])} for {b}: '
-                f'{name} is '
-                f'the rig\'s clock and every node must share it; set it under '
+                f'{name} is the rig\'s clock and every node must share it; set it under '
                 f'{SHARED_SECTION}, not in a node\'s section')
 
 
@@ -606,10 +605,11 @@ def check_params_file(path: str | Path) -> None:
     p = Path(path)
     if p.is_dir() or not os.access(p, os.R_OK):
         return  # rcl says why it cannot read it
-    for _ in _events(p, _bounded_text(p), bounds_only=True):
+    text = _bounded_text(p)
+    for _ in _events(p, text, bounds_only=True):
         pass
     try:
-        sections = _parse(p, _events(p, _bounded_text(p)))
+        sections = _parse(p, _events(p, text))
     except ConfigError:
         return  # rcl says why (or reads it as it does)
     check_shared_clock(sections, f'params file {str(p)!r}')

@@ -14,8 +14,8 @@ calls :func:`run_loop`; everything here is tested without DDS
     (bounded memory, percentiles within 1 %).
 :class:`SpinMargin`
     How long before a deadline the sleep ends and the busy-wait begins. The OS wakes a
-    sleeper late: a few hundred microseconds on a loaded machine, up to ~2.3 ms on this
-    virtual machine when it is idle (its halted vCPU wakes slowly). The margin follows the
+    sleeper late: a few hundred microseconds on a loaded machine, up to 2-6 ms on this
+    virtual machine (its halted vCPU wakes slowly; ``bench/realtime_loop.py``). The margin follows the
     lateness it sees: it rises at once to a late wake-up plus ``SPIN_SLACK_NS`` and decays
     back over ~``SPIN_DECAY_STEPS`` steps, never above a third of the period (the
     busy-wait's cost in CPU).
