@@ -1,7 +1,8 @@
-"""The project's own error types (one module, as python-control's ``exception``).
+"""The project's own error types, under one root (as mcap's ``exceptions.py``).
 
-The tools map exactly these to exit status 2 (bad input), or 1 for a damaged bag; anything
-else is a bug and keeps its traceback. A message is one line: :func:`shorten` makes it so.
+The tools catch only :class:`TetherHilError`: exit status 2 for bad input, 1 for a damaged
+bag, 3 for a solver or a run that failed; anything else is a bug and keeps its traceback.
+A message is one line: :func:`shorten` makes it so.
 """
 from __future__ import annotations
 
@@ -19,6 +20,16 @@ class ConfigError(TetherHilError, ValueError):
 
 class DamagedBagError(TetherHilError, ValueError):
     """A bag that is cut, corrupt or edited after it was written: the bag tools exit 1."""
+
+
+class SolverError(TetherHilError, RuntimeError):
+    """A computation that found no valid result (a derivation, an optimum, an integration
+    that left the model's domain): the tools exit 3."""
+
+
+class RunError(TetherHilError, RuntimeError):
+    """A run that failed on its way (a node, a worker or a cluster lost, a bag not
+    written): the tools exit 3."""
 
 
 def shorten(text: str, limit: int = MESSAGE_LIMIT) -> str:
