@@ -29,9 +29,9 @@ setup(
         'console_scripts': [
             'plant = tether_sim.node:main',
             'controller = tether_controller.node:main',
-            'recorder = tether_hil.recorder:main',
-            'view = tether_hil.view_node:main',
-            'plant_recorder = tether_hil.inprocess:main',
+            'recorder = tether_hil.rig.recorder:main',
+            'view = tether_hil.rig.view_node:main',
+            'plant_recorder = tether_hil.rig.inprocess:main',
             'tether-hil = tether_hil.cli:main',
         ],
     },

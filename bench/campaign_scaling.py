@@ -1,9 +1,9 @@
-"""Scaling of the batch engine (:mod:`tether_hil.engine`): trajectory-steps/s against workers.
+"""Scaling of the batch engine (:mod:`tether_hil.offline.engine`): trajectory-steps/s against workers.
 
     ./dev python bench/campaign_scaling.py [--tasks 8] [--steps 1086] [--repeats 3]
 
-Runs the roa task (:func:`tether_hil.roa._run_chunk`: five laws on a share of the offsets,
-``TASK_TRAJECTORIES`` trajectories per task) through :class:`tether_hil.engine.Engine` in
+Runs the roa task (:func:`tether_hil.analysis.roa._run_chunk`: five laws on a share of the offsets,
+``TASK_TRAJECTORIES`` trajectories per task) through :class:`tether_hil.offline.engine.Engine` in
 this process (``--jobs 1``) and on a LocalCluster of 1 and 2 workers. Each task times
 itself on its worker, so the engine's cost is what the wall time adds to the tasks' own:
 
@@ -12,7 +12,7 @@ itself on its worker, so the engine's cost is what the wall time adds to the tas
 * lost to the engine = 1 - sum of the tasks' times / (wall x workers).
 
 Also: ``run_batch`` alone at several batch sizes (why tasks have the size they have), the
-scalar :func:`tether_hil.simulate.simulate` (cost per trajectory-step against the batch's),
+scalar :func:`tether_hil.offline.loop.simulate` (cost per trajectory-step against the batch's),
 the cluster's start-up, and a projection of a 10^6-trajectory campaign of 10 orbits on N
 workers from the measured per-worker rate and loss. Prints Markdown (the BENCHMARKS.md
 section); figures are min / median / max over the repeats. Nothing here asserts a speed.
@@ -30,10 +30,10 @@ from typing import Iterator
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.compare import comparison_configs
-from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings
-from tether_hil.roa import RoaSettings, _run_chunk, sample_offsets
-from tether_hil.simulate import simulate, steps_for_orbits
+from tether_hil.analysis.compare import comparison_configs
+from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings
+from tether_hil.analysis.roa import RoaSettings, _run_chunk, sample_offsets
+from tether_hil.offline.loop import simulate, steps_for_orbits
 from tether_sim.params import load_plant_config
 
 

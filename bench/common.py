@@ -1,7 +1,7 @@
 """Shared pieces of the benchmarks: ROS isolation, child processes, statistics, machine facts.
 
 Every wait here is bounded by a wall-clock deadline; every process is started here by a
-:class:`tether_hil.supervisor.Supervisor` and stopped by its own PID (SIGINT, then SIGKILL
+:class:`tether_hil.rig.supervisor.Supervisor` and stopped by its own PID (SIGINT, then SIGKILL
 after ``STOP_GRACE_S``), at the latest when the benchmark exits.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from tether_hil.supervisor import Child, Supervisor
+from tether_hil.rig.supervisor import Child, Supervisor
 
 BENCH_DIR = Path(__file__).resolve().parent
 REPO = BENCH_DIR.parent
@@ -40,7 +40,7 @@ _SUPERVISORS: dict[Path, Supervisor] = {}  # one per log folder; all stopped at 
 
 def start(name: str, args: Sequence[str], log_dir: Path, node: bool = False) -> Child:
     """``sys.executable args...`` with output to ``log_dir/name.log``, in its own session;
-    ``node``: a rig node (it follows this process, see :mod:`tether_hil.supervisor`)."""
+    ``node``: a rig node (it follows this process, see :mod:`tether_hil.rig.supervisor`)."""
     supervisor = _SUPERVISORS.setdefault(log_dir, Supervisor(log_dir, grace_s=STOP_GRACE_S))
     return supervisor.start(name, [sys.executable, *args], node=node)
 

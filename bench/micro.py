@@ -20,7 +20,7 @@ from common import Spread
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil import bag
-from tether_hil.simulate import simulate
+from tether_hil.offline.loop import simulate
 from tether_rig import messages
 from tether_sim.params import load_plant_config
 from tether_sim.plant import Plant
@@ -120,7 +120,7 @@ class Offline:
 
 
 def offline(params: Path, steps: int, repeat: int, top: int = 12) -> Offline:
-    """``tether_hil.simulate.simulate`` (the law and the plant, no ROS) on one core."""
+    """``tether_hil.offline.loop.simulate`` (the law and the plant, no ROS) on one core."""
     config = load_plant_config(params)
     law = derive(load_controller_config(params))
     rates = []

@@ -21,9 +21,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
 
 import common  # noqa: E402
-from tether_hil import rosenv  # noqa: E402
+from tether_hil.rig import ros_env  # noqa: E402
 
-rosenv.isolate_this_process()  # before rclpy is imported by rig
+ros_env.isolate_this_process()  # before rclpy is imported by rig
 
 import rig  # noqa: E402
 

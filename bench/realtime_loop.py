@@ -44,7 +44,7 @@ from common import (BENCH_DIR, DEFAULT_PARAMS, NS_PER_S, BenchError,  # noqa: E4
                     start)
 from rig import node_args, publish_times, stop_rig  # noqa: E402
 from tether_hil.bag import read_bag  # noqa: E402
-from tether_hil.run import last_status  # noqa: E402
+from tether_hil.rig.run import last_status  # noqa: E402
 from tether_rig.names import PLANT_NODE, ROS_PARAMETERS, SHARED_SECTION  # noqa: E402
 from tether_rig.params import read_params_file  # noqa: E402
 
@@ -99,7 +99,7 @@ def run_case(work: Path, design: str, rate: float, seconds: float) -> dict:
     log_dir = work / 'logs'
     children = []
     try:
-        for name, module in (('recorder', '-m tether_hil.recorder'),
+        for name, module in (('recorder', '-m tether_hil.rig.recorder'),
                              ('controller', '-m tether_controller.node'),
                              ('plant', runner)):
             extra = ['-p', 'wait_for_subscribers:=2'] if name == 'plant' else []

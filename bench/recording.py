@@ -9,7 +9,7 @@ the rig's /clock (ping publishes it before each message, pong runs with ``use_si
 as plant and controller do), plant + controller
 without a bag, ``tether-hil run`` with the recorder in its own process (``--recording
 node``) and with the recorder in the plant's process (``--recording in-process``,
-:mod:`tether_hil.inprocess`). ``--events`` adds the in-process rig under
+:mod:`tether_hil.rig.inprocess`). ``--events`` adds the in-process rig under
 ``bench/whatif.py --events`` (rclpy's EventsExecutor), each loop bounded by its timeout
 and its processes stopped by PID. Prints the Markdown section (and ``-o FILE`` writes it)
 with the ratios to the ping-pong and the load average; exit 1 if a row failed.

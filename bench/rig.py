@@ -1,6 +1,6 @@
 """The rig's processes under measurement: lockstep loops, real-time periods, start-up.
 
-The nodes start as ``tether-hil run`` starts them (:mod:`tether_hil.run`): recorder, then
+The nodes start as ``tether-hil run`` starts them (:mod:`tether_hil.rig.run`): recorder, then
 controller, then plant, each ``python -m MODULE --ros-args --params-file F`` with the same
 overrides, on this process's isolated ROS domain. A :class:`Monitor` node in this process
 listens to the plant's ``/diagnostics`` (1 Hz, off the loop's path) and, where a figure
@@ -52,9 +52,9 @@ RSS_PERIOD_S = 5.0
 PONG_EXIT_S = 5.0  # for pong to notice that ping has left (a SIGINT after that)
 DRAIN_S = 1.0  # after the plant stops: time for its last diagnostics to arrive
 WHATIF = str(BENCH_DIR / 'whatif.py')
-MODULES = {'recorder': 'tether_hil.recorder', 'controller': 'tether_controller.node',
+MODULES = {'recorder': 'tether_hil.rig.recorder', 'controller': 'tether_controller.node',
            'plant': 'tether_sim.node'}
-IN_PROCESS_MODULE = 'tether_hil.inprocess'  # the plant with the recorder in its process
+IN_PROCESS_MODULE = 'tether_hil.rig.inprocess'  # the plant with the recorder in its process
 
 
 # --- the monitor node -------------------------------------------------------------------
@@ -154,7 +154,7 @@ def wait_children(done: Callable[[], bool], timeout: float, what: str,
 
 def node_args(name: str, params: Path, bag_dir: Optional[Path], extra: Sequence[str] = (),
               sim_time: bool = True) -> list[str]:
-    """The overrides ``tether-hil run`` gives each node (:func:`tether_hil.run.node_args`).
+    """The overrides ``tether-hil run`` gives each node (:func:`tether_hil.rig.run.node_args`).
 
     ``sim_time=False`` is a what-if: controller and recorder on the wall clock, so neither
     takes ``/clock`` (the recorder still records it).
@@ -194,7 +194,7 @@ def start_rig(params: Path, log_dir: Path, plant_extra: Sequence[str],
     """Recorder (when ``bag_dir``), controller, plant; in that order, as tether-hil run.
 
     ``in_process``: controller, then the plant with the recorder in its process
-    (:mod:`tether_hil.inprocess`, as ``tether-hil run --recording in-process``); the
+    (:mod:`tether_hil.rig.inprocess`, as ``tether-hil run --recording in-process``); the
     plant's ``-p`` values and the recorder's go in a second params file, each under its
     node (a ``-p`` would reach both nodes, and each refuses the other's names).
 

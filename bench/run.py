@@ -30,10 +30,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAF
 
 import common  # noqa: E402
 import realtime_loop  # noqa: E402
-from tether_hil import rosenv  # noqa: E402
+from tether_hil.rig import ros_env  # noqa: E402
 from common import REPO, BenchError, Spread  # noqa: E402
 
-rosenv.isolate_this_process()  # before rig imports rclpy: this process joins the children's domain
+ros_env.isolate_this_process()  # before rig imports rclpy: this process joins the children's domain
 
 import micro  # noqa: E402
 import rig  # noqa: E402
@@ -261,7 +261,7 @@ def offline(plan: Plan, params: Path, report: Report) -> str:
                   '' if median >= TARGET_OFFLINE else 'see "Offline simulation": profile')
     rows = [[f'`{fn}`', f'{calls:,}', f'{tot:.3f}', f'{100 * tot / result.profile_total_s:.0f} %',
              f'{cum:.3f}'] for fn, calls, tot, cum in result.profile]
-    return (f'`tether_hil.simulate.simulate` on config/default.yaml, {result.steps:,} steps per '
+    return (f'`tether_hil.offline.loop.simulate` on config/default.yaml, {result.steps:,} steps per '
             f'repeat, {plan.micro_repeat} repeats.\n\n'
             + table(['figure', 'min / **median** / max'],
                     [['closed-loop steps/s', result.steps_per_s.fmt()],

@@ -4,7 +4,7 @@
         bag_path:=my_bag overwrite:=false stop_after_steps:=0 view:=false
 
 The same three processes, with the same parameters, that ``tether-hil run`` starts (both
-take them from :func:`tether_hil.run.node_parameters`): the controller and the recorder run
+take them from :func:`tether_hil.rig.run.node_parameters`): the controller and the recorder run
 on the plant's simulation clock (/clock), and the plant holds its first state until both
 have subscribed. When any node exits (the plant after ``stop_after_steps``, a recorder that
 refuses its bag path with status 2, a crash) the whole launch shuts down, and the reason
@@ -22,7 +22,7 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-from tether_hil.run import node_parameters
+from tether_hil.rig.run import node_parameters
 
 
 def shutdown_on_exit(node, name):

@@ -1,6 +1,6 @@
 """Session-wide ROS isolation, test tiers, a leak check and node subprocesses for the suite.
 
-``pytest_configure`` applies :func:`tether_hil.rosenv.isolated_env` to ``os.environ``
+``pytest_configure`` applies :func:`tether_hil.rig.ros_env.isolated_env` to ``os.environ``
 before any test runs, so rclpy in this process and every node it starts discover only each
 other: localhost, a ROS_DOMAIN_ID reserved for this session, logs in a temporary folder.
 
@@ -23,8 +23,8 @@ from typing import Callable, Iterator, Optional
 
 import pytest
 
-from tether_hil import rosenv
-from tether_hil.supervisor import Child, Supervisor, stop_process
+from tether_hil.rig import ros_env
+from tether_hil.rig.supervisor import Child, Supervisor, stop_process
 
 STOP_GRACE_S = 5.0  # SIGINT, then SIGKILL after this long
 PROGRAM_STOP_GRACE_S = 90.0  # a program stopping its own nodes (15 s each) and its bag
@@ -59,7 +59,7 @@ LEAK_WAIT_S = 10.0  # a process stopping by itself (its parent stopped) may take
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    rosenv.isolate_this_process()
+    ros_env.isolate_this_process()
     os.environ[SESSION_VAR] = ':'.join(
         [t for t in os.environ.get(SESSION_VAR, '').split(':') if t] + [SESSION_TOKEN])
 
@@ -205,7 +205,7 @@ def start_node(tmp_path: Path) -> Iterator:
     """``start_node('plant', params_file, *ros_args)`` runs a console script of the package.
 
     The script is looked up next to ``sys.executable`` (``pip install .`` puts it in the
-    venv's bin/). It runs under a :class:`tether_hil.supervisor.Supervisor` (its own
+    venv's bin/). It runs under a :class:`tether_hil.rig.supervisor.Supervisor` (its own
     session, log in ``tmp_path``, it follows this process), which stops every process
     started here, and only those, at teardown (SIGINT, SIGKILL after ``STOP_GRACE_S``).
     """

@@ -1,6 +1,6 @@
 """The process contract between the node runtime and a supervisor (pure: no ROS library).
 
-:mod:`tether_rig.runtime` (in each node) and :mod:`tether_hil.supervisor` (in the program
+:mod:`tether_rig.runtime` (in each node) and :mod:`tether_hil.rig.supervisor` (in the program
 that starts the nodes) agree here on the exit statuses, the stop signals, the variable that
 asks a node to follow its parent, and the prefixes of a crashed node's last log line.
 """

@@ -11,7 +11,7 @@ Life cycle (:func:`run_node`):
   finalisation raced a dead context: ``Failed to publish log message to rosout``). The first
   one asks for a clean stop; later ones, during finalisation, are ignored, so a
   process-group SIGINT (it reaches a node and its parent, which forwards it) or a repeated
-  Ctrl-C never interrupts it. A supervisor (:mod:`tether_hil.supervisor`) may start the
+  Ctrl-C never interrupts it. A supervisor (:mod:`tether_hil.rig.supervisor`) may start the
   node with these signals blocked; they are unblocked here, once the handlers are in, so a
   signal during the imports waits for them instead of raising KeyboardInterrupt;
 * the node is built and spun inside that guard, so a signal during start-up lets the

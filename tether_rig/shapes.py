@@ -1,7 +1,7 @@
 """The shapes of the rig's 3-D view, as plain arrays (no ROS client library).
 
 A :class:`Shape` is one ``visualization_msgs/Marker`` without the ROS types: the scene is
-computed from a state by :mod:`tether_hil.scene` and converted to and from a
+computed from a state by :mod:`tether_hil.present.scene` and converted to and from a
 ``visualization_msgs/MarkerArray`` by :mod:`tether_rig.messages` (``markers_to_msg``,
 ``msg_to_shapes``), the one conversion module.
 """

@@ -226,7 +226,7 @@ class FaultBank:
     """The injected faults of n runs at once, run i under ``faults[i]`` (module docstring).
 
     The array form of the model: :class:`FaultInjector`, which the plant owns, is the bank
-    of one run, so a batch row (``tether_hil.batch``) goes through the same operations and
+    of one run, so a batch row (``tether_hil.offline.batch``) goes through the same operations and
     draws the same random numbers as the plant with that row's configuration, bit for bit.
     Each row keeps its own generators (seeded with its ``fault_seed``); the rows share the
     period, the band and ``scheduled_faults``. ``nominal_tension``: T = -m u [N], a number

@@ -150,7 +150,7 @@ class PlantNode(RigNode):
 
     def __init__(self, tap: Optional[WireTap] = None) -> None:
         """``tap``: called with the bytes of each state and /clock message just published
-        (serialized once) and of each command received (:mod:`tether_hil.inprocess`
+        (serialized once) and of each command received (:mod:`tether_hil.rig.inprocess`
         records them)."""
         super().__init__(PLANT_NODE)
         self.tap = tap

@@ -12,7 +12,7 @@ import pytest
 
 from tether_hil import bag
 from tether_hil.cli import main
-from tether_hil.replay import check_bag
+from tether_hil.analysis.replay import check_bag
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 

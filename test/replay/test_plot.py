@@ -1,4 +1,4 @@
-"""tether_hil.plot on synthetic bags whose envelope follows the law's prediction exactly."""
+"""tether_hil.present.bag_plot on synthetic bags whose envelope follows the law's prediction exactly."""
 from __future__ import annotations
 
 import math
@@ -10,7 +10,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig
-from tether_hil import bag, plot
+from tether_hil import bag
+from tether_hil.present import bag_plot
 from tether_rig.messages import STATE_TOPIC as RELATIVE_STATE_TOPIC
 from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS, resolve
 
@@ -67,7 +68,7 @@ def write_run(directory: Path, law: dict, controller: dict, orbits: float = 2.0,
 
 def test_series_envelope_matches_the_prediction(tmp_path):
     law, values = default_summary()
-    s = plot.series(bag.read_bag(write_run(tmp_path / 'run', law, values)))
+    s = bag_plot.series(bag.read_bag(write_run(tmp_path / 'run', law, values)))
     assert s['orbits'][-1] == pytest.approx(2.0, abs=0.01)
     assert s['amplitude_deg'][0] == pytest.approx(10.0)
     np.testing.assert_allclose(s['amplitude_deg'], s['predicted_deg'], rtol=1e-9)
@@ -80,7 +81,7 @@ def test_series_envelope_matches_the_prediction(tmp_path):
 def test_inward_theta_offset_wraps_around_pi(tmp_path):
     law, values = default_summary()
     law = {**law, 'equilibrium': 'inward'}
-    s = plot.series(bag.read_bag(write_run(tmp_path / 'in', law, values, orbits=0.3,
+    s = bag_plot.series(bag.read_bag(write_run(tmp_path / 'in', law, values, orbits=0.3,
                                            theta_eq=math.pi)))
     assert np.max(np.abs(s['theta_offset_deg'])) < 1.2  # not ~ +-180 deg
 
@@ -88,7 +89,7 @@ def test_inward_theta_offset_wraps_around_pi(tmp_path):
 def test_growing_amplitude_has_no_prediction_past_the_blow_up(tmp_path):
     law, values = default_summary()
     law = {**law, 'predicted_decay_per_orbit': -20.0}  # 1/A^2 hits 0 after 1/(A0^2 20) orbits
-    s = plot.series(bag.read_bag(write_run(tmp_path / 'grow', law, values, orbits=2.0,
+    s = bag_plot.series(bag.read_bag(write_run(tmp_path / 'grow', law, values, orbits=2.0,
                                            a0=math.radians(20.0), decay=0.0)))
     assert np.isnan(s['predicted_deg'][-1]) and not np.isnan(s['predicted_deg'][0])
 
@@ -96,7 +97,7 @@ def test_growing_amplitude_has_no_prediction_past_the_blow_up(tmp_path):
 def test_plot_bag_writes_a_png(tmp_path):
     law, values = default_summary()
     run = write_run(tmp_path / 'run', law, values)
-    out = plot.plot_bag(run, tmp_path / 'run.png')
+    out = bag_plot.plot_bag(run, tmp_path / 'run.png')
     data = out.read_bytes()
     assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20_000
 
@@ -107,4 +108,4 @@ def test_series_needs_the_law(tmp_path):
     topic = bag.TopicSpec(STATE_TOPIC, JOINT_STATE, definition, qos)
     bag.BagWriter(tmp_path / 'bare', [topic], metadata={}).close()
     with pytest.raises(ValueError, match='no tether_hil.law record'):
-        plot.series(bag.read_bag(tmp_path / 'bare'))
+        bag_plot.series(bag.read_bag(tmp_path / 'bare'))

@@ -15,7 +15,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from tether_hil import bag
 from tether_hil.cli import main
-from tether_hil.replay import check_run, load_run
+from tether_hil.analysis.replay import check_run, load_run
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
@@ -67,7 +67,7 @@ def test_changed_command_fails(rewrite, tmp_path, capsys, resealed):
     """One command changed by 1e-12: sealed again with the recorded token (by a forger who
     read it), the controller replay finds it; left as it is, its seal no longer holds."""
     from tether_hil.bag import read_bag
-    from tether_hil.simbag import OFFLINE_INSTANCE
+    from tether_hil.present.trajectory_bag import OFFLINE_INSTANCE
     from tether_rig import messages, pairing
 
     token = read_bag(BAGS / 'centre_manifold').parameters['tether_plant']['pairing_token']
@@ -155,17 +155,17 @@ def expected_types(store, type_name: str) -> dict:
 def test_schema_text_of_each_recorded_type_is_rosbags_msgdef():
     """The schema written for each rig topic (and the run-record channel) defines what
     rosbags' generate_msgdef defines for the type, nested definitions included."""
-    from tether_hil import bag_topics
+    from tether_hil.bag import topics
     from tether_rig import messages
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    specs = [bag_topics.bag_topic(t, messages.rig_qos()) for t in messages.MESSAGE_TYPES]
+    specs = [topics.bag_topic(t, messages.rig_qos()) for t in messages.MESSAGE_TYPES]
     specs.append(bag.format.run_record_topic())
     for spec in specs:
         expected = expected_types(store, spec.type_name)
         assert schema_types(spec.definition, spec.type_name) == expected, spec.name
         assert all(store.fielddefs[name] == fields for name, fields in expected.items())
-    state = bag_topics.bag_topic(messages.STATE_TOPIC, messages.rig_qos())
+    state = topics.bag_topic(messages.STATE_TOPIC, messages.rig_qos())
     assert schema_types(nested_definitions_stripped(state.definition), state.type_name) != \
         expected_types(store, state.type_name)  # a schema without nested definitions fails
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from tether_hil.cli import main
-from tether_hil.replay import load_run
-from tether_hil.scene import M_PER_KM, subsatellite_position
-from tether_hil.viewer import MAX_POINTS, ViewServer, page_data, page_html, sample_indices
+from tether_hil.analysis.replay import load_run
+from tether_hil.present.scene import M_PER_KM, subsatellite_position
+from tether_hil.present.web import MAX_POINTS, ViewServer, page_data, page_html, sample_indices
 
 BAG = Path(__file__).resolve().parents[2] / 'bags' / 'centre_manifold'
 SERVE_TIMEOUT_S = 60.0

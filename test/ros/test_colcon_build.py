@@ -25,8 +25,8 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from tether_hil import rosenv
-from tether_hil.supervisor import stop_process
+from tether_hil.rig import ros_env
+from tether_hil.rig.supervisor import stop_process
 from tether_rig import messages
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,7 +54,7 @@ def recipe() -> list[str]:
 def clean_shell(script: str, cwd: Path, timeout: float) -> subprocess.CompletedProcess:
     """``script`` in bash started with ``env -i``, after sourcing the venv's activate."""
     env = {'PATH': SYSTEM_PATH, 'HOME': os.environ.get('HOME', '/tmp')}
-    env.update({k: v for k, v in rosenv.isolated_env().items()
+    env.update({k: v for k, v in ros_env.isolated_env().items()
                 if k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR')})
     activate = Path(sys.prefix) / 'bin' / 'activate'
     args = ['env', '-i'] + [f'{k}={v}' for k, v in env.items()] + [

@@ -1,5 +1,5 @@
 """Recording in the plant's process (``tether-hil run --recording in-process``,
-:mod:`tether_hil.inprocess`): the bag holds every state and command of the run and passes
+:mod:`tether_hil.rig.inprocess`): the bag holds every state and command of the run and passes
 ``bag check``; a foreign publisher is recorded and flagged; a run stopped by SIGINT or
 killed by SIGKILL leaves no node and a finalised bag."""
 from __future__ import annotations
@@ -19,9 +19,9 @@ from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.bag import read_bag
 from tether_hil.cli import main
-from tether_hil.replay import check_run, load_run
-from tether_hil.simulate import simulate
-from tether_hil.supervisor import Supervisor, followers
+from tether_hil.analysis.replay import check_run, load_run
+from tether_hil.offline.loop import simulate
+from tether_hil.rig.supervisor import Supervisor, followers
 from tether_rig import messages
 from tether_rig.names import RECORDER_NODE, ROS_PARAMETERS
 from tether_sim.params import load_plant_config
@@ -167,7 +167,7 @@ def test_a_killed_plant_process_fails_the_run_with_3_and_leaves_a_bag_to_recover
         run = supervisor.start('run', run_args(bag_dir, '20'))
         wait_running(run, bag_dir, RUN_TIMEOUT_S)
         (plant,) = [pid for pid, argv in followers(run.pid).items()
-                    if 'tether_hil.inprocess' in argv]
+                    if 'tether_hil.rig.inprocess' in argv]
         os.kill(plant, signal.SIGKILL)
         code = run.wait(RUN_TIMEOUT_S)
         assert not followers(run.pid)

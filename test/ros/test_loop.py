@@ -5,7 +5,7 @@ from sensor_msgs.msg import JointState
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.simulate import simulate
+from tether_hil.offline.loop import simulate
 from tether_rig import messages
 from tether_sim.params import load_plant_config
 

@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 
 from tether_hil.bag import read_bag
-from tether_hil.recorder_params import staging_dir
-from tether_hil.supervisor import Supervisor
+from tether_hil.rig.recorder_config import staging_dir
+from tether_hil.rig.supervisor import Supervisor
 from tether_rig.process import PARENT_PID_ENV
 
 REFERENCE_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'linear'
-RECORDER = [sys.executable, '-m', 'tether_hil.recorder', '--ros-args']
+RECORDER = [sys.executable, '-m', 'tether_hil.rig.recorder', '--ros-args']
 START_TIMEOUT_S = 30.0
 EXIT_TIMEOUT_S = 30.0
 UP = 'recording into'

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from tether_hil.replay import load_run
-from tether_hil.simulate import steps_for_orbits
+from tether_hil.analysis.replay import load_run
+from tether_hil.offline.loop import steps_for_orbits
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'

@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from tether_hil.bag import read_bag
-from tether_hil.replay import check_run, load_run
+from tether_hil.analysis.replay import check_run, load_run
 from tether_rig import messages
 from tether_sim.params import load_plant_config
 

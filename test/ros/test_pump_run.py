@@ -8,8 +8,8 @@ import numpy as np
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.replay import load_run
-from tether_hil.simulate import simulate, steps_for_orbits
+from tether_hil.analysis.replay import load_run
+from tether_hil.offline.loop import simulate, steps_for_orbits
 from tether_sim.params import load_plant_config
 
 PUMP = Path(__file__).resolve().parents[2] / 'config' / 'pump.yaml'

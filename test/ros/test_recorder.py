@@ -1,6 +1,6 @@
 """The recorder node as a subprocess: clean stops finalise the bag, SIGKILL loses < 1 s.
 
-The recorder runs as ``python -m tether_hil.recorder`` (the console script exists only once
+The recorder runs as ``python -m tether_hil.rig.recorder`` (the console script exists only once
 the package is installed). Messages come from the test process's driver node; stand-ins
 named tether_plant and tether_controller, spun by the same executor, answer the
 recorder's parameter requests.
@@ -27,8 +27,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from tether_hil import bag
-from tether_hil.supervisor import Supervisor
-from tether_hil.recorder import law_summary
+from tether_hil.rig.supervisor import Supervisor
+from tether_hil.rig.recorder import law_summary
 from tether_rig import messages
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS
@@ -48,7 +48,7 @@ def recorder(tmp_path: Path) -> Iterator:
     with Supervisor(tmp_path / 'logs', grace_s=STOP_TIMEOUT_S) as supervisor:
         def start(*ros_args: str) -> tuple[subprocess.Popen, Path]:
             child = supervisor.start('recorder', [
-                sys.executable, '-m', 'tether_hil.recorder', '--ros-args', *ros_args],
+                sys.executable, '-m', 'tether_hil.rig.recorder', '--ros-args', *ros_args],
                 node=True)
             return child.popen, child.log
         yield start

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from tether_hil.supervisor import stop_process
+from tether_hil.rig.supervisor import stop_process
 from tether_hil.bag import read_bag
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'

@@ -12,8 +12,8 @@ from pathlib import Path
 
 
 from tether_hil.bag import read_bag
-from tether_hil.recorder_params import staging_dir
-from tether_hil.supervisor import Supervisor, followers
+from tether_hil.rig.recorder_config import staging_dir
+from tether_hil.rig.supervisor import Supervisor, followers
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 REFERENCE_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'linear'
@@ -28,7 +28,7 @@ def run_args(bag_dir: Path, orbits: str = '20') -> list[str]:
 
 
 def recorder_pid(run_pid: int) -> int:
-    (pid,) = [pid for pid, argv in followers(run_pid).items() if 'tether_hil.recorder' in argv]
+    (pid,) = [pid for pid, argv in followers(run_pid).items() if 'tether_hil.rig.recorder' in argv]
     return pid
 
 

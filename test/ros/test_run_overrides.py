@@ -12,7 +12,7 @@ from pathlib import Path
 import yaml
 
 from tether_hil.bag import read_bag
-from tether_hil.simulate import steps_for_orbits
+from tether_hil.offline.loop import steps_for_orbits
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'

@@ -30,14 +30,14 @@ from pathlib import Path
 import pytest
 
 from tether_hil.bag import read_bag
-from tether_hil.recorder_params import staging_dir
-from tether_hil.supervisor import Supervisor, followers
+from tether_hil.rig.recorder_config import staging_dir
+from tether_hil.rig.supervisor import Supervisor, followers
 
 pytestmark = pytest.mark.slow
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 MODULES = {'plant': 'tether_sim.node', 'controller': 'tether_controller.node',
-           'recorder': 'tether_hil.recorder'}
+           'recorder': 'tether_hil.rig.recorder'}
 SIGNALS = {'SIGINT': (signal.SIGINT,), 'SIGINT twice': (signal.SIGINT, signal.SIGINT),
            'SIGTERM': (signal.SIGTERM,), 'SIGHUP': (signal.SIGHUP,)}
 TARGETS = ('run', 'group', 'plant', 'controller', 'recorder')

@@ -9,13 +9,13 @@ import pytest
 
 from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig, controller_values, load_controller_config
-from tether_hil.batch import run_batch
+from tether_hil.offline.batch import run_batch
 from tether_hil.cli import main
 from tether_hil.commands.simulate import run_parameters
-from tether_hil.replay import DECAY_RTOL, RunRecord, check_run
-from tether_hil.simulate import (amplitude, fitted_over_predicted, orbits_to, simulate,
+from tether_hil.analysis.replay import DECAY_RTOL, RunRecord, check_run
+from tether_hil.offline.loop import (amplitude, fitted_over_predicted, orbits_to, simulate,
                                  steps_for_orbits, theta_offset_deg)
-from tether_hil.tune import TuneSettings, probe_offsets, tune, write_params
+from tether_hil.analysis.tune import TuneSettings, probe_offsets, tune, write_params
 from tether_sim.model import LENGTH
 from tether_sim.params import load_plant_config
 

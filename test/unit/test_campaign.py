@@ -10,12 +10,12 @@ import yaml
 
 from tether_controller.law import LawBank, derive
 from tether_controller.params import load_controller_config
-from tether_hil.batch import run_batch
-from tether_hil.campaign import (Campaign, load_campaign, read_table, replay_outcome,
+from tether_hil.offline.batch import run_batch
+from tether_hil.analysis.campaign import (Campaign, load_campaign, read_table, replay_outcome,
                                  run_campaign, sample, wilson, write_row_params, write_table)
 from tether_hil.cli import main
-from tether_hil.engine import EngineSettings
-from tether_hil.simulate import amplitude, simulate
+from tether_hil.offline.engine import EngineSettings
+from tether_hil.offline.loop import amplitude, simulate
 from tether_rig.errors import ConfigError
 from tether_sim.faults import FaultBank, FaultConfig, FaultInjector, ScheduledFault
 from tether_sim.params import load_plant_config
@@ -316,9 +316,9 @@ def test_the_cli_refuses_a_missing_output_folder_before_the_work(tmp_path, capsy
 
 
 def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch):
-    import tether_hil.campaign
+    import tether_hil.analysis.campaign
 
-    monkeypatch.setattr(tether_hil.campaign, 'have_pyarrow', lambda: False)
+    monkeypatch.setattr(tether_hil.analysis.campaign, 'have_pyarrow', lambda: False)
     path = write_campaign(tmp_path, SMALL | {'samples': 1, 'horizon_orbits': 0.2})
     code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'out', '--jobs', 1)
     assert code == 0, err
@@ -335,7 +335,7 @@ def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch)
 
 
 def test_the_worst_cases_come_first():
-    from tether_hil.campaign import Target, badness
+    from tether_hil.analysis.campaign import Target, badness
 
     table = {'outcome': ['converged', 'not converged', 'failed', 'not converged', 'converged'],
              'failed_at_orbit': [np.nan, np.nan, 4.0, np.nan, np.nan],

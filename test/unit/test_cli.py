@@ -86,7 +86,7 @@ def test_run_overrides_are_a_node_scoped_params_file_after_the_users(tmp_path):
     params file of their own, node by node, loaded after the user's."""
     import yaml
 
-    from tether_hil import run as run_module
+    from tether_hil.rig import run as run_module
 
     overrides = run_module.node_overrides(tmp_path / 'bag', 2172, 'realtime', 500.0, True)
     path = run_module.write_overrides(tmp_path / 'overrides.yaml', overrides)
@@ -108,7 +108,7 @@ def test_run_overrides_are_a_node_scoped_params_file_after_the_users(tmp_path):
 @pytest.fixture
 def no_nodes(monkeypatch):
     """Fail the test if ``run`` gets as far as starting its nodes."""
-    from tether_hil import run as run_module
+    from tether_hil.rig import run as run_module
 
     def refuse(*args, **kwargs):
         raise AssertionError('the nodes were started')
@@ -170,7 +170,7 @@ def test_run_refuses_plot_and_no_plot_together(capsys, tmp_path, no_nodes):
 
 
 def test_run_names_a_failed_node_in_one_readable_line(capsys, tmp_path, monkeypatch):
-    from tether_hil import run as run_module
+    from tether_hil.rig import run as run_module
 
     monkeypatch.setattr(run_module, 'execute', lambda *args, **kwargs: run_module.RunOutcome(
         False, 'plant exited with status 1:\n[ERROR] integration stopped', 7.25,
@@ -183,7 +183,7 @@ def test_run_names_a_failed_node_in_one_readable_line(capsys, tmp_path, monkeypa
 
 
 def test_run_says_its_domain_and_takes_domain_id(capsys, tmp_path, monkeypatch):
-    from tether_hil import run as run_module
+    from tether_hil.rig import run as run_module
 
     seen = {}
 
@@ -343,7 +343,7 @@ def test_tuned_config_does_not_warn_when_its_prediction_holds(capsys):
 
 
 def test_robustness_json_is_json_and_lost_rows_show_dashes(capsys):
-    from tether_hil.robustness import Row, markdown
+    from tether_hil.analysis.robustness import Row, markdown
 
     code, out, err = run(capsys, 'robustness', '--orbits', '3', '--json')
     assert code == 0, err
@@ -358,7 +358,7 @@ def test_robustness_json_is_json_and_lost_rows_show_dashes(capsys):
 
 @pytest.mark.parametrize('target', ['-1', '0', '90'])
 def test_robustness_refuses_a_target_no_amplitude_can_cross(capsys, monkeypatch, target):
-    import tether_hil.robustness as module
+    import tether_hil.analysis.robustness as module
 
     def no_work(*args, **kwargs):
         raise AssertionError('the work started')
@@ -374,8 +374,8 @@ def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():
 
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.robustness import row
-    from tether_hil.simulate import simulate, steps_for_orbits
+    from tether_hil.analysis.robustness import row
+    from tether_hil.offline.loop import simulate, steps_for_orbits
     from tether_sim.params import load_plant_config
 
     plant = load_plant_config(CONFIG / 'default.yaml')
@@ -390,7 +390,7 @@ def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():
 def test_run_progress_shows_steps_orbits_rate_and_eta():
     import io
 
-    from tether_hil.run import terminal_run_progress
+    from tether_hil.rig.run import terminal_run_progress
 
     class Tty(io.StringIO):
         def isatty(self):
@@ -409,7 +409,7 @@ def test_run_progress_shows_steps_orbits_rate_and_eta():
 def test_recorded_progress_follows_a_growing_bag(capsys, tmp_path):
     """The run's stall detector: the step of the last state in the bag, read incrementally,
     also from a file cut in the middle of a record."""
-    from tether_hil.run import RecordedProgress
+    from tether_hil.rig.run import RecordedProgress
 
     code, _, err = run(capsys, 'simulate', '--orbits', '0.1', '--bag', str(tmp_path / 'b'))
     assert code == 0, err
@@ -436,7 +436,7 @@ def test_recorded_progress_ignores_a_stale_partial_bag_and_follows_its_replaceme
     recorder's partial bag until the new recorder deletes it and starts its own file. The
     progress and the stall detector follow the new file from its start (they read the old
     one's step, then the new file from the old one's offset: garbage, a MemoryError)."""
-    from tether_hil.run import RecordedProgress
+    from tether_hil.rig.run import RecordedProgress
 
     bags = {}
     for name, orbits in (('old', '0.1'), ('new', '0.3')):
@@ -460,7 +460,7 @@ def test_recorded_progress_ignores_a_stale_partial_bag_and_follows_its_replaceme
 
 
 def test_run_report_values_are_typed():
-    from tether_hil.run import typed_value
+    from tether_hil.rig.run import typed_value
 
     assert [typed_value(v) for v in ('False', 'True', '2172', '-598600.08', 'nan', 'lockstep')
             ][:4] == [False, True, 2172, -598600.08]
@@ -501,7 +501,7 @@ class FakeChild:
     seconds, or never."""
 
     def __init__(self, name, clock, ends_at):
-        from tether_hil import run as run_module
+        from tether_hil.rig import run as run_module
 
         self.name, self.clock, self.ends_at = name, clock, ends_at
         self.pid = os.getpid()  # a running process for /proc
@@ -526,7 +526,7 @@ class FakeChild:
 ])
 def test_the_run_is_judged_by_its_progress_not_a_fixed_rate(tmp_path, monkeypatch, rate,
                                                             stalls_at, ok):
-    from tether_hil import run as run_module
+    from tether_hil.rig import run as run_module
 
     clock = FakeClock()
     steps = 1000

@@ -9,12 +9,12 @@ import pytest
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil import run
+from tether_hil.rig import run
 from tether_hil.bag import read_bag
 from tether_hil.commands.simulate import run_parameters
-from tether_hil.replay import check_run, run_from_messages
-from tether_hil.simbag import write_trajectory
-from tether_hil.simulate import simulate
+from tether_hil.analysis.replay import check_run, run_from_messages
+from tether_hil.present.trajectory_bag import write_trajectory
+from tether_hil.offline.loop import simulate
 from tether_rig import messages
 from tether_rig.names import PLANT_NODE
 from tether_sim.params import load_plant_config

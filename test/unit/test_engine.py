@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tether_hil.engine import (CONNECT_TIMEOUT_S, Engine, EngineSettings, TASK_TRAJECTORIES,
+from tether_hil.offline.engine import (CONNECT_TIMEOUT_S, Engine, EngineSettings, TASK_TRAJECTORIES,
                                run_tasks, split)
 from tether_rig.errors import ConfigError
 

@@ -8,7 +8,7 @@ import pytest
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.simulate import simulate
+from tether_hil.offline.loop import simulate
 from tether_sim.faults import FaultConfig, ScheduledFault
 from tether_sim.params import load_plant_config
 from tether_sim.plant import Plant

@@ -1,11 +1,11 @@
-"""The committed Foxglove layout is what tether_hil.foxglove_layout builds, and every path
+"""The committed Foxglove layout is what tether_hil.present.foxglove_layout builds, and every path
 in it names a rig topic and an element the message has."""
 import json
 import re
 from pathlib import Path
 
-from tether_hil.foxglove_layout import LAYOUT_FILE, layout_json
-from tether_hil.scene import FRAME_ID
+from tether_hil.present.foxglove_layout import LAYOUT_FILE, layout_json
+from tether_hil.present.scene import FRAME_ID
 from tether_rig import messages
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -18,7 +18,7 @@ from types import SimpleNamespace
 import pytest
 import yaml
 
-from tether_hil import run
+from tether_hil.rig import run
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
 from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
                                VIEW_PARAMS)
@@ -101,7 +101,7 @@ def launch_nodes(description, arguments):
 
 def run_nodes(arguments):
     """The same, from what ``tether-hil run`` gives its nodes: the params file, then its
-    overrides (:func:`tether_hil.run.node_overrides`, a node-scoped params file)."""
+    overrides (:func:`tether_hil.rig.run.node_overrides`, a node-scoped params file)."""
     overrides = run.node_overrides(Path(arguments['bag_path']),
                                    int(arguments['stop_after_steps']),
                                    overwrite=yaml.safe_load(arguments['overwrite']))

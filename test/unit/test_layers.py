@@ -11,8 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = ('tether_rig', 'tether_sim', 'tether_controller', 'tether_hil')  # bottom first
 RCLPY_MODULES = {'tether_rig/messages.py', 'tether_rig/runtime.py', 'tether_sim/node.py',
-                 'tether_controller/node.py', 'tether_hil/recorder.py',
-                 'tether_hil/view_node.py', 'tether_hil/inprocess.py'}
+                 'tether_controller/node.py', 'tether_hil/rig/recorder.py',
+                 'tether_hil/rig/view_node.py', 'tether_hil/rig/inprocess.py'}
 
 
 def imported(path: Path) -> set[str]:

@@ -1,4 +1,4 @@
-"""The time-optimal bound (tether_hil.optimal): the transcription is the plant's own step,
+"""The time-optimal bound (tether_hil.analysis.optimal): the transcription is the plant's own step,
 the settings refuse what cannot be optimised, and a short problem re-simulates to its claim.
 
 The short problem: the default physics with a 20 s hold (272 periods an orbit, 3 RK4
@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tether_hil.optimal import (OptimalSettings, Transcription, check_claim, resimulate,
+from tether_hil.analysis.optimal import (OptimalSettings, Transcription, check_claim, resimulate,
                                 time_optimal)
 from tether_rig.errors import ConfigError
 from tether_sim.integrator import rk4_hold
@@ -114,7 +114,7 @@ def test_a_profile_that_misses_the_target_fails_the_claim():
 
 def test_compare_anchors_the_laws_on_the_optimum(short, monkeypatch, tmp_path):
     from tether_controller.params import load_controller_config
-    from tether_hil import compare
+    from tether_hil.analysis import compare
 
     monkeypatch.setattr(compare, 'time_optimal', lambda plant, settings, report: short)
     plant = short.plant
@@ -155,7 +155,8 @@ def test_minimum_energy_at_a_longer_horizon_spends_less_than_the_time_optimum(sh
     (['--bag', '/nonexistent/b'], '--bag: folder /nonexistent does not exist'),
 ])
 def test_the_verb_refuses_before_any_solve(capsys, monkeypatch, argv, words):
-    from tether_hil import cli, optimal
+    from tether_hil import cli
+    from tether_hil.analysis import optimal
 
     def no_work(*args, **kwargs):
         raise AssertionError('the solve started')

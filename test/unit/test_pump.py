@@ -13,9 +13,9 @@ from tether_controller.law import LawBank, derive
 from tether_controller.law.pump import GUARD_END
 from tether_controller.params import load_controller_config
 from tether_hil.commands.simulate import run_parameters
-from tether_hil.optimal import orbits_to_terminal
-from tether_hil.replay import RunRecord, check_run
-from tether_hil.simulate import Trajectory, simulate, steps_for_orbits
+from tether_hil.analysis.optimal import orbits_to_terminal
+from tether_hil.analysis.replay import RunRecord, check_run
+from tether_hil.offline.loop import Trajectory, simulate, steps_for_orbits
 from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA,
                               TetherSystem)
 from tether_sim.params import PlantConfig, TensionLimits, load_plant_config
@@ -24,7 +24,7 @@ CONFIG = Path(__file__).resolve().parents[2] / 'config'
 PUMP = CONFIG / 'pump.yaml'
 DEFAULT = CONFIG / 'default.yaml'
 MU = 3.986004418e14
-# issue 14's path constraints (its terminal box: tether_hil.optimal.terminal_mask)
+# issue 14's path constraints (its terminal box: tether_hil.analysis.optimal.terminal_mask)
 PATH_THETA, PATH_LENGTH = math.radians(30.0), 0.5  # [rad], [l*]
 # the time-optimal orbits to the terminal box (tether-hil optimal, re-simulated by the plant)
 TIME_OPTIMAL = {'default': 0.932, 'inward': 0.928, 'high_orbit': 0.640}

@@ -2,7 +2,7 @@
 tuned on (issue 14, "Done when": a configuration the tests generate, not only the shipped
 ones). The law's parameters are normalised by the nominal tension T* = -m u and the orbit
 rate, so the configurations keep the default case's band relative to T*
-(5..100 N = 0.125..2.50 T*): :func:`tether_hil.cases.scaled_plant`."""
+(5..100 N = 0.125..2.50 T*): :func:`tether_hil.offline.cases.scaled_plant`."""
 import dataclasses
 import json
 import math
@@ -14,9 +14,9 @@ import pytest
 
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig, load_controller_config
-from tether_hil.cases import relative_band, scaled_plant
-from tether_hil.optimal import OptimalSettings, terminal_mask, time_optimal
-from tether_hil.simulate import Trajectory, simulate, steps_for_orbits
+from tether_hil.offline.cases import relative_band, scaled_plant
+from tether_hil.analysis.optimal import OptimalSettings, terminal_mask, time_optimal
+from tether_hil.offline.loop import Trajectory, simulate, steps_for_orbits
 from tether_sim.model import EARTH_EQUATORIAL_RADIUS, LENGTH, PHI, THETA
 from tether_sim.params import PlantConfig, load_plant_config
 

@@ -69,7 +69,7 @@ def test_readme_documents_the_run_summary_keys():
     """The paragraph on the run summary names every key ``summarize`` returns, no other."""
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.simulate import simulate, steps_for_orbits, summarize
+    from tether_hil.offline.loop import simulate, steps_for_orbits, summarize
     from tether_sim.params import load_plant_config
 
     text = README.read_text()

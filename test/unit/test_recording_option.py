@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tether_hil import run
+from tether_hil.rig import run
 from tether_hil.cli import main
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 
@@ -21,7 +21,7 @@ def test_the_recorder_node_is_the_default_three_processes():
 
 def test_in_process_recording_is_two_processes_the_plant_hosting_the_recorder():
     assert run.RECORDINGS[run.IN_PROCESS] == (('controller', 'tether_controller.node'),
-                                              ('plant', 'tether_hil.inprocess'))
+                                              ('plant', 'tether_hil.rig.inprocess'))
     overrides = run.node_overrides(Path('b'), 10, recording=run.IN_PROCESS)
     assert overrides[PLANT_NODE]['wait_for_subscribers'] == 1  # the controller alone
     assert overrides[RECORDER_NODE] == {'use_sim_time': False, 'bag_path': 'b',

@@ -1,10 +1,10 @@
-"""The view's scene (tether_hil.scene): geometry in the orbital frame, sizes, trail."""
+"""The view's scene (tether_hil.present.scene): geometry in the orbital frame, sizes, trail."""
 import math
 
 import numpy as np
 import pytest
 
-from tether_hil.scene import M_PER_KM, Scene, SceneConfig, shapes, subsatellite_position
+from tether_hil.present.scene import M_PER_KM, Scene, SceneConfig, shapes, subsatellite_position
 from tether_rig.errors import ConfigError
 from tether_rig.shapes import Shape
 

@@ -7,9 +7,9 @@ import pytest
 
 from tether_hil.bag import read_bag
 from tether_hil.cli import main
-from tether_hil.replay import check_bag, load_run
-from tether_hil.scene import FRAME_ID, M_PER_KM, subsatellite_position
-from tether_hil.simbag import view_stride
+from tether_hil.analysis.replay import check_bag, load_run
+from tether_hil.present.scene import FRAME_ID, M_PER_KM, subsatellite_position
+from tether_hil.present.trajectory_bag import view_stride
 from tether_rig import messages
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'

@@ -1,4 +1,4 @@
-"""The summary of a run (``tether_hil.simulate.summarize``, shared by simulate, run and bag
+"""The summary of a run (``tether_hil.offline.loop.summarize``, shared by simulate, run and bag
 info): orbits to 1 deg and the in-plane maxima, on synthetic trajectories whose answers are
 known (no rclpy)."""
 import json
@@ -11,7 +11,7 @@ import pytest
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.cli import main
-from tether_hil.simulate import SCHEDULED_KEYS, Trajectory, orbits_to, summarize
+from tether_hil.offline.loop import SCHEDULED_KEYS, Trajectory, orbits_to, summarize
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA
 from tether_sim.params import load_plant_config
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tether_hil.supervisor import Interrupted, Supervisor, exit_cause, followers
+from tether_hil.rig.supervisor import Interrupted, Supervisor, exit_cause, followers
 from tether_rig.process import PARENT_PID_ENV
 
 SLEEPER = ['sleep', '60']  # dies of SIGINT (-2) at any moment
@@ -110,7 +110,7 @@ def test_the_domain_stays_reserved_while_a_child_outlives_the_run(tmp_path):
     from domain_coordinator.impl import PORT_BASE
 
     script = ('import sys\nfrom pathlib import Path\nfrom tether_hil import rosenv\n'
-              'from tether_hil.supervisor import Supervisor\n'
+              'from tether_hil.rig.supervisor import Supervisor\n'
               'domain = rosenv.session_domain_id()\n'
               'child = Supervisor(Path(sys.argv[1])).start(\n'
               "    'node', [sys.executable, '-c', 'import time; time.sleep(120)'])\n"

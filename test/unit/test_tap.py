@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from tether_hil.tap import LoopThread, Tapped, TapQueue
+from tether_hil.rig.inprocess_queue import LoopThread, Tapped, TapQueue
 
 DEADLINE_S = 10.0
 

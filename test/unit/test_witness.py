@@ -1,8 +1,8 @@
 """The recorder's command streams: the primary's order is kept, a witness copy is written
-once and only when the primary never delivers it (tether_hil.witness)."""
+once and only when the primary never delivers it (tether_hil.rig.merged_subscriptions)."""
 from __future__ import annotations
 
-from tether_hil.witness import Witnessed
+from tether_hil.rig.merged_subscriptions import Witnessed
 
 
 class Clock:

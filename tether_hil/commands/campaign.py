@@ -48,7 +48,7 @@ def check_output(folder: Path, overwrite: bool) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tether_hil.campaign import (have_pyarrow, load_campaign, plot_dispersions,
+    from tether_hil.analysis.campaign import (have_pyarrow, load_campaign, plot_dispersions,
                                      plot_histograms, replay_outcome, run_campaign, summarize,
                                      summary_text, write_row_params, write_table)
 

@@ -58,7 +58,7 @@ def add_tuned_option(parser: argparse.ArgumentParser) -> None:
 
 
 def add_engine_options(parser: argparse.ArgumentParser) -> None:
-    """--jobs and --scheduler: where a batch verb's work runs (:mod:`tether_hil.engine`)."""
+    """--jobs and --scheduler: where a batch verb's work runs (:mod:`tether_hil.offline.engine`)."""
     parser.add_argument('--jobs', type=positive_int, default=None,
                         help='local worker processes (default: up to 2, the cores available; '
                              '1 runs in this process)')
@@ -68,10 +68,10 @@ def add_engine_options(parser: argparse.ArgumentParser) -> None:
 
 
 def engine_settings(args: argparse.Namespace):
-    """The :class:`tether_hil.engine.EngineSettings` of --jobs and --scheduler."""
+    """The :class:`tether_hil.offline.engine.EngineSettings` of --jobs and --scheduler."""
     import os
 
-    from tether_hil.engine import EngineSettings
+    from tether_hil.offline.engine import EngineSettings
 
     jobs = max(1, min(2, os.cpu_count() or 1)) if args.jobs is None else args.jobs
     return EngineSettings(jobs=jobs, scheduler=args.scheduler)
@@ -130,7 +130,7 @@ def say(command: str) -> Callable[[str], None]:
 
 def progress_for(command: str, unit: str = 'steps'):
     """A per-label progress callback factory for long batch and scalar runs (stderr)."""
-    from tether_hil.simulate import terminal_progress
+    from tether_hil.offline.loop import terminal_progress
 
     return lambda label: terminal_progress(f'{command}: {label}', unit=unit)
 

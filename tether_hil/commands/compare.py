@@ -26,10 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from tether_controller.params import load_controller_config
-    from tether_hil.compare import (comparison_configs, compare, optimal_run, plot,
+    from tether_hil.analysis.compare import (comparison_configs, compare, optimal_run, plot,
                                     table_lines, with_ratios)
-    from tether_hil.simulate import steps_for_orbits
-    from tether_hil.tune import tuned_or_tune
+    from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.analysis.tune import tuned_or_tune
     from tether_sim.params import load_plant_config
 
     plant_config = load_plant_config(args.params_file)

@@ -1,5 +1,5 @@
 """``tether-hil optimal``: the time-optimal (or minimum-energy) tension profile, the bound
-every law is measured against (:mod:`tether_hil.optimal`)."""
+every law is measured against (:mod:`tether_hil.analysis.optimal`)."""
 from __future__ import annotations
 
 import argparse
@@ -61,7 +61,7 @@ def run_parameters(args: argparse.Namespace) -> dict[str, dict]:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import ControllerConfig
-    from tether_hil.optimal import OptimalSettings, time_optimal
+    from tether_hil.analysis.optimal import OptimalSettings, time_optimal
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
     from tether_sim.params import PlantConfig
 
@@ -80,8 +80,8 @@ def main(args: argparse.Namespace) -> int:
     summary = result.summary()
     if args.bag is not None:
         from tether_hil.bag import PROFILE_RECORD, law_metadata
-        from tether_hil.optimal import profile_record
-        from tether_hil.simbag import write_trajectory
+        from tether_hil.analysis.optimal import profile_record
+        from tether_hil.present.trajectory_bag import write_trajectory
 
         summary['bag'] = str(write_trajectory(
             args.bag, result.trajectory, law, parameters, overwrite=args.overwrite,

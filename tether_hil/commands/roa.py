@@ -30,11 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.compare import comparison_configs
-    from tether_hil.engine import Engine
-    from tether_hil.roa import RoaSettings, estimate, plot
-    from tether_hil.simulate import steps_for_orbits
-    from tether_hil.tune import tuned_or_tune
+    from tether_hil.analysis.compare import comparison_configs
+    from tether_hil.offline.engine import Engine
+    from tether_hil.analysis.roa import RoaSettings, estimate, plot
+    from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.analysis.tune import tuned_or_tune
     from tether_sim.params import load_plant_config
 
     settings = RoaSettings(samples=args.samples, orbits=args.orbits, seed=args.seed,

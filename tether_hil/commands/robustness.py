@@ -30,9 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.engine import Engine, progress_lines
-    from tether_hil.robustness import SEED, check_target, markdown, robustness
-    from tether_hil.simulate import steps_for_orbits
+    from tether_hil.offline.engine import Engine, progress_lines
+    from tether_hil.analysis.robustness import SEED, check_target, markdown, robustness
+    from tether_hil.offline.loop import steps_for_orbits
     from tether_sim.params import load_plant_config
 
     plant_config = load_plant_config(args.params_file)

@@ -52,8 +52,8 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     the run's overrides on top, every section checked (the recorder's too)."""
     from tether_controller.law import derive
     from tether_controller.params import ControllerConfig
-    from tether_hil.recorder_params import RecorderConfig
-    from tether_hil.view import ViewConfig
+    from tether_hil.rig.recorder_config import RecorderConfig
+    from tether_hil.present.view import ViewConfig
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
     from tether_rig.params import node_values, read_params_file
     from tether_sim.params import PlantConfig
@@ -69,8 +69,8 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tether_hil import run, rosenv
-    from tether_hil.simulate import domain_warnings, steps_for_orbits
+    from tether_hil.rig import ros_env, run
+    from tether_hil.offline.loop import domain_warnings, steps_for_orbits
     from tether_rig.messages import COMMAND_TOPIC
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
@@ -96,7 +96,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.no_plot and args.plot is not None:
         check_output_file(args.plot, '--plot')
     warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
-    domain = rosenv.session_domain_id() if args.domain_id is None else args.domain_id
+    domain = ros_env.session_domain_id() if args.domain_id is None else args.domain_id
     stall_s = run.STALL_S
     if plant_config.mode == 'realtime':
         stall_s = max(stall_s, STALL_PERIODS * plant_config.control_period
@@ -134,7 +134,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.json:
         print('\n'.join(lines))
     if not args.no_plot:
-        from tether_hil.plot import plot_bag
+        from tether_hil.present.bag_plot import plot_bag
 
         png = plot_bag(bag_dir, args.plot or bag_dir.with_name(bag_dir.name + '.png'),
                        recorded=report['recorded'])

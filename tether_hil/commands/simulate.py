@@ -34,7 +34,7 @@ def run_parameters(params_file: Path) -> dict[str, dict]:
 
 def view_config(params_file: Path):
     """The view node's settings from its ``tether_view`` section (and the shared one)."""
-    from tether_hil.view import ViewConfig
+    from tether_hil.present.view import ViewConfig
     from tether_rig.names import VIEW_NODE
     from tether_rig.params import node_values, read_params_file
 
@@ -44,7 +44,7 @@ def view_config(params_file: Path):
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.simulate import (domain_warnings, simulate, steps_for_orbits, summarize,
+    from tether_hil.offline.loop import (domain_warnings, simulate, steps_for_orbits, summarize,
                                      terminal_progress)
     from tether_sim.params import load_plant_config
 
@@ -60,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
     traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
     summary = summarize(traj, law)
     if args.bag is not None:
-        from tether_hil.simbag import write_trajectory
+        from tether_hil.present.trajectory_bag import write_trajectory
 
         summary['bag'] = str(write_trajectory(args.bag, traj, law, run_parameters(
             args.params_file), overwrite=args.overwrite, view=view).parent)

@@ -27,8 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.engine import Engine
-    from tether_hil.tune import (TuneSettings, centre_manifold_of, tune, tuned_values,
+    from tether_hil.offline.engine import Engine
+    from tether_hil.analysis.tune import (TuneSettings, centre_manifold_of, tune, tuned_values,
                                  write_params)
     from tether_sim.params import load_plant_config
 

@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tether_hil.viewer import ViewServer, page_data, page_html
+    from tether_hil.present.web import ViewServer, page_data, page_html
 
     if args.output is not None:
         check_output_file(args.output, '-o')

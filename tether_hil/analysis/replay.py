@@ -39,7 +39,7 @@ core:
   the decay is what is being measured, not a rig check), for the centre-manifold law the
   fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the
   scheduled law the amplitude runs down at the pace its averaged reduced dynamics predicts
-  (:func:`tether_hil.simulate.amplitude_clock`: fitted slope of the clock within
+  (:func:`tether_hil.offline.loop.amplitude_clock`: fitted slope of the clock within
   ``DECAY_RTOL`` of 1); linear and rupp have no prediction to hold.
 """
 from __future__ import annotations
@@ -56,7 +56,7 @@ from tether_controller.law import TensionLaw, derive
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_hil.bag.format import shorten
-from tether_hil.simulate import (Trajectory, fitted_decay_per_orbit, fitted_over_predicted,
+from tether_hil.offline.loop import (Trajectory, fitted_decay_per_orbit, fitted_over_predicted,
                                  steps_for_orbits)
 from tether_rig import pairing
 from tether_rig.errors import ConfigError, DamagedBagError, TetherHilError
@@ -442,7 +442,7 @@ def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
 def check_profile(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     """The commands are the profile record's tensions, and the profile re-simulated by the
     plant is the recorded run, both bit for bit."""
-    from tether_hil.optimal import resimulate
+    from tether_hil.analysis.optimal import resimulate
 
     tensions = run.profile.get('tensions_N')
     steps = run.states.shape[0] - 1

@@ -27,8 +27,8 @@ name), all samples up front, so the values do not depend on the chunking, on the
 or on the other dispersions; each sample's ``fault_seed`` likewise. Every sample runs under
 every law (common random numbers); a table row is one (sample, law).
 
-Running: tasks of :data:`CHUNK_SAMPLES` samples through :func:`tether_hil.engine.run_tasks`
-(:func:`run_chunk`, on :func:`tether_hil.batch.run_batch`: each row's own system and law,
+Running: tasks of :data:`CHUNK_SAMPLES` samples through :func:`tether_hil.offline.engine.run_tasks`
+(:func:`run_chunk`, on :func:`tether_hil.offline.batch.run_batch`: each row's own system and law,
 derived for it as the rig's one params file configures both nodes, and its faults through
 the plant's own :class:`tether_sim.faults.FaultBank`).
 
@@ -56,9 +56,9 @@ from tether_rig.names import STATE_NAMES
 from tether_rig.params import SHARED_PARAMS
 from tether_controller.law import LawBank, derive
 from tether_controller.params import LAWS, USED_BY, ControllerConfig
-from tether_hil.batch import FAILURES, run_batch
-from tether_hil.compare import orbits_to
-from tether_hil.engine import EngineSettings, Report, run_tasks
+from tether_hil.offline.batch import FAILURES, run_batch
+from tether_hil.analysis.compare import orbits_to
+from tether_hil.offline.engine import EngineSettings, Report, run_tasks
 from tether_sim.integrator import substeps_for
 from tether_sim.model import OMEGA_PHI, PHI
 from tether_sim.params import PlantConfig
@@ -470,7 +470,7 @@ def run_campaign(campaign: Campaign, settings: EngineSettings,
     ``chunk_samples``: samples per task (default: up to CHUNK_SAMPLES, at least as many
     tasks as local workers); the results do not depend on it."""
     from tether_controller.params import load_controller_config
-    from tether_hil.simulate import steps_for_orbits
+    from tether_hil.offline.loop import steps_for_orbits
     from tether_sim.params import load_plant_config
 
     plant = load_plant_config(campaign.params_file)
@@ -629,7 +629,7 @@ def _base_plant(campaign: Campaign) -> PlantConfig:
 
 def write_row_params(result: CampaignResult, row: int, path: Path) -> Path:
     """The row's params file (:func:`row_params`), its outcome and replay in a header."""
-    from tether_hil.tune import ParamsDumper
+    from tether_hil.analysis.tune import ParamsDumper
 
     sections = row_params(result, row)
     t = result.table
@@ -650,8 +650,8 @@ def replay_outcome(params_file: Path, horizon_orbits: float, target: Target
     as ``tether-hil simulate --params-file ROW.yaml`` runs it, judged as the campaign
     judges its rows (the amplitude at every step)."""
     from tether_controller.params import load_controller_config
-    from tether_hil.compare import theta_offset_deg
-    from tether_hil.simulate import amplitude, simulate, steps_for_orbits
+    from tether_hil.analysis.compare import theta_offset_deg
+    from tether_hil.offline.loop import amplitude, simulate, steps_for_orbits
     from tether_sim.model import LENGTH
     from tether_sim.params import load_plant_config
 

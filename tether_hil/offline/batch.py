@@ -1,6 +1,6 @@
 """Many closed-loop runs at once: the offline simulator on arrays (Monte Carlo, tuning).
 
-Each step mirrors :func:`tether_hil.simulate.simulate` for every trajectory: the law
+Each step mirrors :func:`tether_hil.offline.loop.simulate` for every trajectory: the law
 (:class:`tether_controller.law.LawBank`, mirroring ``TensionLaw.command``), the actuator
 clamp of ``TensionLimits.clamp`` and the RK4 zero-order hold of
 :class:`tether_sim.integrator.ZohIntegrator` (same substeps, same operations) on
@@ -26,7 +26,7 @@ import numpy as np
 
 from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, remainder_array
-from tether_hil.simulate import Progress
+from tether_hil.offline.loop import Progress
 from tether_sim.faults import FaultBank, FaultConfig
 from tether_sim.integrator import rk4_hold, substeps_for
 from tether_sim.model import (LENGTH, OMEGA_PHI, PHI, PHI_LIMIT, STATE_NAMES, THETA,

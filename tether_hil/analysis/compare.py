@@ -4,10 +4,10 @@ The laws (:func:`comparison_configs`), all from one params file's physics and co
 section: ``linear`` (its poles, u~ = 0), ``rupp`` (default or given rupp_a, rupp_b),
 ``centre_manifold`` (the file's law, or its centre_manifold variant), ``tuned``
 (``tether-hil tune`` run here, or a given tuned file), ``scheduled`` and ``pump``. Each runs with
-:func:`tether_hil.simulate.simulate`, the code path a lockstep HIL run reproduces bit for
+:func:`tether_hil.offline.loop.simulate`, the code path a lockstep HIL run reproduces bit for
 bit, from the file's initial offset.
 
-The anchor: the time-optimal run (:func:`tether_hil.optimal.time_optimal`, to A <= 1 deg with
+The anchor: the time-optimal run (:func:`tether_hil.analysis.optimal.time_optimal`, to A <= 1 deg with
 the in-plane terminal condition, re-simulated by the plant) is the first row and a black
 curve, and every row is also measured to the optimum's terminal condition
 (``orbits_to_target``: A <= 1 deg with the in-plane motion back at station keeping, held to the
@@ -27,10 +27,10 @@ import numpy as np
 from tether_rig.errors import ConfigError
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
-from tether_hil.simulate import (Progress, Trajectory, amplitude, fitted_over_predicted,
+from tether_hil.offline.loop import (Progress, Trajectory, amplitude, fitted_over_predicted,
                                  orbits_to, simulate, steps_for_orbits, summarize,
                                  theta_offset_deg)
-from tether_hil.optimal import OptimalSettings, orbits_to_terminal, time_optimal
+from tether_hil.analysis.optimal import OptimalSettings, orbits_to_terminal, time_optimal
 from tether_sim.model import LENGTH
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S

@@ -9,9 +9,9 @@ requested number of steps. The recorder is stopped last with SIGINT, which final
 once the bag has stopped growing (it has written what it received).
 If a node dies, hangs or is stopped from outside, or the run gets SIGINT (Ctrl-C, also
 twice), SIGTERM or SIGHUP, the others are stopped the same way and the run says which node
-failed and why (:func:`tether_hil.supervisor.exit_cause`: killed by signal N, disk full,
+failed and why (:func:`tether_hil.rig.supervisor.exit_cause`: killed by signal N, disk full,
 crashed with its last log line). The nodes run under a
-:class:`tether_hil.supervisor.Supervisor`, each in its own session, and follow this
+:class:`tether_hil.rig.supervisor.Supervisor`, each in its own session, and follow this
 process: if it is killed (SIGKILL), they stop by themselves and the recorder finalises the
 bag, so no node is left on a domain that the next run may be given. A node stopped by a
 signal (SIGSTOP, Ctrl-Z in its terminal, a debugger) shows in /proc; a controller that runs
@@ -40,23 +40,23 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import yaml
 
-from tether_hil import rosenv
-from tether_hil.recorder_params import staging_dir, writes_into
-from tether_hil.supervisor import Child, Interrupted, Supervisor
+from tether_hil.rig import ros_env
+from tether_hil.rig.recorder_config import staging_dir, writes_into
+from tether_hil.rig.supervisor import Child, Interrupted, Supervisor
 from tether_rig import pairing
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, \
     VIEW_NODE
 
 NODES = (  # name, module; started in this order, stopped in reverse
-    ('recorder', 'tether_hil.recorder'),
+    ('recorder', 'tether_hil.rig.recorder'),
     ('controller', 'tether_controller.node'),
     ('plant', 'tether_sim.node'),
 )
-VIEW = ('view', 'tether_hil.view_node')  # with --view: started before the controller
+VIEW = ('view', 'tether_hil.rig.view_node')  # with --view: started before the controller
 IN_PROCESS = 'in-process'  # --recording: the recorder in the plant's process
 RECORDINGS = {  # --recording -> the processes of a run, as NODES
     'node': NODES,
-    IN_PROCESS: (('controller', 'tether_controller.node'), ('plant', 'tether_hil.inprocess')),
+    IN_PROCESS: (('controller', 'tether_controller.node'), ('plant', 'tether_hil.rig.inprocess')),
 }
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
 DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
@@ -93,7 +93,7 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
     """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
     by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
     launch substitutions). ``in_process``: the recorder runs in the plant's process
-    (:mod:`tether_hil.inprocess`): the plant waits for the controller alone, and the
+    (:mod:`tether_hil.rig.inprocess`): the plant waits for the controller alone, and the
     recorder logs at the plant's simulation time, without ``/clock``."""
     values: dict[str, Any] = {}
     if name == 'plant':  # the first state waits for the controller and the recorder
@@ -295,7 +295,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     1 / plant_rate], stop everything.
 
     ``recording`` (``RECORDINGS``): ``node``, the recorder in a process of its own;
-    ``in-process``, in the plant's (:mod:`tether_hil.inprocess`), which finalises the bag
+    ``in-process``, in the plant's (:mod:`tether_hil.rig.inprocess`), which finalises the bag
     itself when it stops.
 
     The overrides (:func:`node_overrides`) are written to ``log_dir/overrides.yaml``;
@@ -307,7 +307,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets a
     recorder process drain, then stops it, which finalises the bag.
     """
-    env = rosenv.isolated_env()
+    env = ros_env.isolated_env()
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -420,8 +420,8 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
     from tether_hil.bag import read_bag
-    from tether_hil.replay import check_run, configs, run_from_bag, trajectory
-    from tether_hil.simulate import summarize
+    from tether_hil.analysis.replay import check_run, configs, run_from_bag, trajectory
+    from tether_hil.offline.loop import summarize
     from tether_rig.errors import ConfigError
 
     b = read_bag(bag_dir)

@@ -12,7 +12,7 @@ the phi of every true state (``tether/state_true``, whose ``position`` is (phi, 
 and ``effort`` (0, requested T, applied T), see :mod:`tether_rig.messages`) beside the
 view's samples.
 
-``python -m tether_hil.foxglove_layout`` prints it; ``test/unit/test_foxglove_layout.py``
+``python -m tether_hil.present.foxglove_layout`` prints it; ``test/unit/test_foxglove_layout.py``
 holds the committed file to this output.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ import json
 
 import foxglove.layouts as fl
 
-from tether_hil.scene import FRAME_ID
+from tether_hil.present.scene import FRAME_ID
 from tether_rig import messages
 
 LAYOUT_FILE = 'docs/foxglove/tether_hil_layout.json'  # relative to the repository

@@ -1,4 +1,4 @@
-"""The pure parts of in-process recording (:mod:`tether_hil.inprocess`): no ROS client.
+"""The pure parts of in-process recording (:mod:`tether_hil.rig.inprocess`): no ROS client.
 
 * :class:`TapQueue` carries the bytes the plant has just published or received from the
   plant's thread to the recorder's, in order, each with its log and publish times;

@@ -1,6 +1,6 @@
 """``tether-hil robustness``: how the law copes with each injected fault, as a Markdown table.
 
-Each case runs :func:`tether_hil.simulate.simulate` (the plant's own fault code, see
+Each case runs :func:`tether_hil.offline.loop.simulate` (the plant's own fault code, see
 :mod:`tether_sim.faults`) from the params file with one fault added on top of the file's own
 settings, all with ``fault_seed`` = ``SEED``. Columns, from the true states:
 
@@ -26,8 +26,8 @@ from typing import Optional
 import numpy as np
 
 from tether_controller.law import TensionLaw
-from tether_hil.engine import Engine, EngineSettings, Report
-from tether_hil.simulate import (Trajectory, amplitude, fitted_decay_per_orbit, simulate,
+from tether_hil.offline.engine import Engine, EngineSettings, Report
+from tether_hil.offline.loop import (Trajectory, amplitude, fitted_decay_per_orbit, simulate,
                                  steps_for_orbits)
 from tether_rig.errors import ConfigError
 from tether_sim.model import LENGTH, PHI_LIMIT, THETA
@@ -147,7 +147,7 @@ def markdown(rows: list[Row], orbits: float, target_deg: float, source: str) -> 
     head = (f'# Robustness to injected faults\n\nProduced by `tether-hil robustness '
             f'--params-file {source} --orbits {orbits:g}`: {orbits:g} orbits from A0 = '
             f'{rows[0].initial_amplitude_deg:.3g} deg, fault seed {SEED}; definitions in '
-            '`tether_hil/robustness.py`.\n\n'
+            '`tether_hil/analysis/robustness.py`.\n\n'
             f'| case | damps phi | fitted decay [rad^-2/orbit] | slowdown (nominal / fitted) | '
             f'orbits to A <= {target_deg:g} deg | final A [deg] | last orbit max '
             '\\|theta~\\| [deg], \\|l - l*\\| [m] | -T range [N] | clamped |\n'

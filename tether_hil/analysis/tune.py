@@ -13,10 +13,10 @@ decay_per_orbit D (the slope of 1/A^2 that lambda predicts, eq. 18, which sets n
 * per candidate, D first on the grid ``D_GRID`` x D_start (feasibility is not monotone in D:
   m_bar and p_bar add higher-order terms that matter most when lambda is small), then by
   bisection in log D between its largest feasible grid value and the next one; all
-  candidates at once in one :func:`tether_hil.batch.run_batch` per round, dropping those
+  candidates at once in one :func:`tether_hil.offline.batch.run_batch` per round, dropping those
   whose upper bracket falls below the best lower bracket.
 
-The winner is confirmed with the scalar :func:`tether_hil.simulate.simulate` (the nodes'
+The winner is confirmed with the scalar :func:`tether_hil.offline.loop.simulate` (the nodes'
 code path) before it is written as a params file in the layout of config/default.yaml.
 """
 from __future__ import annotations
@@ -34,10 +34,10 @@ import yaml
 from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, TensionLaw, derive
 from tether_controller.params import ControllerConfig, load_controller_config
-from tether_hil.batch import Batch, run_batch
-from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, Report, split
-from tether_hil.replay import DECAY_RTOL
-from tether_hil.simulate import (fitted_decay_per_orbit, fitted_slope, simulate,
+from tether_hil.offline.batch import Batch, run_batch
+from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, Report, split
+from tether_hil.analysis.replay import DECAY_RTOL
+from tether_hil.offline.loop import (fitted_decay_per_orbit, fitted_slope, simulate,
                                  steps_for_orbits, summarize)
 from tether_rig.names import CONTROLLER_NODE, ROS_PARAMETERS
 from tether_rig.params import read_params_file

@@ -28,7 +28,7 @@ reliable transient-local subscription, a reliable volatile one (what the plant s
 with: every publisher that can reach the plant, delivered reliably once matched) and a
 best-effort volatile one (any other publisher) listen on it. The transient-local one is
 written as it arrives, in order; what only the others hear is written once its hold is over
-(:mod:`tether_hil.witness`), so a message several deliver is written once, the controller's
+(:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the controller's
 commands keep their order whatever the discovery, and a rogue publisher's commands are in
 the bag for ``bag check`` to find.
 
@@ -39,7 +39,7 @@ missing parent, a file) exits 2 at start-up with one ERROR line, before anything
 written, and a signal during start-up lets the bag open and then finalises it. SIGINT,
 SIGTERM and SIGHUP finalise the bag (a second signal does not interrupt that) and exit 0.
 With ``overwrite`` an existing bag stays untouched until the new one is finalised: the new
-one is written in :func:`tether_hil.recorder_params.staging_dir` and swapped in by
+one is written in :func:`tether_hil.rig.recorder_config.staging_dir` and swapped in by
 :meth:`Recorder.close`, so a stop at any moment leaves the old bag or a finalised new one
 (SIGKILL during the run: the old bag, and the new one unfinalised in the staging folder).
 A write that fails (a full disk, ``ulimit -f``) ends the recorder with status 3 and the
@@ -63,9 +63,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig
 from tether_hil import bag
-from tether_hil import bag_topics
-from tether_hil.recorder_params import RecorderConfig, staging_dir, writes_into
-from tether_hil.witness import Witnessed
+from tether_hil.bag.topics import bag_qos
+from tether_hil.rig.recorder_config import RecorderConfig, staging_dir, writes_into
+from tether_hil.rig.merged_subscriptions import Witnessed
 from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
@@ -151,7 +151,7 @@ class LocalParameters:
 
 class Recorder(Node):
     """The recorder node; a subclass hosting a node of the rig in its process
-    (:mod:`tether_hil.inprocess`) names it in ``local`` (its parameters are read directly)
+    (:mod:`tether_hil.rig.inprocess`) names it in ``local`` (its parameters are read directly)
     and the topics it hands over as bytes in ``tapped`` (not subscribed: see :meth:`tap`)."""
 
     def __init__(self, local: tuple[Node, ...] = (), tapped: frozenset[str] = frozenset()
@@ -255,8 +255,8 @@ class Recorder(Node):
         self.writer.add_topic(bag.TopicSpec(
             name=topic, type_name=expected,
             definition=self._definitions[topic],
-            qos_yaml=bag.qos_yaml([bag_topics.bag_qos(i.qos_profile) for i in infos]
-                                  or [bag_topics.bag_qos(messages.rig_qos())]),
+            qos_yaml=bag.qos_yaml([bag_qos(i.qos_profile) for i in infos]
+                                  or [bag_qos(messages.rig_qos())]),
             type_hash=hashes[0] if hashes else ''))
         self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
 

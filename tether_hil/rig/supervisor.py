@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping, Optional, Sequence
 
-from tether_hil import rosenv
+from tether_hil.rig import ros_env
 from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, PARENT_PID_ENV,
                                 STOP_SIGNALS)
 
@@ -206,7 +206,7 @@ class Supervisor:
                 popen = subprocess.Popen(list(argv), stdin=subprocess.DEVNULL, stdout=out,
                                          stderr=subprocess.STDOUT, env=child_env,
                                          start_new_session=True,
-                                         pass_fds=rosenv.reservation_fds())
+                                         pass_fds=ros_env.reservation_fds())
             child = Child(name, popen, log, list(argv), started_ns, started_mono)
             self.children.append(child)
         finally:

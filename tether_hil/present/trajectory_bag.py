@@ -9,7 +9,7 @@ length that ``bag check`` holds the bag to).
 The commands are sealed (:mod:`tether_rig.pairing`) with the recorded ``pairing_token``, by
 the controller instance ``OFFLINE_INSTANCE``.
 
-With a ``view`` (:class:`tether_hil.view.ViewConfig`, ``simulate --bag DIR --view``) the bag
+With a ``view`` (:class:`tether_hil.present.view.ViewConfig`, ``simulate --bag DIR --view``) the bag
 also holds what the view node would publish, ``tether/markers`` and
 ``tether/view_signals``, for one state in :func:`view_stride` (at most ``MAX_VIEWS`` a
 bag, the trail made of those states), logged after that state: so an offline bag opens in
@@ -24,10 +24,10 @@ from typing import Any, Mapping, Optional
 from tether_controller.law import TensionLaw
 from tether_hil.bag import BagWriter, LAW_RECORD, PARAMETERS_RECORD, law_metadata, \
     parameters_metadata
-from tether_hil.scene import FRAME_ID, Scene
-from tether_hil.simulate import Trajectory
-from tether_hil.view import ViewConfig, view_signals
-from tether_hil import bag_topics
+from tether_hil.present.scene import FRAME_ID, Scene
+from tether_hil.offline.loop import Trajectory
+from tether_hil.present.view import ViewConfig, view_signals
+from tether_hil.bag.topics import bag_topic
 from tether_rig import messages, pairing
 from tether_rig.names import PLANT_NODE
 
@@ -47,10 +47,10 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
     """The bag of ``traj`` in ``directory``; ``records``: further metadata records (bound
     like the others), e.g. the profile of an optimal run."""
     qos = messages.rig_qos()
-    topics = [bag_topics.bag_topic(t, qos) for t in (
+    topics = [bag_topic(t, qos) for t in (
         messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
         messages.COMMAND_TOPIC)]
-    view_topics = [bag_topics.bag_topic(t, messages.view_qos()) for t in (
+    view_topics = [bag_topic(t, messages.view_qos()) for t in (
         messages.MARKERS_TOPIC, messages.VIEW_SIGNALS_TOPIC)] if view is not None else []
     planned = dict(parameters)  # the offline run was planned for the steps it ran
     planned[PLANT_NODE] = dict(planned[PLANT_NODE], stop_after_steps=int(traj.commanded.size))

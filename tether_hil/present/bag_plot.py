@@ -13,7 +13,7 @@ import matplotlib
 import numpy as np
 
 from tether_hil import bag
-from tether_hil.replay import PhaseProgress, Progress, run_from_bag
+from tether_hil.analysis.replay import PhaseProgress, Progress, run_from_bag
 from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
 from tether_rig.names import CONTROLLER_NODE

@@ -52,7 +52,7 @@ from typing import Callable, Optional
 import casadi
 import numpy as np
 
-from tether_hil.simulate import Trajectory, amplitude
+from tether_hil.offline.loop import Trajectory, amplitude
 from tether_rig.errors import ConfigError
 from tether_sim.integrator import rk4_hold
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA, \

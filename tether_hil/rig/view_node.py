@@ -2,15 +2,15 @@
 
 It subscribes to ``tether/state_true`` (raw: a 1 kHz plant costs it one copy of the bytes
 per state) and, ``view_rate`` times per second of wall time, when a new state has come,
-publishes the scene of the latest one (:mod:`tether_hil.scene`) on ``tether/markers``
+publishes the scene of the latest one (:mod:`tether_hil.present.scene`) on ``tether/markers``
 (``visualization_msgs/MarkerArray``, frame ``orbital``, km) and its plot signals on
-``tether/view_signals`` (:func:`tether_hil.view.view_signals`), both stamped with the
+``tether/view_signals`` (:func:`tether_hil.present.view.view_signals`), both stamped with the
 state's simulation time. The recorder records both; ``bag check`` does not check them
 (they are a picture of the states it checks). The throttle is on wall time, never on
 steps, so a lockstep run at 1,000 steps/s and a real-time run give a viewer the same rate.
 
 With ``foxglove_port`` > 0 the node also runs a Foxglove WebSocket server
-(:class:`tether_hil.view.LiveView`, on ``foxglove_host``, this machine by default) that
+(:class:`tether_hil.present.view.LiveView`, on ``foxglove_host``, this machine by default) that
 streams the markers, the view signals and, as they arrive, ``tether/state``,
 ``tether/state_true`` and ``tether/tension_command`` (the CDR bytes of each message, with
 its ``ros2msg`` schema): open ``ws://HOST:PORT`` in Foxglove with the layout in
@@ -29,8 +29,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from tether_hil.scene import FRAME_ID, Scene
-from tether_hil.view import LiveView, ViewConfig, view_signals
+from tether_hil.present.scene import FRAME_ID, Scene
+from tether_hil.present.view import LiveView, ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.names import VIEW_NODE
 from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS

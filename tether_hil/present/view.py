@@ -9,7 +9,7 @@
   schema, as Foxglove reads a ROS 2 bag; a client subscribes per the Foxglove WebSocket
   protocol (``foxglove.websocket.v1``).
 
-The node (:mod:`tether_hil.view_node`) wires these to topics and timers.
+The node (:mod:`tether_hil.rig.view_node`) wires these to topics and timers.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Sequence
 
-from tether_hil.scene import SceneConfig
+from tether_hil.present.scene import SceneConfig
 from tether_rig.errors import ConfigError, quote
 from tether_rig.names import LENGTH, PHI, THETA
 from tether_sim.model import TetherSystem
@@ -34,7 +34,7 @@ class ViewConfig:
     Parameters
     ----------
     system, limits : the shared physics (l*, equilibrium) and tension band
-    scene : what the scene draws (:class:`tether_hil.scene.SceneConfig`)
+    scene : what the scene draws (:class:`tether_hil.present.scene.SceneConfig`)
     view_rate : markers per second of wall time [Hz], in (0, ``MAX_VIEW_RATE``]
     foxglove_port : the live server's port, 0: no server
     foxglove_host : the address it listens on

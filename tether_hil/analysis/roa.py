@@ -4,7 +4,7 @@ Initial offsets (:func:`sample_offsets`, seeded, so a run is reproducible): out-
 amplitude A0 uniform in [0, max_phi], libration phase uniform, phi = A0 cos s, omega_phi =
 -a1 A0 sin s; theta~, l~ / l* uniform in +-max_theta, +-max_length; omega_theta and v uniform
 in +-Omega max_theta and +-Omega max_length l*. Every law runs every offset for M orbits on
-:func:`tether_hil.batch.run_batch` (the full model, the plant's clamp).
+:func:`tether_hil.offline.batch.run_batch` (the full model, the plant's clamp).
 
 Verdict per trajectory (:func:`classify`), with A the amplitude sqrt(phi^2 + (omega_phi /
 a1)^2) and "tail" the last orbit of the run:
@@ -35,10 +35,10 @@ import numpy as np
 from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig
-from tether_hil.batch import FAILURES, Batch, run_batch
-from tether_hil.compare import COLOURS
-from tether_hil.engine import TASK_TRAJECTORIES, Engine, EngineSettings, progress_lines, split
-from tether_hil.simulate import amplitude, steps_for_orbits
+from tether_hil.offline.batch import FAILURES, Batch, run_batch
+from tether_hil.analysis.compare import COLOURS
+from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, progress_lines, split
+from tether_hil.offline.loop import amplitude, steps_for_orbits
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA
 from tether_sim.params import PlantConfig
 

@@ -1,6 +1,6 @@
 """One ordered stream from a topic that several subscriptions hear (pure: no ROS client).
 
-The recorder hears ``tether/tension_command`` three times (see :mod:`tether_hil.recorder`):
+The recorder hears ``tether/tension_command`` three times (see :mod:`tether_hil.rig.recorder`):
 its primary subscription (reliable, transient-local: every message of the rig's controller,
 in order, its history included) and two witnesses (reliable and best-effort volatile: any
 other publisher too). Writing whatever arrives first would interleave the primary's
