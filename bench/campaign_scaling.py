@@ -1,4 +1,5 @@
-"""Scaling of the batch engine (:mod:`tether_hil.offline.engine`): trajectory-steps/s against workers.
+"""Scaling of the batch engine (:mod:`tether_hil.offline.engine`): trajectory-steps/s against
+workers.
 
     ./dev python bench/campaign_scaling.py [--tasks 8] [--steps 1086] [--repeats 3]
 
@@ -31,11 +32,10 @@ from typing import Iterator
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.analysis.compare import comparison_configs
-from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings
 from tether_hil.analysis.roa import RoaSettings, _run_chunk, sample_offsets
+from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings
 from tether_hil.offline.loop import simulate, steps_for_orbits
 from tether_sim.params import load_plant_config
-
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_PARAMS = REPO / 'config' / 'default.yaml'

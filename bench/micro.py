@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from common import Spread
+
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil import bag

@@ -21,6 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
 
 import common  # noqa: E402
+
 from tether_hil.rig import ros_env  # noqa: E402
 
 ros_env.isolate_this_process()  # before rclpy is imported by rig

@@ -40,9 +40,9 @@ import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAFEPATH
-from common import (BENCH_DIR, DEFAULT_PARAMS, NS_PER_S, BenchError,  # noqa: E402
-                    start)
+from common import BENCH_DIR, DEFAULT_PARAMS, NS_PER_S, BenchError, start  # noqa: E402
 from rig import node_args, publish_times, stop_rig  # noqa: E402
+
 from tether_hil.bag import read_bag  # noqa: E402
 from tether_hil.rig.run import last_status  # noqa: E402
 from tether_rig.names import PLANT_NODE, ROS_PARAMETERS, SHARED_SECTION  # noqa: E402

@@ -4,8 +4,8 @@ The nodes start as ``tether-hil run`` starts them (:mod:`tether_hil.rig.run`): r
 controller, then plant, each ``python -m MODULE --ros-args --params-file F`` with the same
 overrides, on this process's isolated ROS domain. A :class:`Monitor` node in this process
 listens to the plant's ``/diagnostics`` (1 Hz, off the loop's path) and, where a figure
-needs it, taps ``tether/state`` or ``tether/tension_command``. When ``tether-hil run``
-exists as a command (:func:`cli_has_run`), the run figures come from it instead.
+needs it, taps ``tether/state`` or ``tether/tension_command``; the run figures come from
+``tether-hil run``.
 
 Timing sources, all in the system clock so they compare with the spawn time: the DDS
 source timestamp of each message (stamped by the publisher at ``publish``; also the
@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +24,8 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 import rclpy
 import yaml
+from common import (BENCH_DIR, NS_PER_S, BenchError, Child, cpu_seconds, descendants, rss_bytes,
+                    start, stop_all)
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from rclpy.context import Context
@@ -33,8 +33,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from common import (BENCH_DIR, NS_PER_S, BenchError, Child, cpu_seconds, descendants,
-                    rss_bytes, start, stop_all)
 from tether_hil import bag
 from tether_rig import messages
 from tether_rig.names import (CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS,
@@ -259,13 +257,6 @@ def cpu_of(children: Sequence[Child]) -> dict[str, float]:
 def cpu_per_step(before: dict[str, float], after: dict[str, float], steps: int
                  ) -> dict[str, float]:
     return {name: 1e6 * (after[name] - before[name]) / steps for name in before}
-
-
-def cli_has_run() -> bool:
-    """Whether ``python -m tether_hil.cli run`` exists yet."""
-    probe = subprocess.run([sys.executable, '-m', 'tether_hil.cli', 'run', '--help'],
-                           capture_output=True, timeout=60)
-    return probe.returncode == 0
 
 
 # --- bags -----------------------------------------------------------------------------

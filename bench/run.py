@@ -30,10 +30,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # ./dev sets PYTHONSAF
 
 import common  # noqa: E402
 import realtime_loop  # noqa: E402
-from tether_hil.rig import ros_env  # noqa: E402
 from common import REPO, BenchError, Spread  # noqa: E402
 
-ros_env.isolate_this_process()  # before rig imports rclpy: this process joins the children's domain
+from tether_hil.rig import ros_env  # noqa: E402
+
+# before rig imports rclpy: this process joins the children's domain
+ros_env.isolate_this_process()
 
 import micro  # noqa: E402
 import rig  # noqa: E402
@@ -68,7 +70,7 @@ class Plan:
 CLI_ROW = 'tether-hil run'
 IN_PROCESS_ROW = 'tether-hil run --recording in-process'
 FLOOR_ROW = 'ping-pong'
-RIG_ROW = 'plant + controller + recorder'  # the official row while the CLI is missing
+RIG_ROW = 'plant + controller + recorder'  # the nodes started by the bench itself
 LOOPS: dict[str, Callable[..., rig.LoopResult]] = {  # (params, work, steps, warmup, timeout)
     FLOOR_ROW: lambda *a: rig.pingpong(*a, clock=False, record=False),
     'ping-pong + /clock': lambda *a: rig.pingpong(*a, clock=True, record=False),
@@ -163,12 +165,11 @@ def us3(values: list[float]) -> str:
 # --- 1: lockstep loop vs raw rclpy ----------------------------------------------------
 
 def loops(plan: Plan, params: Path, work: Path, report: Report) -> str:
-    use_cli = rig.cli_has_run()
-    names = [n for n in plan.loop_rows if use_cli or n != CLI_ROW]
+    names = list(plan.loop_rows)
     args = (params, plan.loop_steps, plan.loop_warmup, plan.loop_timeout_s)
     results: dict[str, list[rig.LoopResult]] = {name: [] for name in names}
     errors: dict[str, str] = {}  # what-if rows that failed: reported, the others still run
-    official = CLI_ROW if use_cli else RIG_ROW
+    official = CLI_ROW
     for r in range(plan.repeats):  # interleaved, so a change of machine load hits every row
         for i, name in enumerate(names):
             if name in errors:
@@ -207,9 +208,7 @@ def loops(plan: Plan, params: Path, work: Path, report: Report) -> str:
                   f'per repeat, {plan.repeats} repeat(s), rows interleaved.')
     how = ('`tether-hil run` is `python -m tether_hil.cli run --params-file '
            'config/default.yaml --orbits X --bag DIR`; its rate is from the bag\'s state '
-           'publish times.' if use_cli else
-           '`tether-hil run` is not available: its three nodes are started as it starts '
-           'them.')
+           'publish times.')
     return (f'{steps_note} {how}\n\n'
             + table(['loop', 'steps/s (min / **median** / max)', 'ratio to ping-pong',
                      'period p50 / p99 / max [us]', 'CPU per step [us] (median)', 'notes'],
@@ -261,8 +260,8 @@ def offline(plan: Plan, params: Path, report: Report) -> str:
                   '' if median >= TARGET_OFFLINE else 'see "Offline simulation": profile')
     rows = [[f'`{fn}`', f'{calls:,}', f'{tot:.3f}', f'{100 * tot / result.profile_total_s:.0f} %',
              f'{cum:.3f}'] for fn, calls, tot, cum in result.profile]
-    return (f'`tether_hil.offline.loop.simulate` on config/default.yaml, {result.steps:,} steps per '
-            f'repeat, {plan.micro_repeat} repeats.\n\n'
+    return (f'`tether_hil.offline.loop.simulate` on config/default.yaml, {result.steps:,} steps '
+            f'per repeat, {plan.micro_repeat} repeats.\n\n'
             + table(['figure', 'min / **median** / max'],
                     [['closed-loop steps/s', result.steps_per_s.fmt()],
                      ['orbits per minute (control period 5 s)', result.orbits_per_min.fmt()]])
@@ -349,12 +348,8 @@ def realtime_rate(plan: Plan, work: Path, report: Report) -> str:
 
 def long_run(plan: Plan, params: Path, work: Path, report: Report) -> str:
     timeout = max(60.0, plan.long_steps / 100.0)  # 100 steps/s would be a broken rig
-    if rig.cli_has_run():
-        res = rig.lockstep_cli(params, work / 'long', plan.long_steps, 0, timeout, True,
-                               plan.rss_period_s)
-    else:
-        res = rig.lockstep_nodes(params, work / 'long', plan.long_steps, 0, True, timeout,
-                                 True, rss_period_s=plan.rss_period_s)
+    res = rig.lockstep_cli(params, work / 'long', plan.long_steps, 0, timeout, True,
+                           plan.rss_period_s)
     rows, worst = [], 0.0
     for name, samples in res.rss.items():
         t = np.array([s[0] for s in samples])

@@ -1,11 +1,10 @@
 """``tether-hil``: offline tools that share the nodes' code paths.
 
-The parser is built from the verbs of :mod:`tether_hil.commands` (one module each). The
-project's own errors (:class:`tether_rig.errors.TetherHilError`: bad files, refused laws,
-paths that cannot be written) print one line ``tether-hil: error: ...`` and exit with
-status 2; a damaged or edited bag (:class:`tether_rig.errors.DamagedBagError`) prints the
-same line and exits 1, as a failed check does; a solver or plant failure (RuntimeError)
-exits with status 3; anything else is a bug and keeps its traceback.
+The parser is built from the verbs of :mod:`tether_hil.commands` (one module each). Only
+the project's own errors (:class:`tether_rig.errors.TetherHilError`) are caught, each as
+one line: bad input exits with status 2, a damaged or edited bag with 1 (as a failed
+check), a solver or a run that failed (``SolverError``, ``RunError``) with 3. Anything else
+is a bug and keeps its traceback.
 """
 from __future__ import annotations
 
@@ -19,7 +18,7 @@ from typing import Sequence
 from tether_hil.commands import VERBS
 from tether_hil.commands.common import (EXIT_CHECK_FAILED, EXIT_FAILURE, EXIT_USAGE,
                                         default_params_file)
-from tether_rig.errors import DamagedBagError, TetherHilError, shorten
+from tether_rig.errors import DamagedBagError, RunError, SolverError, TetherHilError, shorten
 
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
@@ -56,12 +55,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, 'params_file', 'absent') is None:
             args.params_file = default_params_file()
         return args.main(args)
+    except (SolverError, RunError) as err:
+        print(f'tether-hil: failed: {shorten(str(err))}', file=sys.stderr)
+        return EXIT_FAILURE
     except TetherHilError as err:  # one line, whatever the library quoted
         print(f'tether-hil: error: {shorten(str(err))}', file=sys.stderr)
         return EXIT_CHECK_FAILED if isinstance(err, DamagedBagError) else EXIT_USAGE
-    except RuntimeError as err:
-        print(f'tether-hil: failed: {err}', file=sys.stderr)
-        return EXIT_FAILURE
     except KeyboardInterrupt:
         print('tether-hil: interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -36,8 +36,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from tether_rig.errors import ConfigError
-from tether_rig.errors import quote
+from tether_rig.errors import ConfigError, quote
 from tether_sim.model import STATE_NAMES
 from tether_sim.params import MAX_SIM_TIME, require_finite
 

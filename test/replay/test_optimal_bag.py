@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from tether_hil import bag
+from tether_hil.analysis.replay.checks import check_bag
 from tether_hil.cli import main
-from tether_hil.analysis.replay import check_bag
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 

@@ -1,4 +1,5 @@
-"""tether_hil.present.bag_plot on synthetic bags whose envelope follows the law's prediction exactly."""
+"""tether_hil.present.bag_plot on synthetic bags whose envelope follows the law's prediction
+exactly."""
 from __future__ import annotations
 
 import math
@@ -82,7 +83,7 @@ def test_inward_theta_offset_wraps_around_pi(tmp_path):
     law, values = default_summary()
     law = {**law, 'equilibrium': 'inward'}
     s = bag_plot.series(bag.read_bag(write_run(tmp_path / 'in', law, values, orbits=0.3,
-                                           theta_eq=math.pi)))
+                                               theta_eq=math.pi)))
     assert np.max(np.abs(s['theta_offset_deg'])) < 1.2  # not ~ +-180 deg
 
 
@@ -90,7 +91,7 @@ def test_growing_amplitude_has_no_prediction_past_the_blow_up(tmp_path):
     law, values = default_summary()
     law = {**law, 'predicted_decay_per_orbit': -20.0}  # 1/A^2 hits 0 after 1/(A0^2 20) orbits
     s = bag_plot.series(bag.read_bag(write_run(tmp_path / 'grow', law, values, orbits=2.0,
-                                           a0=math.radians(20.0), decay=0.0)))
+                                               a0=math.radians(20.0), decay=0.0)))
     assert np.isnan(s['predicted_deg'][-1]) and not np.isnan(s['predicted_deg'][0])
 
 

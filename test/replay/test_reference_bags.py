@@ -14,8 +14,9 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from tether_hil import bag
+from tether_hil.analysis.replay.checks import check_run
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.cli import main
-from tether_hil.analysis.replay import check_run, load_run
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.cli import main
-from tether_hil.analysis.replay import load_run
 from tether_hil.present.scene import M_PER_KM, subsatellite_position
 from tether_hil.present.web import MAX_POINTS, ViewServer, page_data, page_html, sample_indices
 

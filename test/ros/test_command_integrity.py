@@ -23,10 +23,11 @@ from sensor_msgs.msg import JointState
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.rig.supervisor import stop_process
+from tether_hil.analysis.replay.checks import check_run
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.cli import main
-from tether_hil.analysis.replay import check_run, load_run
 from tether_hil.offline.loop import simulate
+from tether_hil.rig.supervisor import stop_process
 from tether_rig import messages
 from tether_sim.params import load_plant_config
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from tether_hil.analysis.replay import load_run
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.offline.loop import steps_for_orbits
 from tether_sim.params import load_plant_config
 

@@ -10,8 +10,9 @@ import numpy as np
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from tether_hil.analysis.replay.checks import check_run
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.bag import read_bag
-from tether_hil.analysis.replay import check_run, load_run
 from tether_rig import messages
 from tether_sim.params import load_plant_config
 

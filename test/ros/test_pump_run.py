@@ -8,7 +8,7 @@ import numpy as np
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.analysis.replay import load_run
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.offline.loop import simulate, steps_for_orbits
 from tether_sim.params import load_plant_config
 

@@ -27,8 +27,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from tether_hil import bag
-from tether_hil.rig.supervisor import Supervisor
 from tether_hil.rig.recorder import law_summary
+from tether_hil.rig.supervisor import Supervisor
 from tether_rig import messages
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from tether_hil.rig.supervisor import stop_process
 from tether_hil.bag import read_bag
+from tether_hil.rig.supervisor import stop_process
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 ORBITS = 50  # ~50 s in lockstep: long enough to fail in the middle

@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-
 from tether_hil.bag import read_bag
 from tether_hil.rig.recorder_config import staging_dir
 from tether_hil.rig.supervisor import Supervisor, followers

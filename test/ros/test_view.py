@@ -16,8 +16,8 @@ import websockets
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import MarkerArray
 
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.bag import read_bag
-from tether_hil.analysis.replay import load_run
 from tether_hil.present.scene import FRAME_ID, M_PER_KM, subsatellite_position
 from tether_rig import messages
 

@@ -10,12 +10,17 @@ import yaml
 
 from tether_controller.law import LawBank, derive
 from tether_controller.params import load_controller_config
-from tether_hil.offline.batch import run_batch
-from tether_hil.analysis.campaign import (Campaign, load_campaign, read_table, replay_outcome,
-                                 run_campaign, sample, wilson, write_row_params, write_table)
+from tether_hil.analysis.campaign.report import wilson
+from tether_hil.analysis.campaign.rows import (read_table, replay_outcome, write_row_params,
+                                               write_table)
+from tether_hil.analysis.campaign.run import run_campaign
+from tether_hil.analysis.campaign.sample import sample
+from tether_hil.analysis.campaign.spec import Campaign, load_campaign
 from tether_hil.cli import main
+from tether_hil.offline.batch import run_batch
 from tether_hil.offline.engine import EngineSettings
-from tether_hil.offline.loop import amplitude, simulate
+from tether_hil.offline.loop import simulate
+from tether_hil.offline.metrics import amplitude
 from tether_rig.errors import ConfigError
 from tether_sim.faults import FaultBank, FaultConfig, FaultInjector, ScheduledFault
 from tether_sim.params import load_plant_config
@@ -335,7 +340,8 @@ def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch)
 
 
 def test_the_worst_cases_come_first():
-    from tether_hil.analysis.campaign import Target, badness
+    from tether_hil.analysis.campaign.report import badness
+    from tether_hil.analysis.campaign.spec import Target
 
     table = {'outcome': ['converged', 'not converged', 'failed', 'not converged', 'converged'],
              'failed_at_orbit': [np.nan, np.nan, 4.0, np.nan, np.nan],

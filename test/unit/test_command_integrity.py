@@ -9,12 +9,12 @@ import pytest
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.rig import run
+from tether_hil.analysis.replay.checks import check_run
+from tether_hil.analysis.replay.record import run_from_messages
 from tether_hil.bag import read_bag
-from tether_hil.commands.simulate import run_parameters
-from tether_hil.analysis.replay import check_run, run_from_messages
-from tether_hil.present.trajectory_bag import write_trajectory
 from tether_hil.offline.loop import simulate
+from tether_hil.present.trajectory_bag import recorded_parameters, write_trajectory
+from tether_hil.rig import run
 from tether_rig import messages
 from tether_rig.names import PLANT_NODE
 from tether_sim.params import load_plant_config
@@ -30,7 +30,7 @@ LAW_RECORD = json.loads(json.dumps(derive(load_controller_config(CONFIG)).summar
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory) -> tuple[dict, list[tuple[str, bytes]]]:
     """(parameters, [(topic, bytes)]) of a short offline run sealed with ``TOKEN``."""
-    parameters = run_parameters(CONFIG)
+    parameters = recorded_parameters(CONFIG)
     for values in parameters.values():
         values['pairing_token'] = TOKEN
     law = derive(load_controller_config(CONFIG))

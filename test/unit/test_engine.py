@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tether_hil.offline.engine import (CONNECT_TIMEOUT_S, Engine, EngineSettings, TASK_TRAJECTORIES,
-                               run_tasks, split)
+from tether_hil.offline.engine import (CONNECT_TIMEOUT_S, TASK_TRAJECTORIES, Engine,
+                                       EngineSettings, run_tasks, split)
 from tether_rig.errors import ConfigError
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'

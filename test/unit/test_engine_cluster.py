@@ -20,13 +20,15 @@ import yaml
 
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
-from tether_hil.analysis.campaign import load_campaign, read_table, run_campaign, write_table
-from tether_hil.cli import main
+from tether_hil.analysis.campaign.rows import read_table, write_table
+from tether_hil.analysis.campaign.run import run_campaign
+from tether_hil.analysis.campaign.spec import load_campaign
 from tether_hil.analysis.compare import comparison_configs
-from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, split
 from tether_hil.analysis.roa import RoaResult, RoaSettings, estimate
-from tether_hil.rig.supervisor import stop_process
 from tether_hil.analysis.tune import TuneSettings, judge, probe_offsets
+from tether_hil.cli import main
+from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, split
+from tether_hil.rig.supervisor import stop_process
 from tether_rig.errors import ConfigError
 from tether_sim.params import load_plant_config
 

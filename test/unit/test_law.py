@@ -7,7 +7,8 @@ import pytest
 
 from tether_controller.law import MONOMIALS, XI, derive
 from tether_controller.params import ControllerConfig
-from tether_hil.offline.loop import simulate, steps_for_orbits, summarize
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.metrics import summarize
 from tether_rig.errors import ConfigError
 from tether_sim.model import OMEGA_PHI, PHI, TetherSystem, rhs
 from tether_sim.params import PlantConfig, TensionLimits

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from tether_hil.analysis.optimal import (OptimalSettings, Transcription, check_claim, resimulate,
-                                time_optimal)
+                                         time_optimal)
 from tether_rig.errors import ConfigError
 from tether_sim.integrator import rk4_hold
 from tether_sim.params import load_plant_config
@@ -134,7 +134,8 @@ def test_compare_anchors_the_laws_on_the_optimum(short, monkeypatch, tmp_path):
     assert anchor['theta_max_deg'] == pytest.approx(short.summary()['theta_max_deg'])
     lines = compare.table_lines(runs)
     assert 'x optimal' in lines[0] and lines[2].startswith('time-optimal')
-    path = compare.plot(runs, plant, tmp_path / 'c.png', 'anchor')
+    from tether_hil.present.figures import plot_compare
+    path = plot_compare(runs, plant, tmp_path / 'c.png', 'anchor')
     assert path.stat().st_size > 10_000
 
 

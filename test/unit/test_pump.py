@@ -12,12 +12,13 @@ import pytest
 from tether_controller.law import LawBank, derive
 from tether_controller.law.pump import GUARD_END
 from tether_controller.params import load_controller_config
-from tether_hil.commands.simulate import run_parameters
 from tether_hil.analysis.optimal import orbits_to_terminal
-from tether_hil.analysis.replay import RunRecord, check_run
-from tether_hil.offline.loop import Trajectory, simulate, steps_for_orbits
-from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA,
-                              TetherSystem)
+from tether_hil.analysis.replay.checks import check_run
+from tether_hil.analysis.replay.record import RunRecord
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.trajectory import Trajectory
+from tether_hil.present.trajectory_bag import recorded_parameters
+from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA, TetherSystem
 from tether_sim.params import PlantConfig, TensionLimits, load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -179,7 +180,7 @@ def test_pump_replays_bit_for_bit_and_skips_the_decay_claim():
     plant = load_plant_config(PUMP)
     law = derive(load_controller_config(PUMP))
     traj = simulate(plant, law, steps_for_orbits(plant, 2.0))
-    run = RunRecord(run_parameters(PUMP), traj.stamps_ns, traj.states,
+    run = RunRecord(recorded_parameters(PUMP), traj.stamps_ns, traj.states,
                     np.concatenate([[0.0], traj.applied]), traj.stamps_ns[:-1],
                     traj.commanded, law_record=json.loads(json.dumps(law.summary())))
     findings = {f.check: f for f in check_run(run)}

@@ -14,9 +14,10 @@ import pytest
 
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig, load_controller_config
-from tether_hil.offline.cases import relative_band, scaled_plant
 from tether_hil.analysis.optimal import OptimalSettings, terminal_mask, time_optimal
-from tether_hil.offline.loop import Trajectory, simulate, steps_for_orbits
+from tether_hil.offline.cases import relative_band, scaled_plant
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.trajectory import Trajectory
 from tether_sim.model import EARTH_EQUATORIAL_RADIUS, LENGTH, PHI, THETA
 from tether_sim.params import PlantConfig, load_plant_config
 

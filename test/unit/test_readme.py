@@ -7,8 +7,7 @@ import pytest
 import yaml
 
 from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
-                               VIEW_PARAMS,
-                               coerce, scalar_value)
+                               VIEW_PARAMS, coerce, scalar_value)
 
 README = Path(__file__).resolve().parents[2] / 'README.md'
 TABLES = {  # heading line that opens the table -> the node's parameter table
@@ -69,7 +68,8 @@ def test_readme_documents_the_run_summary_keys():
     """The paragraph on the run summary names every key ``summarize`` returns, no other."""
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.offline.loop import simulate, steps_for_orbits, summarize
+    from tether_hil.offline.loop import simulate, steps_for_orbits
+    from tether_hil.offline.metrics import summarize
     from tether_sim.params import load_plant_config
 
     text = README.read_text()

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from tether_hil.rig import run
 from tether_hil.cli import main
+from tether_hil.rig import run
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'

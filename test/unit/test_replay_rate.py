@@ -11,7 +11,8 @@ import pytest
 from tether_controller.law import derive
 from tether_controller.params import ControllerConfig
 from tether_controller.safe import safe_command
-from tether_hil.analysis.replay import NOT_NAMED, RunRecord, check_run
+from tether_hil.analysis.replay.checks import check_run
+from tether_hil.analysis.replay.record import NOT_NAMED, RunRecord
 from tether_rig.names import CONTROLLER_NODE, NO_COMMAND, PLANT_NODE
 from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
 from tether_sim.params import PlantConfig

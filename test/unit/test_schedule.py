@@ -8,7 +8,8 @@ import pytest
 
 from tether_controller.law import XI, derive, expand, solve_manifold
 from tether_controller.params import load_controller_config
-from tether_hil.offline.loop import amplitude, orbits_to, simulate, steps_for_orbits
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.metrics import amplitude, orbits_to
 from tether_sim.model import OMEGA_PHI, PHI
 from tether_sim.params import load_plant_config
 

@@ -11,7 +11,8 @@ import pytest
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.cli import main
-from tether_hil.offline.loop import SCHEDULED_KEYS, Trajectory, orbits_to, summarize
+from tether_hil.offline.metrics import SCHEDULED_KEYS, orbits_to, summarize
+from tether_hil.offline.trajectory import Trajectory
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA
 from tether_sim.params import load_plant_config
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import websockets
 
+from tether_hil.present.live import LiveView
 from tether_hil.present.scene import FRAME_ID, Scene, SceneConfig
-from tether_hil.present.view import LiveView, ViewConfig, view_signals
+from tether_hil.present.view import ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS, resolve

@@ -7,8 +7,8 @@ section: ``linear`` (its poles, u~ = 0), ``rupp`` (default or given rupp_a, rupp
 :func:`tether_hil.offline.loop.simulate`, the code path a lockstep HIL run reproduces bit for
 bit, from the file's initial offset.
 
-The anchor: the time-optimal run (:func:`tether_hil.analysis.optimal.time_optimal`, to A <= 1 deg with
-the in-plane terminal condition, re-simulated by the plant) is the first row and a black
+The anchor: the time-optimal run (:func:`tether_hil.analysis.optimal.time_optimal`, to A <= 1 deg
+with the in-plane terminal condition, re-simulated by the plant) is the first row and a black
 curve, and every row is also measured to the optimum's terminal condition
 (``orbits_to_target``: A <= 1 deg with the in-plane motion back at station keeping, held to the
 end of the run), whose ratio to the optimum's is ``ratio_to_optimal``.
@@ -18,31 +18,24 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Optional
 
-import matplotlib
 import numpy as np
 
-from tether_rig.errors import ConfigError
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
-from tether_hil.offline.loop import (Progress, Trajectory, amplitude, fitted_over_predicted,
-                                 orbits_to, simulate, steps_for_orbits, summarize,
-                                 theta_offset_deg)
 from tether_hil.analysis.optimal import OptimalSettings, orbits_to_terminal, time_optimal
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.metrics import (amplitude, fitted_over_predicted, orbits_to, summarize,
+                                        theta_offset_deg)
+from tether_hil.offline.trajectory import Progress, Trajectory
+from tether_rig.errors import ConfigError, SolverError
 from tether_sim.model import LENGTH
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
-
 LAW_ORDER = ('linear', 'rupp', 'centre_manifold', 'tuned', 'scheduled', 'pump')
 OPTIMAL = 'time-optimal'  # the anchor row
-COLOURS = {OPTIMAL: 'black', 'linear': 'tab:gray', 'rupp': 'tab:brown',
-           'centre_manifold': 'tab:blue', 'tuned': 'tab:green', 'scheduled': 'tab:red',
-           'pump': 'tab:purple'}
 TARGET_DEG = 1.0
 # the optimum's target, which every row is also measured to: A <= 1 deg with the in-plane
 # motion back at station keeping (optimal.OptimalSettings' terminal condition)
@@ -106,7 +99,7 @@ def optimal_run(plant: PlantConfig, guesses: int,
     """The anchor: the time-optimal run to TARGET_DEG, as a row like the laws'."""
     result = time_optimal(plant, dataclasses.replace(TARGET, guesses=guesses), report)
     if not result.claim_met:
-        raise RuntimeError(f'the time-optimal profile misses its claim: {result.claim_detail}')
+        raise SolverError(f'the time-optimal profile misses its claim: {result.claim_detail}')
     traj = result.trajectory
     row = {'law': OPTIMAL, 'predicted_decay_per_orbit': None,
            'orbits_to_1_deg': orbits_to(amplitude(traj.states, result.a1),
@@ -157,64 +150,3 @@ def table_lines(runs: list[Run]) -> list[str]:
                      f'{100.0 * r["clamped_fraction"]:>6.2f}% {r["theta_max_deg"]:>11.2f}° '
                      f'{r["length_max_percent"]:>6.2f} %')
     return lines
-
-
-def per_orbit_envelope(orbits: np.ndarray, values: np.ndarray, bins: int
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(bin centres, min, max) of ``values`` over ``bins`` equal time bins."""
-    edges = np.linspace(orbits[0], orbits[-1], bins + 1)
-    index = np.clip(np.searchsorted(edges, orbits, side='right') - 1, 0, bins - 1)
-    lo = np.full(bins, np.inf)
-    hi = np.full(bins, -np.inf)
-    np.minimum.at(lo, index, values)
-    np.maximum.at(hi, index, values)
-    return 0.5 * (edges[:-1] + edges[1:]), lo, hi
-
-
-def plot(runs: list[Run], plant: PlantConfig, path: Path, title: str) -> Path:
-    """Amplitude (log), tension envelope and in-plane angle of every run, in one PNG."""
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(10.0, 10.5), constrained_layout=True,
-                             gridspec_kw={'height_ratios': [3, 2, 1.4]})
-    fig.suptitle(title)
-    lim = plant.limits
-    nominal = plant.system.nominal_tension_magnitude()
-    lowest = TARGET_DEG
-    for run in runs:
-        traj, colour = run.trajectory, COLOURS[run.name]
-        orbits = traj.stamps_ns / NS_PER_S / plant.system.orbit_period
-        amp = np.degrees(amplitude(traj.states, run.a1))
-        reached = run.row['orbits_to_1_deg']
-        label = (f'{run.name}: 1 deg ' + ('not reached' if reached is None
-                                          else f'after {reached:.1f} orbits'))
-        axes[0].semilogy(orbits, amp, color=colour, lw=1.4, label=label)
-        lowest = min(lowest, float(np.min(amp)))
-        bins = max(10, min(400, int(4 * orbits[-1])))
-        centre, lo, hi = per_orbit_envelope(orbits[1:], -traj.applied, bins)
-        axes[1].fill_between(centre, lo, hi, color=colour, alpha=0.35, lw=0,
-                             label=f'{run.name}: {run.row["tension_min_N"]:.1f}..'
-                                   f'{run.row["tension_max_N"]:.1f} N')
-        centre, lo, hi = per_orbit_envelope(orbits, theta_offset_deg(traj.states, plant),
-                                            bins)
-        axes[2].fill_between(centre, lo, hi, color=colour, alpha=0.35, lw=0)
-    ax = axes[0]
-    ax.axhline(TARGET_DEG, color='k', ls=':', lw=1.0)
-    ax.set_ylim(max(0.05, 0.8 * lowest), None)
-    ax.set_ylabel('out-of-plane amplitude A [deg]\nsqrt(phi^2 + (omega_phi/a1)^2)')
-    ax.grid(True, which='both', alpha=0.3)
-    ax.legend(loc='lower left', fontsize=9)
-    ax = axes[1]
-    for value, text in ((lim.tension_min, 'tension_min'), (lim.tension_max, 'tension_max')):
-        ax.axhline(value, color='k', lw=1.0)
-        ax.annotate(text, (0.995, value), xycoords=('axes fraction', 'data'), ha='right',
-                    va='bottom', fontsize=8)
-    ax.axhline(nominal, color='k', ls=':', lw=1.0)
-    ax.set_ylabel('tension -T [N]\n(range per time bin)')
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc='upper right', fontsize=8, ncol=2)
-    ax = axes[2]
-    ax.set_ylabel('theta~ [deg]\n(range per time bin)')
-    ax.set_xlabel('time [orbits]')
-    ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path

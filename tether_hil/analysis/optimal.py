@@ -49,14 +49,13 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
-import casadi
 import numpy as np
 
-from tether_hil.offline.loop import Trajectory, amplitude
-from tether_rig.errors import ConfigError
+from tether_hil.offline.metrics import amplitude
+from tether_hil.offline.trajectory import Trajectory
+from tether_rig.errors import ConfigError, SolverError
 from tether_sim.integrator import rk4_hold
-from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA, \
-    taylor2
+from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA, taylor2
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S, Plant
 
@@ -168,6 +167,8 @@ class Transcription:
         self.substeps = integ.substeps
         self.h = integ.control_period / integ.substeps  # as ZohIntegrator computes it
         self.inv_mass = 1.0 / system.subsatellite_mass
+        import casadi
+
         x, t = casadi.SX.sym('x', 6), casadi.SX.sym('T')
         out = rk4_hold(tuple(x[i] for i in range(6)), t * self.inv_mass, self.h,
                        self.substeps, system.orbit_radius, omega, casadi)
@@ -228,6 +229,8 @@ class Transcription:
         """
         n = tensions.size
         nodes = self.rollout(tensions) if nodes is None else nodes
+        import casadi
+
         z, u = casadi.MX.sym('z', 6, n + 1), casadi.MX.sym('u', 1, n)
         scale = casadi.DM(self.scale)
         reached = self.step.map(n)(z[:, :n] * casadi.repmat(scale, 1, n), u)
@@ -516,8 +519,8 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
             attempt(f'guess {label}', tensions, energy=True, into=spread)
         feasible = [g for g in spread if g.feasible]
         if not feasible:
-            raise RuntimeError(f'no guess reaches A <= {settings.target_deg:g} deg within '
-                               f'{tr.orbits(steps):.3f} orbits under the constraints')
+            raise SolverError(f'no guess reaches A <= {settings.target_deg:g} deg within '
+                              f'{tr.orbits(steps):.3f} orbits under the constraints')
         best = min(feasible, key=lambda g: g.energy)
     traj = resimulate(plant, best.tensions)
     first, met, detail = check_claim(traj, plant, settings, tr.a1)
@@ -534,10 +537,10 @@ def _search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
     lo = 0
     while not sol.feasible:
         if steps >= limit:
-            raise RuntimeError(f'A <= {settings.target_deg:g} deg is not reached within '
-                               f'{settings.max_orbits:g} orbits under the constraints (last: '
-                               f'{sol.status}, terminal A {sol.terminal_amplitude_deg:.4g} '
-                               'deg)')
+            raise SolverError(f'A <= {settings.target_deg:g} deg is not reached within '
+                              f'{settings.max_orbits:g} orbits under the constraints (last: '
+                              f'{sol.status}, terminal A {sol.terminal_amplitude_deg:.4g} '
+                              'deg)')
         lo, steps = steps, min(limit, 2 * steps)
         sol = attempt('search', *warm(sol, steps, tr.nominal))
     best, low_amp = sol, tr.amplitude_deg(tr.x0[:, None] / tr.scale[:, None])

@@ -26,27 +26,22 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-import matplotlib
 import numpy as np
 
-from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.offline.batch import FAILURES, Batch, run_batch
-from tether_hil.analysis.compare import COLOURS
-from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, progress_lines, split
-from tether_hil.offline.loop import amplitude, steps_for_orbits
+from tether_hil.offline.engine import (TASK_TRAJECTORIES, Engine, EngineSettings, progress_lines,
+                                       split)
+from tether_hil.offline.loop import steps_for_orbits
+from tether_hil.offline.metrics import amplitude
+from tether_rig.errors import ConfigError
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA
 from tether_sim.params import PlantConfig
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
-
 VERDICTS = ('converged', 'not converged', 'failed')
-VERDICT_COLOURS = ('tab:green', 'tab:orange', 'tab:red')
 BIN_DEG = 5.0  # width of the A0 bins of the summary
 
 
@@ -193,53 +188,3 @@ def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings:
         verdict[:, c] = v
         failure[:, c] = part.failure.reshape(len(names), c.size)
     return RoaResult(settings, names, offsets, verdict, failure, wall, steps, engine.workers)
-
-
-def plot(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title: str) -> Path:
-    """Converged fraction against A0 for every law, and each law's samples by verdict."""
-    s = result.settings
-    summary = result.summary(a1)
-    names = result.names
-    cols = 3
-    rows = 1 + math.ceil(len(names) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(13.0, 3.9 * rows), constrained_layout=True)
-    fig.suptitle(title)
-    top = plt.subplot2grid((rows, cols), (0, 0), colspan=cols, fig=fig)
-    for ax in axes[0]:
-        ax.remove()
-    edges = np.array(summary['bin_edges_deg'])
-    centres = 0.5 * (edges[:-1] + edges[1:])
-    for name in names:
-        f = np.array([np.nan if v is None else 100.0 * v
-                      for v in summary['laws'][name]['converged_by_bin']])
-        top.plot(centres, f, marker='o', color=COLOURS.get(name, 'k'),
-                 label=f'{name} ({100 * summary["laws"][name]["converged"]:.0f} % overall)')
-    top.set_xlabel('initial out-of-plane amplitude A0 [deg]')
-    top.set_ylabel(f'converged within {s.orbits:g} orbits [%]')
-    top.set_ylim(-3, 103)
-    top.set_xlim(0, s.max_phi_deg)
-    top.grid(True, alpha=0.3)
-    top.legend(loc='center right', fontsize=9)
-    a0 = np.degrees(np.hypot(result.offsets[:, PHI], result.offsets[:, OMEGA_PHI] / a1))
-    inplane = np.degrees(result.offsets[:, THETA])
-    for k, name in enumerate(names):
-        ax = axes[1 + k // cols][k % cols]
-        for i, (verdict, colour) in enumerate(zip(VERDICTS, VERDICT_COLOURS)):
-            mask = result.verdict[k] == i
-            ax.scatter(a0[mask], inplane[mask], s=6, color=colour,
-                       label=f'{verdict} ({100 * np.mean(mask):.0f} %)')
-        ax.set_title(name)
-        ax.set_xlabel('A0 [deg]')
-        ax.set_ylabel('theta~0 [deg]')
-        ax.set_xlim(0, s.max_phi_deg)
-        ax.legend(loc='upper right', fontsize=8, markerscale=2)
-    for k in range(len(names), (rows - 1) * cols):
-        axes[1 + k // cols][k % cols].remove()
-    fig.supxlabel(f'{s.samples} samples/law, seed {s.seed}: theta~0 +-{s.max_theta_deg:g} deg, '
-                  f'l~0 +-{100 * s.max_length:g} % l*, rates +-Omega x those; converged: '
-                  f'final-orbit max A <= max({s.ratio:g} A0, {s.floor_deg:g} deg), '
-                  f'|theta~| <= {s.theta_tol_deg:g} deg, |l~| <= {100 * s.length_tol:g} % l*',
-                  fontsize=8, x=0.01, ha='left')
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path

@@ -27,8 +27,9 @@ import numpy as np
 
 from tether_controller.law import TensionLaw
 from tether_hil.offline.engine import Engine, EngineSettings, Report
-from tether_hil.offline.loop import (Trajectory, amplitude, fitted_decay_per_orbit, simulate,
-                                 steps_for_orbits)
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.metrics import amplitude, fitted_decay_per_orbit
+from tether_hil.offline.trajectory import Trajectory
 from tether_rig.errors import ConfigError
 from tether_sim.model import LENGTH, PHI_LIMIT, THETA
 from tether_sim.params import PlantConfig

@@ -31,14 +31,14 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 import yaml
 
-from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, TensionLaw, derive
 from tether_controller.params import ControllerConfig, load_controller_config
+from tether_hil.analysis.replay.checks import DECAY_RTOL
 from tether_hil.offline.batch import Batch, run_batch
 from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, Report, split
-from tether_hil.analysis.replay import DECAY_RTOL
-from tether_hil.offline.loop import (fitted_decay_per_orbit, fitted_slope, simulate,
-                                 steps_for_orbits, summarize)
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_slope, summarize
+from tether_rig.errors import ConfigError, SolverError
 from tether_rig.names import CONTROLLER_NODE, ROS_PARAMETERS
 from tether_rig.params import read_params_file
 from tether_sim.model import LENGTH, OMEGA_PHI, PHI, STATE_NAMES, THETA
@@ -234,10 +234,10 @@ def tune(plant: PlantConfig, start: ControllerConfig, settings: TuneSettings,
            f'constraints ({start_verdict.reason}); {len(live)} of {len(cands)} candidates '
            'feasible somewhere on the grid')
     if not live:
-        raise RuntimeError('no candidate keeps its tension in the band and its decay '
-                           f'within {DECAY_RTOL:.0%} of the prediction for D in '
-                           f'{ds[0]:.4g}..{ds[-1]:.4g} rad^-2/orbit; try a smaller '
-                           '--max-offset-deg')
+        raise SolverError('no candidate keeps its tension in the band and its decay '
+                          f'within {DECAY_RTOL:.0%} of the prediction for D in '
+                          f'{ds[0]:.4g}..{ds[-1]:.4g} rad^-2/orbit; try a smaller '
+                          '--max-offset-deg')
     rounds = 0
     while True:
         best_lo = max(c.lo for c in live)
@@ -275,9 +275,9 @@ def confirm(plant: PlantConfig, law: TensionLaw, settings: TuneSettings,
                                         plant.system.orbit_period, settings.settle_orbits)
         ratio = fitted / law.predicted_decay_per_orbit
         if traj.clamped.any() or abs(ratio - 1.0) > DECAY_RTOL:
-            raise RuntimeError(f'the scalar run from {label} does not confirm the batch '
-                               f'verdict (clamped {int(traj.clamped.sum())}, decay ratio '
-                               f'{ratio:.4f})')
+            raise SolverError(f'the scalar run from {label} does not confirm the batch '
+                              f'verdict (clamped {int(traj.clamped.sum())}, decay ratio '
+                              f'{ratio:.4f})')
         out.append({'offset': label, 'fitted_over_predicted': ratio,
                     'tension_min_N': summary['tension_min_N'],
                     'tension_max_N': summary['tension_max_N'],

@@ -3,20 +3,17 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
 from typing import Any
 
-from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Channel, Header, Message, Metadata, Schema
 
-from tether_hil.bag.format import (
-    DEFAULT_CHUNK_SIZE, LIBRARY, MCAP_MAGIC, METADATA_FILE, ORIGINAL_SUFFIX, PROFILE,
-    RECOVERED_RECORD, ROSBAG2_RECORD, RUN_RECORD_TOPIC, TopicSpec, parse_bound_record, quote)
+from tether_hil.bag import follow
+from tether_hil.bag.format import (DEFAULT_CHUNK_SIZE, LIBRARY, MCAP_MAGIC, METADATA_FILE,
+                                   ORIGINAL_SUFFIX, PROFILE, RECOVERED_RECORD, ROSBAG2_RECORD,
+                                   RUN_RECORD_TOPIC, TopicSpec, parse_bound_record, quote)
 from tether_hil.bag.reader import find_mcap, open_bag, open_mcap
 from tether_hil.bag.writer import McapOut
 from tether_rig.errors import ConfigError, TetherHilError
@@ -64,23 +61,11 @@ class _Scan:
 def _scan(path: Path) -> _Scan:
     """Records of the data section up to the first cut or corrupt one."""
     scan = _Scan()
-    size = path.stat().st_size
     with open_mcap(path) as stream:
         if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise ConfigError(f'{path}: not an MCAP file (bad magic)')
         scan.kept = len(MCAP_MAGIC)
-        while True:
-            head = stream.read(9)
-            if len(head) < 9:
-                break
-            opcode, length = head[0], struct.unpack_from('<Q', head, 1)[0]
-            if length > size - stream.tell():
-                break  # cut, or a corrupt length: never read past the file
-            body = stream.read(length)
-            try:
-                records = _parse(opcode, body)
-            except Exception:  # noqa: BLE001 (any failure to parse is a corrupt record)
-                break  # keep what came before it
+        for opcode, end, records in follow.scan(stream, scan.kept, path.stat().st_size):
             if opcode in (Opcode.DATA_END, Opcode.FOOTER):
                 scan.complete = True
                 break
@@ -95,19 +80,8 @@ def _scan(path: Path) -> _Scan:
                     scan.metadata.append(record)
                 elif isinstance(record, Message):
                     scan.messages.append(record)
-            scan.kept = stream.tell()
+            scan.kept = end
     return scan
-
-
-def _parse(opcode: int, body: bytes) -> list:
-    stream = ReadDataStream(BytesIO(body))
-    if opcode == Opcode.CHUNK:
-        return breakup_chunk(Chunk.read(stream), validate_crc=True)
-    if opcode == Opcode.MESSAGE:
-        return [Message.read(stream, len(body))]
-    readers = {Opcode.HEADER: Header, Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel,
-               Opcode.METADATA: Metadata, Opcode.DATA_END: DataEnd, Opcode.FOOTER: Footer}
-    return [readers[opcode].read(stream)] if opcode in readers else []
 
 
 def _healthy(directory: Path, mcap_path: Path) -> bool:

@@ -21,7 +21,7 @@ def info(args: argparse.Namespace) -> int:
 
 
 def check(args: argparse.Namespace) -> int:
-    from tether_hil.analysis.replay import check_bag
+    from tether_hil.analysis.replay.checks import check_bag
 
     report = check_bag(args.directory, progress('bag check'))
     if args.json:
@@ -52,7 +52,7 @@ def plot(args: argparse.Namespace) -> int:
 
 def progress(command: str):
     """Progress per phase of a bag tool, ``(label, unit) -> callback`` (stderr, TTY only)."""
-    from tether_hil.offline.loop import terminal_progress
+    from tether_hil.present.progress import terminal_progress
 
     return lambda label, unit: terminal_progress(f'{command}: {label}', unit=unit)
 

@@ -5,9 +5,9 @@ import argparse
 import time
 from pathlib import Path
 
-from tether_rig.errors import ConfigError
 from tether_hil.commands.common import (add_engine_options, check_folder, engine_settings,
                                         finite_float, json_text, print_json, say)
+from tether_rig.errors import ConfigError
 
 HELP = 'Monte Carlo dispersions (physics, initial state, faults) from a campaign file'
 
@@ -48,9 +48,12 @@ def check_output(folder: Path, overwrite: bool) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tether_hil.analysis.campaign import (have_pyarrow, load_campaign, plot_dispersions,
-                                     plot_histograms, replay_outcome, run_campaign, summarize,
-                                     summary_text, write_row_params, write_table)
+    from tether_hil.analysis.campaign.report import summarize, summary_text
+    from tether_hil.analysis.campaign.rows import (have_pyarrow, replay_outcome, write_row_params,
+                                                   write_table)
+    from tether_hil.analysis.campaign.run import run_campaign
+    from tether_hil.analysis.campaign.spec import load_campaign
+    from tether_hil.present.figures import plot_dispersions, plot_histograms
 
     if not 0.0 < args.confidence < 1.0:
         raise ConfigError(f'--confidence {args.confidence!r}: must be in (0, 1)')

@@ -58,7 +58,7 @@ def add_tuned_option(parser: argparse.ArgumentParser) -> None:
 
 
 def add_engine_options(parser: argparse.ArgumentParser) -> None:
-    """--jobs and --scheduler: where a batch verb's work runs (:mod:`tether_hil.offline.engine`)."""
+    """--jobs and --scheduler: where a batch verb's work runs (:mod:`.offline.engine`)."""
     parser.add_argument('--jobs', type=positive_int, default=None,
                         help='local worker processes (default: up to 2, the cores available; '
                              '1 runs in this process)')
@@ -130,7 +130,7 @@ def say(command: str) -> Callable[[str], None]:
 
 def progress_for(command: str, unit: str = 'steps'):
     """A per-label progress callback factory for long batch and scalar runs (stderr)."""
-    from tether_hil.offline.loop import terminal_progress
+    from tether_hil.present.progress import terminal_progress
 
     return lambda label: terminal_progress(f'{command}: {label}', unit=unit)
 

@@ -5,8 +5,8 @@ import argparse
 from pathlib import Path
 
 from tether_hil.commands.common import (add_params_options, add_tuned_option, bounded_int,
-                                        check_output_file, finite_float, print_json,
-                                        progress_for, say)
+                                        check_output_file, finite_float, print_json, progress_for,
+                                        say)
 
 HELP = ('one initial condition under linear, rupp, centre_manifold, tuned and scheduled, '
         'against the time-optimal run: table and figure')
@@ -26,10 +26,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from tether_controller.params import load_controller_config
-    from tether_hil.analysis.compare import (comparison_configs, compare, optimal_run, plot,
-                                    table_lines, with_ratios)
-    from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.analysis.compare import (compare, comparison_configs, optimal_run, table_lines,
+                                             with_ratios)
     from tether_hil.analysis.tune import tuned_or_tune
+    from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.present.figures import plot_compare
     from tether_sim.params import load_plant_config
 
     plant_config = load_plant_config(args.params_file)
@@ -42,7 +43,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.no_optimal:
         runs = [optimal_run(plant_config, args.optimal_guesses, say('compare: optimal'))] + runs
     runs = with_ratios(runs)
-    plot(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
+    plot_compare(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
     if args.json:
         print_json({'runs': [r.row for r in runs], 'figure': str(args.output)})
     else:

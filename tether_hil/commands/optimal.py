@@ -48,9 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_parameters(args: argparse.Namespace) -> dict[str, dict]:
     """Each node's parameters (the band overridden by --tension-min/--tension-max)."""
-    from tether_hil.commands.simulate import run_parameters as file_parameters
+    from tether_hil.present.trajectory_bag import recorded_parameters
 
-    out = file_parameters(args.params_file)
+    out = recorded_parameters(args.params_file)
     for name in ('tension_min', 'tension_max'):
         value = getattr(args, name)
         if value is not None:
@@ -79,8 +79,8 @@ def main(args: argparse.Namespace) -> int:
     result = time_optimal(plant, settings, say('optimal'))
     summary = result.summary()
     if args.bag is not None:
-        from tether_hil.bag import PROFILE_RECORD, law_metadata
         from tether_hil.analysis.optimal import profile_record
+        from tether_hil.bag import PROFILE_RECORD, law_metadata
         from tether_hil.present.trajectory_bag import write_trajectory
 
         summary['bag'] = str(write_trajectory(

@@ -4,10 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (add_engine_options, add_params_options,
-                                        add_tuned_option, check_output_file,
-                                        engine_settings, finite_float, positive_int,
-                                        print_json, say)
+from tether_hil.commands.common import (add_engine_options, add_params_options, add_tuned_option,
+                                        check_output_file, engine_settings, finite_float,
+                                        positive_int, print_json, say)
 
 HELP = 'region of attraction of each law by vectorised Monte Carlo over initial offsets'
 
@@ -31,10 +30,11 @@ def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
     from tether_hil.analysis.compare import comparison_configs
-    from tether_hil.offline.engine import Engine
-    from tether_hil.analysis.roa import RoaSettings, estimate, plot
-    from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.analysis.roa import RoaSettings, estimate
     from tether_hil.analysis.tune import tuned_or_tune
+    from tether_hil.offline.engine import Engine
+    from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.present.figures import plot_roa
     from tether_sim.params import load_plant_config
 
     settings = RoaSettings(samples=args.samples, orbits=args.orbits, seed=args.seed,
@@ -53,8 +53,8 @@ def main(args: argparse.Namespace) -> int:
                f'{engine.workers} process(es) ({engine.where})')
         result = estimate(plant_config, configs, settings, engine, report)
     a1 = derive(base).a1
-    plot(result, plant_config, a1, args.output,
-         f'{args.params_file}: converged within {args.orbits:g} orbits')
+    plot_roa(result, plant_config, a1, args.output,
+             f'{args.params_file}: converged within {args.orbits:g} orbits')
     summary = result.summary(a1)
     if args.json:
         print_json(summary | {'figure': str(args.output)})

@@ -6,9 +6,8 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (add_engine_options, add_params_options,
-                                        check_output_file, engine_settings, finite_float,
-                                        json_text, print_json, say)
+from tether_hil.commands.common import (add_engine_options, add_params_options, check_output_file,
+                                        engine_settings, finite_float, json_text, print_json, say)
 
 HELP = 'the law under each injected fault: a Markdown table (--json: the rows)'
 
@@ -30,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.offline.engine import Engine, progress_lines
     from tether_hil.analysis.robustness import SEED, check_target, markdown, robustness
+    from tether_hil.offline.engine import Engine, progress_lines
     from tether_hil.offline.loop import steps_for_orbits
     from tether_sim.params import load_plant_config
 

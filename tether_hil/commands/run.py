@@ -5,10 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options,
-                                        bounded_int, check_bag_target, check_output_file,
-                                        finite_float, print_result, warn)
-from tether_rig.errors import ConfigError
+from tether_hil.commands.common import (add_params_options, bounded_int, check_bag_target,
+                                        check_output_file, finite_float, print_result, warn)
+from tether_rig.errors import ConfigError, RunError
 from tether_sim.params import MODES
 
 HELP = 'the HIL run: plant, controller and recorder as processes'
@@ -52,8 +51,8 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     the run's overrides on top, every section checked (the recorder's too)."""
     from tether_controller.law import derive
     from tether_controller.params import ControllerConfig
-    from tether_hil.rig.recorder_config import RecorderConfig
     from tether_hil.present.view import ViewConfig
+    from tether_hil.rig.recorder_config import RecorderConfig
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
     from tether_rig.params import node_values, read_params_file
     from tether_sim.params import PlantConfig
@@ -69,8 +68,8 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tether_hil.rig import ros_env, run
     from tether_hil.offline.loop import domain_warnings, steps_for_orbits
+    from tether_hil.rig import ros_env, run
     from tether_rig.messages import COMMAND_TOPIC
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
@@ -118,15 +117,15 @@ def main(args: argparse.Namespace) -> int:
     if not outcome.ok:
         print(outcome.reason, file=sys.stderr)
     if not (bag_dir / 'metadata.yaml').exists():
-        raise RuntimeError(f'the run left no bag in {bag_dir}; node logs in '
-                           f'{bag_dir.name}.logs')
+        raise RunError(f'the run left no bag in {bag_dir}; node logs in '
+                       f'{bag_dir.name}.logs')
     try:
         report = run.report(bag_dir, outcome)
     except ValueError as err:  # a bag the failed run could not finalise: the run's failure
         if outcome.ok:
             raise
-        raise RuntimeError(f'{outcome.reason.splitlines()[0]}; the bag is not readable '
-                           f'({err})') from None
+        raise RunError(f'{outcome.reason.splitlines()[0]}; the bag is not readable '
+                       f'({err})') from None
     lines = [f.line() for f in report['checks']]
     result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain}
     print_result(result | {'checks': lines} if args.json else result, args.json,

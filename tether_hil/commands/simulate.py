@@ -22,16 +22,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'tether/view_signals) for Foxglove, as the view node would')
 
 
-def run_parameters(params_file: Path) -> dict[str, dict]:
-    """Each node's resolved parameters, as a bag records them."""
-    from tether_controller.params import controller_values
-    from tether_sim.params import plant_values
-    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
-
-    return {PLANT_NODE: plant_values(params_file),
-            CONTROLLER_NODE: controller_values(params_file)}
-
-
 def view_config(params_file: Path):
     """The view node's settings from its ``tether_view`` section (and the shared one)."""
     from tether_hil.present.view import ViewConfig
@@ -44,8 +34,9 @@ def view_config(params_file: Path):
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.offline.loop import (domain_warnings, simulate, steps_for_orbits, summarize,
-                                     terminal_progress)
+    from tether_hil.offline.loop import domain_warnings, simulate, steps_for_orbits
+    from tether_hil.offline.metrics import summarize
+    from tether_hil.present.progress import terminal_progress
     from tether_sim.params import load_plant_config
 
     if args.view and args.bag is None:
@@ -60,9 +51,9 @@ def main(args: argparse.Namespace) -> int:
     traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
     summary = summarize(traj, law)
     if args.bag is not None:
-        from tether_hil.present.trajectory_bag import write_trajectory
+        from tether_hil.present.trajectory_bag import recorded_parameters, write_trajectory
 
-        summary['bag'] = str(write_trajectory(args.bag, traj, law, run_parameters(
+        summary['bag'] = str(write_trajectory(args.bag, traj, law, recorded_parameters(
             args.params_file), overwrite=args.overwrite, view=view).parent)
     print_result(summary, args.json, f'closed loop from {args.params_file}')
     return 0

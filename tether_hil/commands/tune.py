@@ -4,9 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (add_engine_options, add_params_options,
-                                        check_output_file, engine_settings, finite_float,
-                                        print_result, progress_for, say)
+from tether_hil.commands.common import (add_engine_options, add_params_options, check_output_file,
+                                        engine_settings, finite_float, print_result, progress_for,
+                                        say)
 
 HELP = ('search the centre-manifold law for the fastest decay that keeps its tension band '
         'and its predicted decay')
@@ -27,9 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.offline.engine import Engine
     from tether_hil.analysis.tune import (TuneSettings, centre_manifold_of, tune, tuned_values,
-                                 write_params)
+                                          write_params)
+    from tether_hil.offline.engine import Engine
     from tether_sim.params import load_plant_config
 
     settings = TuneSettings(max_offset_deg=args.max_offset_deg)

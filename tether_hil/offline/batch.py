@@ -24,13 +24,13 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from tether_rig.errors import ConfigError
 from tether_controller.law import LawBank, remainder_array
-from tether_hil.offline.loop import Progress
+from tether_hil.offline.trajectory import Progress
+from tether_rig.errors import ConfigError
 from tether_sim.faults import FaultBank, FaultConfig
 from tether_sim.integrator import rk4_hold, substeps_for
-from tether_sim.model import (LENGTH, OMEGA_PHI, PHI, PHI_LIMIT, STATE_NAMES, THETA,
-                              TetherSystem, check_state)
+from tether_sim.model import (LENGTH, OMEGA_PHI, PHI, PHI_LIMIT, STATE_NAMES, THETA, TetherSystem,
+                              check_state)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 

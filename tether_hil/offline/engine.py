@@ -42,7 +42,7 @@ from typing import Any, Callable, Optional, Sequence, TypeVar
 
 import numpy as np
 
-from tether_rig.errors import ConfigError, TetherHilError
+from tether_rig.errors import ConfigError, RunError, TetherHilError
 
 T = TypeVar('T')
 Report = Callable[[int, int], None]  # (tasks done, tasks in all)
@@ -249,23 +249,23 @@ class Engine:
         try:
             while pending:
                 if self._client.status not in ('running', 'connecting'):
-                    raise RuntimeError(f'{self.where}: lost the Dask scheduler mid-run')
+                    raise RunError(f'{self.where}: lost the Dask scheduler mid-run')
                 try:
                     finished, pending = wait(pending, timeout=POLL_S,
                                              return_when='FIRST_COMPLETED')
                 except TimeoutError:
                     finished = set()
                 except (CancelledError, OSError) as err:  # the scheduler has gone
-                    raise RuntimeError(f'{self.where}: lost the Dask scheduler mid-run '
-                                       f'({type(err).__name__})') from None
+                    raise RunError(f'{self.where}: lost the Dask scheduler mid-run '
+                                   f'({type(err).__name__})') from None
                 for future in finished:
                     if future.status not in ('finished', 'error'):
-                        raise RuntimeError(f'{self.where}: lost the Dask scheduler mid-run '
-                                           f'(task {future.key} {future.status})')
+                        raise RunError(f'{self.where}: lost the Dask scheduler mid-run '
+                                       f'(task {future.key} {future.status})')
                     try:
                         results[index[future.key]] = _unwrap(future.result())
                     except KilledWorker as err:
-                        raise RuntimeError(f'{self.where}: {err}') from None
+                        raise RunError(f'{self.where}: {err}') from None
                     done += 1
                     if report is not None:
                         report(done, len(tasks))
@@ -280,7 +280,7 @@ class Engine:
             return None
         now = time.monotonic()
         if lonely_since is not None and now - lonely_since > WORKER_WAIT_S:
-            raise RuntimeError(f'{self.where}: no worker left for {WORKER_WAIT_S:g} s')
+            raise RunError(f'{self.where}: no worker left for {WORKER_WAIT_S:g} s')
         return now if lonely_since is None else lonely_since
 
 

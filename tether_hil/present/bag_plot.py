@@ -9,17 +9,14 @@ import math
 from pathlib import Path
 from typing import Any, Optional
 
-import matplotlib
 import numpy as np
 
 from tether_hil import bag
-from tether_hil.analysis.replay import PhaseProgress, Progress, run_from_bag
+from tether_hil.analysis.replay.record import PhaseProgress, Progress, run_from_bag
+from tether_hil.present.style import pyplot
 from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
 from tether_rig.names import CONTROLLER_NODE
-
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the non-interactive backend)
 
 THETA_EQUILIBRIUM = {'outward': 0.0, 'inward': math.pi}  # [rad]
 LAW_NUMBERS = ('orbit_rate', 'a1', 'predicted_decay_per_orbit', 'lambda', 'nominal_tension_N')
@@ -106,6 +103,7 @@ def plot_bag(directory: str | Path, out_png: str | Path,
     s = series(recorded, phase('decoding', 'messages'))
     law = s['law']
     x = s['orbits']
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, sharex=True, figsize=(9.0, 10.0), constrained_layout=True)
     fig.suptitle(f'{Path(directory).name}: {law["law"]} law, {law["equilibrium"]} '
                  f'equilibrium, lambda = {law["lambda"]:.4g} s^2')

@@ -9,8 +9,8 @@ length that ``bag check`` holds the bag to).
 The commands are sealed (:mod:`tether_rig.pairing`) with the recorded ``pairing_token``, by
 the controller instance ``OFFLINE_INSTANCE``.
 
-With a ``view`` (:class:`tether_hil.present.view.ViewConfig`, ``simulate --bag DIR --view``) the bag
-also holds what the view node would publish, ``tether/markers`` and
+With a ``view`` (:class:`tether_hil.present.view.ViewConfig`, ``simulate --bag DIR --view``) the
+bag also holds what the view node would publish, ``tether/markers`` and
 ``tether/view_signals``, for one state in :func:`view_stride` (at most ``MAX_VIEWS`` a
 bag, the trail made of those states), logged after that state: so an offline bag opens in
 Foxglove with the layout of ``docs/foxglove`` too.
@@ -22,14 +22,16 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from tether_controller.law import TensionLaw
-from tether_hil.bag import BagWriter, LAW_RECORD, PARAMETERS_RECORD, law_metadata, \
-    parameters_metadata
-from tether_hil.present.scene import FRAME_ID, Scene
-from tether_hil.offline.loop import Trajectory
-from tether_hil.present.view import ViewConfig, view_signals
+from tether_controller.params import controller_values
+from tether_hil.bag import (LAW_RECORD, PARAMETERS_RECORD, BagWriter, law_metadata,
+                            parameters_metadata)
 from tether_hil.bag.topics import bag_topic
+from tether_hil.offline.trajectory import Trajectory
+from tether_hil.present.scene import FRAME_ID, Scene
+from tether_hil.present.view import ViewConfig, view_signals
 from tether_rig import messages, pairing
-from tether_rig.names import PLANT_NODE
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+from tether_sim.params import plant_values
 
 OFFLINE_INSTANCE = 'simulate'  # the instance id of the offline controller's seals
 MAX_VIEWS = 2000  # views in an offline bag: a smooth playback, a bag of a few MB
@@ -38,6 +40,12 @@ MAX_VIEWS = 2000  # views in an offline bag: a smooth playback, a bag of a few M
 def view_stride(states: int, limit: int = MAX_VIEWS) -> int:
     """Steps between two views of an offline bag: every state up to ``limit`` of them."""
     return max(1, math.ceil(states / limit))
+
+
+def recorded_parameters(params_file: Path) -> dict[str, dict]:
+    """Each node's resolved parameters from ``params_file``, as a bag records them."""
+    return {PLANT_NODE: plant_values(params_file),
+            CONTROLLER_NODE: controller_values(params_file)}
 
 
 def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,

@@ -1,21 +1,12 @@
-"""The rig's view, without ROS: its settings, its plot signals and a live Foxglove server.
-
-* :class:`ViewConfig`: the ``tether_view`` node's parameters (``tether_rig.params.VIEW_PARAMS``
-  plus the shared physics), validated;
-* :func:`view_signals`: the values of ``tether/view_signals`` for a true state (phi,
-  theta - theta_eq, l - l*, -T and the band), what the Foxglove layout plots;
-* :class:`LiveView`: a Foxglove WebSocket server (``foxglove-sdk``) with one channel per
-  forwarded topic, each carrying the CDR bytes of the ROS message with its ``ros2msg``
-  schema, as Foxglove reads a ROS 2 bag; a client subscribes per the Foxglove WebSocket
-  protocol (``foxglove.websocket.v1``).
-
-The node (:mod:`tether_hil.rig.view_node`) wires these to topics and timers.
+"""The rig's view without ROS: the view node's settings (:class:`ViewConfig`) and its plot
+signals (:func:`view_signals`: phi, theta - theta_eq, l - l*, -T and the band), what the
+Foxglove layout plots. The node is :mod:`tether_hil.rig.view_node`.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, Sequence
 
 from tether_hil.present.scene import SceneConfig
 from tether_rig.errors import ConfigError, quote
@@ -93,48 +84,3 @@ def view_signals(state: Sequence[float], applied_tension: float, system: TetherS
     return (float(state[PHI]), float(state[THETA] - equilibrium[THETA]),
             float(state[LENGTH] - system.nominal_length), -float(applied_tension),
             float(limits.tension_min), float(limits.tension_max))
-
-
-class LiveView:
-    """A Foxglove WebSocket server on ``host:port`` (0: a free port, see ``port``).
-
-    ``channels``: {topic: (ROS type name 'pkg/msg/Name', ros2msg schema text)}; each is
-    advertised to every client, which may subscribe to it. The server has its own
-    ``foxglove.Context``, so nothing else this process logs reaches it.
-    """
-
-    def __init__(self, host: str, port: int, channels: Mapping[str, tuple[str, str]],
-                 name: str = 'tether_hil') -> None:
-        import foxglove
-
-        self._context = foxglove.Context()
-        try:
-            self._server = foxglove.start_server(name=name, host=host, port=port,
-                                                 context=self._context)
-        except RuntimeError as err:  # FoxgloveError: a busy port, an unknown host
-            raise ConfigError(f'foxglove_host:foxglove_port = {host}:{port}: cannot start '
-                              f'the Foxglove server ({err})') from None
-        self._channels = {
-            topic: foxglove.Channel(topic, message_encoding='cdr', context=self._context,
-                                    schema=foxglove.Schema(name=type_name, encoding='ros2msg',
-                                                           data=definition.encode()))
-            for topic, (type_name, definition) in channels.items()}
-
-    @property
-    def port(self) -> int:
-        """The port the server listens on."""
-        return int(self._server.port)
-
-    def log(self, topic: str, data: bytes, log_time_ns: Optional[int] = None) -> None:
-        """Send the CDR bytes of one message of ``topic`` to its subscribers (if any)."""
-        channel = self._channels[topic]
-        if channel.has_sinks():
-            channel.log(data, log_time=log_time_ns)
-
-    def close(self) -> None:
-        for channel in self._channels.values():
-            channel.close()
-        self._server.stop()
-
-
-__all__ = ['ViewConfig', 'LiveView', 'view_signals', 'MAX_VIEW_RATE']

@@ -1,8 +1,8 @@
 """``tether-hil view BAG``: a bag as one self-contained web page, served on this machine.
 
 The page (plain JavaScript and canvas, no external script: it opens on a closed network)
-shows the 3-D scene of :mod:`tether_hil.present.scene` (main satellite, tether, subsatellite and its
-trail in the orbital frame, km; drag to turn it, the slider or Play to move in time) and
+shows the 3-D scene of :mod:`tether_hil.present.scene` (main satellite, tether, subsatellite and
+its trail in the orbital frame, km; drag to turn it, the slider or Play to move in time) and
 four plots against orbits: phi, theta - theta_eq, l - l* and the tension magnitude -T
 applied, with the band's limits. The data (:func:`page_data`: the bag's true states, at
 most ``MAX_POINTS`` of them, evenly spaced) is inlined in the page and also served as
@@ -38,8 +38,8 @@ def sample_indices(count: int, limit: int = MAX_POINTS) -> np.ndarray:
 
 def page_data(directory: Path) -> dict[str, Any]:
     """What the page shows of the bag at ``directory`` (JSON-able; a missing value: None)."""
+    from tether_hil.analysis.replay.record import configs, run_from_bag
     from tether_hil.bag import read_bag
-    from tether_hil.analysis.replay import configs, run_from_bag
 
     run = run_from_bag(read_bag(directory))
     if not len(run.state_stamps_ns):

@@ -10,11 +10,11 @@ composable recorder does, the recording component lives in the plant's process:
   takes each ``tether/tension_command`` as bytes (a raw subscription) before decoding it;
   the tap hands the same bytes, with the plant's simulation time (the log time) and the
   system time of publication (for a command, its DDS source timestamp), to a
-  :class:`tether_hil.rig.inprocess_queue.TapQueue`: the bag holds exactly what went on the wire, and the
-  plant's loop pays a queue put per message;
+  :class:`tether_hil.rig.inprocess_queue.TapQueue`: the bag holds exactly what went on the wire,
+  and the plant's loop pays a queue put per message;
 * the plant spins its own executor in a thread of its own
-  (:class:`tether_hil.rig.inprocess_queue.LoopThread`), so its wait set is what it was in its own process
-  and the recording runs beside the loop, not in it;
+  (:class:`tether_hil.rig.inprocess_queue.LoopThread`), so its wait set is what it was in its own
+  process and the recording runs beside the loop, not in it;
 * the recorder component (:class:`InProcessRecorder`, a :class:`tether_hil.rig.recorder.Recorder`
   on the main thread's executor, the only writer of the bag) writes the queue into the bag
   every ``CHECK_S`` (no wake-up per message) and before anything else it writes, so the bag
@@ -46,8 +46,8 @@ from typing import Optional
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 
-from tether_hil.rig.recorder import Recorder
 from tether_hil.rig.inprocess_queue import LoopThread, Tapped, TapQueue
+from tether_hil.rig.recorder import Recorder
 from tether_rig import messages
 from tether_rig.names import PLANT_NODE
 from tether_rig.runtime import run_node

@@ -28,9 +28,9 @@ reliable transient-local subscription, a reliable volatile one (what the plant s
 with: every publisher that can reach the plant, delivered reliably once matched) and a
 best-effort volatile one (any other publisher) listen on it. The transient-local one is
 written as it arrives, in order; what only the others hear is written once its hold is over
-(:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the controller's
-commands keep their order whatever the discovery, and a rogue publisher's commands are in
-the bag for ``bag check`` to find.
+(:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the
+controller's commands keep their order whatever the discovery, and a rogue publisher's commands are
+in the bag for ``bag check`` to find.
 
 Life cycle (:mod:`tether_rig.runtime`): the bag path is checked and every schema (message
 definition) computed in the constructor, which opens the bag last, inside the runtime's
@@ -64,10 +64,10 @@ from tether_controller.law import derive
 from tether_controller.params import ControllerConfig
 from tether_hil import bag
 from tether_hil.bag.topics import bag_qos
-from tether_hil.rig.recorder_config import RecorderConfig, staging_dir, writes_into
 from tether_hil.rig.merged_subscriptions import Witnessed
+from tether_hil.rig.recorder_config import RecorderConfig, staging_dir, writes_into
 from tether_rig import messages
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 from tether_rig.params import (CONTROLLER_PARAMS, RECORDER_PARAMS, SHARED_PARAMS, ParamSpec,
                                recorded_values)
@@ -251,7 +251,7 @@ class Recorder(Node):
                  if i.topic_type == expected]
         hashes = sorted({str(i.topic_type_hash) for i in infos})
         if len(hashes) > 1:
-            raise RuntimeError(f'{topic}: publishers disagree on the type hash: {hashes}')
+            raise RunError(f'{topic}: publishers disagree on the type hash: {hashes}')
         self.writer.add_topic(bag.TopicSpec(
             name=topic, type_name=expected,
             definition=self._definitions[topic],

@@ -28,6 +28,8 @@ from typing import Mapping, Optional
 
 from domain_coordinator.impl import PORT_BASE
 
+from tether_rig.errors import RunError
+
 BOOTSTRAP_FLAG = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
 DROPPED = (BOOTSTRAP_FLAG, 'ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')
 
@@ -52,8 +54,8 @@ def session_domain_id() -> int:
             _domain_id, _reservation = domain, sock
             break
         else:
-            raise RuntimeError(f'no free ROS_DOMAIN_ID in {DOMAINS.start}..{DOMAINS.stop - 1} '
-                               f'(each is the local port {PORT_BASE} + domain)')
+            raise RunError(f'no free ROS_DOMAIN_ID in {DOMAINS.start}..{DOMAINS.stop - 1} '
+                           f'(each is the local port {PORT_BASE} + domain)')
     return _domain_id
 
 

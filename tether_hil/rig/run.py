@@ -29,7 +29,6 @@ run with ``EXIT_FOREIGN``.
 from __future__ import annotations
 
 import datetime
-import io
 import os
 import signal
 import sys
@@ -40,12 +39,13 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import yaml
 
+from tether_hil.bag import follow
+from tether_hil.bag.format import MCAP_MAGIC
 from tether_hil.rig import ros_env
 from tether_hil.rig.recorder_config import staging_dir, writes_into
 from tether_hil.rig.supervisor import Child, Interrupted, Supervisor
 from tether_rig import pairing
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, \
-    VIEW_NODE
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, VIEW_NODE
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.rig.recorder'),
@@ -68,7 +68,6 @@ STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a trac
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
 OVERRIDES_FILE = 'overrides.yaml'  # in the log folder
-MCAP_MAGIC_SIZE = 8
 RunProgress = Callable[[float, Optional[int]], None]  # (wall_s, step or None)
 EXIT_FOREIGN = 4  # the run received commands from a publisher other than its controller
 
@@ -168,7 +167,7 @@ class RecordedProgress:
         self.bag_dir = bag_dir
         self.period_ns = round(period_s * 1e9)
         self.step: Optional[int] = None  # of the last recorded state
-        self._offset = MCAP_MAGIC_SIZE
+        self._offset = len(MCAP_MAGIC)
         self._state_channels: set[int] = set()
         self._file: Optional[tuple[int, int]] = None  # (device, inode) being read
         # A file already there, unchanged since, is not this run's: the partial bag of a
@@ -193,33 +192,16 @@ class RecordedProgress:
             st = os.fstat(f.fileno())
             if (st.st_dev, st.st_ino) != self._file or st.st_size < self._offset:
                 self._file = st.st_dev, st.st_ino  # a new file: read it from its start
-                self._offset, self._state_channels, self.step = MCAP_MAGIC_SIZE, set(), None
-            f.seek(self._offset)
-            while True:
-                head = f.read(9)
-                if len(head) < 9:
-                    break
-                length = int.from_bytes(head[1:], 'little')
-                if length > st.st_size - self._offset - 9:  # not all written yet
-                    break
-                self._offset += 9 + length
-                self._record(head[0], f.read(length))
+                self._offset, self._state_channels, self.step = len(MCAP_MAGIC), set(), None
+            for _, self._offset, records in follow.scan(f, self._offset, st.st_size):
+                self._records(records)
         return self.step
 
-    def _record(self, opcode: int, body: bytes) -> None:
-        from mcap.data_stream import ReadDataStream
-        from mcap.opcode import Opcode
-        from mcap.records import Channel, Chunk
-        from mcap.stream_reader import breakup_chunk
+    def _records(self, records: list) -> None:
+        from mcap.records import Channel
 
         from tether_rig import messages
 
-        if opcode == Opcode.CHANNEL:
-            records = [Channel.read(ReadDataStream(io.BytesIO(body)))]
-        elif opcode == Opcode.CHUNK:
-            records = breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(body))))
-        else:
-            return
         last = None
         for record in records:
             if isinstance(record, Channel) and \
@@ -419,9 +401,10 @@ def last_status(bag_messages, node_name: str) -> dict[str, Any]:
 def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
+    from tether_hil.analysis.replay.checks import check_run
+    from tether_hil.analysis.replay.record import configs, run_from_bag, trajectory
     from tether_hil.bag import read_bag
-    from tether_hil.analysis.replay import check_run, configs, run_from_bag, trajectory
-    from tether_hil.offline.loop import summarize
+    from tether_hil.offline.metrics import summarize
     from tether_rig.errors import ConfigError
 
     b = read_bag(bag_dir)

@@ -29,8 +29,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from tether_hil.present.live import LiveView
 from tether_hil.present.scene import FRAME_ID, Scene
-from tether_hil.present.view import LiveView, ViewConfig, view_signals
+from tether_hil.present.view import ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.names import VIEW_NODE
 from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS

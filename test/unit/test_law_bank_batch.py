@@ -1,4 +1,5 @@
-"""Beyond the paper (issue 8): rupp and scheduled laws, batch runs, tune, compare, roa."""
+"""The laws beyond the paper (rupp, scheduled) and the law bank and batch runs that roa,
+tune and campaign run them with."""
 import dataclasses
 import json
 import math
@@ -8,14 +9,15 @@ import numpy as np
 import pytest
 
 from tether_controller.law import LawBank, derive
-from tether_controller.params import ControllerConfig, controller_values, load_controller_config
-from tether_hil.offline.batch import run_batch
+from tether_controller.params import ControllerConfig, load_controller_config
+from tether_hil.analysis.replay.checks import DECAY_RTOL, check_run
+from tether_hil.analysis.replay.record import RunRecord
 from tether_hil.cli import main
-from tether_hil.commands.simulate import run_parameters
-from tether_hil.analysis.replay import DECAY_RTOL, RunRecord, check_run
-from tether_hil.offline.loop import (amplitude, fitted_over_predicted, orbits_to, simulate,
-                                 steps_for_orbits, theta_offset_deg)
-from tether_hil.analysis.tune import TuneSettings, probe_offsets, tune, write_params
+from tether_hil.offline.batch import run_batch
+from tether_hil.offline.loop import simulate, steps_for_orbits
+from tether_hil.offline.metrics import (amplitude, fitted_over_predicted, orbits_to,
+                                        theta_offset_deg)
+from tether_hil.present.trajectory_bag import recorded_parameters
 from tether_sim.model import LENGTH
 from tether_sim.params import load_plant_config
 
@@ -157,7 +159,7 @@ def record_of(path: Path, orbits: float, law=None) -> RunRecord:
     plant = load_plant_config(path)
     law = derive(load_controller_config(path)) if law is None else law
     traj = simulate(plant, law, steps_for_orbits(plant, orbits))
-    return RunRecord(run_parameters(path), traj.stamps_ns, traj.states,
+    return RunRecord(recorded_parameters(path), traj.stamps_ns, traj.states,
                      np.concatenate([[0.0], traj.applied]), traj.stamps_ns[:-1],
                      traj.commanded, law_record=json.loads(json.dumps(law.summary())))
 
@@ -235,56 +237,3 @@ def test_refused_law_exits_2_from_the_cli(tmp_path, capsys):
         assert err.startswith('tether-hil: error: schedule_fraction = 2.0: must be in (0, 1]')
     code, _, err = run(capsys, 'tune', '--params-file', DEFAULT, '--max-offset-deg', 90)
     assert code == 2 and 'max_offset_deg = 90.0: must be in (0, 85)' in err
-
-
-SMALL_TUNE = dict(offset_fractions=(0.5, 1.0), orbits=2.0, settle_orbits=0.5,
-                  pole_scales=(1.0, 1.5), m_steps=(0.0,), p_steps=(0.0, 1.0))
-
-
-def test_tune_output_is_accepted_as_the_nodes_read_it_and_meets_its_constraints(tmp_path):
-    plant = load_plant_config(DEFAULT)
-    settings = TuneSettings(max_offset_deg=8.0, **SMALL_TUNE)
-    result = tune(plant, load_controller_config(DEFAULT), settings)
-    out = tmp_path / 'tuned.yaml'
-    write_params(DEFAULT, result, out, 'test')
-    # the nodes' path: the params file resolved per node, validated, derived
-    tuned_plant = load_plant_config(out)
-    assert tuned_plant == plant
-    law = derive(ControllerConfig.from_values(controller_values(out)))
-    assert law.predicted_decay_per_orbit == pytest.approx(result.best.predicted_decay_per_orbit,
-                                                          rel=1e-12)
-    assert result.gain >= 1.0 and result.best_verdict.feasible
-    assert law.predicted_decay_per_orbit >= result.start.predicted_decay_per_orbit
-    for _, offset in probe_offsets(settings, plant.system.nominal_length):
-        config = dataclasses.replace(plant, initial_offset=offset)
-        traj = simulate(config, law, steps_for_orbits(config, settings.orbits))
-        assert not traj.clamped.any()  # the tension stayed in its band
-        assert fitted_over_predicted(traj.stamps_ns, traj.states, law,
-                                     settings.settle_orbits) == pytest.approx(
-                                         1.0, abs=DECAY_RTOL)
-
-
-def test_compare_smoke(tmp_path, capsys):
-    code, out, err = run(capsys, 'compare', '--params-file', DEFAULT, '--tuned',
-                         CONFIG / 'tuned.yaml', '--orbits', 0.3, '-o', tmp_path / 'c.png',
-                         '--json', '--no-optimal')
-    assert code == 0, err
-    rows = json.loads(out)['runs']
-    assert [r['law'] for r in rows] == ['linear', 'rupp', 'centre_manifold', 'tuned',
-                                        'scheduled', 'pump']
-    assert all(5.0 <= r['tension_min_N'] <= r['tension_max_N'] <= 100.0 for r in rows)
-    assert (tmp_path / 'c.png').stat().st_size > 10_000
-
-
-def test_roa_smoke(tmp_path, capsys):
-    code, out, err = run(capsys, 'roa', '--params-file', SCHEDULED, '--samples', 6,
-                         '--orbits', 1, '--jobs', 1, '--max-phi-deg', 20,
-                         '-o', tmp_path / 'r.png', '--json')
-    assert code == 0, err
-    summary = json.loads(out)
-    assert set(summary['laws']) == {'linear', 'rupp', 'centre_manifold', 'scheduled', 'pump'}
-    for row in summary['laws'].values():
-        assert row['converged'] + row['not converged'] + row['failed'] == pytest.approx(1.0)
-    assert summary['trajectories'] == 5 * 6
-    assert (tmp_path / 'r.png').stat().st_size > 10_000
-    assert 'roa: chunk' in err  # progress on stderr

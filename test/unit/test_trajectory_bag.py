@@ -5,9 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tether_hil.analysis.replay.checks import check_bag
+from tether_hil.analysis.replay.record import load_run
 from tether_hil.bag import read_bag
 from tether_hil.cli import main
-from tether_hil.analysis.replay import check_bag, load_run
 from tether_hil.present.scene import FRAME_ID, M_PER_KM, subsatellite_position
 from tether_hil.present.trajectory_bag import view_stride
 from tether_rig import messages
