@@ -28,7 +28,7 @@ topic                       type                              content
                                                               seal (tether_rig.pairing)
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
 ``/clock``                  rosgraph_msgs/msg/Clock
-``tether/markers``          visualization_msgs/msg/MarkerArray the view (tether_hil.present.scene) in
+``tether/markers``          visualization_msgs/msg/MarkerArray the view (present.scene) in
                                                               frame ``orbital`` [km]; stamp =
                                                               the shown state's
 ``tether/view_signals``     sensor_msgs/msg/JointState        the view's plot signals

@@ -321,9 +321,9 @@ def test_the_cli_refuses_a_missing_output_folder_before_the_work(tmp_path, capsy
 
 
 def test_the_table_is_csv_when_pyarrow_is_missing(tmp_path, capsys, monkeypatch):
-    import tether_hil.analysis.campaign
+    import tether_hil.analysis.campaign.rows
 
-    monkeypatch.setattr(tether_hil.analysis.campaign, 'have_pyarrow', lambda: False)
+    monkeypatch.setattr(tether_hil.analysis.campaign.rows, 'have_pyarrow', lambda: False)
     path = write_campaign(tmp_path, SMALL | {'samples': 1, 'horizon_orbits': 0.2})
     code, _, err = cli(capsys, 'campaign', path, '-o', tmp_path / 'out', '--jobs', 1)
     assert code == 0, err

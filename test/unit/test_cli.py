@@ -233,7 +233,8 @@ def test_output_paths_are_checked_before_the_work(capsys, tmp_path, monkeypatch,
     def no_work(*args, **kwargs):
         raise AssertionError('the work started')
     modules = [importlib.import_module(f'tether_hil.{name}')  # all imported, then patched
-               for name in ('simulate', 'robustness', 'compare', 'tune', 'roa', 'campaign')]
+               for name in ('offline.loop', 'analysis.robustness', 'analysis.compare',
+                            'analysis.tune', 'analysis.roa', 'analysis.campaign.run')]
     for module in modules:  # every way to start the work
         for attr in ('simulate', 'run_batch', 'estimate'):
             if hasattr(module, attr):

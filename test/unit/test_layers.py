@@ -174,3 +174,14 @@ def test_no_module_is_over_600_lines():
     long = {str(p.relative_to(ROOT)): n for d in SOURCE_DIRS for p in sorted(
             (ROOT / d).rglob('*.py')) if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert long == {}
+
+
+@pytest.mark.parametrize('room', ROOMS)
+def test_a_public_face_hides_no_module(room):
+    """``from room.x import x`` in a face would make ``import room.x as m`` give the name."""
+    import importlib
+
+    face = importlib.import_module(f'tether_hil.{room}')
+    modules = {p.stem for p in (ROOT / 'tether_hil' / room).glob('*.py')} | \
+        {p.name for p in (ROOT / 'tether_hil' / room).iterdir() if p.is_dir()}
+    assert set(getattr(face, '__all__', ())) & modules == set()
