@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
+from tether_rig.checks import require_finite
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
@@ -17,8 +18,8 @@ from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAU
                                DEFAULT_SCHEDULE_FRACTION,
                                DEFAULT_SETTLE_POLES, node_values, read_params_file)
 from tether_sim.model import TetherSystem
-from tether_sim.params import (TensionLimits, limits_from_values, require_finite,
-                               require_holds_nominal, system_from_values)
+from tether_sim.params import (TensionLimits, limits_from_values, require_holds_nominal,
+                               system_from_values)
 
 LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar

@@ -50,6 +50,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 import numpy as np
 import yaml
 
+from tether_rig.checks import require_number
 from tether_rig.errors import ConfigError, quote
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, ROS_PARAMETERS, SHARED_SECTION
 from tether_rig.names import STATE_NAMES
@@ -91,16 +92,6 @@ MIN_TRUNCATED_MASS = 1e-9  # of the normal inside [low, high]
 LAW_REFUSED = 'law refused'
 
 
-def _number(where: str, value: Any, integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or (integer and not isinstance(value, int)):
-        raise ConfigError(f'{where} = {quote(value)}: must be '
-                          + ('an integer' if integer else 'a number'))
-    if not math.isfinite(value):
-        raise ConfigError(f'{where} = {quote(value)}: must be finite')
-    return value
-
-
 @dataclass(frozen=True)
 class Dispersion:
     """How one parameter is sampled (see the module docstring), validated."""
@@ -123,7 +114,7 @@ class Dispersion:
                               f'of {", ".join(DISTRIBUTIONS)}')
         for name in ('mean', 'std', 'relative', 'low', 'high'):
             if getattr(self, name) is not None:
-                _number(f'{where}.{name}', getattr(self, name))
+                require_number(f'{where}.{name}', getattr(self, name))
         if self.distribution != 'uniform':
             if (self.std is None) == (self.relative is None):
                 raise ConfigError(f'{where}: a {self.distribution} needs one of std or relative')
@@ -167,7 +158,7 @@ class Target:
     def __post_init__(self) -> None:
         for name in TARGET_KEYS:
             value = getattr(self, name)
-            if value is not None and not _number(f'target.{name}', value) > 0.0:
+            if value is not None and not require_number(f'target.{name}', value) > 0.0:
                 raise ConfigError(f'target.{name} = {value!r}: must be > 0')
 
 
@@ -224,13 +215,13 @@ def _campaign(path: Path) -> Campaign:
             or len(set(laws)) != len(laws) or ('laws' in doc and not laws):
         raise ConfigError(f'{key} = {quote(laws)}: must be distinct names among '
                           f'{", ".join(LAWS)}')
-    seed = _number('seed', doc.get('seed', 1), integer=True)
+    seed = require_number('seed', doc.get('seed', 1), integer=True)
     if not 0 <= seed < 2 ** 63:
         raise ConfigError(f'seed = {seed!r}: must be in [0, 2^63)')
-    samples = _number('samples', doc['samples'], integer=True)
+    samples = require_number('samples', doc['samples'], integer=True)
     if not 1 <= samples <= MAX_SAMPLES:
         raise ConfigError(f'samples = {samples!r}: must be in 1..{MAX_SAMPLES:,}')
-    horizon = _number('horizon_orbits', doc['horizon_orbits'])
+    horizon = require_number('horizon_orbits', doc['horizon_orbits'])
     if not horizon > 0.0:
         raise ConfigError(f'horizon_orbits = {horizon!r}: must be > 0')
     target = doc.get('target', {})

@@ -53,6 +53,7 @@ import casadi
 import numpy as np
 
 from tether_hil.simulate import Trajectory, amplitude
+from tether_rig.checks import require_in
 from tether_rig.errors import ConfigError
 from tether_sim.integrator import rk4_hold
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA, \
@@ -93,34 +94,25 @@ class OptimalSettings:
     max_iter: int = 500  # IPOPT iterations per solve (the default case converges in < 250)
 
     def __post_init__(self) -> None:
-        _number('target_deg', self.target_deg, 0.0, 90.0)
+        require_in('target_deg', self.target_deg, 0.0, 90.0)
         if not isinstance(self.terminal_in_plane, bool):
             raise ConfigError(f'terminal_in_plane = {self.terminal_in_plane!r}: must be '
                               'true or false')
-        _number('theta_max_deg', self.theta_max_deg, TERMINAL_THETA_DEG, 90.0)
-        _number('length_min', self.length_min, 0.0, 1.0 - TERMINAL_LENGTH)
-        _number('length_max', self.length_max, 1.0 + TERMINAL_LENGTH, math.inf)
+        require_in('theta_max_deg', self.theta_max_deg, TERMINAL_THETA_DEG, 90.0)
+        require_in('length_min', self.length_min, 0.0, 1.0 - TERMINAL_LENGTH)
+        require_in('length_max', self.length_max, 1.0 + TERMINAL_LENGTH, math.inf)
         if self.objective not in OBJECTIVES:
             raise ConfigError(f'objective = {self.objective!r}: must be one of '
                               f'{", ".join(OBJECTIVES)}')
         _integer('guesses', self.guesses, 1, 100)
         _integer('seed', self.seed, 0, 2 ** 63 - 1)
         _integer('max_iter', self.max_iter, 1, 100_000)
-        _number('max_orbits', self.max_orbits, 0.0, 100.0)
+        require_in('max_orbits', self.max_orbits, 0.0, 100.0)
         if self.horizon_orbits is not None:
-            _number('horizon_orbits', self.horizon_orbits, 0.0, self.max_orbits)
+            require_in('horizon_orbits', self.horizon_orbits, 0.0, self.max_orbits)
             if self.objective != 'energy':
                 raise ConfigError(f'horizon_orbits = {self.horizon_orbits!r}: only the energy '
                                   'objective has a fixed horizon (time finds its own)')
-
-
-def _number(name: str, value: float, low: float, high: float) -> None:
-    """ConfigError unless low < value <= high (a finite number)."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) \
-        and math.isfinite(value) and low < value <= high
-    if not ok:
-        rule = f'> {low:g}' if high == math.inf else f'in ({low:g}, {high:g}]'
-        raise ConfigError(f'{name} = {value!r}: must be a finite number {rule}')
 
 
 def _integer(name: str, value: int, low: int, high: int) -> None:

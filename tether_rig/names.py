@@ -17,3 +17,4 @@ ROS_PARAMETERS = 'ros__parameters'
 # The stamp a realtime tether/state_true names for a step under the nominal tension (no
 # command held); written as frame_id "none" (tether_rig.messages.command_stamp).
 NO_COMMAND = -1
+MAX_SIM_TIME = 9.2e9  # [s]: 2^63 ns, the range of the int64 stamps of simulation time

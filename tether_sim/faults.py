@@ -36,10 +36,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from tether_rig.errors import ConfigError
-from tether_rig.errors import quote
+from tether_rig.checks import require_finite
+from tether_rig.errors import ConfigError, quote
+from tether_rig.names import MAX_SIM_TIME
 from tether_sim.model import STATE_NAMES
-from tether_sim.params import MAX_SIM_TIME, require_finite
 
 NS_PER_S = 1_000_000_000
 # Bounds (ConfigError names the reason): the delay line holds one slot per period; x / q
@@ -55,11 +55,6 @@ ZEROS = (0.0,) * len(STATE_NAMES)
 DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED = (
     'dropped', 'held', 'silent', 'stuck', 'rate_limited')
 EVENTS = (DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED)
-
-
-def _finite(name: str, value: float) -> float:
-    require_finite(name, value)
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -134,7 +129,7 @@ class FaultConfig:
                 raise ConfigError(f'{name} = {list(values)!r}: needs {len(STATE_NAMES)} numbers '
                                   f'({", ".join(STATE_NAMES)})')
             for channel, value in zip(STATE_NAMES, values):
-                _finite(f'{name}[{channel}]', value)
+                require_finite(f'{name}[{channel}]', value)
                 if name != 'sensor_bias' and value < 0.0:
                     raise ConfigError(f'{name}[{channel}] = {value!r}: must be >= 0')
                 if name != 'sensor_quantum' and abs(value) > MAX_SENSOR_ERROR:
@@ -153,12 +148,12 @@ class FaultConfig:
             raise ConfigError(f'command_delay_periods = {self.delay_periods!r}: must be an '
                               f'integer in [0, {MAX_DELAY_PERIODS}] (the delay line keeps one '
                               'command per period in memory)')
-        p = _finite('command_drop_probability', self.drop_probability)
+        p = require_finite('command_drop_probability', self.drop_probability)
         if not 0.0 <= p < 1.0:
             raise ConfigError(f'command_drop_probability = {p!r}: must be in [0, 1) (1 would '
                               'lose every command)')
         for name in ('actuator_time_constant', 'actuator_rate_limit'):
-            if _finite(name, getattr(self, name)) < 0.0:
+            if require_finite(name, getattr(self, name)) < 0.0:
                 raise ConfigError(f'{name} = {getattr(self, name)!r}: must be >= 0 (0: none)')
         for kind in SCHEDULED_KINDS:
             windows = sorted((f.start, f.end, f.text()) for f in self.schedule if f.kind == kind)

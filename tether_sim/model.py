@@ -37,10 +37,10 @@ from types import ModuleType
 
 import numpy as np
 
+from tether_rig.checks import require_in
 from tether_rig.errors import ConfigError
 from tether_rig.names import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI,  # noqa: F401
                               STATE_NAMES, THETA)
-from tether_rig.errors import quote
 from tether_sim import jet
 
 EQUILIBRIA = ('outward', 'inward')  # x0 (theta = 0, above) and x~0 (theta = pi, below)
@@ -66,13 +66,7 @@ class TetherSystem:
     def __post_init__(self) -> None:
         for name in ('orbit_radius', 'gravitational_parameter', 'subsatellite_mass',
                      'nominal_length'):
-            value = getattr(self, name)
-            try:
-                valid = not isinstance(value, bool) and math.isfinite(value) and value > 0.0
-            except (TypeError, OverflowError):  # not a number, or an int beyond float range
-                valid = False
-            if not valid:
-                raise ConfigError(f'{name} = {quote(value)}: must be a finite number > 0')
+            require_in(name, getattr(self, name), 0.0)
         if self.nominal_length >= self.orbit_radius:
             raise ConfigError(f'nominal_length = {self.nominal_length!r}: must be < '
                               f'orbit_radius = {self.orbit_radius!r}')

@@ -28,18 +28,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
+from tether_rig.checks import require_finite, require_positive
 from tether_rig.errors import ConfigError
-from tether_rig.names import MODES, PLANT_NODE, STATE_NAMES
-from tether_rig.errors import quote
+from tether_rig.names import MAX_SIM_TIME, MODES, PLANT_NODE, STATE_NAMES
 from tether_rig.params import node_values, read_params_file
+from tether_sim.faults import FaultConfig
 from tether_sim.model import TetherSystem, check_state
 
 MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
 MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit, see the module docstring
 MIN_WALL_PERIOD, MAX_WALL_PERIOD = 1e-4, 1e6  # [s]: control_period / time_scale (realtime)
-MAX_SIM_TIME = 9.2e9  # [s]: 2^63 ns, the range of the plant's int64 stamps
 MAX_PLANT_RATE = 10_000.0  # [Hz] of simulation time: 0.1 ms physics steps
 MAX_PRIORITY = 99  # SCHED_FIFO's range is 1..99 on Linux
 NS_PER_S = 1_000_000_000
@@ -88,13 +88,11 @@ class PlantConfig:
     stop_after_steps: int = 0  # 0: run until shut down
     wait_for_subscribers: int = 1
     lockstep_timeout: float = 10.0  # [s] of wall time; 0: wait forever
-    faults: Any = None  # a tether_sim.faults.FaultConfig; None: no fault
+    faults: Optional[FaultConfig] = None  # None: no fault
     plant_rate: float = 0.0  # [Hz] of simulation time (realtime); 0: 1 / control_period
     realtime_priority: int = 50  # SCHED_FIFO priority of the realtime loop; 0: none
 
     def __post_init__(self) -> None:
-        from tether_sim.faults import FaultConfig  # (faults imports this module)
-
         if self.faults is None:
             object.__setattr__(self, 'faults', FaultConfig())
         elif not isinstance(self.faults, FaultConfig):
@@ -183,8 +181,6 @@ class PlantConfig:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'PlantConfig':
-        from tether_sim.faults import FaultConfig
-
         return cls(system=system_from_values(values), limits=limits_from_values(values),
                    control_period=values['control_period'],
                    initial_offset=tuple(values['initial_offset']), mode=values['mode'],
@@ -211,22 +207,6 @@ def check_clock(mode: str, control_period: float, time_scale: float) -> float:
                           f'{MAX_WALL_PERIOD:g}] s (the realtime step period: faster is a '
                           'busy loop the rig cannot keep, slower is not a realtime run)')
     return wall
-
-
-def require_finite(name: str, value: float) -> None:
-    """ConfigError unless ``value`` is a finite int or float (a huge int counts as not)."""
-    try:
-        finite = math.isfinite(value) and not isinstance(value, bool)
-    except (TypeError, OverflowError):  # not a number, or an int beyond float range
-        finite = False
-    if not finite:
-        raise ConfigError(f'{name} = {quote(value)}: must be a finite number')
-
-
-def require_positive(name: str, value: float) -> None:
-    require_finite(name, value)
-    if value <= 0.0:
-        raise ConfigError(f'{name} = {value!r}: must be > 0')
 
 
 def require_holds_nominal(system: TetherSystem, limits: TensionLimits) -> None:
@@ -260,5 +240,5 @@ def load_plant_config(path: str | Path) -> PlantConfig:
 
 __all__ = ['MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE', 'PlantConfig',
            'TensionLimits', 'check_clock',
-           'plant_values', 'load_plant_config', 'require_finite', 'require_positive',
+           'plant_values', 'load_plant_config',
            'require_holds_nominal', 'system_from_values', 'limits_from_values']
