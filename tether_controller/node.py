@@ -38,12 +38,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from tether_controller.law import TensionLaw, derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_rig import messages, pairing
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
-from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS
+from tether_rig.params import SHARED_PARAMS
 from tether_rig.runtime import (RigNode, declare_spec_parameters, rejected, run_node,
                                 spec_values)
 from tether_sim.params import check_clock

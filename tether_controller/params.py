@@ -1,7 +1,5 @@
-"""Controller parameters: the ``tether_controller`` section of a params file, validated.
-
-The table (names, types, defaults) is ``tether_rig.params.CONTROLLER_PARAMS``.
-"""
+"""Controller parameters: the node's table (:data:`CONTROLLER_PARAMS`), the laws'
+defaults and :class:`ControllerConfig`, which validates them (README "Parameters")."""
 from __future__ import annotations
 
 import dataclasses
@@ -13,13 +11,86 @@ from typing import Any, Mapping, Optional
 from tether_rig.checks import require_finite
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
-from tether_rig.params import (DEFAULT_DECAY_PER_ORBIT, DEFAULT_N_BAR_MAX, DEFAULT_POLES,
-                               DEFAULT_PUMP, DEFAULT_PUMP_POLES, DEFAULT_RUPP,
-                               DEFAULT_SCHEDULE_FRACTION,
-                               DEFAULT_SETTLE_POLES, node_values, read_params_file)
+from tether_rig.params import SHARED_PARAMS, ParamSpec, node_values, read_params_file
 from tether_sim.model import TetherSystem
 from tether_sim.params import (TensionLimits, limits_from_values, require_holds_nominal,
                                system_from_values)
+
+# The defaults of the controller's optional parameters (used when they are unset).
+DEFAULT_POLES = (-1.0, -1.5, -2.0, -2.5)  # closed-loop in-plane poles [Omega]
+DEFAULT_DECAY_PER_ORBIT = 40.0  # slope of 1/A^2 [rad^-2 per orbit]
+# Rupp's (a, b): A^- poles -1.11 +- 1.47j, -0.89 +- 1.36j [Omega] at 300 km / 20 km outward
+# (inward -0.94 +- 1.52j, -1.06 +- 1.30j), damping ratio >= 0.55; near the best slowest pole
+# of a grid over a in [3.5, 12], b in [1, 8]. (4, 3) is Hurwitz too, with a pair at 0.31
+# damping; a <= 3 (the radial gravity-gradient stiffness 3 Omega^2) is not, or barely.
+DEFAULT_RUPP = (6.0, 4.0)
+DEFAULT_SCHEDULE_FRACTION = 0.8  # of the band each side of the nominal tension
+DEFAULT_N_BAR_MAX = 1.0e8  # [s^2/rad]: knee at ~0.5 deg in the default case
+# law pump (tether_controller/law/pump.py): pump_gain [-], pump_phase delta [rad],
+# pump_on_amplitude and pump_off_amplitude [rad] and the settling poles, chosen with the
+# pumping poles of config/pump.yaml by a seeded search on the default and inward cases
+# against issue 14's bounds (README, law pump)
+DEFAULT_PUMP = (2.91, math.radians(196.0) - 2.0 * math.pi, math.radians(1.05), math.radians(0.86))
+DEFAULT_SETTLE_POLES = (-3.61, -3.22, -2.81, -2.15)  # [Omega]
+DEFAULT_PUMP_POLES = (-2.09, -0.96, -0.91, -0.77)  # law pump's A^- poles while pumping [Omega]
+
+CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('law', 'str', 'centre_manifold',
+              'centre_manifold (Ji & Gao), linear (the linear part alone, u~ = 0), rupp '
+              '(length/length-rate baseline), scheduled (n_bar scheduled on the amplitude) or '
+              'pump (the tether reeled at twice the libration frequency, phase-locked to phi)'),
+    ParamSpec('k1', 'float', None, 'K1 [1/s^2] of eq. (7), on theta~; unset: use poles'),
+    ParamSpec('k2', 'float', None, 'K2 [1/s] of eq. (7), on omega_theta'),
+    ParamSpec('k3', 'float', None, 'K3 [1/s^2] of eq. (7), on l~ = l - l*'),
+    ParamSpec('k4', 'float', None, 'K4 [1/s] of eq. (7), on v'),
+    ParamSpec('closed_loop_poles', 'float_array', None,
+              'four negative real poles of A^- [Omega], instead of k1..k4; default '
+              + ', '.join(f'{p:g}' for p in DEFAULT_POLES) + ' when neither is set (law '
+              'pump, its poles while pumping: ' + ', '.join(f'{p:g}' for p in DEFAULT_PUMP_POLES)
+              + ')'),
+    ParamSpec('m_bar', 'float', 0.0,
+              'free manifold parameter eta_1^11 of eq. (24) [s/rad]: theta~ per phi omega_phi'),
+    ParamSpec('n_bar', 'float', None,
+              'free manifold parameter eta_1^02 of eq. (24) [s^2/rad]: theta~ per omega_phi^2; '
+              'sets lambda; instead of decay_per_orbit'),
+    ParamSpec('p_bar', 'float', 0.0,
+              'free manifold parameter eta_3^02 of eq. (24) [m s^2/rad^2]: l~ per '
+              'omega_phi^2'),
+    ParamSpec('decay_per_orbit', 'float', None,
+              'target slope of 1/A^2 [rad^-2 per orbit], solved for n_bar; default '
+              f'{DEFAULT_DECAY_PER_ORBIT:g} when n_bar is not set'),
+    ParamSpec('rupp_a', 'float', None,
+              'law rupp: a of T = -m (u + Omega^2 (a l~ + b v / Omega)) [-]; default '
+              f'{DEFAULT_RUPP[0]:g}'),
+    ParamSpec('rupp_b', 'float', None, f'law rupp: b of the same law [-]; default '
+              f'{DEFAULT_RUPP[1]:g}'),
+    ParamSpec('schedule_fraction', 'float', None,
+              'law scheduled: share of the band between the nominal tension and each limit '
+              'that the quadratic tension swing on the centre manifold, m max|u~ - K eta|, '
+              'may use, in (0, 1]; default '
+              f'{DEFAULT_SCHEDULE_FRACTION:g}'),
+    ParamSpec('n_bar_max', 'float', None,
+              'law scheduled: largest |n_bar| [s^2/rad], reached at small amplitude; default '
+              f'{DEFAULT_N_BAR_MAX:g}'),
+    ParamSpec('pump_gain', 'float', None,
+              'law pump: amplitude of the tension wave at twice the libration frequency, in '
+              'nominal tensions (F = pump_gain m u), > 0; a few saturate it (bang-bang); '
+              f'default {DEFAULT_PUMP[0]:g}'),
+    ParamSpec('pump_phase', 'float', None,
+              'law pump: delta [rad], phase of the tension wave behind cos 2s (psi = l phi = '
+              f'A cos s), in [-pi, pi]; default {DEFAULT_PUMP[1]:.6g}'),
+    ParamSpec('pump_on_amplitude', 'float', None,
+              'law pump: A_on [rad], amplitude above which the pumping is full; default '
+              f'{DEFAULT_PUMP[2]:.6g} ({math.degrees(DEFAULT_PUMP[2]):g} deg)'),
+    ParamSpec('pump_off_amplitude', 'float', None,
+              'law pump: A_off [rad], amplitude below which it stops (the linear law with '
+              f'pump_settle_poles), 0 < A_off < A_on; default {DEFAULT_PUMP[3]:.6g} '
+              f'({math.degrees(DEFAULT_PUMP[3]):g} deg)'),
+    ParamSpec('pump_settle_poles', 'float_array', None,
+              'law pump: four negative real poles of A^- [Omega] of the settling gains, used '
+              'as the pumping fades; default '
+              + ', '.join(f'{p:g}' for p in DEFAULT_SETTLE_POLES)),
+)
 
 LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
@@ -240,7 +311,8 @@ UNSET = {f.name: f.default for f in dataclasses.fields(ControllerConfig)}
 
 
 def controller_values(path: str | Path) -> dict[str, Any]:
-    return node_values(read_params_file(path), CONTROLLER_NODE)
+    return node_values(read_params_file(path), CONTROLLER_NODE,
+                       SHARED_PARAMS + CONTROLLER_PARAMS)
 
 
 def load_controller_config(path: str | Path) -> ControllerConfig:

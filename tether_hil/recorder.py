@@ -61,7 +61,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tether_controller.law import derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag
 from tether_hil import bag_topics
 from tether_hil.recorder_params import RecorderConfig, staging_dir, writes_into
@@ -69,8 +69,8 @@ from tether_hil.witness import Witnessed
 from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
-from tether_rig.params import (CONTROLLER_PARAMS, RECORDER_PARAMS, SHARED_PARAMS, ParamSpec,
-                               recorded_values)
+from tether_hil.node_params import RECORDER_PARAMS
+from tether_rig.params import SHARED_PARAMS, ParamSpec, recorded_values
 from tether_rig.runtime import declare_spec_parameters, run_node
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)

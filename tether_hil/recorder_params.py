@@ -1,5 +1,5 @@
 """Parameters and paths of the recorder node ``tether_recorder``, validated (pure: no ROS
-client library). The table is ``tether_rig.params.RECORDER_PARAMS``.
+client library). The table is ``tether_hil.node_params.RECORDER_PARAMS``.
 """
 from __future__ import annotations
 

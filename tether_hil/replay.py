@@ -53,7 +53,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from tether_controller.law import TensionLaw, derive
-from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, MANIFOLD_LAWS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_hil.bag.format import shorten
 from tether_hil.simulate import (Trajectory, fitted_decay_per_orbit, fitted_over_predicted,
@@ -61,11 +61,11 @@ from tether_hil.simulate import (Trajectory, fitted_decay_per_orbit, fitted_over
 from tether_rig import pairing
 from tether_rig.errors import ConfigError, DamagedBagError, TetherHilError
 from tether_rig.names import CONTROLLER_NODE, NO_COMMAND, PLANT_NODE, RECORDER_NODE
-from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
+from tether_rig.params import SHARED_PARAMS, recorded_values
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.model import STATE_NAMES
-from tether_sim.params import PlantConfig
+from tether_sim.params import PLANT_PARAMS, PlantConfig
 from tether_sim.plant import Plant
 
 NOT_NAMED = -2  # applied_stamps: the state's tether/state_true names no command

@@ -1,6 +1,6 @@
 """The rig's view, without ROS: its settings, its plot signals and a live Foxglove server.
 
-* :class:`ViewConfig`: the ``tether_view`` node's parameters (``tether_rig.params.VIEW_PARAMS``
+* :class:`ViewConfig`: the ``tether_view`` node's parameters (``tether_hil.node_params.VIEW_PARAMS``
   plus the shared physics), validated;
 * :func:`view_signals`: the values of ``tether/view_signals`` for a true state (phi,
   theta - theta_eq, l - l*, -T and the band), what the Foxglove layout plots;

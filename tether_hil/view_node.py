@@ -16,7 +16,7 @@ streams the markers, the view signals and, as they arrive, ``tether/state``,
 its ``ros2msg`` schema): open ``ws://HOST:PORT`` in Foxglove with the layout in
 ``docs/foxglove``.
 
-Parameters: ``SHARED_PARAMS`` + ``VIEW_PARAMS`` (``tether_rig.params``), checked at start
+Parameters: ``SHARED_PARAMS`` + ``VIEW_PARAMS`` (``tether_hil.node_params``), checked at start
 (exit 2 with one line, as the other nodes). ``tether-hil run --view`` and the launch file's
 ``view:=true`` start it with ``use_sim_time``.
 """
@@ -33,7 +33,8 @@ from tether_hil.scene import FRAME_ID, Scene
 from tether_hil.view import LiveView, ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.names import VIEW_NODE
-from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS
+from tether_hil.node_params import VIEW_PARAMS
+from tether_rig.params import SHARED_PARAMS
 from tether_rig.runtime import declare_spec_parameters, run_node
 
 SPECS = SHARED_PARAMS + VIEW_PARAMS

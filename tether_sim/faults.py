@@ -39,6 +39,7 @@ import numpy as np
 from tether_rig.checks import require_finite
 from tether_rig.errors import ConfigError, quote
 from tether_rig.names import MAX_SIM_TIME
+from tether_rig.params import ParamSpec
 from tether_sim.model import STATE_NAMES
 
 NS_PER_S = 1_000_000_000
@@ -55,6 +56,34 @@ ZEROS = (0.0,) * len(STATE_NAMES)
 DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED = (
     'dropped', 'held', 'silent', 'stuck', 'rate_limited')
 EVENTS = (DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED)
+
+# The plant's fault parameters (part of its table); the defaults inject nothing.
+_CHANNELS = ' (order ' + ', '.join(STATE_NAMES) + '; rad, rad/s, rad, rad/s, m, m/s)'
+FAULT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('sensor_bias', 'float_array', [0.0] * 6,
+              'added to the true state in the published tether/state' + _CHANNELS),
+    ParamSpec('sensor_noise_std', 'float_array', [0.0] * 6,
+              'standard deviation of white Gaussian noise on the published state, >= 0'
+              + _CHANNELS),
+    ParamSpec('sensor_quantum', 'float_array', [0.0] * 6,
+              'quantisation step of the published state, >= 0, 0: none' + _CHANNELS),
+    ParamSpec('fault_seed', 'int', 0,
+              'seed of the sensor noise and command drops (runs with one seed are identical)'),
+    ParamSpec('command_delay_periods', 'int', 0,
+              'a command takes effect this many control periods late; the last delivered '
+              'one (first: the nominal tension) is held meanwhile'),
+    ParamSpec('command_drop_probability', 'float', 0.0,
+              'chance in [0, 1) that a period\'s command is lost (the last one is held)'),
+    ParamSpec('actuator_time_constant', 'float', 0.0,
+              'tau [s] of a first-order tension actuator lag, sampled at the control period; '
+              '0: none'),
+    ParamSpec('actuator_rate_limit', 'float', 0.0,
+              'largest change of the applied tension [N/s]; 0: unlimited'),
+    ParamSpec('scheduled_faults', 'str_array', None,
+              'list of "controller_silent t1 t2" (commands ignored, fail-safe nominal '
+              'tension) and "tension_stuck T t1 t2" (T [N] applied, negative pulls), '
+              'active for simulation time t1 <= t < t2 [s]'),
+)
 
 
 @dataclass(frozen=True)
@@ -163,7 +192,7 @@ class FaultConfig:
 
     @classmethod
     def from_values(cls, values) -> 'FaultConfig':
-        """From the plant's parameter values (names of ``tether_sim.params.FAULT_PARAMS``)."""
+        """From the plant's parameter values (names of ``FAULT_PARAMS``)."""
         entries = values['scheduled_faults'] or ()
         return cls(sensor_bias=tuple(values['sensor_bias']),
                    sensor_noise_std=tuple(values['sensor_noise_std']),

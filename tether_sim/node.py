@@ -114,7 +114,7 @@ from sensor_msgs.msg import JointState
 from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
-from tether_rig.params import PLANT_PARAMS, SHARED_PARAMS
+from tether_rig.params import SHARED_PARAMS
 from tether_rig.runtime import (EXIT_FAILURE, NodeStopped, RigNode, declare_spec_parameters,
                                 rejected, run_node, spec_values)
 from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdict,
@@ -124,7 +124,7 @@ from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
 from tether_sim.loop import (DeadlineSchedule, SpinMargin, process_threads, request_realtime,
                              run_loop)
-from tether_sim.params import PlantConfig
+from tether_sim.params import PLANT_PARAMS, PlantConfig
 from tether_sim.plant import Plant
 
 RESEND_START_S = 0.075  # lockstep: re-send an unanswered state before the first command

@@ -1,28 +1,7 @@
-"""The plant's parameters as self-validating frozen dataclasses.
-
-The parameter tables (names, types, defaults), their coercion and the params-file reader
-are the rig's contract, in :mod:`tether_rig.params`; here they become a
-:class:`PlantConfig` (and the :class:`TensionLimits` that the controller shares). Every
-refusal is a :class:`~tether_rig.errors.ConfigError` naming parameter, value and rule.
-
-Bounds beyond the physics' own (each message says why):
-
-* ``control_period`` in [``MIN_CONTROL_PERIOD``, one orbit period], and at most
-  ``MAX_STEPS_PER_ORBIT`` periods an orbit: below 1 ms the realtime loop cannot tick, and
-  the offline tools, which keep every step (~100 bytes), would need gigabytes for an
-  orbit; above an orbit the zero-order hold cannot control a libration of about half an
-  orbit, and one step's RK4 substeps (754 an orbit) grow with the period.
-* ``control_period / time_scale`` (the realtime step's wall period) in [0.1 ms, 1e6 s];
-  ``command_timeout`` up to ``MAX_SIM_TIME`` (stamps are int64 nanoseconds).
-* ``plant_rate`` (realtime only; 0: one physics step per control period) from
-  1/control_period (a physics step no longer than a command's hold) up to
-  ``MAX_PLANT_RATE``, its wall period ``1 / (plant_rate time_scale)`` in the same range as
-  the realtime step's; the physics step is a whole number of nanoseconds (the stamps are
-  integers), ``round(1e9 / plant_rate)``. The per-period command faults
-  (``command_delay_periods``, ``command_drop_probability``) are defined on the control
-  period and refused with a plant_rate; the actuator lag and rate limit are sampled at
-  the physics step.
-"""
+"""The plant's parameters: the node's table (:data:`PLANT_PARAMS`, with the faults') and
+:class:`PlantConfig`, which validates them; every refusal is a ConfigError naming
+parameter, value and rule. The bounds beyond the physics' own are listed, with their
+reasons, in the README ("Parameters")."""
 from __future__ import annotations
 
 import math
@@ -33,16 +12,45 @@ from typing import Any, Mapping, Optional
 from tether_rig.checks import require_finite, require_positive
 from tether_rig.errors import ConfigError
 from tether_rig.names import MAX_SIM_TIME, MODES, PLANT_NODE, STATE_NAMES
-from tether_rig.params import node_values, read_params_file
-from tether_sim.faults import FaultConfig
+from tether_rig.params import SHARED_PARAMS, ParamSpec, node_values, read_params_file
+from tether_sim.faults import FAULT_PARAMS, FaultConfig
 from tether_sim.model import TetherSystem, check_state
 
-MIN_CONTROL_PERIOD = 1e-3  # [s], see the module docstring
-MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit, see the module docstring
+MIN_CONTROL_PERIOD = 1e-3  # [s]: the realtime loop ticks at most at 1 kHz
+MAX_STEPS_PER_ORBIT = 1e7  # control periods per orbit: the offline tools keep every step
 MIN_WALL_PERIOD, MAX_WALL_PERIOD = 1e-4, 1e6  # [s]: control_period / time_scale (realtime)
 MAX_PLANT_RATE = 10_000.0  # [Hz] of simulation time: 0.1 ms physics steps
 MAX_PRIORITY = 99  # SCHED_FIFO's range is 1..99 on Linux
 NS_PER_S = 1_000_000_000
+
+# The plant's own parameters (the node declares SHARED_PARAMS + PLANT_PARAMS).
+PLANT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('initial_offset', 'float_array', [0.0] * 6,
+              'added to the equilibrium state, order ' + ', '.join(STATE_NAMES)
+              + ' [rad, rad/s, rad, rad/s, m, m/s]'),
+    ParamSpec('command_timeout', 'float', 30.0,
+              'realtime mode: a command older than this (simulation time) [s] triggers the '
+              'fail-safe nominal tension'),
+    ParamSpec('plant_rate', 'float', 0.0,
+              'realtime mode: physics steps per simulated second [Hz], each integrating '
+              '1/plant_rate with the latest command held and publishing the state; at least '
+              '1/control_period; 0: one step per control_period (lockstep: must be 0)'),
+    ParamSpec('realtime_priority', 'int', 50,
+              'realtime mode: SCHED_FIFO priority (1..99) of the plant\'s loop thread (its '
+              'executor thread one lower), with its memory locked (mlockall), when the system '
+              'grants it (what was is logged and reported on /diagnostics; refused, the plant '
+              'runs with normal scheduling); 0: normal scheduling'),
+    ParamSpec('stop_after_steps', 'int', 0,
+              'stop (exit 0) after this many plant steps (control periods, or physics steps '
+              'at plant_rate); 0 runs until shut down'),
+    ParamSpec('wait_for_subscribers', 'int', 1,
+              'hold the first state until this many subscribers match tether/state '
+              '(controller, recorder), so no node misses the start'),
+    ParamSpec('lockstep_timeout', 'float', 10.0,
+              'lockstep mode: once commands have come, a state unanswered for this long '
+              '[s of wall time] is stepped under the fail-safe nominal tension, so a dead '
+              'controller cannot hang the rig; 0 waits forever'),
+) + FAULT_PARAMS
 
 
 @dataclass(frozen=True)
@@ -231,14 +239,13 @@ def limits_from_values(values: Mapping[str, Any]) -> TensionLimits:
 
 
 def plant_values(path: str | Path) -> dict[str, Any]:
-    return node_values(read_params_file(path), PLANT_NODE)
+    return node_values(read_params_file(path), PLANT_NODE, SHARED_PARAMS + PLANT_PARAMS)
 
 
 def load_plant_config(path: str | Path) -> PlantConfig:
     return PlantConfig.from_values(plant_values(path))
 
 
-__all__ = ['MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE', 'PlantConfig',
-           'TensionLimits', 'check_clock',
-           'plant_values', 'load_plant_config',
+__all__ = ['PLANT_PARAMS', 'MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE',
+           'PlantConfig', 'TensionLimits', 'check_clock', 'plant_values', 'load_plant_config',
            'require_holds_nominal', 'system_from_values', 'limits_from_values']

@@ -9,10 +9,10 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from tether_controller.law import derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag, plot
 from tether_rig.messages import STATE_TOPIC as RELATIVE_STATE_TOPIC
-from tether_rig.params import CONTROLLER_PARAMS, SHARED_PARAMS, resolve
+from tether_rig.params import SHARED_PARAMS, resolve
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 STATE_TOPIC = '/' + RELATIVE_STATE_TOPIC  # bags name topics fully qualified

@@ -15,8 +15,8 @@ from rclpy.parameter import parameter_value_to_python
 
 from tether_hil.cli import main
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
-from tether_rig.params import MAX_DEPTH, MAX_FILE_BYTES, NODE_SPECS, node_values, \
-    read_params_file, resolve
+from tether_hil.node_params import NODE_SPECS
+from tether_rig.params import MAX_DEPTH, MAX_FILE_BYTES, node_values, read_params_file, resolve
 
 RIG = (Path(__file__).with_name('rig.yaml')).read_text()
 UP_TIMEOUT_S = 30.0  # start-up to the first diagnostics on a loaded machine
@@ -119,4 +119,4 @@ def test_node_and_tool_read_the_file_alike(case, driver, start_node, tmp_path, c
     driver.status(node, lambda *_: True, UP_TIMEOUT_S, 'any status (past validation)')
     assert process.running(), process.output()
     fetched = resolve(NODE_SPECS[node], node_parameters(driver, node), f'node {node}')
-    assert fetched == node_values(read_params_file(path), node)
+    assert fetched == node_values(read_params_file(path), node, NODE_SPECS[node])

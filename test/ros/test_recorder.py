@@ -31,7 +31,9 @@ from tether_hil.supervisor import Supervisor
 from tether_hil.recorder import law_summary
 from tether_rig import messages
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
-from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS
+from tether_controller.params import CONTROLLER_PARAMS
+from tether_rig.params import SHARED_PARAMS
+from tether_sim.params import PLANT_PARAMS
 from tether_rig.runtime import declare_spec_parameters
 
 START_TIMEOUT_S = 30.0

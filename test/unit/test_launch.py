@@ -20,8 +20,10 @@ import yaml
 
 from tether_hil import run
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
-from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
-                               VIEW_PARAMS)
+from tether_controller.params import CONTROLLER_PARAMS
+from tether_hil.node_params import RECORDER_PARAMS, VIEW_PARAMS
+from tether_rig.params import SHARED_PARAMS
+from tether_sim.params import PLANT_PARAMS
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'tether_hil.launch.py'
 NODE_NAMES = run.NODE_NAMES

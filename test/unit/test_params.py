@@ -5,11 +5,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tether_controller.params import controller_values, load_controller_config
+from tether_controller.params import (CONTROLLER_PARAMS, controller_values,
+                                      load_controller_config)
 from tether_rig.errors import ConfigError
 from tether_rig.names import SHARED_SECTION
-from tether_rig.params import (CONTROLLER_PARAMS, SHARED_PARAMS, check_params_file,
-                               params_file_arguments, read_params_file, scalar_value)
+from tether_rig.params import (SHARED_PARAMS, check_params_file, params_file_arguments,
+                               read_params_file, scalar_value)
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'

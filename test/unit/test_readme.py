@@ -6,9 +6,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
-                               VIEW_PARAMS,
-                               coerce, scalar_value)
+from tether_controller.params import CONTROLLER_PARAMS
+from tether_hil.node_params import RECORDER_PARAMS, VIEW_PARAMS
+from tether_rig.params import SHARED_PARAMS, coerce, scalar_value
+from tether_sim.params import PLANT_PARAMS
 
 README = Path(__file__).resolve().parents[2] / 'README.md'
 TABLES = {  # heading line that opens the table -> the node's parameter table

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from tether_controller.law import derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_hil.replay import NOT_NAMED, RunRecord, check_run
 from tether_rig.names import CONTROLLER_NODE, NO_COMMAND, PLANT_NODE
-from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
-from tether_sim.params import PlantConfig
+from tether_rig.params import SHARED_PARAMS, recorded_values
+from tether_sim.params import PLANT_PARAMS, PlantConfig
 from tether_sim.plant import Plant
 
 STEPS = 60

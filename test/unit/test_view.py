@@ -13,7 +13,8 @@ from tether_hil.scene import FRAME_ID, Scene, SceneConfig
 from tether_hil.view import LiveView, ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.errors import ConfigError
-from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS, resolve
+from tether_hil.node_params import VIEW_PARAMS
+from tether_rig.params import SHARED_PARAMS, resolve
 from tether_sim.model import TetherSystem
 from tether_sim.params import TensionLimits
 

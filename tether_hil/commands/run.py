@@ -52,6 +52,7 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     the run's overrides on top, every section checked (the recorder's too)."""
     from tether_controller.law import derive
     from tether_controller.params import ControllerConfig
+    from tether_hil.node_params import NODE_SPECS
     from tether_hil.recorder_params import RecorderConfig
     from tether_hil.view import ViewConfig
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
@@ -60,7 +61,7 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 
     sections = read_params_file(params_file)
     values = {node: node_values({**sections, node: {**sections.get(node, {}), **overrides[node]}},
-                                node)
+                                node, NODE_SPECS[node])
               for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)}
     RecorderConfig.from_values(values[RECORDER_NODE])
     ViewConfig.from_values(values[VIEW_NODE])

@@ -34,11 +34,13 @@ def run_parameters(params_file: Path) -> dict[str, dict]:
 
 def view_config(params_file: Path):
     """The view node's settings from its ``tether_view`` section (and the shared one)."""
+    from tether_hil.node_params import NODE_SPECS
     from tether_hil.view import ViewConfig
     from tether_rig.names import VIEW_NODE
     from tether_rig.params import node_values, read_params_file
 
-    return ViewConfig.from_values(node_values(read_params_file(params_file), VIEW_NODE))
+    return ViewConfig.from_values(node_values(read_params_file(params_file), VIEW_NODE,
+                                              NODE_SPECS[VIEW_NODE]))
 
 
 def main(args: argparse.Namespace) -> int:
