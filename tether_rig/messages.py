@@ -51,7 +51,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import NO_COMMAND, STATE_NAMES
 from tether_rig.shapes import Shape
 
@@ -186,9 +186,9 @@ def command_fields(msg: JointState) -> tuple[int, float, str]:
     """(stamp_ns, T [N], seal) of a command as sent, T possibly non-finite; ValueError if
     the message is not laid out as a command (names, one effort)."""
     if tuple(msg.name) != (COMMAND_JOINT,) or len(msg.effort) != 1:
-        raise ValueError(f'tension command: joint names {list(msg.name)!r} with '
-                         f'{len(msg.effort)} effort value(s), expected [{COMMAND_JOINT!r}] '
-                         'with 1')
+        raise ConfigError(f'tension command: joint names {list(msg.name)!r} with '
+                          f'{len(msg.effort)} effort value(s), expected [{COMMAND_JOINT!r}] '
+                          'with 1')
     return stamp_to_ns(msg.header.stamp), float(msg.effort[0]), msg.header.frame_id
 
 
@@ -253,12 +253,12 @@ def msg_to_shapes(msg: MarkerArray) -> tuple[int, str, list[Shape]]:
     kinds = {getattr(Marker, kind): kind for kind in ('ARROW', 'SPHERE', 'LINE_STRIP')}
     headers = {(stamp_to_ns(m.header.stamp), m.header.frame_id) for m in msg.markers}
     if len(headers) != 1:
-        raise ValueError(f'markers: {len(headers)} different stamps or frames, expected 1')
+        raise ConfigError(f'markers: {len(headers)} different stamps or frames, expected 1')
     shapes = []
     for m in msg.markers:
         if m.type not in kinds or m.action != Marker.ADD:
-            raise ValueError(f'marker {m.ns}/{m.id}: type {m.type}, action {m.action}: not a '
-                             'marker of the rig\'s view')
+            raise ConfigError(f'marker {m.ns}/{m.id}: type {m.type}, action {m.action}: not a '
+                              'marker of the rig\'s view')
         p = m.pose.position
         points = [(p.x, p.y, p.z)] if kinds[m.type] == 'SPHERE' else \
             [(q.x, q.y, q.z) for q in m.points]
@@ -327,7 +327,7 @@ def message_definition(msg_type) -> str:
         try:
             return Path(get_package_share_directory(pkg))
         except (PackageNotFoundError, OSError) as exc:  # OSError: AMENT_PREFIX_PATH unset
-            raise RuntimeError(
+            raise RunError(
                 f'no message definitions of {pkg}: no share/{pkg} beside its Python package '
                 f'({", ".join(locations) or "not importable"}) nor in the ament index '
                 f'(AMENT_PREFIX_PATH={os.environ.get("AMENT_PREFIX_PATH", "")!r})') from exc

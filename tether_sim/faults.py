@@ -435,7 +435,7 @@ class FaultInjector:
             applied, clamped = self.limits.clamp(requested)
             return applied, clamped, NO_EVENTS
         if not math.isfinite(requested):
-            raise ValueError(f'tension command {requested!r} is not finite')  # as clamp
+            raise ConfigError(f'tension command {requested!r} is not finite')  # as clamp
         applied, clamped, events = self._bank.command_path(np.array([float(requested)]),
                                                            stamp_ns)
         return (float(applied[0]), bool(clamped[0]),

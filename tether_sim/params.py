@@ -73,7 +73,7 @@ class TensionLimits:
     def clamp(self, tension: float) -> tuple[float, bool]:
         """Clamp a command T [N] (negative = pulling) to the band; return (T, clamped)."""
         if not math.isfinite(tension):
-            raise ValueError(f'tension command {tension!r} is not finite')  # not a parameter
+            raise ConfigError(f'tension command {tension!r} is not finite')  # not a parameter
         lo, hi = -self.tension_max, -self.tension_min
         if tension < lo:
             return lo, True

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from tether_controller.law.schedule import Schedule
+from tether_rig.errors import ConfigError
 
 if TYPE_CHECKING:  # the law module builds banks; a bank only reads laws
     from tether_controller.law.tension_law import TensionLaw
@@ -44,13 +45,13 @@ class LawBank:
         self.laws = tuple(laws)
         self.which = np.asarray(which, dtype=np.intp)
         if not self.laws:
-            raise ValueError('LawBank needs at least one law')
+            raise ConfigError('LawBank needs at least one law')
         first = self.laws[0]
         for law in self.laws[1:]:
             if law.limits != first.limits:
-                raise ValueError('LawBank: the laws must share the tension limits')
+                raise ConfigError('LawBank: the laws must share the tension limits')
         if self.which.size and not 0 <= self.which.min() <= self.which.max() < len(laws):
-            raise ValueError(f'LawBank: law index out of range 0..{len(laws) - 1}')
+            raise ConfigError(f'LawBank: law index out of range 0..{len(laws) - 1}')
         table = np.array([(c.m, c.u, c.theta_eq, c.l_star, c.inv_a1, c.k1, c.k2, c.k3, c.k4,
                            c.u20, c.u11, c.u02, c.du20, c.du11, c.du02)
                           for c in (law.coefficients for law in self.laws)])

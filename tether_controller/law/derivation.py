@@ -34,7 +34,7 @@ import numpy as np
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
 from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, OMEGA_THETA, PHI, THETA,
                               TetherSystem, taylor2)
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, SolverError
 
 MONOMIALS = ('phi^2', 'phi*omega_phi', 'omega_phi^2')  # column order of eta and u~
 XI = (THETA, OMEGA_THETA, LENGTH, LENGTH_RATE)  # xi_1..xi_4 in the state vector
@@ -56,7 +56,7 @@ class Expansion:
 def expand(system: TetherSystem) -> Expansion:
     """Taylor-expand the model and check the structure the method relies on.
 
-    Raises RuntimeError if the out-of-plane and in-plane blocks are not decoupled at first
+    Raises SolverError if the out-of-plane and in-plane blocks are not decoupled at first
     order or the out-of-plane block is not a centre, since the law would then not apply.
     """
     _, J, H = taylor2(system)
@@ -64,15 +64,15 @@ def expand(system: TetherSystem) -> Expansion:
     z, xi = [PHI, OMEGA_PHI], list(XI)
     if np.max(np.abs(J[np.ix_(z, xi)])) > STRUCTURE_RTOL * scale \
             or np.max(np.abs(J[np.ix_(xi, z)])) > STRUCTURE_RTOL * scale:
-        raise RuntimeError('the linearisation does not decouple phi from the in-plane motion')
+        raise SolverError('the linearisation does not decouple phi from the in-plane motion')
     a1_sq = -J[OMEGA_PHI, PHI]
     if a1_sq <= 0.0 or abs(J[PHI, OMEGA_PHI] - 1.0) > STRUCTURE_RTOL \
             or abs(J[PHI, PHI]) + abs(J[OMEGA_PHI, OMEGA_PHI]) > STRUCTURE_RTOL * scale:
-        raise RuntimeError(f'the out-of-plane block is not a centre (a1^2 = {a1_sq!r})')
+        raise SolverError(f'the out-of-plane block is not a centre (a1^2 = {a1_sq!r})')
     hz = H[OMEGA_PHI]
     if np.max(np.abs(hz[np.ix_(z, z)])) > STRUCTURE_RTOL * np.max(np.abs(hz)):
-        raise RuntimeError('omega_phi\' has terms even in (phi, omega_phi): the reduced '
-                           'dynamics is not odd, so eq. (18) does not give its stability')
+        raise SolverError('omega_phi\' has terms even in (phi, omega_phi): the reduced '
+                          'dynamics is not odd, so eq. (18) does not give its stability')
     q_xi = np.array([[0.5 * H[i, PHI, PHI], H[i, PHI, OMEGA_PHI], 0.5 * H[i, OMEGA_PHI, OMEGA_PHI]]
                      for i in XI])
     return Expansion(a1=math.sqrt(a1_sq), open_loop=J[np.ix_(xi, xi)], q_xi=q_xi,
@@ -86,7 +86,7 @@ def place_poles(open_loop: np.ndarray, poles_rad_s: np.ndarray) -> np.ndarray:
     b[-1] = 1.0
     ctrb = np.column_stack([np.linalg.matrix_power(open_loop, k) @ b for k in range(n)])
     if np.linalg.cond(ctrb) > 1e14:
-        raise RuntimeError('the in-plane motion is not controllable by the tension')
+        raise SolverError('the in-plane motion is not controllable by the tension')
     coeffs = np.real(np.poly(poles_rad_s))
     phi_a = sum(c * np.linalg.matrix_power(open_loop, n - k) for k, c in enumerate(coeffs))
     return np.linalg.solve(ctrb.T, np.eye(n)[-1]) @ phi_a
@@ -149,8 +149,8 @@ def solve_manifold(exp: Expansion, a_minus: np.ndarray, law: str,
     system = np.vstack([invariance, constraints])
     scaled, rows, cols = equilibrate(system)
     if np.linalg.cond(scaled) > 1e12:
-        raise RuntimeError('the centre-manifold equations (23) are singular for this '
-                           'configuration: the free parameters do not determine the manifold')
+        raise SolverError('the centre-manifold equations (23) are singular for this '
+                          'configuration: the free parameters do not determine the manifold')
     w = cols * np.linalg.solve(scaled, rows * np.concatenate([rhs, targets]))
     return w[:12].reshape(4, 3), w[12:]
 

@@ -65,6 +65,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tether_rig.errors import SolverError
+
 GUARD_END = 0.40  # in-plane swing rho where the pumping has faded out (path limits: 0.5)
 GUARD_WIDTH = 0.24  # over which it fades: full pumping below rho = 0.16
 THETA_LIMIT = math.pi / 6.0  # the path constraint |theta~| <= 30 deg, as rho = 0.5
@@ -86,8 +88,8 @@ class Pump:
     def __post_init__(self) -> None:
         for name in ('l_star', 'inv_a1', 'inv_w', 'off2', 'inv_span', 'f_c', 'f_s'):
             if not math.isfinite(getattr(self, name)):
-                raise RuntimeError(f'law pump: a non-finite coefficient {name} = '
-                                   f'{getattr(self, name)!r}')
+                raise SolverError(f'law pump: a non-finite coefficient {name} = '
+                                  f'{getattr(self, name)!r}')
 
     def terms(self, phi: float, wphi: float, dth: float, wth: float, ln: float,
               v: float) -> tuple[float, float]:

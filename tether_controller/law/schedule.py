@@ -22,7 +22,7 @@ import numpy as np
 
 from tether_controller.law.derivation import decay_per_orbit
 from tether_controller.params import ControllerConfig
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, SolverError
 
 Manifold = Callable[[float], tuple[np.ndarray, np.ndarray, float]]  # n_bar -> (eta, u~, lambda)
 SIDES = ('pull', 'slack')  # -T above the nominal (towards tension_max), below (tension_min)
@@ -208,7 +208,7 @@ def derive_schedule(config: ControllerConfig, a1: float, gains: Sequence[float],
     w0, w1 = u0 - k @ eta0, u1 - k @ eta1  # the tension's quadratic part on the manifold
     slope = (lam1 - lam0) / n_bar_max
     if slope == 0.0:
-        raise RuntimeError('lambda does not depend on n_bar for this plant')
+        raise SolverError('lambda does not depend on n_bar for this plant')
     sign = -1.0 if slope > 0.0 else 1.0
     lam_cap = lam0 + slope * sign * n_bar_max
     if not lam_cap < 0.0:

@@ -25,7 +25,7 @@ from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, check_hurwitz
 from tether_controller.law.pump import Pump, make_pump
 from tether_controller.law.schedule import Schedule, derive_schedule
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, SolverError
 from tether_sim.model import THETA, TetherSystem
 from tether_sim.params import TensionLimits
 
@@ -60,8 +60,8 @@ class Coefficients:
     def __post_init__(self) -> None:
         for f in fields(self):
             if not math.isfinite(getattr(self, f.name)):
-                raise RuntimeError(f'the derived law has a non-finite coefficient: '
-                                   f'{f.name} = {getattr(self, f.name)!r}')
+                raise SolverError(f'the derived law has a non-finite coefficient: '
+                                  f'{f.name} = {getattr(self, f.name)!r}')
 
 
 @dataclass(frozen=True)
@@ -238,7 +238,7 @@ def derive(config: ControllerConfig) -> TensionLaw:
         lam0 = manifold(0.0)[2]
         slope = manifold(1.0)[2] - lam0  # lambda is affine in n_bar (eqs. 24 and 28)
         if slope == 0.0:
-            raise RuntimeError('lambda does not depend on n_bar for this plant')
+            raise SolverError('lambda does not depend on n_bar for this plant')
         if config.target_decay is not None:
             lam_target = -config.target_decay * sys_.orbit_rate / (
                 2.0 * math.pi * exp.a1 ** 3)
