@@ -242,7 +242,7 @@ class ControllerConfig:
         return DEFAULT_PUMP_POLES if self.law == 'pump' else DEFAULT_POLES
 
     @property
-    def target_decay(self) -> Optional[float]:
+    def target_decay_per_orbit(self) -> Optional[float]:
         """decay_per_orbit to solve n_bar for, or None when n_bar is given."""
         if self.n_bar is not None:
             return None

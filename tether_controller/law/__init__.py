@@ -25,8 +25,9 @@ from tether_controller.law.bank import LawBank, remainder_array
 from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, STRUCTURE_RTOL, XI,
                                               Expansion, check_hurwitz, closed_loop,
                                               decay_per_orbit, equilibrate, expand, lambda_of,
-                                              lie_matrix, linear_gains, place_poles,
-                                              reduced_cubic, routh_hurwitz, solve_manifold)
+                                              lie_matrix, linear_gains, n_bar_for_decay,
+                                              place_poles, reduced_cubic, routh_hurwitz,
+                                              solve_manifold)
 from tether_controller.law.schedule import SIDES, Schedule, derive_schedule, swing_form
 from tether_controller.law.tension_law import Coefficients, TensionLaw, derive
 from tether_sim.model import STATE_NAMES
@@ -35,4 +36,5 @@ __all__ = ['STATE_NAMES', 'MONOMIALS', 'XI', 'FREE_ETA', 'STRUCTURE_RTOL', 'SIDE
            'Coefficients', 'TensionLaw', 'Schedule', 'LawBank', 'Expansion', 'derive',
            'derive_schedule', 'expand', 'solve_manifold', 'lambda_of', 'reduced_cubic',
            'lie_matrix', 'equilibrate', 'routh_hurwitz', 'place_poles', 'linear_gains',
-           'closed_loop', 'check_hurwitz', 'decay_per_orbit', 'swing_form', 'remainder_array']
+           'closed_loop', 'check_hurwitz', 'decay_per_orbit', 'n_bar_for_decay', 'swing_form',
+           'remainder_array']

@@ -19,7 +19,7 @@ formulas), so it holds for either equilibrium:
    A03 = c03 / a1, and eq. (18) gives lambda = (A21 + 3 A03) / 4 (:func:`lambda_of`);
 4. on average d(A^2)/dt = lambda a1^3 A^4 for the amplitude A^2 = phi^2 + (omega_phi / a1)^2,
    so 1/A^2 grows by -lambda a1^3 (2 pi / Omega) per orbit [rad^-2]: the predicted decay
-   (:func:`decay_per_orbit`).
+   (:func:`decay_per_orbit`; :func:`n_bar_for_decay` is its inverse, for ``decay_per_orbit``).
 
 Rupp's law (beyond the paper) is the linear law with K = (0, 0, a Omega^2, b Omega), u~ = 0:
 the same Hurwitz check. Pure numpy: :func:`tether_controller.law.derive` assembles these.
@@ -170,8 +170,38 @@ def lambda_of(exp: Expansion, eta: np.ndarray) -> float:
 
 
 def decay_per_orbit(lam: float, a1: float, orbit_rate: float) -> float:
-    """Predicted growth of 1/A^2 per orbit [rad^-2] for lambda (positive = decay)."""
+    """Predicted growth of 1/A^2 per orbit [rad^-2] for lambda (positive = decay).
+
+    Parameters
+    ----------
+    lam : float
+        lambda of eq. (18) [s^2].
+    a1 : float
+        Out-of-plane libration frequency [rad/s].
+    orbit_rate : float
+        Omega [rad/s].
+    """
     return -lam * a1 ** 3 * 2.0 * math.pi / orbit_rate
+
+
+def n_bar_for_decay(decay: float, lam_at_0: float, lam_per_n_bar: float, a1: float,
+                    orbit_rate: float) -> float:
+    """n_bar [s^2/rad] whose lambda gives ``decay``: the inverse of :func:`decay_per_orbit`
+    through lambda = lam_at_0 + lam_per_n_bar n_bar (affine in n_bar, eqs. (24) and (28)).
+
+    Parameters
+    ----------
+    decay : float
+        Target slope of 1/A^2 [rad^-2 per orbit] (``decay_per_orbit``).
+    lam_at_0 : float
+        lambda at n_bar = 0 [s^2].
+    lam_per_n_bar : float
+        d lambda / d n_bar [rad]; not 0.
+    a1, orbit_rate : float
+        As for :func:`decay_per_orbit` [rad/s].
+    """
+    lam = -decay * orbit_rate / (2.0 * math.pi * a1 ** 3)
+    return (lam - lam_at_0) / lam_per_n_bar
 
 
 def linear_gains(config: ControllerConfig, exp: Expansion) -> tuple[float, float, float, float]:

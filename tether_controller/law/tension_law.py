@@ -21,7 +21,7 @@ import numpy as np
 from tether_controller.law.bank import LawBank
 from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, check_hurwitz, closed_loop,
                                               decay_per_orbit, expand, lambda_of, linear_gains,
-                                              place_poles, solve_manifold)
+                                              n_bar_for_decay, place_poles, solve_manifold)
 from tether_controller.law.pump import Pump, make_pump
 from tether_controller.law.schedule import Schedule, derive_schedule
 from tether_controller.params import MANIFOLD_LAWS, ControllerConfig
@@ -239,12 +239,9 @@ def derive(config: ControllerConfig) -> TensionLaw:
         slope = manifold(1.0)[2] - lam0  # lambda is affine in n_bar (eqs. 24 and 28)
         if slope == 0.0:
             raise SolverError('lambda does not depend on n_bar for this plant')
-        if config.target_decay is not None:
-            lam_target = -config.target_decay * sys_.orbit_rate / (
-                2.0 * math.pi * exp.a1 ** 3)
-            n_bar = (lam_target - lam0) / slope
-        else:
-            n_bar = float(config.n_bar)
+        decay = config.target_decay_per_orbit
+        n_bar = float(config.n_bar) if decay is None else n_bar_for_decay(
+            decay, lam0, slope, exp.a1, sys_.orbit_rate)
         eta, u, lam = manifold(n_bar)
         if not lam < 0.0:
             bound = -lam0 / slope
