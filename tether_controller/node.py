@@ -32,7 +32,6 @@ import time
 from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -44,8 +43,7 @@ from tether_rig import messages, pairing
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import SHARED_PARAMS
-from tether_rig.runtime import (RigNode, declare_spec_parameters, rejected, run_node,
-                                spec_values)
+from tether_rig.runtime import RigNode, declare_spec_parameters, run_node, spec_values
 from tether_sim.params import check_clock
 
 SPECS = SHARED_PARAMS + CONTROLLER_PARAMS
@@ -82,7 +80,7 @@ class ControllerNode(RigNode):
         self.create_subscription(JointState, messages.STATE_TOPIC,
                                  self.keep_latest if realtime else self.on_state,
                                  messages.rig_qos(publisher=False))
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.check_then_apply(self.check_change, self.apply_change, 'old law kept')
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
         self.tick_timer = self.create_timer(wall, self.tick, clock=steady) if realtime \
@@ -127,31 +125,29 @@ class ControllerNode(RigNode):
         self.compute_us = (time.perf_counter() - start) * 1e6  # parse, law, message
         self.command_pub.publish(command)
 
-    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Check the whole new set (config and derivation); swap the law if it holds.
-
-        Applied here, since rclpy stores the values unconditionally once this succeeds.
-        """
+    def check_change(self, params: list[Parameter]) -> Optional[tuple[TensionLaw, float]]:
+        """on_set: the law and the realtime wall period [s] of the whole new set (config
+        and derivation), None if it touches none of ours; ConfigError refuses it."""
         if not any(p.name in {s.name for s in SPECS} for p in params):
-            return SetParametersResult(successful=True)
+            return None
         for name, now in (('pairing_token', self.token), ('mode', self.mode)):
             if any(p.name == name and p.value != now for p in params):
-                why = f'restart the controller to change {name}'
-                self.get_logger().warning(f'parameter change refused, old law kept: {why}')
-                return rejected(why)
+                raise ConfigError(f'restart the controller to change {name}')
         try:
             values = spec_values(self, SPECS, params)
             law = derive(ControllerConfig.from_values(values))
             wall = check_clock(values['mode'], values['control_period'], values['time_scale'])
         except (ValueError, RuntimeError) as err:
-            self.get_logger().warning(f'parameter change refused, old law kept: {err}')
-            return rejected(str(err))
-        self.law = law
+            raise ConfigError(str(err)) from None
+        return law, wall
+
+    def apply_change(self, change: tuple[TensionLaw, float]) -> None:
+        """post_set: swap the law (one assignment) and retime the realtime tick."""
+        self.law, wall = change
         if self.tick_timer is not None:
             self.tick_timer.timer_period_ns = round(wall * messages.NS_PER_S)
             self.tick_timer.reset()
         self.log_law('new law')
-        return SetParametersResult(successful=True)
 
     def log_law(self, what: str) -> None:
         law = self.law

@@ -79,6 +79,36 @@ class RigNode(Node):
     """
 
     conflicts: tuple[str, ...] = ()
+    _pending_change: Any = None  # what the accepted set in progress applies (post_set)
+
+    def check_then_apply(self, check: Callable[[list[Parameter]], Any],
+                         apply: Callable[[Any], None], kept: str) -> None:
+        """Validate each parameter set in on_set, apply it in post_set (ros2/demos
+        ``set_parameters_callback.py``): rclpy stores the values only once every on_set
+        callback accepts, so a refused set changes nothing.
+
+        ``check(params)`` returns what ``apply`` takes (None: nothing to apply) or raises
+        ConfigError with the reason, which refuses the set and is logged at WARN as
+        ``parameter change refused, {kept}: {reason}``. ``apply`` runs after rclpy has
+        stored the accepted values.
+        """
+        def on_set(params: list[Parameter]) -> SetParametersResult:
+            self._pending_change = None
+            try:
+                change = check(params)
+            except ConfigError as err:
+                self.get_logger().warning(f'parameter change refused, {kept}: {err}')
+                return rejected(str(err))
+            self._pending_change = change
+            return SetParametersResult(successful=True)
+
+        def post_set(params: list[Parameter]) -> None:
+            change, self._pending_change = self._pending_change, None
+            if change is not None:
+                apply(change)
+
+        self.add_on_set_parameters_callback(on_set)
+        self.add_post_set_parameters_callback(post_set)
 
     def check_qos(self) -> None:
         found = tuple(self.qos_conflicts())

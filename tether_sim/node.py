@@ -104,7 +104,6 @@ import time
 from typing import Callable, Mapping, NoReturn, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -116,7 +115,7 @@ from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
 from tether_rig.params import SHARED_PARAMS
 from tether_rig.runtime import (EXIT_FAILURE, NodeStopped, RigNode, declare_spec_parameters,
-                                rejected, run_node, spec_values)
+                                run_node, spec_values)
 from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdict,
                                        lockstep_fail_safe_due)
 from tether_sim.faults import SILENCED, STUCK_EVENT
@@ -196,7 +195,7 @@ class PlantNode(RigNode):
             JointState, messages.COMMAND_TOPIC,
             self.on_command if tap is None else self.on_command_bytes,
             messages.rig_qos(publisher=False), raw=tap is not None)
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.check_then_apply(self.check_change, self.apply_change, 'old values kept')
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.diagnostics_tick, clock=self.steady)
         self._diagnostics_due = False  # realtime: the loop publishes the report
@@ -488,21 +487,23 @@ class PlantNode(RigNode):
 
     # --- parameters and diagnostics --------------------------------------------------
 
-    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the whole new set; only ``RUNTIME_PARAMS`` may change while running.
-
-        Applied here, since rclpy stores the values unconditionally once this succeeds.
-        """
+    def check_change(self, params: list[Parameter]) -> PlantConfig:
+        """on_set: the configuration of the whole new set; ConfigError refuses it (only
+        ``RUNTIME_PARAMS`` may change while running)."""
         try:
             new = spec_values(self, SPECS, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
-            return self.refuse_change(str(err))
+            raise ConfigError(str(err)) from None
         old = spec_values(self, SPECS)
         frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
         if frozen:
-            return self.refuse_change(f'restart the plant to change {", ".join(frozen)}; only '
-                                      f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+            raise ConfigError(f'restart the plant to change {", ".join(frozen)}; only '
+                              f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+        return config
+
+    def apply_change(self, config: PlantConfig) -> None:
+        """post_set: run with ``config`` (the realtime loop's period and timeout too)."""
         with self.lock:
             rescale = config.time_scale != self.config.time_scale
             self.config = config
@@ -510,12 +511,6 @@ class PlantNode(RigNode):
             if rescale:
                 self.schedule.rescale(self.wall_step_ns())
                 self.spin.period_ns = self.wall_step_ns()
-        return SetParametersResult(successful=True)
-
-    def refuse_change(self, reason: str) -> SetParametersResult:
-        """Log a refused parameter change (WARN, with the reason) and refuse it."""
-        self.get_logger().warning(f'parameter change refused, old values kept: {reason}')
-        return rejected(reason)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()
