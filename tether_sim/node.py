@@ -1,99 +1,10 @@
 """The plant node ``tether_plant``: :class:`tether_sim.plant.Plant` on ROS topics.
 
-Thin wiring only: parameters come from the table in :mod:`tether_sim.params`, the physics
-from :mod:`tether_sim.plant`, the wire format from :mod:`tether_rig.messages`.
-
-Start and stop: the first state goes out once ``wait_for_subscribers`` subscriptions match
-``tether/state`` (checked every ``START_CHECK_S``), so the controller and the recorder see
-the loop from step 0; with ``stop_after_steps`` > 0 the node exits (status 0) right after
-publishing that state, once its last messages are acknowledged.
-
-Topics: ``tether/state`` carries the measured state (the sensor faults of
-:mod:`tether_sim.faults` applied; without faults the true state), ``tether/state_true`` the
-true state and the tension requested of the command path, for analysis and replay. The
-command faults (drop, delay, actuator lag and rate limit, scheduled faults) act inside
-:meth:`tether_sim.plant.Plant.step`, the code the offline simulator runs.
-
-Fail-safe: whatever the controller does, the plant keeps stepping and holds the nominal
-tension ``-m u`` (through the actuator model), flagged on ``/diagnostics`` at WARN:
-
-* realtime, stale command (below);
-* lockstep, dead or hung controller: once commands have come, a state unanswered for
-  ``lockstep_timeout`` of wall time is stepped under the nominal tension, one step per
-  ``lockstep_timeout``, until the command for the current state arrives (0: wait forever;
-  before the first command the plant always waits, since start-up is not a fault);
-* scheduled ``controller_silent t1 t2``: in both modes commands in the window are ignored
-  (the lockstep plant still waits for each, so the run stays in lockstep and equals
-  ``tether-hil simulate``).
-
-Modes (parameter ``mode``):
-
-lockstep (default)
-    Publish ``/clock`` and state k (stamp = k control periods), wait for the command
-    stamped k, step, publish state k + 1. The next state goes out from the command callback
-    itself, so the loop runs at the speed of a DDS round trip. A steady-clock timer re-sends
-    the pending state when it has gone unanswered for ``RESEND_START_S`` of wall time
-    before the first command and ``RESEND_RUNNING_S`` after it, so start-up order, a
-    controller that (re)joins late or one lost message cannot deadlock the rig. Between
-    matched endpoints the reliable QoS already recovers losses, and a busy machine stalls
-    the loop for up to ~0.5 s (measured at load 6 on 2 cores): the longer running delay
-    keeps such stalls from producing re-sends, which reach every subscriber (the recorder
-    too) as a byte-identical repeat of the state and draw a repeated command. Commands with
-    another stamp are ignored: a repeated answer to the last accepted state (a re-sent
-    one) counts as duplicate, any other as stale.
-
-realtime
-    One step per ``physics_period / time_scale`` of wall time (the physics period is
-    ``1 / plant_rate``, or ``control_period`` when ``plant_rate`` is 0), holding the latest
-    command from its arrival (zero-order hold), each step publishing ``/clock`` and the
-    state; ``tether/state_true`` names the stamp of the command requested over the step in
-    its ``header.frame_id`` (``none``: the nominal tension). A command is accepted when its
-    stamp is newer than the held one and not ahead of the plant. When the held command is
-    older than ``command_timeout`` of simulation time (measured from the state the next
-    step starts from; from the start when no command has come yet), the plant enters
-    fail-safe: it holds the nominal
-    tension ``-m u``, says so on ``/diagnostics`` at WARN, and leaves fail-safe with the next
-    fresh command. Before the timeout the nominal tension is held without the flag.
-    The steps run in a dedicated thread (:func:`tether_sim.loop.run_loop`) on absolute
-    deadlines of the steady clock, a sleep then a busy-wait finish (its margin adapts to how
-    late the sleeps come back: ``spin_margin_ms``, ``wake_late_max_ms``;
-    :class:`tether_sim.loop.SpinMargin`), publishing from that
-    thread (the 1 Hz diagnostics too, between two steps); the executor still spins for the
-    command subscription and parameters, and a lock keeps the two threads apart.
-    ``realtime_priority`` > 0 (default 50) asks for ``SCHED_FIFO`` and ``mlockall`` for the
-    loop, and SCHED_FIFO one priority lower for the plant's other threads (the executor's,
-    the middleware's), so that none holding the GIL or a DDS lock is preempted by the rest
-    of the machine while the loop waits for it (what was granted is logged and reported as
-    ``scheduling``; refused, the loop runs with normal scheduling). An *overrun* is a step
-    that starts more than one wall period after its deadline; the schedule is then
-    re-anchored at that instant, so simulated time slips behind ``time_scale`` x wall time
-    instead of bursting to catch up. ``period_err_*_ms`` is the error of the wall period
-    between consecutive steps.
-
-Commands: each one is judged by :class:`tether_sim.command_policy.CommandGate` (bad,
-foreign, non-finite, stale, duplicate or accepted; the realtime hold and its fail-safe are
-:class:`tether_sim.command_policy.RealtimeHold`). A command the paired controller did not
-seal (:mod:`tether_rig.pairing`, parameter ``pairing_token``) counts as ``foreign_commands``,
-turns the status WARN and is logged at most every ``WARN_THROTTLE_S`` with the publishers on
-the command topic; a refused parameter change is logged at WARN with its reason.
-
-Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go
-out once a second of wall time, on every fail-safe transition and when a scheduled fault
-starts or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN
-in fail-safe, whenever faults are configured (the message names them), with a count per
-fault event, and while a peer on the graph cannot talk to the plant (``qos_conflicts``: the
-node has no QoS event handlers, :class:`tether_rig.runtime.RigNode`). ``rtt_*`` is the
-round trip (wall time from a state's first publication to the arrival of the command that
-answers it, over the whole run, counted only for commands answering the current state: at a
-``plant_rate`` few do, :class:`tether_sim.latency.LatencyHistogram`); ``late_commands``
-(realtime, ``plant_rate`` 0) counts steps taken before the current state's answer arrived,
-``stale_commands`` answers that came too late to be used, ``duplicate_commands`` repeated
-answers (to a re-sent state).
-
-Exit status (:mod:`tether_rig.runtime`): 0 on a stop signal or ``stop_after_steps``, 2 for
-parameters it cannot run with (unknown name, wrong type, out of range; one ERROR line names
-the parameter), ``EXIT_FAILURE`` (1) when the integration reaches an unphysical state, 3 on
-a crash.
+Thin wiring only: the parameter table in :mod:`tether_sim.params` (``PLANT_PARAMS``), the
+physics and faults in :mod:`tether_sim.plant`, the command verdicts in
+:mod:`tether_sim.command_policy`, the realtime loop thread in :mod:`tether_sim.loop`, the wire
+format in :mod:`tether_rig.messages`. Modes, start and stop, fail-safe, topics, diagnostics
+and exit status: README "ROS users" and "Fail-safe".
 """
 from __future__ import annotations
 
