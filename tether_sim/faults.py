@@ -36,9 +36,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from tether_rig.checks import require_finite
 from tether_rig.errors import ConfigError, quote
+from tether_rig.names import MAX_SIM_TIME
+from tether_rig.params import ParamSpec
 from tether_sim.model import STATE_NAMES
-from tether_sim.params import MAX_SIM_TIME, require_finite
 
 NS_PER_S = 1_000_000_000
 # Bounds (ConfigError names the reason): the delay line holds one slot per period; x / q
@@ -55,10 +57,33 @@ DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED = (
     'dropped', 'held', 'silent', 'stuck', 'rate_limited')
 EVENTS = (DROPPED, HELD, SILENCED, STUCK_EVENT, RATE_LIMITED)
 
-
-def _finite(name: str, value: float) -> float:
-    require_finite(name, value)
-    return float(value)
+# The plant's fault parameters (part of its table); the defaults inject nothing.
+_CHANNELS = ' (order ' + ', '.join(STATE_NAMES) + '; rad, rad/s, rad, rad/s, m, m/s)'
+FAULT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('sensor_bias', 'float_array', [0.0] * 6,
+              'added to the true state in the published tether/state' + _CHANNELS),
+    ParamSpec('sensor_noise_std', 'float_array', [0.0] * 6,
+              'standard deviation of white Gaussian noise on the published state, >= 0'
+              + _CHANNELS),
+    ParamSpec('sensor_quantum', 'float_array', [0.0] * 6,
+              'quantisation step of the published state, >= 0, 0: none' + _CHANNELS),
+    ParamSpec('fault_seed', 'int', 0,
+              'seed of the sensor noise and command drops (runs with one seed are identical)'),
+    ParamSpec('command_delay_periods', 'int', 0,
+              'a command takes effect this many control periods late; the last delivered '
+              'one (first: the nominal tension) is held meanwhile'),
+    ParamSpec('command_drop_probability', 'float', 0.0,
+              'chance in [0, 1) that a period\'s command is lost (the last one is held)'),
+    ParamSpec('actuator_time_constant', 'float', 0.0,
+              'tau [s] of a first-order tension actuator lag, sampled at the control period; '
+              '0: none'),
+    ParamSpec('actuator_rate_limit', 'float', 0.0,
+              'largest change of the applied tension [N/s]; 0: unlimited'),
+    ParamSpec('scheduled_faults', 'str_array', None,
+              'list of "controller_silent t1 t2" (commands ignored, fail-safe nominal '
+              'tension) and "tension_stuck T t1 t2" (T [N] applied, negative pulls), '
+              'active for simulation time t1 <= t < t2 [s]'),
+)
 
 
 @dataclass(frozen=True)
@@ -133,7 +158,7 @@ class FaultConfig:
                 raise ConfigError(f'{name} = {list(values)!r}: needs {len(STATE_NAMES)} numbers '
                                   f'({", ".join(STATE_NAMES)})')
             for channel, value in zip(STATE_NAMES, values):
-                _finite(f'{name}[{channel}]', value)
+                require_finite(f'{name}[{channel}]', value)
                 if name != 'sensor_bias' and value < 0.0:
                     raise ConfigError(f'{name}[{channel}] = {value!r}: must be >= 0')
                 if name != 'sensor_quantum' and abs(value) > MAX_SENSOR_ERROR:
@@ -152,12 +177,12 @@ class FaultConfig:
             raise ConfigError(f'command_delay_periods = {self.delay_periods!r}: must be an '
                               f'integer in [0, {MAX_DELAY_PERIODS}] (the delay line keeps one '
                               'command per period in memory)')
-        p = _finite('command_drop_probability', self.drop_probability)
+        p = require_finite('command_drop_probability', self.drop_probability)
         if not 0.0 <= p < 1.0:
             raise ConfigError(f'command_drop_probability = {p!r}: must be in [0, 1) (1 would '
                               'lose every command)')
         for name in ('actuator_time_constant', 'actuator_rate_limit'):
-            if _finite(name, getattr(self, name)) < 0.0:
+            if require_finite(name, getattr(self, name)) < 0.0:
                 raise ConfigError(f'{name} = {getattr(self, name)!r}: must be >= 0 (0: none)')
         for kind in SCHEDULED_KINDS:
             windows = sorted((f.start, f.end, f.text()) for f in self.schedule if f.kind == kind)
@@ -167,7 +192,7 @@ class FaultConfig:
 
     @classmethod
     def from_values(cls, values) -> 'FaultConfig':
-        """From the plant's parameter values (names of ``tether_sim.params.FAULT_PARAMS``)."""
+        """From the plant's parameter values (names of ``FAULT_PARAMS``)."""
         entries = values['scheduled_faults'] or ()
         return cls(sensor_bias=tuple(values['sensor_bias']),
                    sensor_noise_std=tuple(values['sensor_noise_std']),
@@ -410,7 +435,7 @@ class FaultInjector:
             applied, clamped = self.limits.clamp(requested)
             return applied, clamped, NO_EVENTS
         if not math.isfinite(requested):
-            raise ValueError(f'tension command {requested!r} is not finite')  # as clamp
+            raise ConfigError(f'tension command {requested!r} is not finite')  # as clamp
         applied, clamped, events = self._bank.command_path(np.array([float(requested)]),
                                                            stamp_ns)
         return (float(applied[0]), bool(clamped[0]),

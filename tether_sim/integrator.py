@@ -16,14 +16,14 @@ from __future__ import annotations
 import math
 from types import ModuleType
 
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, SolverError
 from tether_sim.model import STATE_NAMES, TetherSystem, check_state, rhs
 
 MAX_PHASE_PER_STEP = 0.05  # h * rate_bound [rad]
 RATE_BOUND_PER_OMEGA = 6.0  # rate_bound = 6 Omega covers a1 ~ 2 Omega and placed poles
 
 
-class UnphysicalStateError(RuntimeError):
+class UnphysicalStateError(SolverError):
     """The integration reached a singular or unphysical state."""
 
 

@@ -1,99 +1,10 @@
 """The plant node ``tether_plant``: :class:`tether_sim.plant.Plant` on ROS topics.
 
-Thin wiring only: parameters come from the table in :mod:`tether_sim.params`, the physics
-from :mod:`tether_sim.plant`, the wire format from :mod:`tether_rig.messages`.
-
-Start and stop: the first state goes out once ``wait_for_subscribers`` subscriptions match
-``tether/state`` (checked every ``START_CHECK_S``), so the controller and the recorder see
-the loop from step 0; with ``stop_after_steps`` > 0 the node exits (status 0) right after
-publishing that state, once its last messages are acknowledged.
-
-Topics: ``tether/state`` carries the measured state (the sensor faults of
-:mod:`tether_sim.faults` applied; without faults the true state), ``tether/state_true`` the
-true state and the tension requested of the command path, for analysis and replay. The
-command faults (drop, delay, actuator lag and rate limit, scheduled faults) act inside
-:meth:`tether_sim.plant.Plant.step`, the code the offline simulator runs.
-
-Fail-safe: whatever the controller does, the plant keeps stepping and holds the nominal
-tension ``-m u`` (through the actuator model), flagged on ``/diagnostics`` at WARN:
-
-* realtime, stale command (below);
-* lockstep, dead or hung controller: once commands have come, a state unanswered for
-  ``lockstep_timeout`` of wall time is stepped under the nominal tension, one step per
-  ``lockstep_timeout``, until the command for the current state arrives (0: wait forever;
-  before the first command the plant always waits, since start-up is not a fault);
-* scheduled ``controller_silent t1 t2``: in both modes commands in the window are ignored
-  (the lockstep plant still waits for each, so the run stays in lockstep and equals
-  ``tether-hil simulate``).
-
-Modes (parameter ``mode``):
-
-lockstep (default)
-    Publish ``/clock`` and state k (stamp = k control periods), wait for the command
-    stamped k, step, publish state k + 1. The next state goes out from the command callback
-    itself, so the loop runs at the speed of a DDS round trip. A steady-clock timer re-sends
-    the pending state when it has gone unanswered for ``RESEND_START_S`` of wall time
-    before the first command and ``RESEND_RUNNING_S`` after it, so start-up order, a
-    controller that (re)joins late or one lost message cannot deadlock the rig. Between
-    matched endpoints the reliable QoS already recovers losses, and a busy machine stalls
-    the loop for up to ~0.5 s (measured at load 6 on 2 cores): the longer running delay
-    keeps such stalls from producing re-sends, which reach every subscriber (the recorder
-    too) as a byte-identical repeat of the state and draw a repeated command. Commands with
-    another stamp are ignored: a repeated answer to the last accepted state (a re-sent
-    one) counts as duplicate, any other as stale.
-
-realtime
-    One step per ``physics_period / time_scale`` of wall time (the physics period is
-    ``1 / plant_rate``, or ``control_period`` when ``plant_rate`` is 0), holding the latest
-    command from its arrival (zero-order hold), each step publishing ``/clock`` and the
-    state; ``tether/state_true`` names the stamp of the command requested over the step in
-    its ``header.frame_id`` (``none``: the nominal tension). A command is accepted when its
-    stamp is newer than the held one and not ahead of the plant. When the held command is
-    older than ``command_timeout`` of simulation time (measured from the state the next
-    step starts from; from the start when no command has come yet), the plant enters
-    fail-safe: it holds the nominal
-    tension ``-m u``, says so on ``/diagnostics`` at WARN, and leaves fail-safe with the next
-    fresh command. Before the timeout the nominal tension is held without the flag.
-    The steps run in a dedicated thread (:func:`tether_sim.loop.run_loop`) on absolute
-    deadlines of the steady clock, a sleep then a busy-wait finish (its margin adapts to how
-    late the sleeps come back: ``spin_margin_ms``, ``wake_late_max_ms``;
-    :class:`tether_sim.loop.SpinMargin`), publishing from that
-    thread (the 1 Hz diagnostics too, between two steps); the executor still spins for the
-    command subscription and parameters, and a lock keeps the two threads apart.
-    ``realtime_priority`` > 0 (default 50) asks for ``SCHED_FIFO`` and ``mlockall`` for the
-    loop, and SCHED_FIFO one priority lower for the plant's other threads (the executor's,
-    the middleware's), so that none holding the GIL or a DDS lock is preempted by the rest
-    of the machine while the loop waits for it (what was granted is logged and reported as
-    ``scheduling``; refused, the loop runs with normal scheduling). An *overrun* is a step
-    that starts more than one wall period after its deadline; the schedule is then
-    re-anchored at that instant, so simulated time slips behind ``time_scale`` x wall time
-    instead of bursting to catch up. ``period_err_*_ms`` is the error of the wall period
-    between consecutive steps.
-
-Commands: each one is judged by :class:`tether_sim.command_policy.CommandGate` (bad,
-foreign, non-finite, stale, duplicate or accepted; the realtime hold and its fail-safe are
-:class:`tether_sim.command_policy.RealtimeHold`). A command the paired controller did not
-seal (:mod:`tether_rig.pairing`, parameter ``pairing_token``) counts as ``foreign_commands``,
-turns the status WARN and is logged at most every ``WARN_THROTTLE_S`` with the publishers on
-the command topic; a refused parameter change is logged at WARN with its reason.
-
-Diagnostics (``/diagnostics``, status ``tether_plant``, stamped with simulation time) go
-out once a second of wall time, on every fail-safe transition and when a scheduled fault
-starts or ends; keys are listed in :meth:`PlantNode.diagnostic_values`. The level is WARN
-in fail-safe, whenever faults are configured (the message names them), with a count per
-fault event, and while a peer on the graph cannot talk to the plant (``qos_conflicts``: the
-node has no QoS event handlers, :class:`tether_rig.runtime.RigNode`). ``rtt_*`` is the
-round trip (wall time from a state's first publication to the arrival of the command that
-answers it, over the whole run, counted only for commands answering the current state: at a
-``plant_rate`` few do, :class:`tether_sim.latency.LatencyHistogram`); ``late_commands``
-(realtime, ``plant_rate`` 0) counts steps taken before the current state's answer arrived,
-``stale_commands`` answers that came too late to be used, ``duplicate_commands`` repeated
-answers (to a re-sent state).
-
-Exit status (:mod:`tether_rig.runtime`): 0 on a stop signal or ``stop_after_steps``, 2 for
-parameters it cannot run with (unknown name, wrong type, out of range; one ERROR line names
-the parameter), ``EXIT_FAILURE`` (1) when the integration reaches an unphysical state, 3 on
-a crash.
+Thin wiring only: the parameter table in :mod:`tether_sim.params` (``PLANT_PARAMS``), the
+physics and faults in :mod:`tether_sim.plant`, the command verdicts in
+:mod:`tether_sim.command_policy`, the realtime loop thread in :mod:`tether_sim.loop`, the wire
+format in :mod:`tether_rig.messages`. Modes, start and stop, fail-safe, topics, diagnostics
+and exit status: README "ROS users" and "Fail-safe".
 """
 from __future__ import annotations
 
@@ -104,7 +15,6 @@ import time
 from typing import Callable, Mapping, NoReturn, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -114,9 +24,9 @@ from sensor_msgs.msg import JointState
 from tether_rig import messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
-from tether_rig.params import PLANT_PARAMS, SHARED_PARAMS
+from tether_rig.params import SHARED_PARAMS
 from tether_rig.runtime import (EXIT_FAILURE, NodeStopped, RigNode, declare_spec_parameters,
-                                rejected, run_node, spec_values)
+                                run_node, spec_values)
 from tether_sim.command_policy import (Command, CommandGate, RealtimeHold, Verdict,
                                        lockstep_fail_safe_due)
 from tether_sim.faults import SILENCED, STUCK_EVENT
@@ -124,7 +34,7 @@ from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
 from tether_sim.loop import (DeadlineSchedule, SpinMargin, process_threads, request_realtime,
                              run_loop)
-from tether_sim.params import PlantConfig
+from tether_sim.params import PLANT_PARAMS, PlantConfig
 from tether_sim.plant import Plant
 
 RESEND_START_S = 0.075  # lockstep: re-send an unanswered state before the first command
@@ -196,7 +106,7 @@ class PlantNode(RigNode):
             JointState, messages.COMMAND_TOPIC,
             self.on_command if tap is None else self.on_command_bytes,
             messages.rig_qos(publisher=False), raw=tap is not None)
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.check_then_apply(self.check_change, self.apply_change, 'old values kept')
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.diagnostics_tick, clock=self.steady)
         self._diagnostics_due = False  # realtime: the loop publishes the report
@@ -488,21 +398,23 @@ class PlantNode(RigNode):
 
     # --- parameters and diagnostics --------------------------------------------------
 
-    def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the whole new set; only ``RUNTIME_PARAMS`` may change while running.
-
-        Applied here, since rclpy stores the values unconditionally once this succeeds.
-        """
+    def check_change(self, params: list[Parameter]) -> PlantConfig:
+        """on_set: the configuration of the whole new set; ConfigError refuses it (only
+        ``RUNTIME_PARAMS`` may change while running)."""
         try:
             new = spec_values(self, SPECS, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
-            return self.refuse_change(str(err))
+            raise ConfigError(str(err)) from None
         old = spec_values(self, SPECS)
         frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
         if frozen:
-            return self.refuse_change(f'restart the plant to change {", ".join(frozen)}; only '
-                                      f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+            raise ConfigError(f'restart the plant to change {", ".join(frozen)}; only '
+                              f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+        return config
+
+    def apply_change(self, config: PlantConfig) -> None:
+        """post_set: run with ``config`` (the realtime loop's period and timeout too)."""
         with self.lock:
             rescale = config.time_scale != self.config.time_scale
             self.config = config
@@ -510,12 +422,6 @@ class PlantNode(RigNode):
             if rescale:
                 self.schedule.rescale(self.wall_step_ns())
                 self.spin.period_ns = self.wall_step_ns()
-        return SetParametersResult(successful=True)
-
-    def refuse_change(self, reason: str) -> SetParametersResult:
-        """Log a refused parameter change (WARN, with the reason) and refuse it."""
-        self.get_logger().warning(f'parameter change refused, old values kept: {reason}')
-        return rejected(reason)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()

@@ -18,10 +18,13 @@ from types import SimpleNamespace
 import pytest
 import yaml
 
+from tether_controller.params import CONTROLLER_PARAMS
+from tether_hil.present.view import VIEW_PARAMS
 from tether_hil.rig import run
+from tether_hil.rig.recorder_config import RECORDER_PARAMS
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
-from tether_rig.params import (CONTROLLER_PARAMS, PLANT_PARAMS, RECORDER_PARAMS, SHARED_PARAMS,
-                               VIEW_PARAMS)
+from tether_rig.params import SHARED_PARAMS
+from tether_sim.params import PLANT_PARAMS
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'tether_hil.launch.py'
 NODE_NAMES = run.NODE_NAMES

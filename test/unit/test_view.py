@@ -11,10 +11,10 @@ import websockets
 
 from tether_hil.present.live import LiveView
 from tether_hil.present.scene import FRAME_ID, Scene, SceneConfig
-from tether_hil.present.view import ViewConfig, view_signals
+from tether_hil.present.view import VIEW_PARAMS, ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.errors import ConfigError
-from tether_rig.params import SHARED_PARAMS, VIEW_PARAMS, resolve
+from tether_rig.params import SHARED_PARAMS, resolve
 from tether_sim.model import TetherSystem
 from tether_sim.params import TensionLimits
 

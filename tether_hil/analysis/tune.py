@@ -29,7 +29,6 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import numpy as np
-import yaml
 
 from tether_controller.law import LawBank, TensionLaw, derive
 from tether_controller.params import ControllerConfig, load_controller_config
@@ -39,8 +38,8 @@ from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings,
 from tether_hil.offline.loop import simulate, steps_for_orbits
 from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_slope, summarize
 from tether_rig.errors import ConfigError, SolverError
-from tether_rig.names import CONTROLLER_NODE, ROS_PARAMETERS
-from tether_rig.params import read_params_file
+from tether_rig.names import CONTROLLER_NODE
+from tether_rig.params import params_file_text, read_params_file
 from tether_sim.model import LENGTH, OMEGA_PHI, PHI, STATE_NAMES, THETA
 from tether_sim.params import PlantConfig, load_plant_config
 
@@ -293,14 +292,6 @@ def tuned_values(law: TensionLaw) -> dict:
             'decay_per_orbit': float(c.decay_per_orbit)}
 
 
-class ParamsDumper(yaml.SafeDumper):
-    """Block mappings, flow lists: the layout of config/default.yaml."""
-
-
-ParamsDumper.add_representer(list, lambda dumper, data: dumper.represent_sequence(
-    'tag:yaml.org,2002:seq', data, flow_style=True))
-
-
 def write_params(source: Path, result: TuneResult, path: Path, command: str) -> None:
     """``source`` with its tether_controller section replaced by the tuned law."""
     sections = read_params_file(source)
@@ -317,9 +308,7 @@ def write_params(source: Path, result: TuneResult, path: Path, command: str) -> 
         f'rad^-2/orbit,',
         f'# {result.gain:.3g} x the starting {result.start.predicted_decay_per_orbit:.4g}.',
     ]
-    body = yaml.dump({name: {ROS_PARAMETERS: values} for name, values in sections.items()},
-                     Dumper=ParamsDumper, sort_keys=False, width=99)
-    path.write_text('\n'.join(header) + '\n' + body)
+    path.write_text('\n'.join(header) + '\n' + params_file_text(sections))
 
 
 def centre_manifold_of(config: ControllerConfig) -> ControllerConfig:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from tether_hil.commands.common import (add_engine_options, check_folder, engine_settings,
                                         finite_float, json_text, print_json, say)
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, SolverError
 
 HELP = 'Monte Carlo dispersions (physics, initial state, faults) from a campaign file'
 
@@ -85,7 +85,7 @@ def main(args: argparse.Namespace) -> int:
                 try:
                     outcome, reason, _ = replay_outcome(Path(w['params_file']),
                                                         campaign.horizon_orbits, campaign.target)
-                except RuntimeError as err:  # the plant failed: as the campaign's failed row
+                except SolverError as err:  # the plant failed: as the campaign's failed row
                     outcome, reason = 'failed', str(err)
                 w['replayed_outcome'] = outcome if not reason else f'{outcome} ({reason})'
                 report(f'row {w["row"]} replayed: {w["replayed_outcome"]}')

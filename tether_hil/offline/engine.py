@@ -106,7 +106,7 @@ def _call(fn: Callable[..., T], task: tuple[Any, ...]) -> Any:
     """What a worker runs: ``fn(*task)``, the project's errors returned as _Failed."""
     try:
         return fn(*task)
-    except (TetherHilError, RuntimeError) as err:
+    except TetherHilError as err:
         return _Failed(err)
 
 

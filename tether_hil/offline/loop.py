@@ -18,7 +18,7 @@ from tether_controller.law import TensionLaw
 from tether_controller.safe import safe_command
 from tether_hil.offline.metrics import amplitude
 from tether_hil.offline.trajectory import Progress, Trajectory
-from tether_rig.errors import ConfigError
+from tether_rig.errors import ConfigError, SolverError
 from tether_sim.model import STATE_NAMES
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
@@ -102,7 +102,7 @@ def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
                                  / config.control_period))
     try:
         probe = simulate(config, law, steps)
-    except RuntimeError as err:
+    except SolverError as err:
         return out + [f'initial_offset: the closed loop fails within {PROBE_ORBITS:g} '
                       f'orbit(s): {err}']
     if probe.clamped.any() and not saturates:

@@ -11,11 +11,27 @@ from typing import Any, Mapping, Sequence
 from tether_hil.present.scene import SceneConfig
 from tether_rig.errors import ConfigError, quote
 from tether_rig.names import LENGTH, PHI, THETA
+from tether_rig.params import ParamSpec
 from tether_sim.model import TetherSystem
 from tether_sim.params import TensionLimits, limits_from_values, system_from_values
 
 MAX_VIEW_RATE = 100.0  # [Hz] of wall time: beyond it a viewer gains nothing and a bag grows
 MAX_PORT = 65535
+
+VIEW_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('view_rate', 'float', 10.0,
+              'tether/markers and tether/view_signals per second of wall time [Hz], in '
+              '(0, 100]: the latest true state, never every step'),
+    ParamSpec('trail_points', 'int', 200,
+              'subsatellite positions in the fading trail, in [0, 100000] (0: none)'),
+    ParamSpec('show_axes', 'bool', True,
+              'draw the local vertical, along-track and orbit-normal axes'),
+    ParamSpec('foxglove_port', 'int', 0,
+              'port of a Foxglove WebSocket server streaming the view and the rig\'s '
+              'topics, in [0, 65535]; 0: no server'),
+    ParamSpec('foxglove_host', 'str', '127.0.0.1',
+              'address the Foxglove server listens on (default: this machine only)'),
+)
 
 
 @dataclass(frozen=True)

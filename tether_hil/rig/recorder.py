@@ -61,16 +61,16 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tether_controller.law import derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag
 from tether_hil.bag.topics import bag_qos
 from tether_hil.rig.merged_subscriptions import Witnessed
-from tether_hil.rig.recorder_config import RecorderConfig, staging_dir, writes_into
+from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, staging_dir,
+                                            writes_into)
 from tether_rig import messages
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
-from tether_rig.params import (CONTROLLER_PARAMS, RECORDER_PARAMS, SHARED_PARAMS, ParamSpec,
-                               recorded_values)
+from tether_rig.params import SHARED_PARAMS, ParamSpec, recorded_values
 from tether_rig.runtime import declare_spec_parameters, run_node
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)

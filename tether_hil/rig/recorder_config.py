@@ -1,5 +1,5 @@
 """Parameters and paths of the recorder node ``tether_recorder``, validated (pure: no ROS
-client library). The table is ``tether_rig.params.RECORDER_PARAMS``.
+client library). The table is ``RECORDER_PARAMS``.
 """
 from __future__ import annotations
 
@@ -8,6 +8,15 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from tether_rig.errors import ConfigError
+from tether_rig.params import ParamSpec
+
+RECORDER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('bag_path', 'str', '',
+              'directory of the bag to write (required); it must not exist or be empty '
+              'unless overwrite is true'),
+    ParamSpec('overwrite', 'bool', False,
+              'replace an existing bag at bag_path (only a directory holding a bag\'s files)'),
+)
 
 
 @dataclass(frozen=True)

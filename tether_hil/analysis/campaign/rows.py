@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
-import yaml
 
 from tether_controller.law import derive
 from tether_controller.params import USED_BY
@@ -17,8 +16,8 @@ from tether_hil.analysis.campaign.sample import sample_plant
 from tether_hil.analysis.campaign.spec import (COMMAND_FAULTS, PHYSICS, SENSOR_FIELDS, Campaign,
                                                Target)
 from tether_hil.offline.metrics import orbits_to
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, ROS_PARAMETERS, SHARED_SECTION
-from tether_rig.params import SHARED_PARAMS
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, SHARED_SECTION
+from tether_rig.params import SHARED_PARAMS, params_file_text
 from tether_sim.params import PlantConfig
 
 
@@ -62,8 +61,6 @@ def _base_plant(campaign: Campaign) -> PlantConfig:
 
 def write_row_params(result: CampaignResult, row: int, path: Path) -> Path:
     """The row's params file (:func:`row_params`), its outcome and replay in a header."""
-    from tether_hil.analysis.tune import ParamsDumper
-
     sections = row_params(result, row)
     t = result.table
     header = (f'# tether-hil campaign {result.campaign.source}, row {row} (sample '
@@ -71,9 +68,7 @@ def write_row_params(result: CampaignResult, row: int, path: Path) -> Path:
               + (f' ({t["reason"][row]})' if t['reason'][row] else '') + '\n'
               f'# replay: tether-hil simulate --params-file {path} --orbits '
               f'{result.campaign.horizon_orbits:g} --bag BAG\n')
-    body = yaml.dump({name: {ROS_PARAMETERS: v} for name, v in sections.items()},
-                     Dumper=ParamsDumper, sort_keys=False, width=99)
-    path.write_text(header + body)
+    path.write_text(header + params_file_text(sections))
     return path
 
 

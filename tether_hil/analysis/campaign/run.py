@@ -27,7 +27,7 @@ from tether_hil.analysis.campaign.spec import Campaign, Target
 from tether_hil.offline.batch import FAILURES, run_batch
 from tether_hil.offline.engine import EngineSettings, Report, run_tasks
 from tether_hil.offline.metrics import orbits_to
-from tether_rig.errors import ConfigError
+from tether_rig.errors import TetherHilError
 from tether_sim.integrator import substeps_for
 from tether_sim.model import OMEGA_PHI, PHI
 from tether_sim.params import PlantConfig
@@ -61,7 +61,7 @@ class ChunkResult:
 def _law_for(config: ControllerConfig, system) -> tuple[Optional[Any], str]:
     try:
         return derive(dataclasses.replace(config, system=system)), ''
-    except (ConfigError, RuntimeError) as err:
+    except TetherHilError as err:
         return None, str(err)
 
 

@@ -11,15 +11,15 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from tether_controller.law import TensionLaw, derive
-from tether_controller.params import ControllerConfig
+from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_hil.bag.format import shorten
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig import pairing
 from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
-from tether_rig.params import CONTROLLER_PARAMS, PLANT_PARAMS, SHARED_PARAMS, recorded_values
-from tether_sim.params import PlantConfig
+from tether_rig.params import SHARED_PARAMS, recorded_values
+from tether_sim.params import PLANT_PARAMS, PlantConfig
 
 NOT_NAMED = -2  # applied_stamps: the state's tether/state_true names no command
 Progress = Callable[[int, int], None]  # (done, total)
