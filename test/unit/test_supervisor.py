@@ -109,9 +109,9 @@ def test_the_domain_stays_reserved_while_a_child_outlives_the_run(tmp_path):
 
     from domain_coordinator.impl import PORT_BASE
 
-    script = ('import sys\nfrom pathlib import Path\nfrom tether_hil import rosenv\n'
+    script = ('import sys\nfrom pathlib import Path\nfrom tether_hil.rig import ros_env\n'
               'from tether_hil.rig.supervisor import Supervisor\n'
-              'domain = rosenv.session_domain_id()\n'
+              'domain = ros_env.session_domain_id()\n'
               'child = Supervisor(Path(sys.argv[1])).start(\n'
               "    'node', [sys.executable, '-c', 'import time; time.sleep(120)'])\n"
               'print(domain, child.pid, flush=True)\n')
