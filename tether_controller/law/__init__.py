@@ -23,11 +23,11 @@ scheduled laws' method and limits, the README (law pump) for pump's.
 """
 from tether_controller.law.bank import LawBank, remainder_array
 from tether_controller.law.derivation import (FREE_ETA, MONOMIALS, STRUCTURE_RTOL, XI,
-                                              Expansion, check_hurwitz, closed_loop,
-                                              decay_per_orbit, equilibrate, expand, lambda_of,
-                                              lie_matrix, linear_gains, n_bar_for_decay,
-                                              place_poles, reduced_cubic, routh_hurwitz,
-                                              solve_manifold)
+                                              Expansion, charpoly, check_hurwitz, closed_loop,
+                                              decay_per_orbit, eigenvalues, equilibrate, expand,
+                                              lambda_of, lie_matrix, linear_gains,
+                                              manifold_feedback, n_bar_for_decay, place_poles,
+                                              reduced_cubic, routh_hurwitz, solve_manifold)
 from tether_controller.law.schedule import SIDES, Schedule, derive_schedule, swing_form
 from tether_controller.law.tension_law import Coefficients, TensionLaw, derive
 from tether_sim.model import STATE_NAMES
@@ -36,5 +36,6 @@ __all__ = ['STATE_NAMES', 'MONOMIALS', 'XI', 'FREE_ETA', 'STRUCTURE_RTOL', 'SIDE
            'Coefficients', 'TensionLaw', 'Schedule', 'LawBank', 'Expansion', 'derive',
            'derive_schedule', 'expand', 'solve_manifold', 'lambda_of', 'reduced_cubic',
            'lie_matrix', 'equilibrate', 'routh_hurwitz', 'place_poles', 'linear_gains',
-           'closed_loop', 'check_hurwitz', 'decay_per_orbit', 'n_bar_for_decay', 'swing_form',
+           'closed_loop', 'check_hurwitz', 'eigenvalues', 'charpoly', 'manifold_feedback',
+           'decay_per_orbit', 'n_bar_for_decay', 'swing_form',
            'remainder_array']

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mpmath
 import numpy as np
 
 from tether_rig.errors import SolverError
@@ -87,7 +88,9 @@ def make_pump(config, a1: float, nominal_acceleration: float,
     gains K_settle placed at pump_settle_poles."""
     gain, phase, on, off = config.pump
     force = gain * nominal_acceleration
+    with mpmath.workprec(200):  # cos and sin rounded once, not the machine's libm
+        cos, sin = float(mpmath.cos(phase)), float(mpmath.sin(phase))
     return Pump(l_star=config.system.nominal_length, inv_a1=1.0 / a1, inv_w=0.5 / a1,
                 off2=off * off,
-                inv_span=1.0 / (on * on - off * off), f_c=force * math.cos(phase),
-                f_s=force * math.sin(phase), settle=tuple(float(k) for k in settle))
+                inv_span=1.0 / (on * on - off * off), f_c=force * cos,
+                f_s=force * sin, settle=tuple(float(k) for k in settle))

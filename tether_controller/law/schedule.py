@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from tether_controller.law.derivation import decay_per_orbit
+from tether_controller.law.derivation import decay_per_orbit, manifold_feedback
 from tether_controller.params import ControllerConfig
 from tether_rig.errors import ConfigError, SolverError
 
@@ -102,7 +102,7 @@ class Schedule:
     def swing(self, n_bar: float, amplitude: float) -> tuple[float, float]:
         """(pull, slack) quadratic tension swing on the manifold, m A^2 max(-+w) [N], at
         amplitude A [rad]."""
-        return tuple(self.mass * amplitude ** 2 * g for g in self.swing_per_a2(n_bar))
+        return tuple(self.mass * (amplitude * amplitude) * g for g in self.swing_per_a2(n_bar))
 
     @staticmethod
     def _nu_limit(side: tuple[float, ...], a2: float) -> float:
@@ -202,10 +202,9 @@ def derive_schedule(config: ControllerConfig, a1: float, gains: Sequence[float],
     """
     sys_, lim = config.system, config.limits
     fraction, n_bar_max = config.schedule
-    k = np.asarray(gains, dtype=float)
     eta0, u0, lam0 = manifold(0.0)
     eta1, u1, lam1 = manifold(n_bar_max)  # a step of n_bar's scale keeps differences exact
-    w0, w1 = u0 - k @ eta0, u1 - k @ eta1  # the tension's quadratic part on the manifold
+    w0, w1 = manifold_feedback(u0, gains, eta0), manifold_feedback(u1, gains, eta1)
     slope = (lam1 - lam0) / n_bar_max
     if slope == 0.0:
         raise SolverError('lambda does not depend on n_bar for this plant')
