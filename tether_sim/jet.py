@@ -74,7 +74,7 @@ class Jet:
 
     def reciprocal(self) -> 'Jet':
         v = self.value
-        return self._compose(1.0 / v, -1.0 / v ** 2, 2.0 / v ** 3)
+        return self._compose(1.0 / v, -1.0 / (v * v), 2.0 / (v * v * v))
 
     def __truediv__(self, other):
         return self * self._lift(other).reciprocal()

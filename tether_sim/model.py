@@ -88,7 +88,8 @@ class TetherSystem:
     @property
     def orbit_rate(self) -> float:
         """Omega = sqrt(mu / r0^3) [rad/s]."""
-        return math.sqrt(self.gravitational_parameter / self.orbit_radius ** 3)
+        r0 = self.orbit_radius
+        return math.sqrt(self.gravitational_parameter / (r0 * r0 * r0))
 
     @property
     def orbit_period(self) -> float:
@@ -110,7 +111,8 @@ class TetherSystem:
         """
         r0, ls = self.orbit_radius, self.nominal_length
         rc = r0 + ls if self.equilibrium == 'outward' else r0 - ls
-        return self.orbit_rate ** 2 * abs(rc ** 3 - r0 ** 3) / rc ** 2
+        omega = self.orbit_rate
+        return omega * omega * abs(rc * rc * rc - r0 * r0 * r0) / (rc * rc)
 
     def nominal_tension_magnitude(self) -> float:
         """-T = m u [N] at the equilibrium."""
@@ -129,7 +131,7 @@ def rhs(x, tension_accel, r0: float, omega: float, fn: ModuleType = math) -> tup
     w = wth + omega  # inertial in-plane rate of the tether line
     om2 = omega * omega
     rm2 = r0 * r0 + ln * ln + 2.0 * r0 * ln * cth * cphi
-    q = r0 ** 3 / (rm2 * fn.sqrt(rm2))  # (r0 / r_m)^3
+    q = r0 * r0 * r0 / (rm2 * fn.sqrt(rm2))  # (r0 / r_m)^3
     g = 1.0 - q
     dwphi = -2.0 * v / ln * wphi - sphi * cphi * w * w - om2 * r0 / ln * cth * sphi * g
     dwth = (-2.0 * v / ln * w + 2.0 * (sphi / cphi) * w * wphi
@@ -176,7 +178,8 @@ def jacobi_integral(system: TetherSystem, x, tension: float) -> float:
     kinetic = 0.5 * (v * v + ln * ln * (wphi * wphi + cphi * cphi * wth * wth))
     rx, ry = r0 + ln * cphi * math.cos(th), ln * cphi * math.sin(th)
     centrifugal = 0.5 * omega * omega * (rx * rx + ry * ry)
-    rm = math.sqrt(rx * rx + ry * ry + (ln * math.sin(phi)) ** 2)
+    rz = ln * math.sin(phi)
+    rm = math.sqrt(rx * rx + ry * ry + rz * rz)
     return (kinetic - centrifugal - system.gravitational_parameter / rm
             - tension / system.subsatellite_mass * ln)
 
