@@ -38,6 +38,7 @@ SLOW = frozenset({
     'unit/test_paper.py::test_eom_structure',
     'unit/test_engine.py::test_an_unreachable_scheduler_is_one_line_exit_2',
     'unit/test_engine_cluster.py',
+    'unit/test_cross_cpu.py',
     'unit/test_pump_bound.py::test_pump_meets_its_bound_on_a_generated_configuration',
     'ros/test_bench_quick.py',
     'ros/test_run_failures.py::test_the_run_stops_says_why_and_leaves_a_bag[stop controller]',
