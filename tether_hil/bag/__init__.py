@@ -19,6 +19,7 @@ record                    content
 ``tether_hil.parameters`` node name -> JSON object of that node's parameters
 ``tether_hil.law``        law summary key -> JSON value (:meth:`TensionLaw.summary`)
 ``tether_hil.profile``    the stored tension profile the commands follow (``optimal``)
+``tether_hil.platform``   the machine the bag was made on (:mod:`~tether_hil.bag.platform`)
 ``tether_hil.recovered``  written by :func:`recover`: what it kept and dropped
 ========================= ====================================================================
 
@@ -41,10 +42,11 @@ Versions: a bag is readable when its ``tether_hil.version`` has the reader's maj
 from tether_hil.bag.format import (  # noqa: F401 (the package's public names)
     DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL_S, INFINITE_NS, INT64_MAX, LAW_RECORD, LIBRARY,
     MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE, METADATA_VERSION, NS_PER_S, ORIGINAL_SUFFIX,
-    PACKAGE, PARAMETERS_RECORD, PROFILE, PROFILE_RECORD, QOS_KEYS, RECOVERED_RECORD, ROS_DISTRO,
-    ROSBAG2_RECORD, RUN_RECORD_DEFINITION, RUN_RECORD_TOPIC, RUN_RECORD_TYPE, SCHEMA_ENCODING,
-    STORAGE_IDENTIFIER, VERSION, VERSION_RECORD, WRITER_RECORDS, QosProfile, TopicSpec,
-    law_metadata, parameters_metadata, parse_qos_yaml, qos_yaml, quote, shorten)
+    PACKAGE, PARAMETERS_RECORD, PLATFORM_RECORD, PROFILE, PROFILE_RECORD, QOS_KEYS,
+    RECOVERED_RECORD, ROS_DISTRO, ROSBAG2_RECORD, RUN_RECORD_DEFINITION, RUN_RECORD_TOPIC,
+    RUN_RECORD_TYPE, SCHEMA_ENCODING, STORAGE_IDENTIFIER, VERSION, VERSION_RECORD,
+    WRITER_RECORDS, QosProfile, TopicSpec, law_metadata, parameters_metadata, parse_qos_yaml,
+    qos_yaml, quote, shorten)
 from tether_hil.bag.reader import Bag, BagMessage, BagTopic, info, read_bag  # noqa: F401
 from tether_hil.bag.recover import RecoverReport, recover  # noqa: F401
 from tether_hil.bag.writer import BagWriter, check_target  # noqa: F401

@@ -32,6 +32,7 @@ ROSBAG2_RECORD = 'rosbag2'
 VERSION_RECORD = 'tether_hil.version'
 PARAMETERS_RECORD = 'tether_hil.parameters'
 LAW_RECORD = 'tether_hil.law'
+PLATFORM_RECORD = 'tether_hil.platform'  # the machine that made it (bag/platform.py)
 PROFILE_RECORD = 'tether_hil.profile'  # the commands are a stored profile (optimal)
 RECOVERED_RECORD = 'tether_hil.recovered'  # written by recover: the bag was repaired
 WRITER_RECORDS = (ROSBAG2_RECORD, VERSION_RECORD)  # the writer makes these itself

@@ -21,9 +21,9 @@ from mcap.reader import make_reader
 from tether_hil.bag import format as fmt  # fmt.VERSION: looked up when reading
 from tether_hil.bag.format import (
     LAW_RECORD, MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE, NS_PER_S, PACKAGE,
-    PARAMETERS_RECORD, PROFILE, PROFILE_RECORD, RECOVERED_RECORD, ROSBAG2_RECORD, RUN_RECORD_TOPIC,
-    SCHEMA_ENCODING, STORAGE_IDENTIFIER, VERSION_RECORD, decode_json_record,
-    parse_bound_record, quote, shorten)
+    PARAMETERS_RECORD, PLATFORM_RECORD, PROFILE, PROFILE_RECORD, RECOVERED_RECORD,
+    ROSBAG2_RECORD, RUN_RECORD_TOPIC, SCHEMA_ENCODING, STORAGE_IDENTIFIER, VERSION_RECORD,
+    decode_json_record, parse_bound_record, quote, shorten)
 from tether_rig.errors import ConfigError, DamagedBagError
 
 _FOOTER_LENGTH = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, offsets start, crc
@@ -89,6 +89,14 @@ class Bag:
         """The law summary; None if the recorder never derived it."""
         record = self.metadata.get(LAW_RECORD)
         return None if record is None else decode_json_record(record, LAW_RECORD,
+                                                              str(self.directory))
+
+    @property
+    def platform(self) -> dict[str, Any] | None:
+        """The platform the bag was made on (:mod:`~tether_hil.bag.platform`); None for a
+        bag from before the record."""
+        record = self.metadata.get(PLATFORM_RECORD)
+        return None if record is None else decode_json_record(record, PLATFORM_RECORD,
                                                               str(self.directory))
 
     @property
@@ -393,7 +401,8 @@ def info(directory: str | Path) -> dict[str, Any]:
     Keys: path, version, message_count, start_ns, end_ns, duration_s, topics (name ->
     type and count), parameters (node -> values), law (summary or None), profile (what
     the stored profile the commands follow is, without its tensions; None: the law's
-    commands), recovered (the mark of :func:`recover`, or None).
+    commands), recovered (the mark of :func:`recover`, or None), platform (the machine the
+    bag was made on, :mod:`~tether_hil.bag.platform`; None: not recorded).
     """
     directory = Path(directory)
     mcap_path = find_mcap(directory)
@@ -415,4 +424,5 @@ def info(directory: str | Path) -> dict[str, Any]:
         'profile': None if bag.profile is None else {
             k: v for k, v in bag.profile.items() if k != 'tensions_N'},
         'recovered': bag.recovered,
+        'platform': bag.platform,
     }

@@ -15,8 +15,12 @@ HELP = 'inspect, check, recover and plot bags'
 
 def info(args: argparse.Namespace) -> int:
     from tether_hil.bag import info as bag_info
+    from tether_hil.bag.platform import platform_line
 
-    print_result(bag_info(args.directory), args.json, f'bag {args.directory}')
+    result = bag_info(args.directory)
+    if not args.json:  # the text form names the platform in one line
+        result = dict(result, platform=platform_line(result['platform']))
+    print_result(result, args.json, f'bag {args.directory}')
     return 0
 
 
@@ -58,7 +62,7 @@ def progress(command: str):
 
 
 SUB_VERBS = {  # name: (function, help)
-    'info': (info, 'topics, counts, parameters, law'),
+    'info': (info, 'topics, counts, parameters, law, platform'),
     'check': (check, 'replay checks; exit 0 only if all hold'),
     'recover': (recover, 'make a killed recording readable'),
     'plot': (plot, 'amplitude, theta, length and tension over orbits'),

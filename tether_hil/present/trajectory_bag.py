@@ -23,8 +23,9 @@ from typing import Any, Mapping, Optional
 
 from tether_controller.law import TensionLaw
 from tether_controller.params import controller_values
-from tether_hil.bag import (LAW_RECORD, PARAMETERS_RECORD, BagWriter, law_metadata,
-                            parameters_metadata)
+from tether_hil.bag import (LAW_RECORD, PARAMETERS_RECORD, PLATFORM_RECORD, BagWriter,
+                            law_metadata, parameters_metadata)
+from tether_hil.bag.platform import platform_metadata
 from tether_hil.bag.topics import bag_topic
 from tether_hil.offline.trajectory import Trajectory
 from tether_hil.present.scene import FRAME_ID, Scene
@@ -63,7 +64,8 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
     planned = dict(parameters)  # the offline run was planned for the steps it ran
     planned[PLANT_NODE] = dict(planned[PLANT_NODE], stop_after_steps=int(traj.commanded.size))
     metadata = {PARAMETERS_RECORD: parameters_metadata(planned),
-                LAW_RECORD: law_metadata(law.summary()), **(records or {})}
+                LAW_RECORD: law_metadata(law.summary()), PLATFORM_RECORD: platform_metadata(),
+                **(records or {})}
     clock, true, state, command = (t.name for t in topics)
     measured = traj.states if traj.measured is None else traj.measured
     token = parameters[PLANT_NODE]['pairing_token']

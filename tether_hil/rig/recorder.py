@@ -13,7 +13,8 @@ the wire) with
   its first message, with the publishers' offered QoS and type hash from discovery;
 * MCAP metadata ``tether_hil.parameters`` (the full parameter sets of ``tether_plant``,
   ``tether_controller`` and this node, fetched with parameter clients) and
-  ``tether_hil.law`` (the law derived from the controller's values). The bag is opened at
+  ``tether_hil.law`` (the law derived from the controller's values), and
+  ``tether_hil.platform`` (this machine: :mod:`tether_hil.bag.platform`). The bag is opened at
   start, so no message waits for the other nodes; these records are written when both nodes
   have answered, or at shutdown with what was fetched (a warning names the missing nodes).
   They are a snapshot: later parameter changes are not recorded. ``tether/state`` alone is
@@ -63,6 +64,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from tether_controller.law import derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag
+from tether_hil.bag.platform import platform_metadata
 from tether_hil.bag.topics import bag_qos
 from tether_hil.rig.merged_subscriptions import Witnessed
 from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, staging_dir,
@@ -305,7 +307,8 @@ class Recorder(Node):
             self._subscribe(self._deferred)
 
     def _write_parameters(self) -> None:
-        """The tether_hil.parameters and tether_hil.law records, from what was fetched."""
+        """The tether_hil.parameters, tether_hil.platform (this machine) and tether_hil.law
+        records, from what was fetched."""
         self._parameters_written = True
         sections = {f.remote: f.values for f in self._fetches if f.values is not None}
         missing = [f.remote for f in self._fetches if f.values is None]
@@ -314,6 +317,7 @@ class Recorder(Node):
                                       'the bag records only the others')
         sections[RECORDER_NODE] = own_parameters(self)
         self.writer.add_metadata(bag.PARAMETERS_RECORD, bag.parameters_metadata(sections))
+        self.writer.add_metadata(bag.PLATFORM_RECORD, platform_metadata())
         if CONTROLLER_NODE not in sections:
             self.get_logger().warning('no controller parameters: the bag has no law record')
             return
