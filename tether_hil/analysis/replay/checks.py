@@ -5,7 +5,9 @@ core:
 
 * controller replay: each recorded command equals
   :func:`tether_controller.safe.safe_command` of the measured state (``tether/state``) it
-  answers, bit for bit (the same code on the same float64 values);
+  answers, bit for bit (the same code on the same float64 values), under the law built from
+  the bag's own law record (:func:`~tether_hil.analysis.replay.record.recorded_law`), so
+  that it holds whatever this machine's derivation gives;
 * plant replay: each step re-integrated from the recorded true state
   (``tether/state_true``; bags without it: the measured state) and applied tension lands
   on the next true state within ``PLANT_TOLERANCE`` of each state's scale;
@@ -18,15 +20,18 @@ core:
   command answers an unrecorded state (each command carries the stamp of the state it was
   computed from, also from a controller on its own clock), no state is answered twice;
 * the run it describes: the planned length (``stop_after_steps``) against the recorded
-  one, the law record against a re-derivation from the recorded parameters, the first
+  one, the law record against a re-derivation from the recorded parameters (equal; or equal
+  up to float rounding, ``LAW_RTOL``: a warning naming the bag's platform and this one),
+  the first
   state against equilibrium + ``initial_offset``, the mode (lockstep: every state but the
   last answered; realtime: states paced at ``control_period / time_scale`` of wall time),
   and the commands inside the band, clamped exactly where the law clamps;
 * profile replay (a bag of ``tether-hil optimal``, whose commands are a stored profile, not
   a law): each command equals its period's tension of the bag's profile record, bit for
   bit, and the profile re-simulated by the plant from the initial state gives the recorded
-  true states bit for bit (this replaces the controller replay; the law's clamping and
-  decay checks do not apply);
+  true states within ``PLANT_TOLERANCE`` of each state's scale (bit for bit on the machine
+  that made the bag; libm's sin/cos may differ in the last bit on another CPU), this
+  replaces the controller replay; the law's clamping and decay checks do not apply;
 * command integrity: every recorded command is sealed by the run's controller
   (:mod:`tether_rig.pairing`, the recorded ``pairing_token``); the others are counted as
   foreign and kept out of the checks above, and each tension the plant requested
@@ -54,12 +59,16 @@ import numpy as np
 from tether_controller.law import TensionLaw
 from tether_controller.params import MANIFOLD_LAWS
 from tether_controller.safe import safe_command
+from tether_hil.analysis.replay.finding import Finding, skip
+from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
+                                                   rounding_apart)
 from tether_hil.analysis.replay.record import (NOT_NAMED, PhaseProgress, Progress, RunRecord,
                                                configs, load_run)
 from tether_hil.bag.format import shorten
+from tether_hil.bag.platform import platform_line, platform_record
 from tether_hil.offline.loop import steps_for_orbits
 from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_over_predicted
-from tether_rig.errors import TetherHilError
+from tether_rig.errors import ConfigError, TetherHilError
 from tether_rig.names import NO_COMMAND, RECORDER_NODE
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
@@ -71,35 +80,6 @@ PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omeg
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
 MIN_DECAY_ORBITS = 2.0  # shorter runs are too short to fit a slope
 PACING_RANGE = (0.5, 2.0)  # realtime: median wall spacing of the states / the planned one
-
-
-@dataclass(frozen=True)
-class Finding:
-    """One check's outcome: PASS, FAIL, SKIP (not checked, acceptable) or WARN (passed,
-    with something the user should know)."""
-
-    check: str
-    ok: bool
-    detail: str
-    skipped: bool = False
-    warning: bool = False
-
-    @property
-    def status(self) -> str:
-        if not self.ok:
-            return 'FAIL'
-        return 'SKIP' if self.skipped else 'WARN' if self.warning else 'PASS'
-
-    def line(self) -> str:
-        return f'{self.status} {self.check}: {self.detail}'
-
-    def as_dict(self) -> dict[str, Any]:
-        return {'check': self.check, 'status': self.status, 'ok': self.ok,
-                'detail': self.detail}
-
-
-def skip(check: str, detail: str) -> Finding:
-    return Finding(check, True, f'not checked: {detail}', skipped=True)
 
 
 def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
@@ -227,6 +207,7 @@ def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
 
 
 def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
+    """Each command is ``law``'s safe command for the state it answers, bit for bit."""
     index = {int(s): k for k, s in enumerate(run.state_stamps_ns)}
     mismatches = []
     for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
@@ -242,12 +223,20 @@ def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
                        f'{len(mismatches)} of {run.commands.size} commands differ from the '
                        f'law; first at {stamp} ns: recorded {got!r} N, law gives {want!r} N')
     return Finding('controller replay', True,
-                   f'{run.commands.size} commands recomputed bit for bit')
+                   f'{run.commands.size} commands recomputed bit for bit from the bag\'s law '
+                   'record')
+
+
+def state_scale(plant: PlantConfig) -> np.ndarray:
+    """Each state's scale, the unit of ``PLANT_TOLERANCE``: (1, Omega, 1, Omega, l*, l* Omega)."""
+    sys_ = plant.system
+    return np.array([1.0, sys_.orbit_rate, 1.0, sys_.orbit_rate, sys_.nominal_length,
+                     sys_.nominal_length * sys_.orbit_rate])
 
 
 def check_profile(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
-    """The commands are the profile record's tensions, and the profile re-simulated by the
-    plant is the recorded run, both bit for bit."""
+    """The commands are the profile record's tensions, bit for bit, and the profile
+    re-simulated by the plant is the recorded run within ``PLANT_TOLERANCE``."""
     from tether_hil.analysis.optimal import resimulate
 
     tensions = run.profile.get('tensions_N')
@@ -264,21 +253,26 @@ def check_profile(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding
         return Finding('profile replay', False, f'{len(bad)} of {run.commands.size} commands '
                        f'differ from the stored profile; first at {stamp} ns: recorded {got!r} N')
     states = resimulate(plant, np.array(tensions)).states
-    differ = np.flatnonzero(np.any(states != run.truth, axis=1))
-    if differ.size:
+    with np.errstate(invalid='ignore'):
+        deviation = np.max(np.abs(states - run.truth) / state_scale(plant), axis=1)
+    deviation[~np.isfinite(deviation)] = math.inf  # a state that is not a number
+    worst = int(np.argmax(deviation))
+    if deviation[worst] > PLANT_TOLERANCE:
         return Finding('profile replay', False, f'the profile re-simulated by the plant leaves '
-                       f'the recorded run at state {int(differ[0])} ({differ.size} of '
-                       f'{states.shape[0]} states differ)')
+                       f'the recorded run: state {worst} lies {deviation[worst]:.3g} (of the '
+                       f'state scale) from the recorded one; tolerance {PLANT_TOLERANCE:g}')
+    differ = int(np.count_nonzero(np.any(states != run.truth, axis=1)))
+    how = 'bit for bit' if differ == 0 else (
+        f'{differ} of {states.shape[0]} states differ in the last bits, worst deviation '
+        f'{deviation[worst]:.3g} of scale (tolerance {PLANT_TOLERANCE:g}; {platforms(run)})')
     return Finding('profile replay', True, f'{run.commands.size} commands are the stored '
                    f'profile ({run.profile.get("source", "?")}); its re-simulation is the '
-                   'recorded run, bit for bit')
+                   f'recorded run, {how}')
 
 
 def check_plant(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
-    sys_ = plant.system
-    integ = ZohIntegrator(sys_, period_ns / 1e9)
-    scale = np.array([1.0, sys_.orbit_rate, 1.0, sys_.orbit_rate, sys_.nominal_length,
-                      sys_.nominal_length * sys_.orbit_rate])
+    integ = ZohIntegrator(plant.system, period_ns / 1e9)
+    scale = state_scale(plant)
     worst, where, checked = 0.0, None, 0
     states = run.truth
     if not np.isfinite(states).all():
@@ -445,18 +439,34 @@ def check_length(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
                    f'({orbits:.4g} orbits)')
 
 
+def platforms(run: RunRecord) -> str:
+    """The bag's platform and this machine's, in short."""
+    return (f'bag made on: {platform_line(run.platform)}; this machine: '
+            f'{platform_line(platform_record())}')
+
+
 def check_law_record(run: RunRecord, law: TensionLaw) -> Finding:
-    """The law record equals the law derived again from the recorded parameters."""
-    if run.law_record is None:
+    """The law record against the law derived again from the recorded parameters: equal
+    (PASS); equal up to float rounding, ``LAW_RTOL``, with the recorded parameters echoed
+    unchanged (WARN: another machine's derivation; both platforms named); else FAIL."""
+    record = run.law_record
+    if record is None:
         return Finding('law record', False, 'the bag has no law record')
     derived = json.loads(json.dumps(law.summary(), allow_nan=False))
-    differ = sorted(k for k in set(derived) | set(run.law_record)
-                    if derived.get(k) != run.law_record.get(k))
-    if differ:
+    differ = sorted(k for k in set(derived) | set(record) if derived.get(k) != record.get(k))
+    if not differ:
+        return Finding('law record', True, f'equals the {law.config.law} law derived from the '
+                       'recorded parameters')
+    apart = {k: None if k in PARAMETER_KEYS or k not in derived or k not in record
+             else rounding_apart(record[k], derived[k]) for k in differ}
+    if any(v is None or v > LAW_RTOL for v in apart.values()):
         return Finding('law record', False, f'differs from the law the recorded parameters '
                        f'derive, in {shorten(", ".join(differ))}')
+    worst = max(apart, key=apart.get)
     return Finding('law record', True, f'equals the {law.config.law} law derived from the '
-                   'recorded parameters')
+                   f'recorded parameters up to float rounding ({len(differ)} field(s) differ, '
+                   f'worst {worst} by {apart[worst]:.2g} relative; tolerance {LAW_RTOL:g}), '
+                   f'as another machine rounds: {platforms(run)}', warning=True)
 
 
 def check_start(run: RunRecord, plant: PlantConfig) -> Finding:
@@ -515,6 +525,12 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
     except (TetherHilError, ValueError) as err:  # the config classes raise ValueError too
         return [check_recovered(run), Finding('parameters', False, shorten(str(err)))]
     period_ns = plant.step_ns  # the control period, or 1 / plant_rate
+    replayed, unusable = law, ''  # the law of the bag's law record (see recorded_law)
+    if run.profile is None:
+        try:
+            replayed = recorded_law(run.law_record, law)
+        except ConfigError as err:
+            unusable = str(err)
     findings = [check_recovered(run), check_length(run, plant, period_ns)]
     findings += check_continuity(run, period_ns)
     if run.states.shape[0] < 2:
@@ -522,11 +538,12 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
     checks: list[Callable[[], Any]] = [
         lambda: check_law_record(run, law), lambda: check_start(run, plant),
         lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns),
-        lambda: (check_controller(run, law) if run.profile is None
-                 else check_profile(run, plant, period_ns)),
+        lambda: (check_profile(run, plant, period_ns) if run.profile is not None
+                 else check_controller(run, replayed) if not unusable
+                 else Finding('controller replay', False, f'not checked: {unusable}')),
         lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),
         lambda: check_command_path(run, plant, period_ns),
-        lambda: check_physics(run, plant, law)]
+        lambda: check_physics(run, plant, replayed)]
     for k, check in enumerate(checks):
         if progress is not None:
             progress(k, len(checks))

@@ -44,6 +44,8 @@ class RunRecord:
     law_record: Optional[Mapping[str, Any]] = None  # the bag's law record, as recorded
     recovered: Optional[Mapping[str, str]] = None  # the mark of bag recover, if any
     profile: Optional[Mapping[str, Any]] = None  # the profile record (optimal), as recorded
+    platform: Optional[Mapping[str, Any]] = None  # the machine the bag was made on; None:
+    # not recorded (a bag from before the platform record)
     sealed: bool = False  # the bag records a pairing_token: commands are sealed
     foreign_commands: int = 0  # recorded commands not sealed by the run's controller
     first_foreign: str = ''  # what the first of them was
@@ -187,7 +189,7 @@ def run_from_bag(recorded, progress: Optional[Progress] = None) -> RunRecord:
                              ((m.topic, m.data, m.publish_time_ns) for m in recorded.messages),
                              str(recorded.directory), progress, len(recorded.messages),
                              law_record=recorded.law, recovered=recorded.recovered,
-                             profile=recorded.profile)
+                             profile=recorded.profile, platform=recorded.platform)
 
 
 def load_run(directory, progress: Optional[PhaseProgress] = None) -> RunRecord:
