@@ -8,7 +8,8 @@ Tiers: every test gets the marker of its directory (``unit``, ``ros``, ``replay`
 tests in ``SLOW`` get ``slow`` (pytest.ini describes them). Leaks: the session puts a token
 in ``SESSION_VAR`` of the environment every process it starts inherits; at the end, any
 process still running with that token, or below this one, fails the session, named, and
-is then killed.
+is then killed. Signals: SIGINT and SIGTERM get the dispositions the tests rely on, even
+when the suite runs as a background job (``stop_signal_dispositions``).
 """
 from __future__ import annotations
 
@@ -178,6 +179,19 @@ def pytest_report_header(config: pytest.Config) -> list[str]:
             f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]} '
             f'ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]} '
             f'ROS_LOG_DIR={os.environ["ROS_LOG_DIR"]}']
+
+
+@pytest.fixture(scope='session', autouse=True)
+def stop_signal_dispositions() -> Iterator[None]:
+    """SIGINT as Python's ``default_int_handler`` and SIGTERM at its default action in this
+    process, whatever the suite inherited (a shell starts a background job, ``./dev test &``
+    or ``nohup``, with SIGINT ignored): the tests signal this process and its children and
+    rely on both. The inherited dispositions come back at the end."""
+    previous = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+                signal.SIGTERM: signal.signal(signal.SIGTERM, signal.SIG_DFL)}
+    yield
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
 
 
 @pytest.fixture

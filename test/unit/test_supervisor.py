@@ -90,6 +90,45 @@ def test_a_stop_signal_interrupts_once_then_is_only_noted(tmp_path):
     assert not alive(child.pid)
 
 
+# The two tests above in a process that inherited SIGINT ignored, as a shell starts a
+# background job (./dev test &, nohup): without this suite's fixtures, which reset it.
+IGNORED_SIGINT_SCENARIO = """
+import json, os, signal, sys
+from pathlib import Path
+from tether_hil.rig.supervisor import Interrupted, Supervisor
+inherited = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+try:
+    with Supervisor(Path(sys.argv[1]), grace_s=5.0) as sup:
+        children = [sup.start('a', ['sleep', '60']), sup.start('a', ['sleep', '60'])]
+        raise RuntimeError('boom')
+except RuntimeError:
+    pass
+raised = False
+with Supervisor(Path(sys.argv[1]), grace_s=5.0) as sup, sup.catch_stop_signals():
+    sup.start('sleeper', ['sleep', '60'])
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+    except Interrupted:
+        raised = True
+    stopped = sup.stop()
+print(json.dumps({'inherited_ignored': inherited, 'block': [c.popen.returncode
+                  for c in children], 'raised': raised, 'stopped': stopped,
+                  'after': signal.getsignal(signal.SIGINT) is signal.default_int_handler}))
+"""
+
+
+def test_children_stop_on_sigint_when_the_supervisor_inherited_it_ignored(tmp_path):
+    import json
+    import subprocess
+
+    out = subprocess.run([sys.executable, '-c', IGNORED_SIGINT_SCENARIO, str(tmp_path)],
+                         capture_output=True, text=True, timeout=60, check=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert json.loads(out.stdout) == {
+        'inherited_ignored': True, 'block': [-signal.SIGINT] * 2, 'raised': True,
+        'stopped': {'sleeper': -signal.SIGINT}, 'after': True}
+
+
 def test_a_signal_while_a_child_starts_is_raised_once_it_is_registered(tmp_path):
     with Supervisor(tmp_path, grace_s=GRACE_S) as sup, sup.catch_stop_signals():
         sup._starting = True  # as inside start(), between Popen and the registration
@@ -109,9 +148,9 @@ def test_the_domain_stays_reserved_while_a_child_outlives_the_run(tmp_path):
 
     from domain_coordinator.impl import PORT_BASE
 
-    script = ('import sys\nfrom pathlib import Path\nfrom tether_hil import rosenv\n'
+    script = ('import sys\nfrom pathlib import Path\nfrom tether_hil.rig import ros_env\n'
               'from tether_hil.rig.supervisor import Supervisor\n'
-              'domain = rosenv.session_domain_id()\n'
+              'domain = ros_env.session_domain_id()\n'
               'child = Supervisor(Path(sys.argv[1])).start(\n'
               "    'node', [sys.executable, '-c', 'import time; time.sleep(120)'])\n"
               'print(domain, child.pid, flush=True)\n')

@@ -9,6 +9,13 @@ its ``with`` block: the normal end, an exception, a test's teardown, and, inside
 :class:`Interrupted`; later ones, while the children are being stopped, are noted and
 ignored, so a second Ctrl-C cannot orphan a node or cut a bag short).
 
+Every child starts with the stop signals at their default action, whatever this process
+inherited: a shell starts a background job (``&``, ``nohup``) with SIGINT ignored, an
+ignored disposition survives ``exec`` and ``Popen(restore_signals=True)`` does not reset
+it, and a child that ignores SIGINT could only be killed. Likewise
+:meth:`Supervisor.catch_stop_signals` leaves Python's ``default_int_handler`` behind, not an
+inherited SIG_IGN.
+
 A node child (``node=True``, the rig's nodes run by :func:`tether_rig.runtime.run_node`)
 gets ``TETHER_HIL_PARENT_PID``, so it stops cleanly when the supervisor dies, even by
 SIGKILL, and starts with the stop signals blocked, so a signal during its imports waits
@@ -25,13 +32,26 @@ import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping, Optional, Sequence
+from typing import Callable, Iterable, Iterator, Mapping, Optional, Sequence
 
 from tether_hil.rig import ros_env
 from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, PARENT_PID_ENV,
                                 STOP_SIGNALS)
 
 STOP_GRACE_S = 15.0  # SIGINT -> SIGKILL
+
+
+def ignored_stop_signals() -> list[int]:
+    """The stop signals this process ignores (inherited from a background job's shell)."""
+    return [s for s in STOP_SIGNALS if signal.getsignal(s) is signal.SIG_IGN]
+
+
+def _default_action(signums: Sequence[int]) -> Callable[[], None]:
+    """A ``preexec_fn``: in the child, before ``exec``, ``signums`` back to SIG_DFL."""
+    def reset() -> None:
+        for signum in signums:
+            signal.signal(signum, signal.SIG_DFL)
+    return reset
 
 
 def followers(parent_pid: int) -> dict[int, list[str]]:
@@ -200,13 +220,16 @@ class Supervisor:
             child_env[PARENT_PID_ENV] = str(os.getpid())
         self._starting = True
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if node else None
+        ignored = ignored_stop_signals()  # reset in the child only (none: no preexec_fn)
         try:
             with open(log, 'wb') as out:
                 started_ns, started_mono = time.time_ns(), time.monotonic()
                 popen = subprocess.Popen(list(argv), stdin=subprocess.DEVNULL, stdout=out,
                                          stderr=subprocess.STDOUT, env=child_env,
                                          start_new_session=True,
-                                         pass_fds=ros_env.reservation_fds())
+                                         pass_fds=ros_env.reservation_fds(),
+                                         preexec_fn=_default_action(ignored) if ignored
+                                         else None)
             child = Child(name, popen, log, list(argv), started_ns, started_mono)
             self.children.append(child)
         finally:
@@ -239,8 +262,11 @@ class Supervisor:
     def catch_stop_signals(self) -> Iterator['Supervisor']:
         """SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` once (not in the middle of
         :meth:`start`: right after it), are only noted after that or while stopping; the
-        previous handlers come back at the end. Main thread only."""
+        previous handlers come back at the end (an ignored SIGINT as Python's
+        ``default_int_handler``: the tool stops on Ctrl-C). Main thread only."""
         previous = {s: signal.signal(s, self._on_signal) for s in STOP_SIGNALS}
+        if previous[signal.SIGINT] is signal.SIG_IGN:
+            previous[signal.SIGINT] = signal.default_int_handler
         self._catching = True
         try:
             yield self
