@@ -1,7 +1,8 @@
 """The bag of ``tether-hil optimal``: its commands are a stored profile, which ``bag check``
-replays bit for bit; a tampered profile fails it (the short problem of
-test/unit/test_optimal.py, through the CLI)."""
+replays bit for bit (its re-simulation: within the plant tolerance); a tampered profile
+fails it (the short problem of test/unit/test_optimal.py, through the CLI)."""
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -11,7 +12,8 @@ import numpy as np
 import pytest
 
 from tether_hil import bag
-from tether_hil.analysis.replay.checks import check_bag
+from tether_hil.analysis.replay.checks import check_bag, check_profile
+from tether_hil.analysis.replay.record import configs, load_run
 from tether_hil.cli import main
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -90,3 +92,28 @@ def test_an_edited_profile_record_fails_to_read(optimal_run, tmp_path):
         code = main(['bag', 'check', str(copy)])
     assert code == 1
     assert 'edited or corrupt' in err.getvalue()
+
+
+def test_the_re_simulation_is_held_to_the_plant_tolerance(optimal_run):
+    """Bit for bit here; another libm (glibc's FMA sin/cos) may move the last bits, which
+    pass within PLANT_TOLERANCE of the state's scale and are reported; more fails."""
+    _, directory = optimal_run
+    run = load_run(directory)
+    plant, _ = configs(run)
+    assert check_profile(run, plant, plant.step_ns).detail.endswith('recorded run, bit for bit')
+    states = run.states.shape[0]
+
+    def nudged(value: float):
+        truth = run.true_states.copy()
+        truth[7, 4] = value
+        return check_profile(dataclasses.replace(run, true_states=truth), plant, plant.step_ns)
+
+    length = run.true_states[7, 4]
+    close = nudged(float(np.nextafter(length, np.inf)))
+    assert close.status == 'PASS'
+    assert f'recorded run, 1 of {states} states differ in the last bits, worst deviation ' \
+        in close.detail and 'bag made on: ' in close.detail
+    far = nudged(length + 1e-8 * plant.system.nominal_length)
+    assert far.status == 'FAIL'
+    assert 'state 7 lies 1e-08 (of the state scale) from the recorded one; tolerance 1e-09' \
+        in far.detail

@@ -76,7 +76,8 @@ def test_a_physics_rate_run_passes_every_replay_check():
     failed = [f.line() for f in found.values() if not f.ok]
     assert failed == []
     assert 'one every 1000000000 ns' in found['continuity'].detail  # a state per physics step
-    assert found['controller replay'].detail == f'{STEPS // TICK} commands recomputed bit for bit'
+    assert found['controller replay'].detail == \
+        f"{STEPS // TICK} commands recomputed bit for bit from the bag's law record"
     assert found['plant replay'].detail.startswith(f'{STEPS} steps re-integrated')
     assert found['planned length'].ok and not found['planned length'].skipped
     assert found['tensions explained'].detail.startswith(
