@@ -50,12 +50,16 @@ def numpy_simd() -> dict[str, Any]:
 
 
 def blas_core() -> Optional[str]:
-    """The kernel core of the OpenBLAS numpy loaded (e.g. Haswell), None if not OpenBLAS."""
+    """The kernel core of the OpenBLAS numpy loaded (e.g. Haswell), None if not OpenBLAS.
+
+    Other packages may load an OpenBLAS of their own (scipy, casadi): numpy's, in its
+    ``numpy.libs``, is asked first."""
     try:
         maps = Path('/proc/self/maps').read_text().split()
     except OSError:
         return None
-    for lib in sorted({p for p in maps if 'openblas' in p.lower() and '.so' in p}):
+    libs = {p for p in maps if 'openblas' in p.lower() and '.so' in p}
+    for lib in sorted(libs, key=lambda p: ('/numpy.libs/' not in p, p)):
         try:
             so = ctypes.CDLL(lib)
         except OSError:
