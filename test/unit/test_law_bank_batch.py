@@ -173,12 +173,20 @@ def test_replay_checks_pass_for_scheduled_and_check_its_decay():
 
 def test_replay_decay_check_fails_a_scheduled_run_that_decays_too_slowly():
     # the run flies schedule_fraction 0.4 (half the swing, so about half the rate); the
-    # record claims 0.8: the commands differ and the decay misses the prediction
+    # parameters and their law record claim 0.8: the commands differ from the record's law
+    # and the decay misses the prediction
     slow = derive(load_controller_config(SCHEDULED).with_law('scheduled',
                                                              schedule_fraction=0.4))
-    findings = {f.check: f for f in check_run(record_of(SCHEDULED, 3.0, slow))}
+    run = record_of(SCHEDULED, 3.0, slow)
+    claimed = json.loads(json.dumps(derive(load_controller_config(SCHEDULED)).summary()))
+    findings = {f.check: f for f in check_run(dataclasses.replace(run, law_record=claimed))}
     assert not findings['controller replay'].ok
     assert not findings['decay'].ok and 'scheduled prediction' in findings['decay'].detail
+    # with the slow law's own record the commands replay from it, and the record is
+    # refused against the parameters
+    findings = {f.check: f for f in check_run(run)}
+    assert findings['controller replay'].ok
+    assert not findings['law record'].ok and 'schedule_fraction' in findings['law record'].detail
 
 
 def test_replay_checks_pass_for_rupp_without_a_decay_claim(tmp_path):
