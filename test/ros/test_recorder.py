@@ -27,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from tether_hil import bag
+from tether_hil.bag.platform import platform_record
 from tether_hil.rig.recorder import law_summary
 from tether_hil.rig.supervisor import Supervisor
 from tether_rig import messages
@@ -137,6 +138,7 @@ def test_sigint_finalises_a_bag_rosbags_reads(driver, recorder, tmp_path):
     assert params['tether_recorder']['bag_path'] == str(path)
     assert recorded.law == law_summary(params[CONTROLLER_NODE])
     assert recorded.law['predicted_decay_per_orbit'] == pytest.approx(25.0)
+    assert recorded.platform == platform_record()  # the recorder's machine
 
 
 def test_every_command_publisher_is_recorded_once_whatever_its_qos(driver, recorder,
@@ -190,6 +192,7 @@ def test_sigterm_finalises_without_the_rig_nodes(driver, recorder, tmp_path):
     assert {t: v.message_count for t, v in recorded.topics.items()} == {STATE: 10}
     assert set(recorded.parameters) == {'tether_recorder'}
     assert recorded.law is None
+    assert recorded.platform == platform_record()  # whatever the nodes answered
     assert 'no parameters from tether_plant, tether_controller' in log.read_text()
 
 
