@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 27155000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 21730
+  message_count: 21731
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
-    message_count: 3
+    message_count: 4
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -127,6 +127,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 27155000000000
-    message_count: 21730
+    message_count: 21731
   custom_data: null
   ros_distro: jazzy
