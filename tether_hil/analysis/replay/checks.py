@@ -522,7 +522,7 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
     not configure the rig is a failed check, not an error."""
     try:
         plant, law = configs(run)
-    except (TetherHilError, ValueError) as err:  # the config classes raise ValueError too
+    except TetherHilError as err:
         return [check_recovered(run), Finding('parameters', False, shorten(str(err)))]
     period_ns = plant.step_ns  # the control period, or 1 / plant_rate
     replayed, unusable = law, ''  # the law of the bag's law record (see recorded_law)
