@@ -11,9 +11,13 @@ Life cycle (:func:`run_node`):
   finalisation raced a dead context: ``Failed to publish log message to rosout``). The first
   one asks for a clean stop; later ones, during finalisation, are ignored, so a
   process-group SIGINT (it reaches a node and its parent, which forwards it) or a repeated
-  Ctrl-C never interrupts it. A supervisor (:mod:`tether_hil.rig.supervisor`) may start the
-  node with these signals blocked; they are unblocked here, once the handlers are in, so a
-  signal during the imports waits for them instead of raising KeyboardInterrupt;
+  Ctrl-C never interrupts it. "First" is the first to arrive: Python runs its handlers in
+  signal-number order (SIGHUP before SIGINT before SIGTERM) when several arrive while the
+  main thread waits in rcl, so the guard reads the arrival order from the wakeup fd that
+  the interpreter's C handler writes each signal number to. A supervisor
+  (:mod:`tether_hil.rig.supervisor`) may start the node with these signals blocked; they
+  are unblocked here, once the handlers are in, so a signal during the imports waits for
+  them instead of raising KeyboardInterrupt;
 * the node is built and spun inside that guard, so a signal during start-up lets the
   constructor finish (the recorder's bag is opened there) and then stops it cleanly;
 * with ``TETHER_HIL_PARENT_PID`` in the environment (the supervisor sets it; a plain
@@ -221,23 +225,32 @@ def rejected(reason: str) -> SetParametersResult:
 
 
 class StopGuard:
-    """The stop signals as a request: the first one is kept in ``signum``, later ones are
-    ignored; ``parent`` is the PID whose end also asks for a stop (None: not watched)."""
+    """The stop signals as a request: the first one to arrive is kept in ``signum``, later
+    ones are ignored; ``parent`` is the PID whose end also asks for a stop (None: not
+    watched). Main thread only (``signal.set_wakeup_fd``)."""
 
     def __init__(self) -> None:
         self.signum: Optional[int] = None
         self.parent: Optional[int] = None
+        self._arrived: Optional[int] = None  # read end of the wakeup fd: signal numbers
 
     def install(self) -> None:
         for signum in STOP_SIGNALS:
             signal.signal(signum, self._on_signal)
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        self._arrived, write = os.pipe2(os.O_NONBLOCK | os.O_CLOEXEC)
+        signal.set_wakeup_fd(write, warn_on_full_buffer=False)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         self.parent = parent_to_follow()
 
     def _on_signal(self, signum: int, frame: object) -> None:
         if self.signum is None:
-            self.signum = signum
+            try:
+                arrived = os.read(self._arrived, 64)
+            except BlockingIOError:
+                arrived = b''
+            stops = [s for s in arrived if s in STOP_SIGNALS]
+            self.signum = stops[0] if stops else signum
 
     def reason(self) -> Optional[str]:
         """Why the node should stop now, or None."""
