@@ -11,11 +11,14 @@ refuses its bag path with status 2, a crash) the whole launch shuts down, and th
 names the node and its exit status, so nothing waits for a node that is gone. Ctrl-C (a
 SIGINT to every node and to launch) finalises the bag: the nodes ignore the repeated signal.
 ``view:=true`` also starts the view node (``tether/markers`` for Foxglove, recorded), as
-``tether-hil run --view`` does.
+``tether-hil run --view`` does. ``controller:=external`` starts the plant and the recorder
+only, for a controller brought to the rig (``docs/contract.md``), as ``tether-hil run
+--controller external`` does; ``pairing_token:=TOKEN`` is the run's token (it wins over the
+params file's, as the run's does; default empty, the token an empty key).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, RegisterEventHandler, Shutdown
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, LaunchConfigurationEquals
 from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
@@ -38,12 +41,15 @@ def generate_launch_description():
         'bag_dir': ParameterValue(LaunchConfiguration('bag_path'), value_type=str),
         'steps': LaunchConfiguration('stop_after_steps'),
         'overwrite': LaunchConfiguration('overwrite'),
+        'pairing_token': ParameterValue(LaunchConfiguration('pairing_token'), value_type=str),
+        'controller': LaunchConfiguration('controller'),
     }
     plant = Node(package='tether_hil', executable='plant', name='tether_plant',
                  parameters=[params_file, node_parameters('plant', **values)],
                  output='screen')
     controller = Node(package='tether_hil', executable='controller', name='tether_controller',
                       parameters=[params_file, node_parameters('controller', **values)],
+                      condition=LaunchConfigurationEquals('controller', 'rig'),
                       output='screen')
     recorder = Node(package='tether_hil', executable='recorder', name='tether_recorder',
                     parameters=[params_file, node_parameters('recorder', **values)],
@@ -68,6 +74,13 @@ def generate_launch_description():
         DeclareLaunchArgument('view', default_value='false', choices=['true', 'false'],
                               description='also start the view node: tether/markers for '
                                           'Foxglove, recorded in the bag'),
+        DeclareLaunchArgument('controller', default_value='rig', choices=['rig', 'external'],
+                              description='rig: start the rig\'s controller; external: the '
+                                          'plant and the recorder only, for a controller '
+                                          'brought to the rig (docs/contract.md)'),
+        DeclareLaunchArgument('pairing_token', default_value='',
+                              description='the pairing_token of plant and controller (the '
+                                          'key of the command seal, docs/contract.md)'),
         recorder, view, controller, plant,  # the order of tether-hil run --view
         shutdown_on_exit(recorder, 'tether_recorder'),
         shutdown_on_exit(controller, 'tether_controller'),

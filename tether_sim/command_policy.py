@@ -22,6 +22,9 @@ without DDS.
 ``accepted``
     lockstep: the answer to the current state; realtime: newer than the held one.
 
+With ``command_seal: off`` (``sealed`` false) no command is foreign: the open bench obeys
+any publisher, and the run counts the publishers on the topic instead.
+
 Pairing: the plant pairs with the first controller instance whose seal verifies. Another
 sealed instance is refused while the paired one answers, and taken over once the paired one
 owes an answer for ``repair_after_s`` of wall time: a state has been published (its first
@@ -72,6 +75,7 @@ class CommandGate:
     token: str  # the run's pairing_token
     lockstep: bool
     repair_after_s: float = REPAIR_AFTER_S
+    sealed: bool = True  # command_seal required; False (off): any publisher is obeyed
     instance: Optional[str] = None  # the paired controller instance
     counts: Counter = field(default_factory=Counter)
     last_accepted_ns: Optional[int] = None
@@ -114,6 +118,8 @@ class CommandGate:
         return Verdict.ACCEPTED if fresh else Verdict.STALE
 
     def _paired(self, command: Command, now: float) -> bool:
+        if not self.sealed:  # the open bench: no seal to verify, no instance to pair with
+            return True
         instance = pairing.sealed_by(self.token, command.seal, command.stamp_ns,
                                      command.tension)
         if instance is None:

@@ -43,6 +43,7 @@ RESEND_CHECK_S = 0.025
 START_CHECK_S = 0.025
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
 WARN_THROTTLE_S = 2.0
+PAIRED_MARK = 'first command accepted'  # in the log: a controller drives the plant
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
@@ -73,7 +74,9 @@ class PlantNode(RigNode):
         self.applied_tension = 0.0  # T held over the step that led to the current state
         self.requested_tension = 0.0  # T that entered the command path for that step
         self.gate = CommandGate(self.get_parameter('pairing_token').value,
-                                self.config.mode == 'lockstep')
+                                self.config.mode == 'lockstep',
+                                sealed=self.config.command_seal == 'required')
+        self.command_publishers = 0  # the most publishers seen at once on the command topic
         self._repairs_logged = 0
         self._foreign_logged_at = -math.inf
         self.resends = 0
@@ -269,6 +272,9 @@ class PlantNode(RigNode):
 
     def use(self, command: Command) -> None:
         """An accepted command: lockstep steps with it, realtime holds it."""
+        if self.accepted_commands == 1:  # tether-hil run --controller external waits for it
+            self.get_logger().info(f'{PAIRED_MARK}: controller instance '
+                                   f'{self.gate.instance or "none (command_seal off)"}')
         if self.gate.repaired > self._repairs_logged:
             self._repairs_logged = self.gate.repaired
             self.get_logger().warning(f'paired with a new controller instance '
@@ -447,6 +453,9 @@ class PlantNode(RigNode):
             'duplicate_commands': self.gate.count(Verdict.DUPLICATE),
             'foreign_commands': self.foreign_commands,
             'paired_instance': self.gate.instance or 'none',
+            'command_seal': self.config.command_seal,
+            'controller': self.config.controller,
+            'command_publishers': self.command_publishers,
             'resends': self.resends,
             'late_commands': self.late_commands,
             'scheduling': self.scheduling,
@@ -460,6 +469,8 @@ class PlantNode(RigNode):
         delay a step once a second, and between steps it delays none. The graph's QoS
         check runs here, in the executor."""
         self.check_qos()
+        self.command_publishers = max(self.command_publishers,
+                                      self.count_publishers(messages.COMMAND_TOPIC))
         if self._loop is not None and self._loop.is_alive():
             self._diagnostics_due = True
         else:

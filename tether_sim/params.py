@@ -50,7 +50,17 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
               'lockstep mode: once commands have come, a state unanswered for this long '
               '[s of wall time] is stepped under the fail-safe nominal tension, so a dead '
               'controller cannot hang the rig; 0 waits forever'),
+    ParamSpec('command_seal', 'str', 'required',
+              'required (obey only commands sealed with pairing_token by one controller '
+              'instance) or off (the open bench: obey a command from any publisher; a second '
+              'publisher on tether/tension_command still fails tether-hil run)'),
+    ParamSpec('controller', 'str', 'rig',
+              'what drives the plant, recorded for bag check: rig (the rig\'s own '
+              'tether_controller) or external (a controller brought to the rig: the '
+              'controller replay runs only if it declares one of the rig\'s laws)'),
 ) + FAULT_PARAMS
+SEALS = ('required', 'off')  # command_seal
+CONTROLLERS = ('rig', 'external')  # controller
 
 
 @dataclass(frozen=True)
@@ -99,6 +109,8 @@ class PlantConfig:
     faults: Optional[FaultConfig] = None  # None: no fault
     plant_rate: float = 0.0  # [Hz] of simulation time (realtime); 0: 1 / control_period
     realtime_priority: int = 50  # SCHED_FIFO priority of the realtime loop; 0: none
+    command_seal: str = 'required'  # SEALS
+    controller: str = 'rig'  # CONTROLLERS
 
     def __post_init__(self) -> None:
         if self.faults is None:
@@ -145,6 +157,10 @@ class PlantConfig:
         if self.lockstep_timeout < 0.0:
             raise ConfigError(f'lockstep_timeout = {self.lockstep_timeout!r}: must be >= 0 '
                               '(0: wait forever)')
+        for name, allowed in (('command_seal', SEALS), ('controller', CONTROLLERS)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be one of '
+                                  f'{", ".join(allowed)}')
         require_holds_nominal(self.system, self.limits)
         self.faults.check_tensions(self.limits.tension_min, self.limits.tension_max)
 
@@ -199,7 +215,8 @@ class PlantConfig:
                    lockstep_timeout=values['lockstep_timeout'],
                    faults=FaultConfig.from_values(values),
                    plant_rate=values['plant_rate'],
-                   realtime_priority=values['realtime_priority'])
+                   realtime_priority=values['realtime_priority'],
+                   command_seal=values['command_seal'], controller=values['controller'])
 
 
 def check_clock(mode: str, control_period: float, time_scale: float) -> float:
@@ -246,6 +263,6 @@ def load_plant_config(path: str | Path) -> PlantConfig:
     return PlantConfig.from_values(plant_values(path))
 
 
-__all__ = ['PLANT_PARAMS', 'MODES', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE',
+__all__ = ['PLANT_PARAMS', 'MODES', 'SEALS', 'CONTROLLERS', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE',
            'PlantConfig', 'TensionLimits', 'check_clock', 'plant_values', 'load_plant_config',
            'require_holds_nominal', 'system_from_values', 'limits_from_values']

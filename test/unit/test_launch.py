@@ -35,7 +35,8 @@ DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
     VIEW_NODE: {s.name for s in SHARED_PARAMS + VIEW_PARAMS} | {'use_sim_time'},
 }
 ARGUMENTS = {'params_file': '/cfg/p.yaml', 'bag_path': '/bags/b1', 'overwrite': 'true',
-             'stop_after_steps': '2172', 'view': 'true'}
+             'stop_after_steps': '2172', 'view': 'true', 'controller': 'rig',
+             'pairing_token': 'run-0123'}
 
 
 class Recorded:
@@ -49,7 +50,7 @@ def stub_modules() -> dict[str, types.ModuleType]:
     classes = {
         'launch': ['LaunchDescription'],
         'launch.actions': ['DeclareLaunchArgument', 'RegisterEventHandler', 'Shutdown'],
-        'launch.conditions': ['IfCondition'],
+        'launch.conditions': ['IfCondition', 'LaunchConfigurationEquals'],
         'launch.event_handlers': ['OnProcessExit'],
         'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
         'launch_ros': [],
@@ -107,7 +108,9 @@ def run_nodes(arguments):
     overrides (:func:`tether_hil.rig.run.node_overrides`, a node-scoped params file)."""
     overrides = run.node_overrides(Path(arguments['bag_path']),
                                    int(arguments['stop_after_steps']),
-                                   overwrite=yaml.safe_load(arguments['overwrite']))
+                                   overwrite=yaml.safe_load(arguments['overwrite']),
+                                   pairing_token=arguments['pairing_token'],
+                                   controller=arguments['controller'])
     args = run.node_args(Path(arguments['params_file']), Path('overrides.yaml'))
     assert args == ['--ros-args', '--params-file', arguments['params_file'],
                     '--params-file', 'overrides.yaml']
@@ -149,7 +152,22 @@ def test_the_view_node_starts_only_with_view_true(description):
     condition = nodes[VIEW_NODE].kwargs['condition']
     assert type(condition).__name__ == 'IfCondition'
     assert condition.args[0].args == ('view',)
-    assert all('condition' not in n.kwargs for name, n in nodes.items() if name != VIEW_NODE)
+    assert all('condition' not in n.kwargs for name, n in nodes.items()
+               if name not in (VIEW_NODE, CONTROLLER_NODE))
+
+
+def test_controller_external_starts_no_controller_and_tells_the_plant(description):
+    nodes = {a.kwargs['name']: a for a in description.args[0] if type(a).__name__ == 'Node'}
+    condition = nodes[CONTROLLER_NODE].kwargs['condition']
+    assert type(condition).__name__ == 'LaunchConfigurationEquals'
+    assert condition.args == ('controller', 'rig')  # controller:=external: not started
+    arguments = ARGUMENTS | {'controller': 'external', 'pairing_token': 'run-given'}
+    launched = launch_nodes(description, arguments)
+    assert launched[PLANT_NODE][2]['controller'] == 'external'
+    assert launched[PLANT_NODE][2]['pairing_token'] == 'run-given'
+    external = {NODE_NAMES[role] for role, _ in run.run_nodes(controller='external')}
+    assert external == {PLANT_NODE, RECORDER_NODE}  # as tether-hil run --controller external
+    assert launched[PLANT_NODE][2] == run_nodes(arguments)[PLANT_NODE][2]
 
 
 def test_any_node_exit_shuts_the_launch_down_naming_it(description):

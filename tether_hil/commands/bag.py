@@ -1,4 +1,4 @@
-"""``tether-hil bag info|check|recover|plot``: inspect, check, recover and plot bags.
+"""``tether-hil bag info|check|report|recover|plot``: inspect, check, recover and plot bags.
 
 As ros2bag's ``command/bag.py``: one verb with sub-verbs, each a function below.
 """
@@ -7,8 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (EXIT_CHECK_FAILED, check_output_file, print_json,
-                                        print_result)
+from tether_hil.commands.common import (EXIT_CHECK_FAILED, check_output_file, finite_float,
+                                        print_json, print_result)
 
 HELP = 'inspect, check, recover and plot bags'
 
@@ -33,6 +33,48 @@ def check(args: argparse.Namespace) -> int:
     else:
         print('\n'.join([f.line() for f in report.findings] + [report.summary_line()]))
     return 0 if report.ok else EXIT_CHECK_FAILED
+
+
+def report(args: argparse.Namespace) -> int:
+    from tether_hil.analysis.report_card import report_card
+
+    card = report_card(args.directory, args.optimal)
+    if args.json:
+        print_json(card.as_dict())
+    else:
+        print('\n'.join(report_lines(card)))
+    return 0
+
+
+def report_lines(card) -> list[str]:
+    """The report card as text, one figure a line."""
+    def num(value, fmt: str = '.3g', none: str = 'never') -> str:
+        return none if value is None else format(value, fmt)
+
+    rtt = card.rtt_ms
+    lines = [f'controller report card: {card.bag}',
+             f'controller: {card.controller}' + (f' (law {card.law})' if card.law else '')
+             + f', {card.mode}, command_seal {card.command_seal}',
+             f'run: {card.states} states, {card.orbits:.4g} orbits',
+             f'answers: {card.on_time} on time, {card.late} late, {card.missing} missing',
+             'refused: ' + (', '.join(f'{n} {k.removesuffix("_commands")}'
+                                      for k, n in card.refused.items() if n) or 'none')]
+    lines += [f'  {k.removesuffix("_commands")}: {why}' for k, why in card.refused_why.items()]
+    lines += ['round trip: ' + ('not recorded' if rtt is None else
+                                f'p50 {rtt["p50"]:.3g} ms, p99 {rtt["p99"]:.3g} ms, max '
+                                f'{rtt["max"]:.3g} ms ({rtt["count"]} commands)'),
+              f'fail-safe steps: {num(card.fail_safe_steps, "d", "not recorded")}',
+              f'tension saturation: {card.saturated_steps} steps at a band limit '
+              f'({card.saturated_fraction:.1%}); {card.commands_outside_band} command(s) '
+              'outside the band',
+              f'amplitude: {card.initial_amplitude_deg:.4g} -> {card.final_amplitude_deg:.4g} '
+              'deg',
+              f'orbits to 1 deg: {num(card.orbits_to_1deg)}',
+              f'orbits to the station-keeping box: {num(card.orbits_to_box)}']
+    if card.optimal_orbits is not None:
+        lines.append(f'time-optimal bound: {card.optimal_orbits:.4g} orbits; ratio '
+                     f'{num(card.ratio_to_optimal, ".3g", "none (never in the box)")}')
+    return lines
 
 
 def recover(args: argparse.Namespace) -> int:
@@ -64,6 +106,8 @@ def progress(command: str):
 SUB_VERBS = {  # name: (function, help)
     'info': (info, 'topics, counts, parameters, law, platform'),
     'check': (check, 'replay checks; exit 0 only if all hold'),
+    'report': (report, 'a controller\'s report card: answers, round trip, fail-safe, '
+                       'saturation, orbits to 1 deg and to the box'),
     'recover': (recover, 'make a killed recording readable'),
     'plot': (plot, 'amplitude, theta, length and tension over orbits'),
 }
@@ -79,6 +123,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                            help='PNG file to write')
         else:
             p.add_argument('--json', action='store_true', help='machine-readable output')
+        if name == 'report':
+            p.add_argument('--optimal', type=finite_float, default=None,
+                           metavar='BOUND_ORBITS',
+                           help='the time-optimal bound of the case [orbits] (tether-hil '
+                                'optimal): report the ratio to it')
         p.set_defaults(bag_main=func)
 
 

@@ -14,6 +14,8 @@ HELP = 'the HIL run: plant, controller and recorder as processes'
 RUN_ORBITS = 10.0  # default: ~15 s in lockstep, phi from 10 deg to about 3 deg
 MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
+WAIT_LINE_S = 10.0  # off a terminal: one line per this much waiting for a controller
+NAMESPACE = '/'  # the rig's topics are relative: under the nodes' namespace, the root
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,9 +43,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar='N',
                         help='ROS_DOMAIN_ID of the run (default: one reserved for it), e.g. '
                              'to watch it with ros2 topic echo')
+    parser.add_argument('--controller', choices=('rig', 'external'), default='rig',
+                        help='rig: start the rig\'s controller (default); external: start '
+                             'the plant and the recorder only and wait for a controller '
+                             'brought to the rig (docs/contract.md)')
+    parser.add_argument('--pairing-token', type=pairing_token, default=None, metavar='TOKEN',
+                        help='the run\'s pairing_token (default: a fresh random one, printed '
+                             'with --controller external)')
+    parser.add_argument('--pair-timeout', type=finite_float, default=None, metavar='S',
+                        help='--controller external: give up when no controller has paired '
+                             'after S seconds (default 60)')
     parser.add_argument('--view', action='store_true',
                         help='also run the view node (tether/markers for Foxglove, recorded; '
                              'its tether_view section of the params file, e.g. foxglove_port)')
+
+
+def pairing_token(text: str) -> str:
+    """A --pairing-token: printable ASCII without spaces, so it survives a params file
+    and a command line unchanged."""
+    if not text or not text.isascii() or not text.isprintable() or ' ' in text \
+            or text[0] in '-0123456789.\'"[{!&*#|>%@`':
+        raise argparse.ArgumentTypeError(
+            f'{text[:40]!r}: must be printable ASCII without spaces, starting with a letter '
+            '(a string in a params file)')
+    return text
+
+
+def wait_progress(timeout_s: float, stream=None):
+    """The pairing wait on stderr: a line updated in place on a terminal, else a line
+    every ``WAIT_LINE_S``."""
+    stream = sys.stderr if stream is None else stream
+    tty = stream.isatty()
+    shown = [-WAIT_LINE_S]
+
+    def show(wall_s: float) -> None:
+        if tty:
+            stream.write(f'\rrun: waiting for a controller to pair: {wall_s:.0f} of '
+                         f'{timeout_s:g} s   ')
+        elif wall_s - shown[0] >= WAIT_LINE_S:
+            shown[0] = wall_s
+            stream.write(f'run: waiting for a controller to pair: {wall_s:.0f} of '
+                         f'{timeout_s:g} s\n')
+        stream.flush()
+    return show
 
 
 def check_run_config(params_file: Path, overrides: dict) -> tuple:
@@ -71,7 +113,16 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 def main(args: argparse.Namespace) -> int:
     from tether_hil.offline.loop import domain_warnings, steps_for_orbits
     from tether_hil.rig import ros_env, run
+    from tether_rig import pairing
     from tether_rig.messages import COMMAND_TOPIC
+
+    external = args.controller == 'external'
+    if args.pair_timeout is not None and not external:
+        raise ConfigError('--pair-timeout: only --controller external waits for a controller')
+    pair_timeout = run.PAIR_TIMEOUT_S if args.pair_timeout is None else args.pair_timeout
+    if pair_timeout <= 0.0:
+        raise ConfigError(f'--pair-timeout {pair_timeout:g}: must be > 0 s')
+    token = args.pairing_token or pairing.new_token()
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if args.bag is None:
@@ -83,7 +134,7 @@ def main(args: argparse.Namespace) -> int:
 
     def overrides(steps: int) -> dict:
         return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite,
-                                  recording=args.recording)
+                                  token, args.recording, args.controller)
 
     # the step count needs the physics, which no override changes
     plant_config, law = check_run_config(args.params_file, overrides(1))
@@ -95,7 +146,8 @@ def main(args: argparse.Namespace) -> int:
     check_bag_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
     if not args.no_plot and args.plot is not None:
         check_output_file(args.plot, '--plot')
-    warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
+    if not external:  # (the rig's law: an external controller brings its own)
+        warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
     domain = ros_env.session_domain_id() if args.domain_id is None else args.domain_id
     stall_s = run.STALL_S
     if plant_config.mode == 'realtime':
@@ -104,14 +156,28 @@ def main(args: argparse.Namespace) -> int:
     steps_per_orbit = plant_config.system.orbit_period / plant_config.physics_period
     print(f'run: {steps} steps ({steps / steps_per_orbit:.4g} orbits) in {plant_config.mode} '
           f'mode on ROS_DOMAIN_ID {domain}, bag {bag_dir}', file=sys.stderr)
+    pairing_info = {'controller': args.controller}
+    if external:
+        pairing_info |= {'ros_domain_id': domain, 'namespace': NAMESPACE,
+                         'pairing_token': token, 'command_seal': plant_config.command_seal}
+        print(f'run: external controller: ROS_DOMAIN_ID={domain} namespace {NAMESPACE} '
+              f'pairing_token {token} (command_seal {plant_config.command_seal}); waiting up '
+              f'to {pair_timeout:g} s for its first command (docs/contract.md)',
+              file=sys.stderr)
     progress = run.terminal_run_progress(steps, steps_per_orbit)
     outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
                           log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
-                          progress=progress, view=args.view, recording=args.recording)
+                          progress=progress, view=args.view, recording=args.recording,
+                          controller=args.controller, pairing_token=token,
+                          pair_timeout_s=pair_timeout,
+                          pair_progress=wait_progress(pair_timeout) if external else None)
     if progress is not None:
         print(file=sys.stderr)  # end the progress line
+    if outcome.unpaired:
+        raise RunError(f'{outcome.reason} on ROS_DOMAIN_ID {domain}; node logs in '
+                       f'{bag_dir.name}.logs')
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
           'codes ' + ', '.join(f'{k} {v}' for k, v in outcome.exit_codes.items()),
           file=sys.stderr)
@@ -129,6 +195,7 @@ def main(args: argparse.Namespace) -> int:
                        f'({err})') from None
     lines = [f.line() for f in report['checks']]
     result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain}
+    result |= pairing_info
     print_result(result | {'checks': lines} if args.json else result, args.json,
                  f'HIL run, bag {bag_dir}')
     if not args.json:
@@ -143,4 +210,8 @@ def main(args: argparse.Namespace) -> int:
     if foreign:
         print(f'run: failed: {foreign} foreign command(s) on {COMMAND_TOPIC}: a publisher '
               'other than the run\'s controller sent tension commands', file=sys.stderr)
-    return run.exit_status(outcome.ok, all(f.ok for f in report['checks']), foreign)
+    extra = report['loop']['extra_command_publishers']
+    if extra:
+        print(f'run: failed: {extra + 1} publishers on {COMMAND_TOPIC} at once (command_seal '
+              'off: the plant obeyed them all)', file=sys.stderr)
+    return run.exit_status(outcome.ok, all(f.ok for f in report['checks']), foreign + extra)

@@ -40,6 +40,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 import yaml
 
 from tether_hil.bag import follow
+from tether_hil.analysis.replay.diagnostics import last_status, typed_value  # noqa: F401
 from tether_hil.bag.format import MCAP_MAGIC
 from tether_hil.rig import ros_env
 from tether_hil.rig.recorder_config import staging_dir, writes_into
@@ -64,11 +65,15 @@ DRAIN_MAX_S = 60.0
 STALL_S = 30.0  # the recorded simulation time stands still this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
 FINISHED_MARK = 'steps (stop_after_steps)'  # in the plant's last line after its last step
+PAIRED_MARK = 'first command accepted'  # in the plant's log: a controller drives it
 STOPPED_STATES = ('T', 't')  # /proc/PID/stat: stopped by a signal, or by a tracer
 POLL_S = 0.2
 STARTUP_GRACE_S = 60.0  # discovery and the law's derivation before the first step
 OVERRIDES_FILE = 'overrides.yaml'  # in the log folder
 RunProgress = Callable[[float, Optional[int]], None]  # (wall_s, step or None)
+PairProgress = Callable[[float], None]  # --controller external: wall_s waited so far
+CONTROLLERS = ('rig', 'external')  # --controller: the rig's own, or one brought to the rig
+PAIR_TIMEOUT_S = 60.0  # --controller external: how long to wait for its first command
 EXIT_FOREIGN = 4  # the run received commands from a publisher other than its controller
 
 
@@ -78,6 +83,7 @@ class RunOutcome:
     reason: str
     wall_s: float
     exit_codes: dict = field(default_factory=dict)
+    unpaired: bool = False  # --controller external: no controller paired in time
 
 
 def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
@@ -87,16 +93,19 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
 
 def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = None,
                     time_scale: Optional[Any] = None, overwrite: Any = False,
-                    pairing_token: Optional[Any] = None, in_process: bool = False
-                    ) -> dict[str, Any]:
+                    pairing_token: Optional[Any] = None, in_process: bool = False,
+                    controller: Optional[Any] = None) -> dict[str, Any]:
     """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
     by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
     launch substitutions). ``in_process``: the recorder runs in the plant's process
     (:mod:`tether_hil.rig.inprocess`): the plant waits for the controller alone, and the
-    recorder logs at the plant's simulation time, without ``/clock``."""
+    recorder logs at the plant's simulation time, without ``/clock``. ``controller``
+    (``CONTROLLERS``): the plant records what drives it."""
     values: dict[str, Any] = {}
     if name == 'plant':  # the first state waits for the controller and the recorder
         values = {'stop_after_steps': steps, 'wait_for_subscribers': 1 if in_process else 2}
+        if controller is not None:
+            values['controller'] = controller
     else:
         values = {'use_sim_time': not (in_process and name == 'recorder')}
     # every node (the recorder and the view too, which only record them) shares the run's
@@ -116,20 +125,23 @@ NODE_NAMES = {'plant': PLANT_NODE, 'controller': CONTROLLER_NODE, 'recorder': RE
               'view': VIEW_NODE}
 
 
-def run_nodes(view: bool = False, recording: str = 'node') -> tuple[tuple[str, str], ...]:
+def run_nodes(view: bool = False, recording: str = 'node', controller: str = 'rig'
+              ) -> tuple[tuple[str, str], ...]:
     """The processes a run starts, in order (``RECORDINGS[recording]``, with ``VIEW`` before
-    the controller when ``view``)."""
+    the controller when ``view``; without the controller when it is ``external``)."""
     nodes = RECORDINGS[recording]
-    if not view:
-        return nodes
-    i = [name for name, _ in nodes].index('controller')
-    return nodes[:i] + (VIEW,) + nodes[i:]
+    if view:
+        i = [name for name, _ in nodes].index('controller')
+        nodes = nodes[:i] + (VIEW,) + nodes[i:]
+    if controller == 'external':
+        nodes = tuple(node for node in nodes if node[0] != 'controller')
+    return nodes
 
 
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
                    time_scale: Optional[float] = None, overwrite: bool = False,
-                   pairing_token: Optional[str] = None, recording: str = 'node'
-                   ) -> dict[str, dict[str, Any]]:
+                   pairing_token: Optional[str] = None, recording: str = 'node',
+                   controller: Optional[str] = None) -> dict[str, dict[str, Any]]:
     """The parameters a run sets on each node (:func:`node_parameters`), by node name: they
     win over the user's file (``pairing_token`` too, for plant and controller, when given).
 
@@ -138,7 +150,7 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
     """
     return {NODE_NAMES[name]: node_parameters(
         name, str(bag_dir), int(steps), mode, None if time_scale is None else float(time_scale),
-        bool(overwrite), pairing_token, recording == IN_PROCESS)
+        bool(overwrite), pairing_token, recording == IN_PROCESS, controller)
         for name, _ in run_nodes(view=True)}
 
 
@@ -271,7 +283,9 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress: Optional[RunProgress] = None,
             domain_id: Optional[int] = None, stall_s: float = STALL_S,
-            view: bool = False, recording: str = 'node') -> RunOutcome:
+            view: bool = False, recording: str = 'node', controller: str = 'rig',
+            pairing_token: Optional[str] = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
+            pair_progress: Optional[PairProgress] = None) -> RunOutcome:
     """Start the three nodes (four with ``view``: :data:`VIEW`), wait for the plant to
     finish ``steps`` of ``step_s`` [s of simulation time: the control period, or
     1 / plant_rate], stop everything.
@@ -285,6 +299,11 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     ``domain_id`` replaces the isolated ROS_DOMAIN_ID; no new state for ``stall_s`` [s]
     (``STARTUP_GRACE_S`` before the first) stops the run as hung.
 
+    ``controller`` ``external``: no controller is started; the run waits up to
+    ``pair_timeout_s`` for the plant's first accepted command (``pair_progress(wall_s)`` on
+    each poll meanwhile), else it stops with ``unpaired``. ``pairing_token``: the run's
+    token (default: a fresh one).
+
     Every way out (the plant's end, a node's failure, an exception, SIGINT, SIGTERM or
     SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets a
     recorder process drain, then stops it, which finalises the bag.
@@ -294,17 +313,20 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
         env['ROS_DOMAIN_ID'] = str(domain_id)
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
-        bag_dir, steps, mode, time_scale, overwrite, pairing.new_token(), recording))
+        bag_dir, steps, mode, time_scale, overwrite, pairing_token or pairing.new_token(),
+        recording, controller))  # (the plant records what drives it)
     recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
     start = time.monotonic()
-    reason, ok = '', False
+    reason, ok, unpaired = '', False, False
+    pairing_wait = None if controller != 'external' else (pair_timeout_s, pair_progress)
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
         try:
-            for name, module in run_nodes(view, recording):
+            for name, module in run_nodes(view, recording, controller):
                 sup.start(name, [sys.executable, '-m', module] + node_args(params_file,
                                                                            overrides),
                           node=True)
-            ok, reason = watch(sup.children, recorded, start, stall_s, progress)
+            ok, reason = watch(sup.children, recorded, start, stall_s, progress, pairing_wait)
+            unpaired = not ok and reason.startswith(UNPAIRED)
         except Interrupted as stop:
             reason = interrupted(stop.signum)
         finally:
@@ -318,7 +340,7 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
                 codes |= sup.stop(recorder)
     if not reason.startswith('interrupted') and sup.signals:
         ok, reason = False, interrupted(sup.signals[0])  # during the final stop
-    return RunOutcome(ok, reason, time.monotonic() - start, codes)
+    return RunOutcome(ok, reason, time.monotonic() - start, codes, unpaired)
 
 
 def died(child: Child) -> str:
@@ -327,11 +349,32 @@ def died(child: Child) -> str:
             f'{child.tail()}')
 
 
+UNPAIRED = 'no controller paired'  # the reason of a run whose external controller never came
+
+
 def watch(procs: Sequence[Child], recorded: 'RecordedProgress', start: float, stall_s: float,
-          progress: Optional[RunProgress]) -> tuple[bool, str]:
-    """Poll the nodes until the plant ends, a node fails or the loop hangs: (ok, reason)."""
+          progress: Optional[RunProgress],
+          pairing_wait: Optional[tuple[float, Optional[PairProgress]]] = None
+          ) -> tuple[bool, str]:
+    """Poll the nodes until the plant ends, a node fails or the loop hangs: (ok, reason).
+    ``pairing_wait`` (timeout [s], progress): first wait for the plant's first accepted
+    command (an external controller), the stall clock standing meanwhile."""
     plant = next(p for p in procs if p.name == 'plant')
     last_step, last_growth = None, time.monotonic()
+    while pairing_wait is not None:
+        time.sleep(POLL_S)
+        timeout, pair_progress = pairing_wait
+        waited = time.monotonic() - start
+        if PAIRED_MARK in plant.output():
+            last_growth = time.monotonic()
+            break
+        if plant.exited() is not None:
+            return False, died(plant)
+        if waited > timeout:
+            return False, (f'{UNPAIRED} within {timeout:g} s (--pair-timeout): no tension '
+                           f'command the plant accepted')
+        if pair_progress is not None:
+            pair_progress(waited)
     while True:
         time.sleep(POLL_S)
         code = plant.exited()
@@ -370,34 +413,6 @@ def exit_status(finished: bool, checks_passed: bool, foreign_commands: int) -> i
     return 0 if checks_passed else 1
 
 
-def typed_value(text: str) -> Any:
-    """A /diagnostics value (always a string) as the bool, int or float it spells."""
-    if text in ('True', 'False', 'true', 'false'):
-        return text in ('True', 'true')
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def last_status(bag_messages, node_name: str) -> dict[str, Any]:
-    """The values of ``node_name``'s last /diagnostics status in the bag, typed
-    (:func:`typed_value`); ``message`` is the status message."""
-    from tether_rig import messages
-
-    found: dict[str, str] = {}
-    for m in bag_messages:
-        if m.topic.lstrip('/') == messages.DIAGNOSTICS_TOPIC.lstrip('/'):
-            for name, _, message, values in messages.diagnostics_values(
-                    messages.deserialize(m.data, messages.DIAGNOSTICS_TOPIC)):
-                if name == node_name:
-                    found = {k: typed_value(v) for k, v in values.items()} | {
-                        'message': message}
-    return found
-
-
 def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
@@ -420,5 +435,9 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
              for k, v in last_status(b.messages, CONTROLLER_NODE).items()}
     loop['foreign_commands'] = max(rec.foreign_commands,
                                    int(loop.get('plant.foreign_commands', 0)))
+    # the open bench has no seal to tell a second controller by: the graph does
+    loop['extra_command_publishers'] = max(0, int(loop.get('plant.command_publishers', 0))
+                                           - 1) if rec.seal_off else 0
+    loop['controller'] = 'external' if rec.external else 'rig'
     return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
             'checks': check_run(rec), 'recorded': b}

@@ -60,6 +60,7 @@ from tether_controller.law import TensionLaw
 from tether_controller.params import MANIFOLD_LAWS
 from tether_controller.safe import safe_command
 from tether_hil.analysis.replay.finding import Finding, skip
+from tether_hil.analysis.replay.integrity import check_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
 from tether_hil.analysis.replay.record import (NOT_NAMED, PhaseProgress, Progress, RunRecord,
@@ -112,98 +113,6 @@ def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
         out.append(Finding('commands', True,
                            f'{run.commands.size} commands, each answering one recorded state'))
     return out
-
-
-def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[Finding]:
-    """No foreign command recorded; each requested tension explained (module docstring)."""
-    if not run.sealed:
-        out = [skip('command integrity', 'the bag records no pairing_token (recorded before '
-                    'commands were sealed); every recorded command is taken as the '
-                    'controller\'s')]
-    elif run.foreign_commands:
-        out = [Finding('command integrity', False,
-                       f'{run.foreign_commands} recorded command(s) not sealed by the run\'s '
-                       f'controller (a foreign publisher on the command topic); first: '
-                       f'{run.first_foreign}')]
-    else:
-        out = [Finding('command integrity', True, f'{run.commands.size} commands, all sealed '
-                       'by the run\'s controller')]
-    return out + [check_explained(run, plant, period_ns)]
-
-
-def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
-    """Each requested tension is a controller command for its state, or the fail-safe."""
-    if run.requested is None:
-        if not run.sealed:
-            return skip('tensions explained', 'no tether/state_true recorded')
-        return Finding('tensions explained', False, 'not checked: no tether/state_true recorded')
-    nominal = -plant.system.nominal_tension_magnitude()
-    window = 0 if plant.mode == 'lockstep' else round(plant.command_timeout * 1e9)
-    if run.applied_stamps is not None:
-        return check_applied(run, nominal, window)
-    by_stamp: dict[int, set[float]] = {}
-    for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
-        by_stamp.setdefault(stamp, set()).add(tension)
-    stamps = np.array(sorted(by_stamp), dtype=np.int64)
-    unexplained, fail_safe = [], 0
-    for k in range(run.states.shape[0] - 1):
-        wanted = float(run.requested[k + 1])
-        stamp = int(run.state_stamps_ns[k])
-        lo = np.searchsorted(stamps, stamp - window, side='left')
-        hi = np.searchsorted(stamps, stamp, side='right')
-        if any(wanted in by_stamp[int(s)] for s in stamps[lo:hi]):
-            continue
-        if wanted == nominal:
-            fail_safe += 1
-            continue
-        unexplained.append(k)
-    if unexplained:
-        k = unexplained[0]
-        return Finding('tensions explained', False,
-                       f'{len(unexplained)} requested tension(s) match no recorded command of '
-                       f'the controller; first over step {k} (t = '
-                       f'{int(run.state_stamps_ns[k]) / 1e9:g} s): requested '
-                       f'{float(run.requested[k + 1])!r} N')
-    return Finding('tensions explained', True,
-                   f'{run.states.shape[0] - 1} requested tensions: each a controller command '
-                   f'for its state or the fail-safe nominal tension ({fail_safe} fail-safe)')
-
-
-def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
-    """Each step's requested tension is the command the plant names for it (recorded,
-    sealed, not ahead of the step, at most ``window_ns`` old), or none and the nominal
-    tension (before the first command, or fail-safe)."""
-    by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
-    wrong: list[tuple[int, str]] = []
-    held = fail_safe = 0
-    for k in range(run.states.shape[0] - 1):
-        wanted, source = float(run.requested[k + 1]), int(run.applied_stamps[k + 1])
-        start = int(run.state_stamps_ns[k])
-        if source == NOT_NAMED:
-            wrong.append((k, 'the state names no applied command'))
-        elif source == NO_COMMAND:
-            fail_safe += 1
-            if wanted != nominal:
-                wrong.append((k, f'requested {wanted!r} N without a command'))
-        elif source not in by_stamp:
-            wrong.append((k, f'the applied command ({source} ns) is not recorded'))
-        elif not start - window_ns <= source <= start:
-            wrong.append((k, f'the applied command ({source} ns) is not held at {start} ns'))
-        elif by_stamp[source] != wanted:
-            wrong.append((k, f'requested {wanted!r} N, the applied command ({source} ns) '
-                          f'says {by_stamp[source]!r} N'))
-        else:
-            held += 1
-    if wrong:
-        k, why = wrong[0]
-        return Finding('tensions explained', False,
-                       f'{len(wrong)} step(s) not explained by the command they name; first '
-                       f'over step {k} (t = {int(run.state_stamps_ns[k]) / 1e9:g} s): {why}')
-    used = len(set(run.applied_stamps[run.applied_stamps >= 0].tolist()))
-    return Finding('tensions explained', True,
-                   f'{run.states.shape[0] - 1} steps: {held} under the recorded command they '
-                   f'name ({used} distinct commands), {fail_safe} under the nominal tension '
-                   'without one')
 
 
 def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
@@ -369,9 +278,10 @@ def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
     if outside.size:
         return Finding('tension limits', False, f'{outside.size} command(s) outside {band}; '
                        f'first {run.commands[outside[0]]!r} N')
-    if run.profile is not None:
+    if run.profile is not None or not replayable(run):
+        what = 'a stored profile' if run.profile is not None else 'an external controller\'s'
         return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
-                       f'within {band}; the commands are a stored profile (no law clamps)')
+                       f'within {band}; the commands are {what} (no law clamps)')
     index = {int(t): k for k, t in enumerate(run.state_stamps_ns)}
     clamped = sum(safe_command(law, tuple(run.states[index[int(t)]])).clamped
                   for t in run.command_stamps_ns if int(t) in index)
@@ -388,6 +298,8 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
     orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
     if run.profile is not None:
         out.append(skip('decay', 'the commands are a stored profile, not the law'))
+    elif not replayable(run):
+        out.append(skip('decay', EXTERNAL))
     elif law.pump is not None:
         out.append(skip('decay', 'law pump: no averaged decay rate to hold it to (its '
                         'bang-bang pumping saturates the band); its commands are replayed'))
@@ -507,6 +419,16 @@ def check_mode(run: RunRecord, plant: PlantConfig) -> Finding:
                    f'(median; planned {planned:.4g} s)')
 
 
+EXTERNAL = ('external controller: it declares none of the rig\'s laws (no tether_controller '
+            'parameters recorded)')
+
+
+def replayable(run: RunRecord) -> bool:
+    """Whether the bag's commands come from a law the checks can replay: the rig's
+    controller, or an external one declaring one of the rig's laws."""
+    return not run.external or run.law_declared
+
+
 def check_recovered(run: RunRecord) -> Finding:
     mark = run.recovered
     if mark is None:
@@ -526,7 +448,7 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
         return [check_recovered(run), Finding('parameters', False, shorten(str(err)))]
     period_ns = plant.step_ns  # the control period, or 1 / plant_rate
     replayed, unusable = law, ''  # the law of the bag's law record (see recorded_law)
-    if run.profile is None:
+    if run.profile is None and replayable(run):
         try:
             replayed = recorded_law(run.law_record, law)
         except ConfigError as err:
@@ -536,9 +458,11 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
     if run.states.shape[0] < 2:
         return findings
     checks: list[Callable[[], Any]] = [
-        lambda: check_law_record(run, law), lambda: check_start(run, plant),
+        lambda: (check_law_record(run, law) if replayable(run)
+                 else skip('law record', EXTERNAL)), lambda: check_start(run, plant),
         lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns),
         lambda: (check_profile(run, plant, period_ns) if run.profile is not None
+                 else skip('controller replay', EXTERNAL) if not replayable(run)
                  else check_controller(run, replayed) if not unusable
                  else Finding('controller replay', False, f'not checked: {unusable}')),
         lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),

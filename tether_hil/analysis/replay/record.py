@@ -53,6 +53,20 @@ class RunRecord:
     # none, the nominal tension; NOT_NAMED (-2): that state names none. None: no state
     # names one (lockstep, or a bag from before plant_rate)
     applied_stamps: Optional[np.ndarray] = None
+    command_publish_ns: Optional[np.ndarray] = None  # (M,) wall send time of each command
+    seal_off: bool = False  # the plant ran with command_seal: off (the open bench)
+
+    @property
+    def external(self) -> bool:
+        """The plant was driven by a controller brought to the rig (``controller:
+        external``), not the rig's own."""
+        return self.parameters.get(PLANT_NODE, {}).get('controller') == 'external'
+
+    @property
+    def law_declared(self) -> bool:
+        """The bag records a controller's parameters (the rig's, or an external one's
+        declaring one of the rig's laws): its commands can be replayed."""
+        return CONTROLLER_NODE in self.parameters
 
     @property
     def truth(self) -> np.ndarray:
@@ -61,13 +75,18 @@ class RunRecord:
 
 
 def configs(run: RunRecord) -> tuple[PlantConfig, TensionLaw]:
-    for node in (PLANT_NODE, CONTROLLER_NODE):
+    """The recorded plant and law. An external controller that declares no law gets the
+    rig's default law on the plant's physics: a reference for the metrics (its a1, its
+    nominal tension), never replayed."""
+    needed = (PLANT_NODE,) if run.external else (PLANT_NODE, CONTROLLER_NODE)
+    for node in needed:
         if node not in run.parameters:
             raise ConfigError(f'the bag records no parameters of {node}')
     plant = PlantConfig.from_values(
         recorded_values(run.parameters[PLANT_NODE], SHARED_PARAMS + PLANT_PARAMS))
+    source = run.parameters[CONTROLLER_NODE if run.law_declared else PLANT_NODE]
     controller = ControllerConfig.from_values(
-        recorded_values(run.parameters[CONTROLLER_NODE], SHARED_PARAMS + CONTROLLER_PARAMS))
+        recorded_values(source, SHARED_PARAMS + CONTROLLER_PARAMS))
     if controller.system != plant.system:
         raise ConfigError('the plant and the controller recorded different physics')
     return plant, derive(controller)
@@ -100,7 +119,11 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     first_foreign = ''
     answered: dict[int, float] = {}
     token = parameters.get(PLANT_NODE, {}).get('pairing_token')  # None: before pairing
+    seal_off = parameters.get(PLANT_NODE, {}).get('command_seal') == 'off'
+    if seal_off:
+        token = None  # the open bench: every command counts as the controller's
     published: list[int] = []
+    command_published: list[int] = []
     for i, item in enumerate(messages):
         topic, data = item[0], item[1]
         name = topic.lstrip('/')
@@ -146,6 +169,7 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             answered[stamp] = tension
             cstamps.append(stamp)
             commands.append(tension)
+            command_published.append(item[2] if len(item) > 2 else -1)
     if progress is not None:
         progress(total, total)
     true_states = requested = applied_stamps = None
@@ -161,7 +185,9 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                      np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
                      true_states, requested, np.array(published, dtype=np.int64),
                      sealed=token is not None, foreign_commands=foreign,
-                     first_foreign=first_foreign, applied_stamps=applied_stamps, **extra)
+                     first_foreign=first_foreign, applied_stamps=applied_stamps,
+                     command_publish_ns=np.array(command_published, dtype=np.int64),
+                     seal_off=seal_off, **extra)
 
 
 def sealed_command(token: str, msg) -> bool:
@@ -212,7 +238,11 @@ def trajectory(run: RunRecord, law: TensionLaw) -> Trajectory:
     """
     by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
     commanded = np.array([by_stamp.get(int(s), math.nan) for s in run.state_stamps_ns[:-1]])
-    clamped = np.array([run.profile is None and safe_command(law, tuple(x)).clamped
-                        for x in run.states[:-1]], dtype=bool)
+    if run.external and not run.law_declared:  # no law to ask: a command at a limit is
+        limits = law.config.limits  # taken as clamped
+        clamped = np.isin(-commanded, (limits.tension_min, limits.tension_max))
+    else:
+        clamped = np.array([run.profile is None and safe_command(law, tuple(x)).clamped
+                            for x in run.states[:-1]], dtype=bool)
     return Trajectory(run.state_stamps_ns - run.state_stamps_ns[0], run.truth, commanded,
                       run.applied[1:], clamped, run.states)
