@@ -18,8 +18,8 @@ the wire) with
   start, so no message waits for the other nodes; these records are written when both nodes
   have answered, or at shutdown with what was fetched (a warning names the missing nodes).
   They are a snapshot: later parameter changes are not recorded. ``tether/state`` alone is
-  subscribed only once both nodes have answered (or after ``PARAMETER_WAIT_S``, with a
-  warning): the plant holds its first state until its ``wait_for_subscribers`` have
+  subscribed only once both nodes have answered (or once the plant says ``controller:
+  external``, or after ``PARAMETER_WAIT_S``, with a warning): the plant holds its first state until its ``wait_for_subscribers`` have
   subscribed, so a run that counts the recorder there (``tether-hil run``) cannot end before
   the records are in the bag; the transient-local history of the plant's publisher still
   delivers any state published before that subscription.
@@ -287,13 +287,25 @@ class Recorder(Node):
             self._parameter_poll.cancel()
             self._write_parameters()
             self._release_states()
-        elif time.monotonic() - self._started_at > PARAMETER_WAIT_S \
-                and not self._states_released:
+        elif self._states_released:
+            return
+        elif self._external_controller():
+            self.get_logger().info('the plant is driven by an external controller: recording '
+                                   f'{self._deferred} without waiting for its parameters '
+                                   f'({CONTROLLER_NODE}\'s, if it declares them, are recorded '
+                                   'when they come)')
+            self._release_states()
+        elif time.monotonic() - self._started_at > PARAMETER_WAIT_S:
             missing = ', '.join(f.remote for f in self._fetches if f.values is None)
             self.get_logger().warning(f'no parameters from {missing} after '
                                       f'{PARAMETER_WAIT_S:g} s; recording '
                                       f'{self._deferred} without waiting for them')
             self._release_states()
+
+    def _external_controller(self) -> bool:
+        """The plant's parameters are in and say ``controller: external``."""
+        plant = next(f for f in self._fetches if f.remote == PLANT_NODE)
+        return plant.values is not None and plant.values.get('controller') == 'external'
 
     def _release_states(self) -> None:
         """The parameters are in (or waited for long enough): let the states come."""

@@ -439,5 +439,8 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     loop['extra_command_publishers'] = max(0, int(loop.get('plant.command_publishers', 0))
                                            - 1) if rec.seal_off else 0
     loop['controller'] = 'external' if rec.external else 'rig'
-    return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
+    summary = summarize(trajectory(rec, law), law)
+    if rec.external and not rec.law_declared:  # the reference law's figures are not its
+        summary |= {'law': 'external', 'lambda': None, 'predicted_decay_per_orbit': None}
+    return {'summary': summary, 'loop': loop,
             'checks': check_run(rec), 'recorded': b}
