@@ -550,3 +550,33 @@ def test_the_run_is_judged_by_its_progress_not_a_fixed_rate(tmp_path, monkeypatc
     else:
         assert outcome.reason.startswith('no progress for 30 s (no new state recorded after '
                                          'step 400): a node hangs'), outcome.reason
+
+
+@pytest.mark.parametrize('args, says', [
+    (('--pair-timeout', '5'), '--pair-timeout: only --controller external waits'),
+    (('--controller', 'external', '--pair-timeout', '0'), '--pair-timeout 0: must be > 0 s'),
+])
+def test_run_refuses_a_pairing_option_it_cannot_use(capsys, tmp_path, no_nodes, args, says):
+    code, out, err = run(capsys, 'run', '--orbits', '0.1', '--bag', str(tmp_path / 'b'),
+                         '--no-plot', *args)
+    assert code == 2 and out == ''
+    assert err.startswith(f'tether-hil: error: {says}'), err
+
+
+def test_run_refuses_a_pairing_token_a_params_file_would_change(capsys, tmp_path, no_nodes):
+    with pytest.raises(SystemExit) as stop:  # argparse's usage error
+        run(capsys, 'run', '--pairing-token', '123', '--bag', str(tmp_path / 'b'))
+    assert stop.value.code == 2 and 'starting with a letter' in capsys.readouterr().err
+
+
+def test_an_external_run_starts_no_controller_and_gives_the_plant_the_token(tmp_path):
+    from tether_hil.rig import run as run_module
+
+    assert [name for name, _ in run_module.run_nodes(controller='external')] \
+        == ['recorder', 'plant']
+    assert [name for name, _ in run_module.run_nodes(True, 'in-process', 'external')] \
+        == ['view', 'plant']
+    assert [name for name, _ in run_module.run_nodes()] == ['recorder', 'controller', 'plant']
+    plant = run_module.node_overrides(tmp_path / 'bag', 10, pairing_token='run-x',
+                                      controller='external')['tether_plant']
+    assert plant['pairing_token'] == 'run-x' and plant['controller'] == 'external'

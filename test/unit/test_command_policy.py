@@ -107,3 +107,17 @@ def test_realtime_hold_and_fail_safe():
 ])
 def test_lockstep_fail_safe_due(came, timeout, waited, due):
     assert lockstep_fail_safe_due(came, timeout, waited) is due
+
+
+def test_with_the_seal_off_the_gate_obeys_any_publisher():
+    gate = CommandGate(TOKEN, lockstep=True, sealed=False)
+    assert gate.judge(Command(0, -40.0, ''), 0, 0.0) is Verdict.ACCEPTED  # no seal at all
+    assert gate.judge(Command(PERIOD, -41.0, 'anything'), PERIOD, 0.1) is Verdict.ACCEPTED
+    assert gate.judge(sealed(2 * PERIOD, -39.0, B, 'run-other'), 2 * PERIOD, 0.2) \
+        is Verdict.ACCEPTED  # another token, another instance: no pairing to break
+    assert gate.judge(Command(2 * PERIOD, -39.0, ''), 2 * PERIOD, 0.3) is Verdict.DUPLICATE
+    assert gate.judge(Command(3 * PERIOD, math.nan, ''), 3 * PERIOD, 0.4) \
+        is Verdict.NON_FINITE  # still never obeyed
+    assert gate.count(Verdict.FOREIGN) == 0 and gate.instance is None
+    required = CommandGate(TOKEN, lockstep=True)  # the default: the seal is required
+    assert required.judge(Command(0, -40.0, ''), 0, 0.0) is Verdict.FOREIGN

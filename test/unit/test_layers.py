@@ -185,3 +185,16 @@ def test_a_public_face_hides_no_module(room):
     modules = {p.stem for p in (ROOT / 'tether_hil' / room).glob('*.py')} | \
         {p.name for p in (ROOT / 'tether_hil' / room).iterdir() if p.is_dir()}
     assert set(getattr(face, '__all__', ())) & modules == set()
+
+
+def test_the_examples_import_nothing_of_this_project():
+    """An example stands for a team's own code: it may use ROS and the standard library,
+    never the rig's modules (what it needs is in docs/contract.md)."""
+    examples = sorted((ROOT / 'examples').rglob('*.py'))
+    assert examples
+    own = set(LAYERS)
+    for path in examples:
+        used = imports(path, level=1)
+        assert not used & own, f'{path.name} imports {sorted(used & own)}'
+        assert used <= {'rclpy', 'sensor_msgs'} | set(sys.stdlib_module_names), \
+            f'{path.name}: {sorted(used - set(sys.stdlib_module_names))}'

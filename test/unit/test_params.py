@@ -187,3 +187,25 @@ def test_a_bad_clock_value_gets_its_own_error_not_the_split_clock_one(tmp_path):
     check_params_file(path)  # the node leaves it to the parameter's own check
     with pytest.raises(ConfigError, match='mode.*must be one of lockstep, realtime'):
         load_plant_config(path)
+
+
+@pytest.mark.parametrize('name, value', [('command_seal', 'optional'), ('command_seal', False),
+                                         ('controller', 'mine')])
+def test_command_seal_and_controller_take_only_their_values(tmp_path, name, value):
+    params = yaml.safe_load((CONFIG / 'default.yaml').read_text())
+    params['tether_plant']['ros__parameters'][name] = value
+    path = tmp_path / 'p.yaml'
+    path.write_text(yaml.safe_dump(params))
+    with pytest.raises(ConfigError, match=name):
+        load_plant_config(path)
+
+
+def test_the_open_bench_and_an_external_controller_load(tmp_path):
+    params = yaml.safe_load((CONFIG / 'default.yaml').read_text())
+    params['tether_plant']['ros__parameters'] |= {'command_seal': 'off',
+                                                  'controller': 'external'}
+    path = tmp_path / 'p.yaml'
+    path.write_text(yaml.safe_dump(params))  # 'off' quoted, as the README says to write it
+    config = load_plant_config(path)
+    assert (config.command_seal, config.controller) == ('off', 'external')
+    assert load_plant_config(CONFIG / 'default.yaml').command_seal == 'required'
