@@ -77,8 +77,9 @@ class ExternalController(Node):
                                f'token {"set" if self.token else "EMPTY"}')
 
     def tension(self, length: float, rate: float) -> float:
+        # T = -m (u + Omega^2 (a l~ + b v / Omega)) [N]
         t = -self.m * (self.u + self.omega ** 2 * (self.a * (length - self.ls)
-                                                    + self.b * rate / self.omega))
+                                                   + self.b * rate / self.omega))
         if not math.isfinite(t):
             t = -self.m * self.u  # never send a non-finite tension
         return min(max(t, self.band[0]), self.band[1])

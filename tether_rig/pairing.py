@@ -15,7 +15,8 @@ not by publishing a hand-made command, not by copying a state's header, not by r
 sealed command with another tension or stamp, and not from an earlier run (another token).
 It is an integrity check against accidents and stray nodes, not security: the token is a
 parameter, visible to whoever can list the nodes' parameters (see the README, "Command
-integrity").
+integrity"). The byte layout, with a worked example held to this code by
+``test/unit/test_contract.py``, is in docs/contract.md, section 4.
 """
 from __future__ import annotations
 

@@ -263,6 +263,7 @@ def load_plant_config(path: str | Path) -> PlantConfig:
     return PlantConfig.from_values(plant_values(path))
 
 
-__all__ = ['PLANT_PARAMS', 'MODES', 'SEALS', 'CONTROLLERS', 'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE',
+__all__ = ['PLANT_PARAMS', 'MODES', 'SEALS', 'CONTROLLERS',
+           'MIN_CONTROL_PERIOD', 'MAX_STEPS_PER_ORBIT', 'MAX_PLANT_RATE',
            'PlantConfig', 'TensionLimits', 'check_clock', 'plant_values', 'load_plant_config',
            'require_holds_nominal', 'system_from_values', 'limits_from_values']

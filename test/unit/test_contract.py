@@ -64,5 +64,5 @@ def test_the_stated_qos_and_timing_are_the_code_s():
     defaults = {s.name: s.default for s in PLANT_PARAMS}
     assert f'default {defaults["lockstep_timeout"]:g}; 0 waits forever' in CONTRACT
     assert f'[s of simulation time, default {defaults["command_timeout"]:g}]' in CONTRACT
-    assert f'`command_seal` (`required` or `off`)' in CONTRACT
+    assert '`command_seal` (`required` or `off`)' in CONTRACT
     assert defaults['command_seal'] == 'required'

@@ -19,10 +19,11 @@ the wire) with
   have answered, or at shutdown with what was fetched (a warning names the missing nodes).
   They are a snapshot: later parameter changes are not recorded. ``tether/state`` alone is
   subscribed only once both nodes have answered (or once the plant says ``controller:
-  external``, or after ``PARAMETER_WAIT_S``, with a warning): the plant holds its first state until its ``wait_for_subscribers`` have
-  subscribed, so a run that counts the recorder there (``tether-hil run``) cannot end before
-  the records are in the bag; the transient-local history of the plant's publisher still
-  delivers any state published before that subscription.
+  external``, or after ``PARAMETER_WAIT_S``, with a warning): the plant holds its first
+  state until its ``wait_for_subscribers`` have subscribed, so a run that counts the
+  recorder there (``tether-hil run``) cannot end before the records are in the bag; the
+  transient-local history of the plant's publisher still delivers any state published
+  before that subscription.
 
 Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
 reliable transient-local subscription, a reliable volatile one (what the plant subscribes

@@ -24,7 +24,12 @@ machine never fails a healthy run.
 Each run draws a fresh ``pairing_token`` (:func:`tether_rig.pairing.new_token`) for the
 plant and the controller, so the plant obeys only this run's controller; the commands it
 refused as foreign (its ``foreign_commands``) and those the bag recorded unsealed fail the
-run with ``EXIT_FOREIGN``.
+run with ``EXIT_FOREIGN``, and so does a second publisher on the command topic when the
+plant's ``command_seal`` is off (the open bench: the graph counts them).
+
+``controller`` ``external`` (``tether-hil run --controller external``): no controller is
+started; the run waits for a controller brought to the rig (docs/contract.md) to pair, the
+plant's first accepted command, and the plant's ``controller`` parameter records it.
 """
 from __future__ import annotations
 

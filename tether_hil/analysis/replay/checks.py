@@ -63,14 +63,14 @@ from tether_hil.analysis.replay.finding import Finding, skip
 from tether_hil.analysis.replay.integrity import check_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
-from tether_hil.analysis.replay.record import (NOT_NAMED, PhaseProgress, Progress, RunRecord,
-                                               configs, load_run)
+from tether_hil.analysis.replay.record import (PhaseProgress, Progress, RunRecord, configs,
+                                               load_run)
 from tether_hil.bag.format import shorten
 from tether_hil.bag.platform import platform_line, platform_record
 from tether_hil.offline.loop import steps_for_orbits
 from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_over_predicted
 from tether_rig.errors import ConfigError, TetherHilError
-from tether_rig.names import NO_COMMAND, RECORDER_NODE
+from tether_rig.names import RECORDER_NODE
 from tether_sim.faults import FaultInjector
 from tether_sim.integrator import ZohIntegrator
 from tether_sim.model import STATE_NAMES
