@@ -34,11 +34,12 @@ def controllers(tmp_path):
         yield start
 
 
-def external_run(run_program, bag: Path, *extra: str, params: Path = CONFIG):
+def external_run(run_program, bag: Path, *extra: str, params: Path = CONFIG,
+                 plot: bool = False):
     return run_program([sys.executable, '-m', 'tether_hil.cli', 'run', '--controller',
                         'external', '--params-file', str(params), '--orbits', ORBITS,
                         '--bag', str(bag), '--domain-id', os.environ['ROS_DOMAIN_ID'],
-                        '--no-plot', *extra], RUN_TIMEOUT_S)
+                        *(() if plot else ('--no-plot',)), *extra], RUN_TIMEOUT_S)
 
 
 def bag_tool(run_program, verb: str, bag: Path, *extra: str):
@@ -49,8 +50,10 @@ def bag_tool(run_program, verb: str, bag: Path, *extra: str):
 def test_the_example_drives_the_plant_and_its_bag_checks_and_reports(tmp_path, run_program,
                                                                      controllers):
     controllers(TOKEN)
-    done = external_run(run_program, tmp_path / 'run', '--pairing-token', TOKEN, '--json')
+    done = external_run(run_program, tmp_path / 'run', '--pairing-token', TOKEN, '--json',
+                        plot=True)
     assert done.returncode == 0, done.stdout + done.stderr
+    assert (tmp_path / 'run.png').stat().st_size > 10_000  # plotted without a law record
     result = json.loads(done.stdout)
     assert result['controller'] == 'external' and result['pairing_token'] == TOKEN
     assert result['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])

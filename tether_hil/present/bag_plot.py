@@ -12,11 +12,11 @@ from typing import Any, Optional
 import numpy as np
 
 from tether_hil import bag
-from tether_hil.analysis.replay.record import PhaseProgress, Progress, run_from_bag
+from tether_hil.analysis.replay.record import PhaseProgress, Progress, configs, run_from_bag
 from tether_hil.present.style import pyplot
 from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
-from tether_rig.names import CONTROLLER_NODE
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 
 THETA_EQUILIBRIUM = {'outward': 0.0, 'inward': math.pi}  # [rad]
 LAW_NUMBERS = ('orbit_rate', 'a1', 'predicted_decay_per_orbit', 'lambda', 'nominal_tension_N')
@@ -52,16 +52,23 @@ def series(recorded: bag.Bag, progress: Optional[Progress] = None) -> dict[str, 
     ConfigError if the bag has fewer than two states, no law record or no controller
     parameters (``progress``: of decoding the messages).
     """
-    law = recorded.law
+    law, controller = recorded.law, recorded.parameters.get(CONTROLLER_NODE)
+    external = recorded.parameters.get(PLANT_NODE, {}).get('controller') == 'external'
+    run = None
+    if law is None and external:  # the physics of the rig's law on the plant's parameters,
+        run = run_from_bag(recorded, progress)  # no prediction: the controller is not it
+        law = dict(configs(run)[1].summary(), law='external',
+                   predicted_decay_per_orbit=math.nan)
+        controller = recorded.parameters[PLANT_NODE]
     if law is None:
         raise ConfigError(f'bag {recorded.directory} has no {bag.LAW_RECORD} record (the '
                           'recorder never reached the controller): nothing to compare with')
     _check_law(law, recorded.directory)
-    controller = recorded.parameters.get(CONTROLLER_NODE)
     if controller is None:
         raise ConfigError(f'bag {recorded.directory} has no {CONTROLLER_NODE} parameters: '
                           'l* is unknown')
-    run = run_from_bag(recorded, progress)
+    if run is None:
+        run = run_from_bag(recorded, progress)
     if run.states.shape[0] < 2:
         raise ConfigError(f'bag {recorded.directory} has {run.states.shape[0]} message(s) on '
                           f'{STATE_TOPIC}: a plot needs two states at least')
@@ -106,13 +113,15 @@ def plot_bag(directory: str | Path, out_png: str | Path,
     plt = pyplot()
     fig, axes = plt.subplots(4, 1, sharex=True, figsize=(9.0, 10.0), constrained_layout=True)
     fig.suptitle(f'{Path(directory).name}: {law["law"]} law, {law["equilibrium"]} '
-                 f'equilibrium, lambda = {law["lambda"]:.4g} s^2')
+                 f'equilibrium' + ('' if law['law'] == 'external'
+                                   else f', lambda = {law["lambda"]:.4g} s^2'))
 
     ax = axes[0]
     ax.plot(x, s['amplitude_deg'], color='tab:blue', label='A = sqrt(phi^2 + (omega_phi/a1)^2)')
-    ax.plot(x, s['predicted_deg'], color='tab:orange', linestyle='--',
-            label=f'predicted: 1/A^2 grows {law["predicted_decay_per_orbit"]:.3g} '
-                  'rad^-2 per orbit')
+    if math.isfinite(law['predicted_decay_per_orbit']):  # (an external controller: none)
+        ax.plot(x, s['predicted_deg'], color='tab:orange', linestyle='--',
+                label=f'predicted: 1/A^2 grows {law["predicted_decay_per_orbit"]:.3g} '
+                      'rad^-2 per orbit')
     ax.set_ylabel('phi amplitude [deg]')
     ax.set_ylim(bottom=0.0)
     ax.legend(loc='upper right')
