@@ -229,6 +229,7 @@ class PlantNode(RigNode):
             self.get_logger().error(reason)
         else:
             self.get_logger().info(reason)
+        self.count_command_publishers()
         self.publish_diagnostics()
         for pub in (self.state_pub, self.true_pub, self.clock_pub, self.diag_pub):
             pub.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
@@ -463,14 +464,19 @@ class PlantNode(RigNode):
             | self.qos_values() | {
             f'fault_{event}_steps': n for event, n in self.plant.faults.counts.items()}
 
+    def count_command_publishers(self) -> None:
+        """The most publishers seen at once on the command topic, from the graph: the open
+        bench's only way to tell a second controller (``tether-hil run`` fails on it)."""
+        self.command_publishers = max(self.command_publishers,
+                                      self.count_publishers(messages.COMMAND_TOPIC))
+
     def diagnostics_tick(self) -> None:
         """Report now, or (the realtime loop running) have the loop report right after its
         next step: the report holds the GIL for up to a millisecond, which would otherwise
         delay a step once a second, and between steps it delays none. The graph's QoS
         check runs here, in the executor."""
         self.check_qos()
-        self.command_publishers = max(self.command_publishers,
-                                      self.count_publishers(messages.COMMAND_TOPIC))
+        self.count_command_publishers()
         if self._loop is not None and self._loop.is_alive():
             self._diagnostics_due = True
         else:

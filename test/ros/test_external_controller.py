@@ -4,6 +4,7 @@ project imported) drives the plant through ``tether-hil run --controller externa
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,7 @@ ORBITS = '0.2'
 STEPS = steps_for_orbits(load_plant_config(CONFIG), float(ORBITS))  # 217 at the default 5 s
 RUN_TIMEOUT_S = 150
 TOKEN = 'run-external-test'
+START_TIMEOUT_S = 60.0  # a controller process up (rclpy imported) on a loaded machine
 
 
 @pytest.fixture
@@ -109,8 +111,27 @@ def test_the_open_bench_obeys_an_unsealed_controller_and_says_so(tmp_path, run_p
 
 def test_the_open_bench_fails_a_run_with_a_second_command_publisher(tmp_path, run_program,
                                                                     controllers):
-    controllers('a')
-    controllers('b', 'second')
+    both = [controllers('a'), controllers('b', 'second')]
+    deadline = time.monotonic() + START_TIMEOUT_S  # both up before the run: the plant
+    while not all('instance' in c.output() for c in both):  # counts them from the graph
+        assert time.monotonic() < deadline, [c.output() for c in both]
+        time.sleep(0.1)
     done = external_run(run_program, tmp_path / 'run', params=open_bench(tmp_path))
     assert done.returncode == 4, done.stdout + done.stderr
     assert 'publishers on tether/tension_command at once' in done.stderr
+
+
+def test_an_external_controller_declaring_a_rig_law_is_replayed_against_it(
+        tmp_path, run_program, start_node):
+    """The rig's own controller node started by hand (the stand-in for a port of one of the
+    rig's laws named tether_controller): the recorder records its parameters and law, and
+    bag check replays every command against it."""
+    start_node('controller', CONFIG, '-p', f'pairing_token:={TOKEN}', '-p',
+               'use_sim_time:=true')
+    done = external_run(run_program, tmp_path / 'run', '--pairing-token', TOKEN)
+    assert done.returncode == 0, done.stdout + done.stderr
+    check = bag_tool(run_program, 'check', tmp_path / 'run')
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert f'PASS controller replay: {STEPS + 1} commands recomputed bit for bit' \
+        in check.stdout, check.stdout
+    assert 'PASS law record:' in check.stdout
