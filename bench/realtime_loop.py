@@ -44,7 +44,7 @@ from common import BENCH_DIR, DEFAULT_PARAMS, NS_PER_S, BenchError, start  # noq
 from rig import node_args, publish_times, stop_rig  # noqa: E402
 
 from tether_hil.bag import read_bag  # noqa: E402
-from tether_hil.rig.run import last_status  # noqa: E402
+from tether_hil.analysis.replay.diagnostics import last_status  # noqa: E402
 from tether_rig.names import PLANT_NODE, ROS_PARAMETERS, SHARED_SECTION  # noqa: E402
 from tether_rig.params import read_params_file  # noqa: E402
 

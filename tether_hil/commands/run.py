@@ -176,6 +176,8 @@ def main(args: argparse.Namespace) -> int:
     if progress is not None:
         print(file=sys.stderr)  # end the progress line
     if outcome.unpaired:
+        if sys.stderr.isatty():
+            print(file=sys.stderr)  # end the waiting line
         raise RunError(f'{outcome.reason} on ROS_DOMAIN_ID {domain}; node logs in '
                        f'{bag_dir.name}.logs')
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '

@@ -45,7 +45,6 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 import yaml
 
 from tether_hil.bag import follow
-from tether_hil.analysis.replay.diagnostics import last_status, typed_value  # noqa: F401
 from tether_hil.bag.format import MCAP_MAGIC
 from tether_hil.rig import ros_env
 from tether_hil.rig.recorder_config import staging_dir, writes_into
@@ -422,6 +421,7 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
     from tether_hil.analysis.replay.checks import check_run
+    from tether_hil.analysis.replay.diagnostics import last_status
     from tether_hil.analysis.replay.record import configs, run_from_bag, trajectory
     from tether_hil.bag import read_bag
     from tether_hil.offline.metrics import summarize
