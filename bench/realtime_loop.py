@@ -44,7 +44,7 @@ from common import BENCH_DIR, DEFAULT_PARAMS, NS_PER_S, BenchError, start  # noq
 from rig import node_args, publish_times, stop_rig  # noqa: E402
 
 from tether_hil.bag import read_bag  # noqa: E402
-from tether_hil.rig.run import last_status  # noqa: E402
+from tether_hil.analysis.replay.record import run_from_bag  # noqa: E402
 from tether_rig.names import PLANT_NODE, ROS_PARAMETERS, SHARED_SECTION  # noqa: E402
 from tether_rig.params import read_params_file  # noqa: E402
 
@@ -126,7 +126,7 @@ def run_case(work: Path, design: str, rate: float, seconds: float) -> dict:
         raise BenchError(f'{design} {rate:g} Hz: only {sent.size} states recorded')
     period_ns = NS_PER_S / rate
     err_ms = np.abs(np.diff(sent[warm:]) - period_ns) / 1e6
-    status = last_status(read_bag(bag_dir).messages, PLANT_NODE)
+    status = run_from_bag(read_bag(bag_dir)).statuses.get(PLANT_NODE, {})
     clock = publish_times(bag_dir, '/clock')
     n = min(clock.size, sent.size)  # /clock goes out just before each state
     after_clock_ms = (sent[warm:n] - clock[warm:n]) / 1e6

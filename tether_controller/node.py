@@ -180,7 +180,8 @@ class ControllerNode(RigNode):
             level, message = 'OK', 'running'
         self._fail_safes_reported = self.fail_safes
         self.diag_pub.publish(messages.diagnostics_msg(
-            self.get_clock().now().nanoseconds, CONTROLLER_NODE, level, message, values))
+            self.get_clock().now().nanoseconds, CONTROLLER_NODE, level, message, values,
+            self.token))
 
 
 def main(args: Optional[list[str]] = None) -> None:

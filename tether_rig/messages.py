@@ -203,11 +203,16 @@ def clock_msg(stamp_ns: int) -> Clock:
 
 
 def diagnostics_msg(stamp_ns: int, name: str, level: str, message: str,
-                    values: Mapping[str, object], hardware_id: str = 'tether_hil'
-                    ) -> DiagnosticArray:
+                    values: Mapping[str, object], token: str = '') -> DiagnosticArray:
+    """One status; with the run's pairing ``token`` sealed in its ``hardware_id``
+    (:func:`tether_rig.pairing.seal_status`), else ``hardware_id`` 'tether_hil'."""
+    from tether_rig import pairing
+
+    texts = {k: str(v) for k, v in values.items()}
     status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
-                              hardware_id=hardware_id,
-                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+                              hardware_id=pairing.seal_status(token, name, message, texts)
+                              if token else 'tether_hil',
+                              values=[KeyValue(key=k, value=v) for k, v in texts.items()])
     out = DiagnosticArray(status=[status])
     out.header.stamp = ns_to_stamp(stamp_ns)
     return out
@@ -218,6 +223,11 @@ def diagnostics_values(msg: DiagnosticArray) -> list[tuple[str, int, str, dict[s
     return [(s.name, int.from_bytes(s.level, 'little') if isinstance(s.level, bytes)
              else int(s.level), s.message, {kv.key: kv.value for kv in s.values})
             for s in msg.status]
+
+
+def diagnostics_seals(msg: DiagnosticArray) -> list[str]:
+    """The ``hardware_id`` of each status (the rig's nodes seal theirs in it)."""
+    return [s.hardware_id for s in msg.status]
 
 
 def markers_to_msg(shapes: Iterable[Shape], stamp_ns: int, frame_id: str) -> MarkerArray:

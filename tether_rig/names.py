@@ -10,6 +10,7 @@ CONTROLLER_NODE = 'tether_controller'
 RECORDER_NODE = 'tether_recorder'
 VIEW_NODE = 'tether_view'
 NODE_NAMES = (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)
+RIG_STATUS_NODES = (PLANT_NODE, CONTROLLER_NODE)  # publish sealed /diagnostics statuses
 
 SHARED_SECTION = '/**'  # params-file section that every node reads
 MODES = ('lockstep', 'realtime')  # parameter mode: the rig's clock

@@ -13,17 +13,21 @@ instance, the stamp of the answered state and the IEEE-754 bits of the tension. 
 the domain that does not run the rig's controller with the run's token cannot produce it:
 not by publishing a hand-made command, not by copying a state's header, not by replaying a
 sealed command with another tension or stamp, and not from an earlier run (another token).
+The plant and the controller seal their ``/diagnostics`` status the same way
+(:func:`seal_status`, in the status's ``hardware_id``), so that a run and ``bag check`` read
+the rig's own reports (its refusals, its counts) and tell a stray node's apart.
 It is an integrity check against accidents and stray nodes, not security: the token is a
-parameter, visible to whoever can list the nodes' parameters (see the README, "Command
-integrity").
+parameter, visible to whoever can list the nodes' parameters, and stored in the bag, so
+whoever holds the bag can seal commands again (see the README, "Command integrity").
 """
 from __future__ import annotations
 
 import hashlib
 import hmac
+import json
 import secrets
 import struct
-from typing import Optional
+from typing import Mapping, Optional
 
 MAC_HEX = 16  # hex digits kept of the HMAC-SHA256 (64 bits)
 INSTANCE_CHARS = 8  # length of a controller instance id (new_instance: hex digits)
@@ -62,3 +66,19 @@ def sealed_by(token: str, frame_id: str, stamp_ns: int, tension: float) -> Optio
     except (struct.error, OverflowError):  # a stamp beyond int64
         return None
     return instance if hmac.compare_digest(expected, mac) else None
+
+
+def _status_mac(token: str, name: str, message: str, values: Mapping[str, str]) -> str:
+    payload = json.dumps([name, message, sorted(values.items())]).encode()
+    return hmac.new(token.encode(), b'status|' + payload, hashlib.sha256).hexdigest()[:MAC_HEX]
+
+
+def seal_status(token: str, name: str, message: str, values: Mapping[str, str]) -> str:
+    """The ``hardware_id`` of a /diagnostics status of the rig's node ``name``."""
+    return f'{name}{SEPARATOR}{_status_mac(token, name, message, values)}'
+
+
+def status_sealed(token: str, hardware_id: str, name: str, message: str,
+                  values: Mapping[str, str]) -> bool:
+    """Whether a /diagnostics status carries the seal of the rig's node ``name``."""
+    return hmac.compare_digest(seal_status(token, name, message, values), hardware_id)

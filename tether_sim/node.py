@@ -486,7 +486,8 @@ class PlantNode(RigNode):
         else:
             level, message = 'OK', 'running'
         self.diag_pub.publish(messages.diagnostics_msg(
-            self.plant.stamp_ns, PLANT_NODE, level, message, self.diagnostic_values()))
+            self.plant.stamp_ns, PLANT_NODE, level, message, self.diagnostic_values(),
+            self.gate.token))
 
 
 def main(args: Optional[list[str]] = None) -> None:

@@ -16,7 +16,6 @@ import shutil
 import signal
 import struct
 import sys
-import zlib
 from pathlib import Path
 
 import pytest
@@ -27,34 +26,10 @@ from tether_hil import bag
 from tether_hil.cli import main
 from tether_rig import messages
 
-ROOT = Path(__file__).resolve().parents[2]
+from bag_tools import (assert_one_line, fix_data_crc, make_short_bag, mcap_of, run_tool,
+                       snapshot)
+
 EXIT_CODES = {0, 1, 2}  # ok, check failed / damaged, not a bag / bad input
-
-
-def make_short_bag(directory: Path) -> Path:
-    """0.3 orbits of the default case as ``simulate --bag`` writes them (326 steps)."""
-    code = main(['simulate', '--params-file', str(ROOT / 'config' / 'default.yaml'),
-                 '--orbits', '0.3', '--bag', str(directory)])
-    assert code == 0
-    return directory
-
-
-def run_tool(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def snapshot(directory: Path) -> dict[str, bytes | None]:
-    """Every file under ``directory`` (None for a folder)."""
-    if not directory.exists():
-        return {}
-    return {str(p.relative_to(directory)): None if p.is_dir() else p.read_bytes()
-            for p in sorted(directory.rglob('*'))}
-
-
-def mcap_of(directory: Path) -> Path:
-    return next(directory.glob('*.mcap'))
 
 
 def chunk_offsets(directory: Path) -> list[tuple[int, int]]:
@@ -62,15 +37,6 @@ def chunk_offsets(directory: Path) -> list[tuple[int, int]]:
     with open(mcap_of(directory), 'rb') as f:
         summary = make_reader(f).get_summary()
     return [(ci.chunk_start_offset, ci.chunk_length) for ci in summary.chunk_indexes]
-
-
-def fix_data_crc(path: Path) -> None:
-    """Recompute the data-section CRC after an edit, as a forger would."""
-    data = bytearray(path.read_bytes())
-    summary_start = struct.unpack_from('<Q', data, len(data) - 8 - 20)[0]
-    data_end = summary_start - 13
-    struct.pack_into('<I', data, data_end + 9, zlib.crc32(bytes(data[:data_end])))
-    path.write_bytes(bytes(data))
 
 
 def edit_in_place(directory: Path, old: bytes, new: bytes) -> None:
@@ -92,18 +58,6 @@ def short_bag(tmp_path_factory) -> Path:
 def copy(short_bag, tmp_path) -> Path:
     """A fresh copy of the short bag, to damage."""
     return Path(shutil.copytree(short_bag, tmp_path / 'b'))
-
-
-def assert_one_line(code: int, out: str, err: str, status: int, *needles: str) -> str:
-    """Exit ``status``, nothing on stdout, one error line holding every needle."""
-    assert code == status, err
-    assert out == '', out
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith('tether-hil: error: '), err
-    assert len(lines[0]) < 1000
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 def refused_everywhere(capsys, directory: Path, status: int, *needles: str,
@@ -373,10 +327,11 @@ def test_a_recovered_bag_carries_a_mark_that_check_reports(capsys, copy):
 
 def test_recover_does_not_launder_an_edited_record(capsys, copy, tmp_path):
     edit_in_place(copy, *IN_PLACE_EDITS['tension_max 100 -> 900'])
-    code, _, err = run_tool(capsys, 'bag', 'recover', str(copy))
-    assert code == 0, err  # rewritten: fresh CRCs, the bound copy as it was
-    refused_everywhere(capsys, copy, 1, 'metadata record tether_hil.parameters differs from '
-                       'the copy written with the messages', tmp_path=tmp_path)
+    before = snapshot(copy)
+    assert_one_line(*run_tool(capsys, 'bag', 'recover', str(copy)), 1,
+                    f'{copy}: not truncated but edited or corrupt: the data section does not '
+                    'match its CRC', 'not an edited one')  # whole to its data end: no cut
+    assert snapshot(copy) == before
 
 
 # --- output: JSON, SKIP, progress ----------------------------------------------------------

@@ -461,7 +461,7 @@ def test_recorded_progress_ignores_a_stale_partial_bag_and_follows_its_replaceme
 
 
 def test_run_report_values_are_typed():
-    from tether_hil.rig.run import typed_value
+    from tether_hil.analysis.replay.record import typed_value
 
     assert [typed_value(v) for v in ('False', 'True', '2172', '-598600.08', 'nan', 'lockstep')
             ][:4] == [False, True, 2172, -598600.08]

@@ -35,6 +35,7 @@ LAW_RECORD = 'tether_hil.law'
 PLATFORM_RECORD = 'tether_hil.platform'  # the machine that made it (bag/platform.py)
 PROFILE_RECORD = 'tether_hil.profile'  # the commands are a stored profile (optimal)
 RECOVERED_RECORD = 'tether_hil.recovered'  # written by recover: the bag was repaired
+EDITED_KEY = 'edited'  # in the recovered record: the verdict on the bag it was made from
 WRITER_RECORDS = (ROSBAG2_RECORD, VERSION_RECORD)  # the writer makes these itself
 
 # Each metadata record but rosbag2 is also written, as JSON, in a message on this channel:

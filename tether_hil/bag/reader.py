@@ -187,9 +187,19 @@ def damaged(path: Path, detail: str) -> DamagedBagError:
                            f'{path.parent} ({path.name}: {detail})')
 
 
-def edited(path: Path, detail: str) -> DamagedBagError:
-    """The error for a bag changed after it was written (``path``: its MCAP file)."""
-    return DamagedBagError(f'{path}: edited or corrupt: {detail}')
+class EditedBagError(DamagedBagError):
+    """A bag changed after it was written, or corrupt (not merely cut): see :func:`edited`;
+    ``verdict`` is the message without the file."""
+
+    def __init__(self, path: Path, detail: str) -> None:
+        self.verdict = f'edited or corrupt: {detail}'
+        super().__init__(f'{path}: {self.verdict}')
+
+
+def edited(path: Path, detail: str) -> EditedBagError:
+    """The error for a bag changed after it was written (``path``: its MCAP file, or the
+    metadata.yaml)."""
+    return EditedBagError(path, detail)
 
 
 def _crc(stream, start: int, end: int) -> int:
@@ -253,6 +263,7 @@ class Opened:
     start_ns: int | None
     end_ns: int | None
     message_count: int  # without the run-record channel
+    channel_counts: dict[int, tuple[str, int]]  # channel id -> (topic, Statistics count)
 
 
 def _verify_bound(reader, metadata: Mapping[str, Mapping[str, str]], path: Path) -> None:
@@ -337,6 +348,9 @@ def open_bag(directory: Path, stream, mcap_path: Path) -> tuple[Opened, Any]:
             mcap_path, f'{METADATA_FILE} says {quote(count)} messages, the MCAP holds '
                        f'{stats.message_count}')
     _verify_metadata_yaml(info, metadata.get(ROSBAG2_RECORD), directory)
+    channel_counts = {c.id: (c.topic, stats.channel_message_counts.get(c.id, 0))
+                      for c in summary.channels.values()}
+    _verify_topic_counts(info, channel_counts, directory)
     topics = {}
     for channel in summary.channels.values():
         if channel.schema_id not in summary.schemas:
@@ -362,7 +376,36 @@ def open_bag(directory: Path, stream, mcap_path: Path) -> tuple[Opened, Any]:
     return Opened(info=info, metadata=metadata, topics=topics,
                   start_ns=stats.message_start_time if count else None,
                   end_ns=stats.message_end_time if count else None,
-                  message_count=count), reader
+                  message_count=count, channel_counts=channel_counts), reader
+
+
+def _verify_topic_counts(info: Mapping[str, Any], channel_counts: Mapping[int, tuple[str, int]],
+                         directory: Path) -> None:
+    """metadata.yaml's count of each topic is the Statistics record's."""
+    by_topic = {topic: n for topic, n in channel_counts.values()}
+    entries = info.get('topics_with_message_count')
+    differ = []
+    for entry in entries if isinstance(entries, list) else []:
+        meta = entry.get('topic_metadata') if isinstance(entry, dict) else None
+        name = meta.get('name') if isinstance(meta, dict) else None
+        if name in by_topic and entry.get('message_count') != by_topic[name]:
+            differ.append(f'it counts {quote(entry.get("message_count"))} messages on {name}, '
+                          f'the MCAP\'s Statistics record {by_topic[name]}')
+    if differ:
+        raise edited(directory / METADATA_FILE, shorten('; '.join(differ)))
+
+
+def _verify_channel_counts(opened: Opened, read: Mapping[int, int], path: Path) -> None:
+    """The messages read on each channel are as many as the Statistics record counts (an
+    edit that moves a message to another channel, or drops it, leaves the summary as it was)."""
+    differ = []
+    for channel_id in sorted(set(opened.channel_counts) | set(read)):
+        topic, counted = opened.channel_counts.get(channel_id, (f'channel {channel_id}', 0))
+        if read.get(channel_id, 0) != counted:
+            differ.append(f'the chunks hold {read.get(channel_id, 0)} messages on {topic}, '
+                          f'the Statistics record counts {counted}')
+    if differ:
+        raise edited(path, shorten('; '.join(differ)))
 
 
 def read_bag(directory: str | Path, progress: Optional[Progress] = None) -> Bag:
@@ -378,8 +421,10 @@ def read_bag(directory: str | Path, progress: Optional[Progress] = None) -> Bag:
     with open_mcap(mcap_path) as stream:
         opened, reader = open_bag(directory, stream, mcap_path)
         messages = []
+        read: dict[int, int] = {}  # channel id -> messages read
         try:
             for _, channel, message in reader.iter_messages(log_time_order=True):
+                read[channel.id] = read.get(channel.id, 0) + 1
                 if channel.topic == RUN_RECORD_TOPIC:
                     continue
                 messages.append(BagMessage(channel.topic, message.log_time,
@@ -389,6 +434,7 @@ def read_bag(directory: str | Path, progress: Optional[Progress] = None) -> Bag:
         except Exception as err:  # as in open_bag
             raise edited(mcap_path, f'unreadable: {type(err).__name__}: '
                                     f'{shorten(str(err))}') from err
+    _verify_channel_counts(opened, read, mcap_path)
     if progress is not None:
         progress(opened.message_count, opened.message_count)
     return Bag(directory=directory, metadata=opened.metadata, topics=opened.topics,

@@ -1,6 +1,7 @@
 """Crash recovery: a killed recorder's bag rewritten as a finalised one, with a mark."""
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 from dataclasses import dataclass, field
@@ -11,12 +12,13 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Header, Message, Metadata, Schema
 
 from tether_hil.bag import follow
-from tether_hil.bag.format import (DEFAULT_CHUNK_SIZE, LIBRARY, MCAP_MAGIC, METADATA_FILE,
-                                   ORIGINAL_SUFFIX, PROFILE, RECOVERED_RECORD, ROSBAG2_RECORD,
-                                   RUN_RECORD_TOPIC, TopicSpec, parse_bound_record, quote)
-from tether_hil.bag.reader import find_mcap, open_bag, open_mcap
+from tether_hil.bag.format import (DEFAULT_CHUNK_SIZE, EDITED_KEY, LIBRARY, MCAP_MAGIC,
+                                   METADATA_FILE, ORIGINAL_SUFFIX, PROFILE, RECOVERED_RECORD,
+                                   ROSBAG2_RECORD, RUN_RECORD_TOPIC, TopicSpec,
+                                   parse_bound_record, quote)
+from tether_hil.bag.reader import EditedBagError, find_mcap, open_mcap, read_bag
 from tether_hil.bag.writer import McapOut
-from tether_rig.errors import ConfigError, TetherHilError
+from tether_rig.errors import ConfigError, DamagedBagError, TetherHilError
 
 
 @dataclass(frozen=True)
@@ -84,14 +86,25 @@ def _scan(path: Path) -> _Scan:
     return scan
 
 
-def _healthy(directory: Path, mcap_path: Path) -> bool:
-    """True if the bag reads as it is (a recover would change nothing worth having)."""
+def _verdict(directory: Path, mcap_path: Path) -> TetherHilError | None:
+    """Why the bag does not read as it is; None if it does (a recover would change nothing
+    worth having)."""
     try:
-        with open_mcap(mcap_path) as stream:
-            open_bag(directory, stream, mcap_path)
-    except TetherHilError:
-        return False
-    return True
+        read_bag(directory)  # every chunk read: its CRC checked, its messages counted
+    except TetherHilError as err:
+        return err
+    return None
+
+
+def _check_not_recording(stream, mcap_path: Path) -> None:
+    """DamagedBagError if a writer (a recorder) still holds the file; else keep it locked
+    for the recover (the lock goes with ``stream``)."""
+    try:
+        fcntl.flock(stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise DamagedBagError(f'{mcap_path.parent}: still being recorded (a recorder holds '
+                              f'{mcap_path.name}): stop the run first; its recorder finalises '
+                              'the bag') from None
 
 
 def _bound_names(scan: _Scan, mcap_path: Path) -> set[str]:
@@ -114,16 +127,27 @@ def recover(directory: str | Path) -> RecoverReport:
     exists); the new file is written beside it and renamed into place, then metadata.yaml.
     Every complete chunk is kept; a cut or corrupt tail is dropped, and so is a metadata
     record whose bound copy was cut. The new file carries a ``tether_hil.recovered`` record
-    saying what was kept and dropped. ConfigError if the file is not an MCAP, has a profile
-    other than ros2, holds no topic, ``metadata.yaml`` is not a file or ``.orig`` exists.
+    saying what was kept and dropped, and (``edited``) the reader's verdict when the file
+    was corrupt, not merely cut, so that ``bag check`` still fails it. ConfigError if the
+    file is not an MCAP, has a profile other than ros2, holds no topic, ``metadata.yaml`` is
+    not a file or ``.orig`` exists; DamagedBagError while a writer holds the file (a recorder
+    still recording it) or when the bag is whole to its data end but edited (no cut to
+    repair).
     """
     directory = Path(directory)
     mcap_path = find_mcap(directory)
     yaml_path = directory / METADATA_FILE
     if yaml_path.exists() and not yaml_path.is_file():
         raise ConfigError(f'{yaml_path} is not a file: move it away first')
+    with open_mcap(mcap_path) as held:
+        _check_not_recording(held, mcap_path)
+        return _recover(directory, mcap_path)
+
+
+def _recover(directory: Path, mcap_path: Path) -> RecoverReport:
     size = mcap_path.stat().st_size
-    if _healthy(directory, mcap_path):
+    verdict = _verdict(directory, mcap_path)
+    if verdict is None:
         return RecoverReport(directory=directory, healthy=True, original=None,
                              messages_per_topic={}, last_log_time_ns=None, bytes_kept=size,
                              bytes_dropped=0)
@@ -131,6 +155,10 @@ def recover(directory: str | Path) -> RecoverReport:
     if original.exists():
         raise ConfigError(f'{original} exists (from an earlier recover?): move it away first')
     scan = _scan(mcap_path)
+    edit = verdict.verdict if isinstance(verdict, EditedBagError) else ''
+    if edit and scan.complete:  # every record whole, up to the data end: not a cut
+        raise DamagedBagError(f'{mcap_path.parent}: not truncated but {edit}; bag recover '
+                              'repairs a cut bag, not an edited one')
     if scan.header is None:
         raise ConfigError(f'{mcap_path}: cut before its header: nothing to recover')
     if scan.header.profile != PROFILE:
@@ -170,7 +198,8 @@ def recover(directory: str | Path) -> RecoverReport:
         kept = {t: n for t, n in out.counts.per_topic.items() if t != RUN_RECORD_TOPIC}
         out.add_metadata(RECOVERED_RECORD, {
             'by': LIBRARY, 'messages_kept': str(sum(kept.values())),
-            'bytes_dropped': str(dropped_bytes), 'records_dropped': json.dumps(dropped)})
+            'bytes_dropped': str(dropped_bytes), 'records_dropped': json.dumps(dropped)}
+            | ({EDITED_KEY: edit} if edit else {}))
         out.finish_mcap()
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -1,6 +1,7 @@
 """Writing bags: one MCAP file with rosbag2's conventions, and its metadata.yaml."""
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import shutil
@@ -31,7 +32,8 @@ class McapOut:
     """One MCAP file being written with rosbag2's conventions, and its metadata.yaml.
 
     The data section's CRC is written (and the chunks' CRCs, as mcap always does), so the
-    reader can tell an edited byte from a healthy file.
+    reader can tell an edited byte from a healthy file. The file is locked (``flock``,
+    exclusive) while it is written, so ``bag recover`` refuses a bag still being recorded.
     """
 
     def __init__(self, path: Path, file_name: str, chunk_size: int) -> None:
@@ -42,6 +44,8 @@ class McapOut:
         self.topics: dict[str, TopicSpec] = {}
         self.counts = Counts()
         self._stream = open(self.path, 'xb')
+        # held until the file is closed: bag recover refuses a file being written
+        fcntl.flock(self._stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=CompressionType.ZSTD, enable_data_crcs=True)
         self._writer.start(profile=PROFILE, library=LIBRARY)

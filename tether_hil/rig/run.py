@@ -370,34 +370,6 @@ def exit_status(finished: bool, checks_passed: bool, foreign_commands: int) -> i
     return 0 if checks_passed else 1
 
 
-def typed_value(text: str) -> Any:
-    """A /diagnostics value (always a string) as the bool, int or float it spells."""
-    if text in ('True', 'False', 'true', 'false'):
-        return text in ('True', 'true')
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def last_status(bag_messages, node_name: str) -> dict[str, Any]:
-    """The values of ``node_name``'s last /diagnostics status in the bag, typed
-    (:func:`typed_value`); ``message`` is the status message."""
-    from tether_rig import messages
-
-    found: dict[str, str] = {}
-    for m in bag_messages:
-        if m.topic.lstrip('/') == messages.DIAGNOSTICS_TOPIC.lstrip('/'):
-            for name, _, message, values in messages.diagnostics_values(
-                    messages.deserialize(m.data, messages.DIAGNOSTICS_TOPIC)):
-                if name == node_name:
-                    found = {k: typed_value(v) for k, v in values.items()} | {
-                        'message': message}
-    return found
-
-
 def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
@@ -414,11 +386,10 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     _, law = configs(rec)
     loop = {'wall_s': outcome.wall_s, 'resent_states': rec.resent_states,
             'repeated_commands': rec.repeated_commands,
-            'recorded_foreign_commands': rec.foreign_commands}
-    loop |= {f'plant.{k}': v for k, v in last_status(b.messages, PLANT_NODE).items()}
-    loop |= {f'controller.{k}': v
-             for k, v in last_status(b.messages, CONTROLLER_NODE).items()}
-    loop['foreign_commands'] = max(rec.foreign_commands,
-                                   int(loop.get('plant.foreign_commands', 0)))
+            'recorded_foreign_commands': rec.foreign_commands,
+            'foreign_statuses': rec.foreign_statuses}
+    for prefix, node in (('plant', PLANT_NODE), ('controller', CONTROLLER_NODE)):
+        loop |= {f'{prefix}.{k}': v for k, v in rec.statuses.get(node, {}).items()}
+    loop['foreign_commands'] = max(rec.foreign_commands, rec.plant_refusals or 0)
     return {'summary': summarize(trajectory(rec, law), law), 'loop': loop,
             'checks': check_run(rec), 'recorded': b}

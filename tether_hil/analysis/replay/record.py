@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -17,7 +17,7 @@ from tether_hil.bag.format import shorten
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig import pairing
 from tether_rig.errors import ConfigError, DamagedBagError
-from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RIG_STATUS_NODES
 from tether_rig.params import SHARED_PARAMS, recorded_values
 from tether_sim.params import PLANT_PARAMS, PlantConfig
 
@@ -53,6 +53,18 @@ class RunRecord:
     # none, the nominal tension; NOT_NAMED (-2): that state names none. None: no state
     # names one (lockstep, or a bag from before plant_rate)
     applied_stamps: Optional[np.ndarray] = None
+    # node name -> the values of its last /diagnostics status (typed: typed_value) that
+    # the rig's node sealed (bags without pairing: the last under its name)
+    statuses: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    foreign_statuses: int = 0  # /diagnostics statuses under a rig node's name it did not seal
+
+    @property
+    def plant_refusals(self) -> Optional[int]:
+        """The foreign commands the plant says it refused (its last sealed status); None if
+        it recorded no such count."""
+        value = self.statuses.get(PLANT_NODE, {}).get('foreign_commands')
+        return value if isinstance(value, int) and not isinstance(value, bool) \
+            and value >= 0 else None
 
     @property
     def truth(self) -> np.ndarray:
@@ -92,6 +104,9 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
 
     state_topic, command_topic = msgs.STATE_TOPIC.lstrip('/'), msgs.COMMAND_TOPIC.lstrip('/')
     true_topic = msgs.STATE_TRUE_TOPIC.lstrip('/')
+    diagnostics_topic = msgs.DIAGNOSTICS_TOPIC.lstrip('/')
+    statuses: dict[str, dict[str, Any]] = {}
+    foreign_statuses = 0
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
     truth: dict[int, tuple[tuple, float, int]] = {}  # stamp -> (true state, requested T,
@@ -106,6 +121,9 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
         name = topic.lstrip('/')
         if progress is not None and i % 10_000 == 0:
             progress(i, total)
+        if name == diagnostics_topic:
+            foreign_statuses += rig_statuses(data, token, statuses)
+            continue
         try:
             if name == state_topic:
                 stamp, state, tension = msgs.msg_to_state(msgs.deserialize(data, topic))
@@ -161,7 +179,45 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                      np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
                      true_states, requested, np.array(published, dtype=np.int64),
                      sealed=token is not None, foreign_commands=foreign,
-                     first_foreign=first_foreign, applied_stamps=applied_stamps, **extra)
+                     first_foreign=first_foreign, applied_stamps=applied_stamps,
+                     statuses=statuses, foreign_statuses=foreign_statuses, **extra)
+
+
+def typed_value(text: str) -> Any:
+    """A /diagnostics value (always a string) as the bool, int or float it spells."""
+    if text in ('True', 'False', 'true', 'false'):
+        return text in ('True', 'true')
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def rig_statuses(data: bytes, token: Optional[str], statuses: dict[str, dict[str, Any]]
+                 ) -> int:
+    """Enter the rig's own statuses of one /diagnostics message in ``statuses`` (node ->
+    typed values, the message as ``message``); the number of statuses under a rig node's
+    name that node did not seal (with a ``token``; without one, a name is taken as it is),
+    and of messages that do not decode, which are foreign."""
+    from tether_rig import messages as msgs
+
+    try:
+        msg = msgs.deserialize(data, msgs.DIAGNOSTICS_TOPIC)
+        found = msgs.diagnostics_values(msg)
+        seals = msgs.diagnostics_seals(msg)
+    except Exception:  # noqa: BLE001 (not the rig's: its nodes publish well-formed ones)
+        return 1
+    foreign = 0
+    for (name, _, message, values), seal in zip(found, seals):
+        if name not in RIG_STATUS_NODES:
+            continue
+        if token and not pairing.status_sealed(token, seal, name, message, values):
+            foreign += 1
+            continue
+        statuses[name] = {k: typed_value(v) for k, v in values.items()} | {'message': message}
+    return foreign
 
 
 def sealed_command(token: str, msg) -> bool:

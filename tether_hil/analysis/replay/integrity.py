@@ -1,0 +1,109 @@
+"""Command integrity: the recorded commands are the run's controller's, the plant's own
+count of the foreign ones it refused is not more than the bag holds, and each tension the
+plant requested is explained (see :mod:`tether_hil.analysis.replay.checks`)."""
+from __future__ import annotations
+
+import numpy as np
+
+from tether_hil.analysis.replay.finding import Finding, skip
+from tether_hil.analysis.replay.record import NOT_NAMED, RunRecord
+from tether_rig.names import NO_COMMAND
+from tether_sim.params import PlantConfig
+
+
+def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[Finding]:
+    """No foreign command recorded; each requested tension explained (module docstring)."""
+    refused = run.plant_refusals
+    if not run.sealed:
+        out = [skip('command integrity', 'the bag records no pairing_token (recorded before '
+                    'commands were sealed); every recorded command is taken as the '
+                    'controller\'s')]
+    elif refused is not None and refused > run.foreign_commands:
+        out = [Finding('command integrity', False,
+                       f'the plant refused {refused} foreign command(s) (its last sealed '
+                       f'/diagnostics status), but the bag holds {run.foreign_commands} '
+                       'unsealed: commands are missing from the bag')]
+    elif run.foreign_commands:
+        out = [Finding('command integrity', False,
+                       f'{run.foreign_commands} recorded command(s) not sealed by the run\'s '
+                       f'controller (a foreign publisher on the command topic); first: '
+                       f'{run.first_foreign}')]
+    else:
+        out = [Finding('command integrity', True, f'{run.commands.size} commands, all sealed '
+                       'by the run\'s controller')]
+    return out + [check_explained(run, plant, period_ns)]
+
+
+def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
+    """Each requested tension is a controller command for its state, or the fail-safe."""
+    if run.requested is None:
+        if not run.sealed:
+            return skip('tensions explained', 'no tether/state_true recorded')
+        return Finding('tensions explained', False, 'not checked: no tether/state_true recorded')
+    nominal = -plant.system.nominal_tension_magnitude()
+    window = 0 if plant.mode == 'lockstep' else round(plant.command_timeout * 1e9)
+    if run.applied_stamps is not None:
+        return check_applied(run, nominal, window)
+    by_stamp: dict[int, set[float]] = {}
+    for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
+        by_stamp.setdefault(stamp, set()).add(tension)
+    stamps = np.array(sorted(by_stamp), dtype=np.int64)
+    unexplained, fail_safe = [], 0
+    for k in range(run.states.shape[0] - 1):
+        wanted = float(run.requested[k + 1])
+        stamp = int(run.state_stamps_ns[k])
+        lo = np.searchsorted(stamps, stamp - window, side='left')
+        hi = np.searchsorted(stamps, stamp, side='right')
+        if any(wanted in by_stamp[int(s)] for s in stamps[lo:hi]):
+            continue
+        if wanted == nominal:
+            fail_safe += 1
+            continue
+        unexplained.append(k)
+    if unexplained:
+        k = unexplained[0]
+        return Finding('tensions explained', False,
+                       f'{len(unexplained)} requested tension(s) match no recorded command of '
+                       f'the controller; first over step {k} (t = '
+                       f'{int(run.state_stamps_ns[k]) / 1e9:g} s): requested '
+                       f'{float(run.requested[k + 1])!r} N')
+    return Finding('tensions explained', True,
+                   f'{run.states.shape[0] - 1} requested tensions: each a controller command '
+                   f'for its state or the fail-safe nominal tension ({fail_safe} fail-safe)')
+
+
+def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
+    """Each step's requested tension is the command the plant names for it (recorded,
+    sealed, not ahead of the step, at most ``window_ns`` old), or none and the nominal
+    tension (before the first command, or fail-safe)."""
+    by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
+    wrong: list[tuple[int, str]] = []
+    held = fail_safe = 0
+    for k in range(run.states.shape[0] - 1):
+        wanted, source = float(run.requested[k + 1]), int(run.applied_stamps[k + 1])
+        start = int(run.state_stamps_ns[k])
+        if source == NOT_NAMED:
+            wrong.append((k, 'the state names no applied command'))
+        elif source == NO_COMMAND:
+            fail_safe += 1
+            if wanted != nominal:
+                wrong.append((k, f'requested {wanted!r} N without a command'))
+        elif source not in by_stamp:
+            wrong.append((k, f'the applied command ({source} ns) is not recorded'))
+        elif not start - window_ns <= source <= start:
+            wrong.append((k, f'the applied command ({source} ns) is not held at {start} ns'))
+        elif by_stamp[source] != wanted:
+            wrong.append((k, f'requested {wanted!r} N, the applied command ({source} ns) '
+                          f'says {by_stamp[source]!r} N'))
+        else:
+            held += 1
+    if wrong:
+        k, why = wrong[0]
+        return Finding('tensions explained', False,
+                       f'{len(wrong)} step(s) not explained by the command they name; first '
+                       f'over step {k} (t = {int(run.state_stamps_ns[k]) / 1e9:g} s): {why}')
+    used = len(set(run.applied_stamps[run.applied_stamps >= 0].tolist()))
+    return Finding('tensions explained', True,
+                   f'{run.states.shape[0] - 1} steps: {held} under the recorded command they '
+                   f'name ({used} distinct commands), {fail_safe} under the nominal tension '
+                   'without one')
