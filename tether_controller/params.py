@@ -93,6 +93,8 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
+MAX_MANIFOLD_SCALE = 1e6  # m_bar Omega, n_bar Omega^2, p_bar Omega^2 / l*: the bound
+# of ControllerConfig._check_manifold_scale
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
 
 # The laws that use each parameter. Set for another law to anything but its default (None,
@@ -171,6 +173,7 @@ class ControllerConfig:
             require_finite(name, getattr(self, name))
         if self.n_bar is not None:
             require_finite('n_bar', self.n_bar)
+        self._check_manifold_scale()
         if self.decay_per_orbit is not None:
             require_finite('decay_per_orbit', self.decay_per_orbit)
             if self.decay_per_orbit <= 0.0:
@@ -194,6 +197,19 @@ class ControllerConfig:
                                   '|n_bar|; the sign is the one that makes lambda < 0)')
         self._check_pump()
         require_holds_nominal(self.system, self.limits)
+
+    def _check_manifold_scale(self) -> None:
+        """The free manifold parameters in the units of the orbit (theta~ and l~ / l* per
+        phi^2 at omega_phi = Omega phi) at most ``MAX_MANIFOLD_SCALE``: beyond it the law's
+        quadratic terms leave float range (m_bar = 1e300), not a law any run can follow."""
+        rate, length = self.system.orbit_rate, self.system.nominal_length
+        for name, value, scale, unit in (
+                ('m_bar', self.m_bar, rate, 'Omega'), ('n_bar', self.n_bar, rate ** 2, 'Omega^2'),
+                ('p_bar', self.p_bar, rate ** 2 / length, 'Omega^2 / l*')):
+            if value is not None and abs(value) * scale > MAX_MANIFOLD_SCALE:
+                raise ConfigError(f'{name} = {value!r}: |{name}| {unit} must be at most '
+                                  f'{MAX_MANIFOLD_SCALE:g} (here {abs(value) * scale:.3g}; '
+                                  'the default law\'s n_bar gives 0.36)')
 
     def _check_pump(self) -> None:
         if self.pump_gain is not None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -224,23 +225,43 @@ def scalar_value(text: str, quoted: bool) -> Any:
     return text if as_float is None else as_float
 
 
-def _bounded_text(p: Path) -> str:
-    """The file's text, refused beyond ``MAX_FILE_BYTES`` (never read past the bound)."""
+def bounded_text(p: Path, what: str = 'params file') -> str:
+    """The file's text, refused if it is not a regular file (a FIFO or a device: checked on
+    a descriptor opened without blocking, before anything is read) or beyond
+    ``MAX_FILE_BYTES`` (never read past the bound); ``what`` names it in the errors."""
     try:
-        with open(p, 'rb') as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK)
     except OSError as err:
-        raise ConfigError(f'params file {str(p)!r}: cannot read it ({err.strerror})') from None
+        raise ConfigError(f'{what} {str(p)!r}: cannot read it ({err.strerror})') from None
+    with os.fdopen(fd, 'rb') as stream:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = 'a FIFO' if stat.S_ISFIFO(mode) else 'a directory' if stat.S_ISDIR(mode) \
+                else 'a socket' if stat.S_ISSOCK(mode) else 'a device'
+            raise ConfigError(f'{what} {str(p)!r}: not a regular file ({kind}); give a YAML '
+                              'file')
+        try:
+            data = stream.read(MAX_FILE_BYTES + 1)
+        except OSError as err:
+            raise ConfigError(f'{what} {str(p)!r}: cannot read it ({err.strerror})') from None
     if len(data) > MAX_FILE_BYTES:
-        raise ConfigError(f'params file {str(p)!r}: larger than {MAX_FILE_BYTES} bytes, the '
-                          'bound the tools read (a params file is a few kB)')
+        raise ConfigError(f'{what} {str(p)!r}: larger than {MAX_FILE_BYTES} bytes, the '
+                          f'bound the tools read (a {what} is a few kB)')
     try:
         return data.decode('utf-8')
     except UnicodeDecodeError as err:
-        raise ConfigError(f'params file {str(p)!r}: not UTF-8 text (byte {err.start})') from None
+        raise ConfigError(f'{what} {str(p)!r}: not UTF-8 text (byte {err.start})') from None
 
 
-def _events(p: Path, text: str, bounds_only: bool = False) -> Iterator[yaml.Event]:
+def check_depth(p: Path, text: str, what: str) -> None:
+    """ConfigError if the YAML ``text`` nests deeper than ``MAX_DEPTH`` (a syntax error or
+    an alias ends the check quietly: the caller's parser says what it makes of them)."""
+    for _ in _events(p, text, bounds_only=True, what=what):
+        pass
+
+
+def _events(p: Path, text: str, bounds_only: bool = False, what: str = 'params file'
+            ) -> Iterator[yaml.Event]:
     """YAML events with clear one-line errors; the depth bound is checked as they come.
 
     ``bounds_only``: only the depth bound refuses; the events end quietly at an alias or a
@@ -253,7 +274,7 @@ def _events(p: Path, text: str, bounds_only: bool = False) -> Iterator[yaml.Even
                 depth += 1
                 if depth > MAX_DEPTH:
                     raise ConfigError(
-                        f'params file {str(p)!r}: nested deeper than {MAX_DEPTH} levels at line '
+                        f'{what} {str(p)!r}: nested deeper than {MAX_DEPTH} levels at line '
                         f'{event.start_mark.line + 1} (a params file needs at most 6; the bound '
                         'keeps a parser bomb out)')
             elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
@@ -370,7 +391,7 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     nodes would disagree on the rig's clock (:func:`check_shared_clock`).
     """
     p = Path(path)
-    sections = _parse(p, _events(p, _bounded_text(p)))
+    sections = _parse(p, _events(p, bounded_text(p)))
     check_shared_clock(sections, f'params file {str(p)!r}')
     return sections
 
@@ -414,7 +435,7 @@ def check_params_file(path: str | Path) -> None:
     p = Path(path)
     if p.is_dir() or not os.access(p, os.R_OK):
         return  # rcl says why it cannot read it
-    text = _bounded_text(p)
+    text = bounded_text(p)
     for _ in _events(p, text, bounds_only=True):
         pass
     try:

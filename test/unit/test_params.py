@@ -9,8 +9,8 @@ from tether_controller.params import (CONTROLLER_PARAMS, controller_values,
                                       load_controller_config)
 from tether_rig.errors import ConfigError
 from tether_rig.names import SHARED_SECTION
-from tether_rig.params import (SHARED_PARAMS, check_params_file, params_file_arguments,
-                               read_params_file, scalar_value)
+from tether_rig.params import (MAX_FILE_BYTES, SHARED_PARAMS, check_params_file,
+                               params_file_arguments, read_params_file, scalar_value)
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -124,8 +124,12 @@ def test_reader_refuses_with_one_line(tmp_path, text, message):
 def test_nodes_precheck_only_the_bounds_rcl_lacks(tmp_path):
     check_params_file(write(tmp_path, '/**:\n  ros__parameters:\n    a: &x 1.0\n    b: *x\n'))
     check_params_file(tmp_path / 'absent.yaml')  # rcl says why
+    with pytest.raises(ConfigError, match=r'not a regular file \(a device\)'):
+        check_params_file('/dev/zero')  # (never read: it has no end)
+    big = tmp_path / 'big.yaml'
+    big.write_bytes(b'#' * (MAX_FILE_BYTES + 1))
     with pytest.raises(ConfigError, match='larger than'):
-        check_params_file('/dev/zero')
+        check_params_file(big)
     assert params_file_arguments(['plant', '--ros-args', '--params-file', 'a.yaml', '-p',
                                   'x:=1', '--params-file', 'b.yaml']) == ['a.yaml', 'b.yaml']
 

@@ -93,6 +93,8 @@ def main(args: argparse.Namespace) -> int:
     steps = steps_for_orbits(plant_config, args.orbits)
     check_run_config(args.params_file, overrides(steps))
     check_bag_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
+    log_dir = bag_dir.with_name(bag_dir.name + '.logs')
+    run.check_log_dir(log_dir)
     if not args.no_plot and args.plot is not None:
         check_output_file(args.plot, '--plot')
     warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
@@ -106,7 +108,7 @@ def main(args: argparse.Namespace) -> int:
           f'mode on ROS_DOMAIN_ID {domain}, bag {bag_dir}', file=sys.stderr)
     progress = run.terminal_run_progress(steps, steps_per_orbit)
     outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
-                          log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
+                          log_dir=log_dir,
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
                           progress=progress, view=args.view, recording=args.recording)
@@ -117,6 +119,7 @@ def main(args: argparse.Namespace) -> int:
           file=sys.stderr)
     if not outcome.ok:
         print(outcome.reason, file=sys.stderr)
+    warn(outcome.warnings)
     if not (bag_dir / 'metadata.yaml').exists():
         raise RunError(f'the run left no bag in {bag_dir}; node logs in '
                        f'{bag_dir.name}.logs')

@@ -18,7 +18,10 @@ Settings (:class:`EngineSettings`, from ``--jobs`` and ``--scheduler``):
   workers must run this package and numpy at the versions this process runs (checked when
   the engine opens). A scheduler that does not answer within ``CONNECT_TIMEOUT_S``, or has
   no worker within ``WORKER_WAIT_S``, is a ConfigError (exit 2: the address the user gave
-  does not lead to a cluster; nothing has run).
+  does not lead to a cluster; nothing has run). A TCP address is probed first
+  (:func:`probe`: the handshake's first bytes within ``HANDSHAKE_S``), so a listener that
+  stays silent, or an HTTP server, is refused in one line at once; whatever else
+  distributed raises on connecting is a ConfigError too.
 
 Failures: a ConfigError or RuntimeError raised by a task reaches the caller as itself (the
 first one to arrive; the other tasks are cancelled), exactly as in this process. A worker
@@ -33,6 +36,8 @@ from __future__ import annotations
 
 import logging
 import math
+import socket
+import struct
 import time
 import uuid
 from concurrent.futures import CancelledError
@@ -42,13 +47,15 @@ from typing import Any, Callable, Optional, Sequence, TypeVar
 
 import numpy as np
 
-from tether_rig.errors import ConfigError, RunError, TetherHilError
+from tether_rig.errors import ConfigError, RunError, TetherHilError, shorten
 
 T = TypeVar('T')
 Report = Callable[[int, int], None]  # (tasks done, tasks in all)
 Say = Callable[[str], None]  # one line of news for the terminal
 
 CONNECT_TIMEOUT_S = 10.0  # [s] for a scheduler to answer
+HANDSHAKE_S = 5.0  # [s] for a TCP scheduler's first handshake bytes (probe)
+MAX_HANDSHAKE_BYTES = 1 << 20  # a dask handshake is a few hundred bytes
 WORKER_WAIT_S = 30.0  # [s] a cluster may stay without a worker
 POLL_S = 1.0  # [s] between checks of the cluster while tasks run
 RETRIES = 2  # re-runs of a task that raised an exception other than ours
@@ -192,6 +199,7 @@ class Engine:
             if name.split('.')[0] == 'distributed':
                 logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
+            probe(address)
             self._client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except OSError as err:
             raise ConfigError(f'scheduler {address}: no dask scheduler answered within '
@@ -199,6 +207,9 @@ class Engine:
         except (ValueError, TypeError) as err:
             raise ConfigError(f'scheduler {address!r}: not an address such as '
                               f'tcp://127.0.0.1:8786 ({err})') from None
+        except Exception as err:  # noqa: BLE001 (whatever distributed makes of a stranger)
+            raise ConfigError(f'scheduler {address}: not a dask scheduler '
+                              f'({type(err).__name__}: {shorten(str(err))})') from None
         try:
             self._client.wait_for_workers(1, timeout=WORKER_WAIT_S)
         except TimeoutError:
@@ -282,6 +293,36 @@ class Engine:
         if lonely_since is not None and now - lonely_since > WORKER_WAIT_S:
             raise RunError(f'{self.where}: no worker left for {WORKER_WAIT_S:g} s')
         return now if lonely_since is None else lonely_since
+
+
+def probe(address: str) -> None:
+    """The dask handshake's first bytes from a TCP scheduler ``address`` within
+    ``HANDSHAKE_S``: a scheduler writes its handshake as soon as it accepts (8 bytes of
+    length, then the frames), a silent listener or an HTTP server (which waits for a request)
+    does not. OSError if none comes or it is not a dask frame length, ValueError for a
+    malformed address; other protocols than tcp are left to distributed."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    protocol, location = parse_address(address)
+    if protocol != 'tcp':
+        return
+    host, port = parse_host_port(location)
+    deadline = time.monotonic() + HANDSHAKE_S
+    with socket.create_connection((host, port), timeout=HANDSHAKE_S) as conn:
+        head = b''
+        while len(head) < 8:
+            conn.settimeout(max(deadline - time.monotonic(), 0.01))
+            try:
+                more = conn.recv(8 - len(head))
+            except socket.timeout:
+                raise OSError(f'it accepted but sent no dask handshake in {HANDSHAKE_S:g} s'
+                              ) from None
+            if not more:
+                raise OSError('it closed the connection without a dask handshake')
+            head += more
+    (length,) = struct.unpack('<Q', head)
+    if not 0 < length <= MAX_HANDSHAKE_BYTES:
+        raise OSError(f'it answered {head!r}, not a dask handshake')
 
 
 def _answers(url: str) -> bool:

@@ -45,6 +45,7 @@ from tether_hil.rig import ros_env
 from tether_hil.rig.recorder_config import staging_dir, writes_into
 from tether_hil.rig.supervisor import Child, Interrupted, Supervisor
 from tether_rig import pairing
+from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, VIEW_NODE
 
 NODES = (  # name, module; started in this order, stopped in reverse
@@ -60,7 +61,8 @@ RECORDINGS = {  # --recording -> the processes of a run, as NODES
 }
 STOP_TIMEOUT_S = 15.0  # SIGINT -> SIGKILL
 DRAIN_QUIET_S = 1.2  # the bag still for this long: the recorder has caught up
-DRAIN_MAX_S = 60.0
+DRAIN_STATES_S = 3.0  # the bag grows, but no new state this long: not the loop's messages
+DRAIN_MAX_S = 60.0  # a recorder still catching up on the loop's states
 STALL_S = 30.0  # the recorded simulation time stands still this long: the loop hangs
 UNANSWERED_MARK = '(lockstep_timeout)'  # in the plant's fail-safe warning
 FINISHED_MARK = 'steps (stop_after_steps)'  # in the plant's last line after its last step
@@ -78,6 +80,7 @@ class RunOutcome:
     reason: str
     wall_s: float
     exit_codes: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # what the run did not do as planned
 
 
 def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
@@ -252,14 +255,34 @@ def process_state(pid: int) -> str:
         return ''
 
 
-def drain(bag_dir: Path) -> None:
+def drain(bag_dir: Path, recorded: 'RecordedProgress') -> Optional[str]:
     """Wait until the recorder has written what it has received: the bag stops growing for
-    ``DRAIN_QUIET_S`` (it flushes every 0.5 s), at most ``DRAIN_MAX_S``."""
-    size, since, start = bag_bytes(bag_dir), time.monotonic(), time.monotonic()
-    while time.monotonic() - since < DRAIN_QUIET_S and time.monotonic() - start < DRAIN_MAX_S:
+    ``DRAIN_QUIET_S`` (it flushes every 0.5 s). Bounded: a bag that keeps growing without a
+    new state for ``DRAIN_STATES_S`` (a publisher other than the loop's nodes, which are
+    stopped, keeps publishing), or for ``DRAIN_MAX_S`` in all, ends the wait; then the
+    warning that says so, else None."""
+    size, step = bag_bytes(bag_dir), recorded.poll()
+    start = since = stepped = time.monotonic()
+    while True:
+        now = time.monotonic()
+        if now - since >= DRAIN_QUIET_S:
+            return None
+        if now - stepped >= DRAIN_STATES_S or now - start >= DRAIN_MAX_S:
+            return (f'the bag was still growing {now - start:.1f} s after the loop stopped, '
+                    f'without a new state for {now - stepped:.1f} s (a publisher other than '
+                    'the rig\'s nodes?): stopped the recorder without waiting for it')
         time.sleep(POLL_S)
         if bag_bytes(bag_dir) != size:
             size, since = bag_bytes(bag_dir), time.monotonic()
+        if recorded.poll() != step:
+            step, stepped = recorded.step, time.monotonic()
+
+
+def check_log_dir(log_dir: Path) -> None:
+    """ConfigError unless the node logs can go to ``log_dir`` (a folder, or nothing yet)."""
+    if log_dir.exists() and not log_dir.is_dir():
+        raise ConfigError(f'the node logs go to {log_dir}, which exists and is not a folder: '
+                          'move it away or choose another --bag')
 
 
 def interrupted(signum: int) -> str:
@@ -292,12 +315,18 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     env = ros_env.isolated_env()
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
-    log_dir.mkdir(parents=True, exist_ok=True)
+    check_log_dir(log_dir)
+    try:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f'cannot create {log_dir} for the node logs ({err.strerror})') \
+            from None
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
         bag_dir, steps, mode, time_scale, overwrite, pairing.new_token(), recording))
     recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
     start = time.monotonic()
     reason, ok = '', False
+    warnings: list[str] = []
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
         try:
             for name, module in run_nodes(view, recording):
@@ -312,13 +341,14 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
                 recorder = [p for p in sup.children if p.name == 'recorder']
                 codes = sup.stop([p for p in reversed(sup.children) if p.name != 'recorder'])
                 if recorder:  # plant and controller stopped: the recorder has all there is
-                    drain(bag_dir)  # before the recorder's SIGINT, which drops what is unread
+                    late = drain(bag_dir, recorded)  # before the recorder's SIGINT, which
+                    warnings += [late] if late else []  # drops what is unread
                     if ok and recorder[0].exited() is not None:  # stopped from outside
                         ok, reason = False, died(recorder[0])
                 codes |= sup.stop(recorder)
     if not reason.startswith('interrupted') and sup.signals:
         ok, reason = False, interrupted(sup.signals[0])  # during the final stop
-    return RunOutcome(ok, reason, time.monotonic() - start, codes)
+    return RunOutcome(ok, reason, time.monotonic() - start, codes, warnings)
 
 
 def died(child: Child) -> str:
@@ -377,7 +407,6 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     from tether_hil.analysis.replay.record import configs, run_from_bag, trajectory
     from tether_hil.bag import read_bag
     from tether_hil.offline.metrics import summarize
-    from tether_rig.errors import ConfigError
 
     b = read_bag(bag_dir)
     rec = run_from_bag(b)

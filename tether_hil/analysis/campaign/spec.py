@@ -35,6 +35,7 @@ from tether_controller.params import LAWS
 from tether_rig.checks import require_number
 from tether_rig.errors import ConfigError, quote
 from tether_rig.names import STATE_NAMES
+from tether_rig.params import bounded_text, check_depth
 
 PHYSICS = ('orbit_radius', 'gravitational_parameter', 'subsatellite_mass', 'nominal_length')
 SENSOR_FIELDS = {'sensor_bias': 'sensor_bias', 'sensor_noise_std': 'sensor_noise_std',
@@ -56,6 +57,7 @@ TOP_KEYS = ('params_file', 'law', 'laws', 'seed', 'samples', 'horizon_orbits', '
             'dispersions')
 TARGET_KEYS = ('amplitude_deg', 'theta_max_deg', 'length_max')
 OUTCOMES = ('converged', 'not converged', 'failed')
+WHAT = 'campaign file'  # bounded as a params file (tether_rig.params.bounded_text)
 MAX_SAMPLES = 10_000_000
 
 
@@ -149,17 +151,15 @@ class Campaign:
 def load_campaign(path: Path) -> Campaign:
     """Read and validate a campaign file; ConfigError naming the file, the key and the
     rule."""
+    text = bounded_text(path, WHAT)
+    check_depth(path, text, WHAT)
     try:
-        return _campaign(path)
+        return _campaign(path, text)
     except ConfigError as err:
         raise ConfigError(f'{path}: {err}') from None
 
 
-def _campaign(path: Path) -> Campaign:
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ConfigError(f'cannot read it ({err.strerror})') from None
+def _campaign(path: Path, text: str) -> Campaign:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as err:
