@@ -12,6 +12,7 @@ EXIT_OK = 0  # a clean stop: a stop signal, stop_after_steps, the parent gone
 EXIT_FAILURE = 1  # the node's own failure (the plant: an unphysical state)
 EXIT_CONFIG = 2  # parameters (or a bag path) it cannot run with; nothing was written
 EXIT_CRASH = 3  # anything else; the last log line says what
+EXIT_DISK_FULL = 5  # a write failed with EFBIG or ENOSPC (also when the log cannot say so)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 PARENT_PID_ENV = 'TETHER_HIL_PARENT_PID'  # the supervisor's PID: follow it
 DISK_FULL_MARK = 'disk full: '  # last ERROR line of a node whose write failed (EFBIG, ENOSPC)

@@ -30,8 +30,9 @@ of, on the graph, once a second.
 Exit status (:mod:`tether_rig.process`): ``EXIT_OK`` (0) clean stop, ``EXIT_FAILURE`` (1)
 a node's own failure (the plant's unphysical state, raised as ``NodeStopped(1)``),
 ``EXIT_CONFIG`` (2) parameters it cannot run with (one ERROR line), ``EXIT_CRASH`` (3)
-anything else: the traceback, then one last ERROR line ``crashed: ...`` (``disk full: ...``
-for EFBIG/ENOSPC), which a supervisor quotes.
+anything else: the traceback, then one last ERROR line ``crashed: ...``, which a supervisor
+quotes; ``EXIT_DISK_FULL`` (5) a write that failed with EFBIG/ENOSPC (the line ``disk full:
+...``, if the log, perhaps on the same disk, still takes it).
 """
 from __future__ import annotations
 
@@ -58,8 +59,9 @@ from rclpy.signals import SignalHandlerOptions
 from tether_rig.errors import ConfigError
 from tether_rig.params import (ParamSpec, check_params_file, is_client_parameter,
                                params_file_arguments, resolve)
-from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CRASH, EXIT_FAILURE,
-                                EXIT_OK, PARENT_PID_ENV, STOP_SIGNALS)
+from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CRASH,
+                                EXIT_DISK_FULL, EXIT_FAILURE, EXIT_OK, PARENT_PID_ENV,
+                                STOP_SIGNALS)
 
 STOP_CHECK_S = 0.1  # [s] the longest a requested stop or a lost parent waits to be noticed
 DISK_FULL = (errno.EFBIG, errno.ENOSPC)
@@ -337,10 +339,14 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
     except NodeStopped as stop:
         code = stop.code
     except Exception as err:  # a crash: the traceback, then one line that names the cause
-        traceback.print_exc()
-        sys.stderr.flush()
-        logger.error(crash_line(err))
-        code = EXIT_CRASH
+        code = EXIT_DISK_FULL if isinstance(err, OSError) and err.errno in DISK_FULL \
+            else EXIT_CRASH
+        try:  # the log may be on the full disk: the status says it all the same
+            traceback.print_exc()
+            sys.stderr.flush()
+            logger.error(crash_line(err))
+        except OSError:
+            pass
     finally:
         if node is not None:
             node.destroy_node()
@@ -353,6 +359,6 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
         raise SystemExit(code)
 
 
-__all__ = ['EXIT_OK', 'EXIT_FAILURE', 'EXIT_CONFIG', 'EXIT_CRASH', 'STOP_SIGNALS',
-           'PARENT_PID_ENV', 'NodeStopped', 'declare_spec_parameters', 'spec_values',
-           'rejected', 'run_node', 'crash_line']
+__all__ = ['EXIT_OK', 'EXIT_FAILURE', 'EXIT_CONFIG', 'EXIT_CRASH', 'EXIT_DISK_FULL',
+           'STOP_SIGNALS', 'PARENT_PID_ENV', 'NodeStopped', 'declare_spec_parameters',
+           'spec_values', 'rejected', 'run_node', 'crash_line']

@@ -47,9 +47,10 @@ def plant_status(stamp_ns: int, refused: int, token: str = TOKEN) -> bytes:
         {'step': 1, 'foreign_commands': refused}, token))
 
 
-def paired_run(src: Path, dst: Path, foreign: int = FOREIGN, refused: int = FOREIGN) -> Path:
-    """``src`` as a paired run: sealed commands, ``foreign`` unsealed ones, /clock and a last
-    plant status saying it refused ``refused``."""
+def paired_run(src: Path, dst: Path, foreign: int = FOREIGN, refused: int = FOREIGN,
+               rogue_statuses: tuple[bytes, ...] = ()) -> Path:
+    """``src`` as a paired run: sealed commands, ``foreign`` unsealed ones, /clock, a last
+    plant status saying it refused ``refused``, then ``rogue_statuses`` on /diagnostics."""
     original = bag.read_bag(src)
     metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
     params = {n: json.loads(v) for n, v in metadata[bag.PARAMETERS_RECORD].items()}
@@ -80,7 +81,8 @@ def paired_run(src: Path, dst: Path, foreign: int = FOREIGN, refused: int = FORE
                 writer.write('/clock', messages.serialize(messages.clock_msg(m.log_time_ns)),
                              m.log_time_ns, m.publish_time_ns)
         last = original.messages[-1].log_time_ns
-        writer.write('/diagnostics', plant_status(last, refused), last, last)
+        for data in (plant_status(last, refused),) + rogue_statuses:
+            writer.write('/diagnostics', data, last, last)
     return dst
 
 
@@ -208,6 +210,22 @@ def short_bag_paired(paired, rewrite, tmp_path) -> Path:
         return None if m.topic == '/' + messages.COMMAND_TOPIC and ROGUE.encode() in m.data \
             else m
     return rewrite(paired, tmp_path / 'rewritten', no_rogue)
+
+
+def test_a_rogue_status_under_the_plants_name_neither_crashes_nor_fails_the_run(tmp_path):
+    from tether_hil.rig import run
+
+    def rogue(value: str) -> bytes:
+        return messages.serialize(messages.diagnostics_msg(
+            10 ** 12, PLANT_NODE, 'WARN', 'rogue', {'foreign_commands': value}))
+    healthy = paired_run(make_short_bag(tmp_path / 'short'), tmp_path / 'run', foreign=0,
+                         refused=0, rogue_statuses=(rogue('nan'), rogue('5')))
+    report = run.report(healthy, run.RunOutcome(True, 'plant finished', 1.0))
+    loop = report['loop']
+    assert loop['plant.foreign_commands'] == 0 and loop['foreign_commands'] == 0
+    assert loop['foreign_statuses'] == 2
+    assert run.exit_status(True, all(f.ok for f in report['checks']),
+                           loop['foreign_commands']) == 0
 
 
 def test_a_status_under_the_plants_name_without_its_seal_is_foreign():

@@ -210,15 +210,15 @@ run_node(Crashing, 'crashing')
 '''
 
 
-@pytest.mark.parametrize('error, last, cause', [
-    ("KeyError('boom')", "crashed: KeyError: 'boom'", 'crashed with status 3: '),
+@pytest.mark.parametrize('error, last, cause, status', [
+    ("KeyError('boom')", "crashed: KeyError: 'boom'", 'crashed with status 3: ', 3),
     ("OSError(27, 'File too large')", 'disk full: [Errno 27] File too large',
-     'disk full (EFBIG/ENOSPC): [Errno 27] File too large'),
+     'disk full (EFBIG/ENOSPC): [Errno 27] File too large', 5),
 ], ids=['exception', 'disk full'])
-def test_a_crash_exits_3_with_one_last_line_naming_it(supervisor, error, last, cause):
+def test_a_crash_exits_3_with_one_last_line_naming_it(supervisor, error, last, cause, status):
     node = supervisor.start('crashing', [sys.executable, '-c', CRASHING.format(error=error)],
                             node=True)
-    assert node.wait(EXIT_TIMEOUT_S) == 3, node.output()
+    assert node.wait(EXIT_TIMEOUT_S) == status, node.output()
     assert 'Traceback' in node.output()  # for the developer; the last line for the user
     assert node.output().splitlines()[-1].endswith(last), node.output()
     assert cause in node.cause()

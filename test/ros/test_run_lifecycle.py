@@ -78,7 +78,7 @@ def test_a_full_disk_fails_the_run_with_3_naming_it(tmp_path):
         assert not followers(run.pid)
     line = last_line(run.output())
     assert code == 3, run.output()
-    assert line.startswith('tether-hil: failed: recorder exited early with status 3: disk '
+    assert line.startswith('tether-hil: failed: recorder exited early with status 5: disk '
                            'full (EFBIG/ENOSPC): [Errno 27] File too large'), line
 
 

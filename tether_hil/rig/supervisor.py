@@ -35,8 +35,8 @@ from pathlib import Path
 from typing import Callable, Iterable, Iterator, Mapping, Optional, Sequence
 
 from tether_hil.rig import ros_env
-from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, PARENT_PID_ENV,
-                                STOP_SIGNALS)
+from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_DISK_FULL,
+                                PARENT_PID_ENV, STOP_SIGNALS)
 
 STOP_GRACE_S = 15.0  # SIGINT -> SIGKILL
 
@@ -115,6 +115,8 @@ def exit_cause(code: Optional[int], log_text: str = '') -> str:
         return f'refused its parameters: {line}'
     if DISK_FULL_MARK in line:
         return 'disk full (EFBIG/ENOSPC): ' + line.split(DISK_FULL_MARK, 1)[1]
+    if code == EXIT_DISK_FULL:  # its log could not take the line
+        return 'disk full (EFBIG/ENOSPC): a write failed (no log line: the log is on it too?)'
     return f'crashed with status {code}: {line}'
 
 
