@@ -96,7 +96,9 @@ def run_figures(traj: Trajectory, plant: PlantConfig, a1: float) -> dict:
 
 def optimal_run(plant: PlantConfig, guesses: int,
                 report: Optional[Callable[[str], None]] = None) -> Run:
-    """The anchor: the time-optimal run to TARGET_DEG, as a row like the laws'."""
+    """The anchor: the time-optimal run to TARGET_DEG, as a row like the laws', with how
+    many of its ``guesses`` converged (those that did not, or failed, are skipped: the
+    optimum is the best of the others)."""
     result = time_optimal(plant, dataclasses.replace(TARGET, guesses=guesses), report)
     if not result.claim_met:
         raise SolverError(f'the time-optimal profile misses its claim: {result.claim_detail}')
@@ -107,7 +109,9 @@ def optimal_run(plant: PlantConfig, guesses: int,
                                         math.radians(TARGET_DEG)),
            'orbits_to_target': result.orbits_to_target,
            'clamped_fraction': 0.0,
-           'fitted_over_predicted': None, **run_figures(traj, plant, result.a1)}
+           'fitted_over_predicted': None, **run_figures(traj, plant, result.a1),
+           'guesses': len(result.spread),
+           'guesses_converged': sum(g.feasible for g in result.spread)}
     return Run(OPTIMAL, result.a1, traj, row)
 
 

@@ -129,7 +129,7 @@ class Solve:
     terminal_amplitude_deg: float  # of the NLP's own terminal state
     energy: float  # sum (T - T_nom)^2 dt [N^2 s]
     feasible: bool  # solved, and the target (and constraints) met
-    iterations: int
+    iterations: int  # -1: the solve failed (status ``failed: ...``), the guess skipped
     seconds: float
     tensions: np.ndarray = field(repr=False)  # (steps,) T [N], clipped to the band
     nodes: np.ndarray = field(repr=False)  # (6, steps + 1) scaled states
@@ -262,6 +262,13 @@ class Transcription:
         return Solve(label, n, status, amp,
                      float(np.sum((out_t - self.nominal) ** 2) * self.period), feasible,
                      int(stats['iter_count']), seconds, out_t, out_nodes)
+
+    def failed(self, label: str, tensions: np.ndarray, err: Exception) -> Solve:
+        """The infeasible Solve of a guess whose rollout or NLP raised ``err`` (a rollout
+        that leaves the model's domain): ``iterations`` -1, every node the start."""
+        nodes = np.repeat((self.x0 / self.scale)[:, None], tensions.size + 1, axis=1)
+        return Solve(label, tensions.size, f'failed: {type(err).__name__}: {err}'[:200],
+                     math.inf, math.inf, False, -1, 0.0, tensions, nodes)
 
     def guesses(self, steps: int) -> list[tuple[str, np.ndarray]]:
         """The ``settings.guesses`` initial profiles over ``steps`` periods (module doc)."""
@@ -456,9 +463,11 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
     """The optimal tension profile for ``plant`` (its band, initial offset, hold), found and
     re-simulated as the module docstring describes.
 
-    ``report`` receives one line per solve (progress). ConfigError: settings that cannot
-    apply to ``plant`` (faults injected, a start outside the path constraints, a start
-    already at the target); RuntimeError: no feasible horizon up to ``max_orbits``.
+    ``report`` receives one line per solve (progress). A solve that raises (a guess whose
+    rollout leaves the model's domain, an UnphysicalStateError) is reported, kept as a
+    failed :class:`Solve` and skipped. ConfigError: settings that cannot apply to ``plant``
+    (faults injected, a start outside the path constraints, a start already at the target);
+    SolverError: no feasible horizon up to ``max_orbits``.
     """
     say = report or (lambda line: None)
     if plant.faults.active():
@@ -480,8 +489,16 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
 
     def attempt(label: str, tensions: np.ndarray, nodes: Optional[np.ndarray] = None,
                 energy: bool = False, into: Optional[list] = None) -> Solve:
-        sol = tr.solve(label, tensions, nodes, energy)
+        try:
+            sol = tr.solve(label, tensions, nodes, energy)
+        except (ValueError, ArithmeticError, RuntimeError, SolverError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            sol = tr.failed(label, tensions, err)  # it left the model's domain: skip it
         (search if into is None else into).append(sol)
+        if sol.iterations < 0:
+            say(f'{label}: N = {sol.steps}: {sol.status}; skipped')
+            return sol
         what = (f'energy {sol.energy:.4g} N^2 s' if energy
                 else f'terminal A {sol.terminal_amplitude_deg:.4g} deg')
         say(f'{label}: N = {sol.steps} ({tr.orbits(sol.steps):.3f} orbits): {sol.status}, '

@@ -41,7 +41,11 @@ def main(args: argparse.Namespace) -> int:
                                                      say('compare'), progress_for('compare')))
     runs = compare(plant_config, configs, args.orbits, progress_for('compare'))
     if not args.no_optimal:
-        runs = [optimal_run(plant_config, args.optimal_guesses, say('compare: optimal'))] + runs
+        anchor = optimal_run(plant_config, args.optimal_guesses, say('compare: optimal'))
+        say('compare: optimal')(f'{anchor.row["guesses_converged"]} of '
+                                f'{anchor.row["guesses"]} guesses converged; the optimum is '
+                                'the best of them')
+        runs = [anchor] + runs
     runs = with_ratios(runs)
     plot_compare(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
     if args.json:
