@@ -23,8 +23,9 @@ machine never fails a healthy run.
 
 Each run draws a fresh ``pairing_token`` (:func:`tether_rig.pairing.new_token`) for the
 plant and the controller, so the plant obeys only this run's controller; the commands it
-refused as foreign (its ``foreign_commands``) and those the bag recorded unsealed fail the
-run with ``EXIT_FOREIGN``.
+refused as foreign (its ``foreign_commands``, read only from a ``/diagnostics`` status the
+plant sealed: :func:`tether_hil.analysis.replay.record.rig_statuses`) and those the bag
+recorded unsealed fail the run with ``EXIT_FOREIGN``.
 """
 from __future__ import annotations
 

@@ -21,6 +21,8 @@ default the base value; ``std``, or ``relative``: std = relative x |base|), ``un
 :data:`PARAMETERS`, the physics (``orbit_radius``, ...), each component of the initial
 offset and of the sensor bias, noise and quantum (``sensor_bias.length``), and the command
 faults of :mod:`tether_sim.faults` (``command_delay_periods`` is rounded to an integer).
+The file is bounded as a params file is (:func:`tether_rig.params.bounded_text`: a regular
+file, at most ``MAX_FILE_BYTES``, nested at most ``MAX_DEPTH``).
 """
 from __future__ import annotations
 
