@@ -27,8 +27,9 @@ Integrity: each of these records is also written, as JSON in a ``std_msgs/String
 channel ``/tether_hil/run_record``, that is inside the compressed chunks whose CRCs the
 reader checks; the writer also writes the data section's CRC, and the reader checks it and
 the summary's, and counts the messages of each channel against the Statistics record (and
-``metadata.yaml``'s per-topic counts against it). An in-place edit of any byte therefore fails to read as "edited or corrupt",
-and a record that differs from its bound copy names the record. Without a key this stops
+``metadata.yaml``'s per-topic counts against it). An in-place edit of any byte therefore
+fails to read as "edited or corrupt", and a record that differs from its bound copy names
+the record. Without a key this stops
 edits, not a forger who rewrites the whole file.
 
 Crash safety: chunks are small and the writer closes the open chunk and flushes the file

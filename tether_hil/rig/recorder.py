@@ -45,8 +45,9 @@ one is written in :func:`tether_hil.rig.recorder_config.staging_dir` and swapped
 (SIGKILL during the run: the old bag, and the new one unfinalised in the staging folder).
 A write that fails (a full disk, ``ulimit -f``) ends the recorder with status 5
 (``EXIT_DISK_FULL``) and the line ``disk full: ...``. The bag's MCAP file is locked
-(``flock``) from open to close, so ``bag recover`` refuses it while it is recorded. SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`;
-``tether-hil bag recover`` then rewrites the bag.
+(``flock``) from open to close, so ``bag recover`` refuses it while it is recorded.
+SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`; ``tether-hil bag
+recover`` then rewrites the bag.
 """
 from __future__ import annotations
 
