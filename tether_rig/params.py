@@ -233,13 +233,15 @@ def bounded_text(p: Path, what: str = 'params file') -> str:
         fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK)
     except OSError as err:
         raise ConfigError(f'{what} {str(p)!r}: cannot read it ({err.strerror})') from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        if stat.S_ISDIR(mode):
+            raise ConfigError(f'{what} {str(p)!r}: cannot read it (Is a directory)')
+        kind = 'a FIFO' if stat.S_ISFIFO(mode) else 'a socket' if stat.S_ISSOCK(mode) \
+            else 'a device'
+        raise ConfigError(f'{what} {str(p)!r}: not a regular file ({kind}); give a YAML file')
     with os.fdopen(fd, 'rb') as stream:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            kind = 'a FIFO' if stat.S_ISFIFO(mode) else 'a directory' if stat.S_ISDIR(mode) \
-                else 'a socket' if stat.S_ISSOCK(mode) else 'a device'
-            raise ConfigError(f'{what} {str(p)!r}: not a regular file ({kind}); give a YAML '
-                              'file')
         try:
             data = stream.read(MAX_FILE_BYTES + 1)
         except OSError as err:

@@ -21,7 +21,6 @@ import zstandard
 from mcap.reader import make_reader
 
 from tether_hil import bag
-from tether_hil.analysis.replay.record import rig_statuses
 from tether_rig import messages, pairing
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 
@@ -229,6 +228,8 @@ def test_a_rogue_status_under_the_plants_name_neither_crashes_nor_fails_the_run(
 
 
 def test_a_status_under_the_plants_name_without_its_seal_is_foreign():
+    from tether_hil.analysis.replay.record import rig_statuses
+
     statuses: dict = {}
     assert rig_statuses(plant_status(1, 3), TOKEN, statuses) == 0
     assert statuses[PLANT_NODE]['foreign_commands'] == 3
@@ -268,7 +269,7 @@ def test_a_bag_recovered_from_a_corrupt_chunk_still_fails(capsys, paired, tmp_pa
     fix_data_crc(path)  # only the chunk's own CRC tells
     code, out, err = run_tool(capsys, 'bag', 'recover', str(corrupt))
     assert code == 0, err
-    assert bag.read_bag(corrupt).recovered[bag.format.EDITED_KEY].startswith(
+    assert bag.read_bag(corrupt).recovered['edited'].startswith(
         'edited or corrupt: ')
     code, out, _ = run_tool(capsys, 'bag', 'check', str(corrupt))
     assert code == 1 and 'FAIL recovered: repaired by tether-hil bag recover from a bag found ' \
