@@ -47,9 +47,11 @@ def plant_status(stamp_ns: int, refused: int, token: str = TOKEN) -> bytes:
 
 
 def paired_run(src: Path, dst: Path, foreign: int = FOREIGN, refused: int = FOREIGN,
-               rogue_statuses: tuple[bytes, ...] = ()) -> Path:
-    """``src`` as a paired run: sealed commands, ``foreign`` unsealed ones, /clock, a last
-    plant status saying it refused ``refused``, then ``rogue_statuses`` on /diagnostics."""
+               rogue_statuses: tuple[bytes, ...] = (), second_instance: bool = False) -> Path:
+    """``src`` as a paired run: sealed commands, ``foreign`` unsealed ones (``second
+    instance``: the same commands sealed by a second controller instance, which the plant
+    refuses too), /clock, a last plant status saying it refused ``refused``, then
+    ``rogue_statuses`` on /diagnostics."""
     original = bag.read_bag(src)
     metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
     params = {n: json.loads(v) for n, v in metadata[bag.PARAMETERS_RECORD].items()}
@@ -70,7 +72,8 @@ def paired_run(src: Path, dst: Path, foreign: int = FOREIGN, refused: int = FORE
                 msg.header.frame_id = pairing.seal(TOKEN, INSTANCE, stamp, tension)
                 writer.write(m.topic, messages.serialize(msg), m.log_time_ns, m.publish_time_ns)
                 if written < foreign:
-                    msg.header.frame_id = ROGUE
+                    msg.header.frame_id = pairing.seal(TOKEN, 'deadbeef', stamp, tension) \
+                        if second_instance else ROGUE
                     writer.write(m.topic, messages.serialize(msg), m.log_time_ns,
                                  m.publish_time_ns)
                     written += 1
@@ -199,6 +202,13 @@ def test_refusals_the_bag_does_not_hold_fail_with_both_numbers(capsys, short_bag
     assert code == 1
     assert f'FAIL command integrity: the plant refused {FOREIGN} foreign command(s) (its ' \
         'last sealed /diagnostics status), but the bag holds 0 unsealed' in out, out
+
+
+def test_refusals_of_a_second_controller_instance_are_not_missing_commands(capsys, tmp_path):
+    second = paired_run(make_short_bag(tmp_path / 'short'), tmp_path / 'second',
+                        second_instance=True)
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(second))
+    assert code == 0 and 'PASS command integrity: ' in out, out
 
 
 @pytest.fixture

@@ -18,11 +18,14 @@ def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[
         out = [skip('command integrity', 'the bag records no pairing_token (recorded before '
                     'commands were sealed); every recorded command is taken as the '
                     'controller\'s')]
-    elif refused is not None and refused > run.foreign_commands:
+    elif refused is not None and refused > run.refusable_commands:
         out = [Finding('command integrity', False,
                        f'the plant refused {refused} foreign command(s) (its last sealed '
                        f'/diagnostics status), but the bag holds {run.foreign_commands} '
-                       'unsealed: commands are missing from the bag')]
+                       'unsealed' + (f' and {run.refusable_commands - run.foreign_commands} '
+                                     'of a second controller instance'
+                                     if run.refusable_commands > run.foreign_commands else '')
+                       + ': commands are missing from the bag')]
     elif run.foreign_commands:
         out = [Finding('command integrity', False,
                        f'{run.foreign_commands} recorded command(s) not sealed by the run\'s '

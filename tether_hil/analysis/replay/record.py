@@ -57,6 +57,15 @@ class RunRecord:
     # the rig's node sealed (bags without pairing: the last under its name)
     statuses: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     foreign_statuses: int = 0  # /diagnostics statuses under a rig node's name it did not seal
+    # sealed commands per controller instance (a second instance's the plant may refuse)
+    instance_commands: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def refusable_commands(self) -> int:
+        """The recorded commands the plant may have refused as foreign: the unsealed ones
+        and those of every controller instance but the one that sealed the most."""
+        counts = sorted(self.instance_commands.values())
+        return self.foreign_commands + sum(counts[:-1])
 
     @property
     def plant_refusals(self) -> Optional[int]:
@@ -107,6 +116,7 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     diagnostics_topic = msgs.DIAGNOSTICS_TOPIC.lstrip('/')
     statuses: dict[str, dict[str, Any]] = {}
     foreign_statuses = 0
+    instances: dict[str, int] = {}  # controller instance -> its sealed commands
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
     truth: dict[int, tuple[tuple, float, int]] = {}  # stamp -> (true state, requested T,
@@ -134,7 +144,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                 applied_stamp = msgs.command_stamp(msg)
             elif name == command_topic:
                 msg = msgs.deserialize(data, topic)
-                sealed = token is None or sealed_command(token, msg)
+                instance = None if token is None else sealed_instance(token, msg)
+                sealed = token is None or instance is not None
                 if sealed:
                     stamp, tension = msgs.msg_to_command(msg)
         except Exception as err:  # noqa: BLE001 (whatever the decoder says, the bag is bad)
@@ -158,6 +169,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                 if not first_foreign:
                     first_foreign = _describe_command(msg)
                 continue
+            if instance is not None:
+                instances[instance] = instances.get(instance, 0) + 1
             if answered.get(stamp) == tension:
                 repeated += 1
                 continue
@@ -180,7 +193,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                      true_states, requested, np.array(published, dtype=np.int64),
                      sealed=token is not None, foreign_commands=foreign,
                      first_foreign=first_foreign, applied_stamps=applied_stamps,
-                     statuses=statuses, foreign_statuses=foreign_statuses, **extra)
+                     statuses=statuses, foreign_statuses=foreign_statuses,
+                     instance_commands=instances, **extra)
 
 
 def typed_value(text: str) -> Any:
@@ -220,15 +234,16 @@ def rig_statuses(data: bytes, token: Optional[str], statuses: dict[str, dict[str
     return foreign
 
 
-def sealed_command(token: str, msg) -> bool:
-    """Whether a recorded command message is laid out as one and sealed with ``token``."""
+def sealed_instance(token: str, msg) -> Optional[str]:
+    """The controller instance that sealed a recorded command with ``token``; None if the
+    message is not laid out as a command or not sealed with ``token``."""
     from tether_rig import messages as msgs
 
     try:
         stamp, tension, seal = msgs.command_fields(msg)
     except ValueError:
-        return False
-    return pairing.sealed_by(token, seal, stamp, tension) is not None
+        return None
+    return pairing.sealed_by(token, seal, stamp, tension)
 
 
 def _describe_command(msg) -> str:
