@@ -54,7 +54,7 @@ Report = Callable[[int, int], None]  # (tasks done, tasks in all)
 Say = Callable[[str], None]  # one line of news for the terminal
 
 CONNECT_TIMEOUT_S = 10.0  # [s] for a scheduler to answer
-HANDSHAKE_S = 5.0  # [s] for a TCP scheduler's first handshake bytes (probe)
+HANDSHAKE_S = 7.0  # [s] for a TCP scheduler's first handshake bytes (probe)
 MAX_HANDSHAKE_BYTES = 1 << 20  # a dask handshake is a few hundred bytes
 WORKER_WAIT_S = 30.0  # [s] a cluster may stay without a worker
 POLL_S = 1.0  # [s] between checks of the cluster while tasks run
