@@ -30,7 +30,6 @@ from typing import Any, Optional
 import numpy as np
 
 from tether_hil.analysis.optimal import orbits_to_terminal
-from tether_hil.analysis.replay.diagnostics import last_status
 from tether_hil.analysis.replay.record import configs, run_from_bag, trajectory
 from tether_hil.offline.metrics import amplitude, orbits_to
 from tether_rig.errors import ConfigError
@@ -138,7 +137,7 @@ def report_card(directory: str | Path, optimal_orbits: Optional[float] = None) -
         raise ConfigError(f'{directory}: the bag holds fewer than two states: nothing to report')
     plant, law = configs(run)
     traj = trajectory(run, law)
-    status = last_status(recorded.messages, PLANT_NODE)
+    status = run.statuses.get(PLANT_NODE, {})
     refused = {key: int(status.get(key, 0)) for key in REFUSED}
     refused['foreign_commands'] = max(refused['foreign_commands'], run.foreign_commands)
     on_time, late, missing = answers(run, plant)

@@ -65,7 +65,7 @@ from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, rec
                                                    rounding_apart)
 from tether_hil.analysis.replay.record import (PhaseProgress, Progress, RunRecord, configs,
                                                load_run)
-from tether_hil.bag.format import shorten
+from tether_hil.bag.format import EDITED_KEY, shorten
 from tether_hil.bag.platform import platform_line, platform_record
 from tether_hil.offline.loop import steps_for_orbits
 from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_over_predicted
@@ -433,6 +433,9 @@ def check_recovered(run: RunRecord) -> Finding:
     mark = run.recovered
     if mark is None:
         return Finding('recovered', True, 'no: the bag is as its writer closed it')
+    if mark.get(EDITED_KEY):
+        return Finding('recovered', False, 'repaired by tether-hil bag recover from a bag '
+                       f'found {shorten(mark[EDITED_KEY])}')
     return Finding('recovered', True, 'repaired by tether-hil bag recover ('
                    f'{shorten(mark.get("messages_kept", "?"), 20)} messages kept, '
                    f'{shorten(mark.get("bytes_dropped", "?"), 20)} bytes dropped): the run\'s '

@@ -1,6 +1,6 @@
-"""Command integrity of a recorded run: every command sealed by the run's controller, each
-tension the plant requested explained (the ``command integrity`` and ``tensions explained``
-checks of ``bag check``; see :mod:`tether_hil.analysis.replay.checks`)."""
+"""Command integrity: the recorded commands are the run's controller's, the plant's own
+count of the foreign ones it refused is not more than the bag holds, and each tension the
+plant requested is explained (see :mod:`tether_hil.analysis.replay.checks`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -13,6 +13,7 @@ from tether_sim.params import PlantConfig
 
 def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[Finding]:
     """No foreign command recorded; each requested tension explained (module docstring)."""
+    refused = run.plant_refusals
     if run.seal_off:
         out = [skip('command integrity', 'seal off (command_seal: off, the open bench: '
                     'commands from any publisher are obeyed and recorded as the '
@@ -21,6 +22,14 @@ def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[
         out = [skip('command integrity', 'the bag records no pairing_token (recorded before '
                     'commands were sealed); every recorded command is taken as the '
                     'controller\'s')]
+    elif refused is not None and refused > run.refusable_commands:
+        out = [Finding('command integrity', False,
+                       f'the plant refused {refused} foreign command(s) (its last sealed '
+                       f'/diagnostics status), but the bag holds {run.foreign_commands} '
+                       'unsealed' + (f' and {run.refusable_commands - run.foreign_commands} '
+                                     'of a second controller instance'
+                                     if run.refusable_commands > run.foreign_commands else '')
+                       + ': commands are missing from the bag')]
     elif run.foreign_commands:
         out = [Finding('command integrity', False,
                        f'{run.foreign_commands} recorded command(s) not sealed by the run\'s '

@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -13,6 +13,7 @@ import numpy as np
 from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
+from tether_hil.analysis.replay.diagnostics import rig_statuses
 from tether_hil.bag.format import shorten
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig import pairing
@@ -55,6 +56,12 @@ class RunRecord:
     applied_stamps: Optional[np.ndarray] = None
     command_publish_ns: Optional[np.ndarray] = None  # (M,) wall send time of each command
     seal_off: bool = False  # the plant ran with command_seal: off (the open bench)
+    # node name -> the values of its last /diagnostics status (typed: typed_value) that
+    # the rig's node sealed (bags without pairing: the last under its name)
+    statuses: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    foreign_statuses: int = 0  # /diagnostics statuses under a rig node's name it did not seal
+    # sealed commands per controller instance (a second instance's the plant may refuse)
+    instance_commands: Mapping[str, int] = field(default_factory=dict)
 
     @property
     def external(self) -> bool:
@@ -67,6 +74,21 @@ class RunRecord:
         """The bag records a controller's parameters (the rig's, or an external one's
         declaring one of the rig's laws): its commands can be replayed."""
         return CONTROLLER_NODE in self.parameters
+
+    @property
+    def refusable_commands(self) -> int:
+        """The recorded commands the plant may have refused as foreign: the unsealed ones
+        and those of every controller instance but the one that sealed the most."""
+        counts = sorted(self.instance_commands.values())
+        return self.foreign_commands + sum(counts[:-1])
+
+    @property
+    def plant_refusals(self) -> Optional[int]:
+        """The foreign commands the plant says it refused (its last sealed status); None if
+        it recorded no such count."""
+        value = self.statuses.get(PLANT_NODE, {}).get('foreign_commands')
+        return value if isinstance(value, int) and not isinstance(value, bool) \
+            and value >= 0 else None
 
     @property
     def truth(self) -> np.ndarray:
@@ -111,6 +133,10 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
 
     state_topic, command_topic = msgs.STATE_TOPIC.lstrip('/'), msgs.COMMAND_TOPIC.lstrip('/')
     true_topic = msgs.STATE_TRUE_TOPIC.lstrip('/')
+    diagnostics_topic = msgs.DIAGNOSTICS_TOPIC.lstrip('/')
+    statuses: dict[str, dict[str, Any]] = {}
+    foreign_statuses = 0
+    instances: dict[str, int] = {}  # controller instance -> its sealed commands
     # (bags name topics fully qualified: /tether/state)
     stamps, states, applied, cstamps, commands = [], [], [], [], []
     truth: dict[int, tuple[tuple, float, int]] = {}  # stamp -> (true state, requested T,
@@ -129,6 +155,9 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
         name = topic.lstrip('/')
         if progress is not None and i % 10_000 == 0:
             progress(i, total)
+        if name == diagnostics_topic:
+            foreign_statuses += rig_statuses(data, token, statuses)
+            continue
         try:
             if name == state_topic:
                 stamp, state, tension = msgs.msg_to_state(msgs.deserialize(data, topic))
@@ -139,7 +168,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                 applied_stamp = msgs.command_stamp(msg)
             elif name == command_topic:
                 msg = msgs.deserialize(data, topic)
-                sealed = token is None or sealed_command(token, msg)
+                instance = None if token is None else sealed_instance(token, msg)
+                sealed = token is None or instance is not None
                 if sealed:
                     stamp, tension = msgs.msg_to_command(msg)
         except Exception as err:  # noqa: BLE001 (whatever the decoder says, the bag is bad)
@@ -163,6 +193,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                 if not first_foreign:
                     first_foreign = _describe_command(msg)
                 continue
+            if instance is not None:
+                instances[instance] = instances.get(instance, 0) + 1
             if answered.get(stamp) == tension:
                 repeated += 1
                 continue
@@ -187,18 +219,20 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                      sealed=token is not None, foreign_commands=foreign,
                      first_foreign=first_foreign, applied_stamps=applied_stamps,
                      command_publish_ns=np.array(command_published, dtype=np.int64),
-                     seal_off=seal_off, **extra)
+                     seal_off=seal_off, statuses=statuses, foreign_statuses=foreign_statuses,
+                     instance_commands=instances, **extra)
 
 
-def sealed_command(token: str, msg) -> bool:
-    """Whether a recorded command message is laid out as one and sealed with ``token``."""
+def sealed_instance(token: str, msg) -> Optional[str]:
+    """The controller instance that sealed a recorded command with ``token``; None if the
+    message is not laid out as a command or not sealed with ``token``."""
     from tether_rig import messages as msgs
 
     try:
         stamp, tension, seal = msgs.command_fields(msg)
     except ValueError:
-        return False
-    return pairing.sealed_by(token, seal, stamp, tension) is not None
+        return None
+    return pairing.sealed_by(token, seal, stamp, tension)
 
 
 def _describe_command(msg) -> str:
