@@ -25,11 +25,12 @@ EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pi
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='tether-hil', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='tether-hil', description=__doc__.splitlines()[0],
+                                     allow_abbrev=False)  # --orbit is no --orbits
     sub = parser.add_subparsers(dest='command', required=True)
     for verb in VERBS:
         module = importlib.import_module(f'tether_hil.commands.{verb}')
-        p = sub.add_parser(verb, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(verb, help=module.HELP, description=module.HELP, allow_abbrev=False)
         module.add_arguments(p)
         p.set_defaults(main=module.main)
     return parser

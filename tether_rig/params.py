@@ -10,6 +10,7 @@ real node in ``test/ros/test_params_agree.py``.
 """
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import re
@@ -134,19 +135,32 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
     raise AssertionError(f'unknown parameter kind {spec.kind!r}')
 
 
-def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) -> dict[str, Any]:
+def resolve(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str,
+            places: Optional[Mapping[str, str]] = None) -> dict[str, Any]:
     """Defaults overridden by ``given``; any name in ``given`` not in ``specs`` is an error.
 
-    A default of None means "not set" (an optional alternative, such as n_bar).
+    A default of None means "not set" (an optional alternative, such as n_bar). ``places``:
+    where each given name was read (``params file 'x.yaml', line 7``), put before its error.
     """
     known = {s.name: s for s in specs}
+    places = places or {}
     unknown = sorted(str(name) for name in set(given) - set(known))
     if unknown:
         names = ', '.join(n if len(n) <= QUOTE_LIMIT else quote(n) for n in unknown)
-        raise ConfigError(f'{where}: unknown parameter(s) {names}; '
-                          f'known: {", ".join(sorted(known))}')
-    return {name: coerce(s, given[name]) if name in given else coerce(s, None)
-            for name, s in known.items()}
+        near = difflib.get_close_matches(unknown[0], known, n=1)
+        hint = f'did you mean {near[0]}?' if near else \
+            'see the README\'s parameter tables for the known names'
+        place = f'{places[unknown[0]]}: ' if unknown[0] in places else ''
+        raise ConfigError(f'{place}{where}: unknown parameter(s) {names}; {hint}')
+
+    def checked(name: str, spec: ParamSpec) -> Any:
+        try:
+            return coerce(spec, given.get(name))
+        except ConfigError as err:
+            if name not in places:
+                raise
+            raise ConfigError(f'{places[name]}: {err}') from None
+    return {name: checked(name, s) for name, s in known.items()}
 
 
 def recorded_values(recorded: Mapping[str, Any], specs: Sequence[ParamSpec]) -> dict[str, Any]:
@@ -285,6 +299,15 @@ def _section_name(p: Path, name: str) -> str:
     return node
 
 
+class Sections(dict):
+    """``{section: {name: value}}`` of a params file, with ``places[section, name]``: the
+    file and line each value was read from (for errors that name them)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.places: dict[tuple[str, str], str] = {}
+
+
 def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
     """rcl's walk over the events: node keys, then ``ros__parameters``, then values.
 
@@ -292,6 +315,7 @@ def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
     is refused for rcl's reason.
     """
     raw: dict[str, dict[str, Any]] = {}
+    lines: dict[tuple[str, str], int] = {}
 
     def fail(event: yaml.Event, what: str) -> ConfigError:
         return ConfigError(f'params file {str(p)!r}: {what} at line {event.start_mark.line + 1}')
@@ -329,6 +353,7 @@ def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
                 parameters(params, section, name + '.')
             else:
                 params[name] = value(head, f'{section}.{name}')  # a repeated key: the later wins
+                lines[section, name] = key.start_mark.line + 1
 
     def nodes(names: tuple[str, ...]) -> None:
         for key in events:
@@ -356,9 +381,12 @@ def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
             nodes(())
         elif isinstance(event, (yaml.SequenceStartEvent, yaml.ScalarEvent)):
             raise fail(event, 'expected a mapping of node sections')
-    sections: dict[str, dict[str, Any]] = {}
+    sections = Sections()
     for name, params in raw.items():
-        sections.setdefault(_section_name(p, name), {}).update(params)
+        node = _section_name(p, name)
+        sections.setdefault(node, {}).update(params)
+        sections.places.update({(node, key): f'params file {str(p)!r}, line {lines[name, key]}'
+                                for key in params})
     return sections
 
 
@@ -430,16 +458,21 @@ def params_file_arguments(args: Sequence[str]) -> list[str]:
 
 
 def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
-                specs: Sequence[ParamSpec]) -> dict[str, Any]:
+                specs: Sequence[ParamSpec],
+                places: Optional[Mapping[tuple[str, str], str]] = None) -> dict[str, Any]:
     """What ``node`` sees: ``/**`` merged with its own section, resolved against ``specs``
-    (the node's table). The client library's own are checked, then dropped."""
+    (the node's table). The client library's own are checked, then dropped. ``places``
+    (default: those of :class:`Sections`): where each value was read, for its error."""
     given = {**sections.get(SHARED_SECTION, {}), **sections.get(node, {})}
+    places = getattr(sections, 'places', {}) if places is None else places
+    where = {name: places[section, name] for section in (SHARED_SECTION, node)
+             for name in sections.get(section, {}) if (section, name) in places}
     client = {s.name: s for s in CLIENT_PARAMS}
     for name in [n for n in given if is_client_parameter(n)]:
         if name in client:
             coerce(client[name], given[name])
         del given[name]
-    return resolve(specs, given, f'node {node}')
+    return resolve(specs, given, f'node {node}', where)
 
 
 class _ParamsDumper(yaml.SafeDumper):
@@ -460,4 +493,4 @@ def params_file_text(sections: Mapping[str, Mapping[str, Any]]) -> str:
 __all__ = ['ParamSpec', 'SHARED_PARAMS', 'CLIENT_PARAMS', 'MAX_FILE_BYTES', 'MAX_DEPTH',
            'coerce', 'resolve', 'recorded_values', 'read_params_file', 'node_values',
            'check_params_file', 'check_shared_clock', 'CLOCK_PARAMS', 'params_file_arguments',
-           'is_unset', 'is_client_parameter', 'scalar_value', 'params_file_text']
+           'is_unset', 'is_client_parameter', 'scalar_value', 'params_file_text', 'Sections']

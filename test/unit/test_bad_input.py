@@ -38,13 +38,16 @@ PARAMS_CASES = {
                         "unknown section 'tether_plnt'"),
     'missing ros__parameters': ('/**:\n  orbit_radius: 1.0\n', 'ros__parameters'),
     'unknown parameter': (section(SHARED, 'orbit_raduis: 7.0e6'),
-                          'unknown parameter.*orbit_raduis; known: '),
+                          r"absent\.yaml', line 3: node tether_plant: unknown parameter.*"
+                          r'orbit_raduis; did you mean orbit_radius\?$'),
     'unknown fault parameter': (section(PLANT, 'sensor_noise: [0.1]'),
-                                'node tether_plant: unknown parameter.*sensor_noise'),
+                                r"absent\.yaml', line 3: node tether_plant: unknown "
+                                r'parameter.*sensor_noise'),
     'unknown controller parameter': (section(CONTROLLER, 'nbar: 1.0'),
-                                     'node tether_controller: unknown parameter.*nbar'),
+                                     r'line 3: node tether_controller: unknown parameter.*'
+                                     'nbar; did you mean n_bar'),
     'wrong type': (section(SHARED, 'subsatellite_mass: heavy'),
-                   "subsatellite_mass = 'heavy': must be a number"),
+                   r"absent\.yaml', line 3: subsatellite_mass = 'heavy': must be a number"),
     'bool for float': (section(SHARED, 'subsatellite_mass: true'),
                        'subsatellite_mass = True: must be a number'),
     'float for int': (section(PLANT, 'command_delay_periods: 1.5'),
@@ -212,8 +215,8 @@ def test_existing_bag_path_is_refused_unless_overwrite(capsys, tmp_path):
     before = {p.name: p.read_bytes() for p in target.iterdir()}
     code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG), '--orbits', '0.01',
                          '--bag', str(target))
-    assert_refused(code, out, err, f'bag directory {target} exists and is not empty; choose '
-                   'another path or allow overwriting it')
+    assert_refused(code, out, err, f'bag directory {target} exists and is not empty; pass '
+                   '--overwrite to replace it')
     assert {p.name: p.read_bytes() for p in target.iterdir()} == before
     (target / 'notes.txt').write_text('mine')
     code, out, err = run(capsys, 'simulate', '--params-file', str(CONFIG), '--orbits', '0.01',

@@ -120,8 +120,9 @@ def test_run_checks_the_recorder_section_before_starting(capsys, tmp_path, no_no
     code, out, err = run(capsys, 'run', '--params-file', str(bad), '--orbits', '0.1',
                          '--bag', str(tmp_path / 'b'), '--no-plot')
     assert code == 2 and out == ''
-    assert err.startswith('tether-hil: error: node tether_recorder: unknown parameter(s) '
-                          'bag_pth'), err
+    assert err.startswith(f"tether-hil: error: params file '{bad}', line 32: node "
+                          'tether_recorder: unknown parameter(s) bag_pth; did you mean '
+                          'bag_path?'), err
 
 
 def test_run_file_cannot_override_the_run_options(capsys, tmp_path, no_nodes):
@@ -388,23 +389,32 @@ def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():
     assert (r.fitted_decay_per_orbit, r.slowdown, r.orbits_to_target) == (None, None, None)
 
 
-def test_run_progress_shows_steps_orbits_rate_and_eta():
+def test_run_progress_shows_steps_orbits_and_eta_on_a_terminal_and_off_it():
+    """On a terminal the line is redrawn; off one (a log) a line every 10 s (it used to
+    print nothing for the whole run)."""
     import io
 
-    from tether_hil.rig.run import terminal_run_progress
+    from tether_hil.rig.run import run_progress
 
     class Tty(io.StringIO):
         def isatty(self):
             return True
-    assert terminal_run_progress(100, 10.0, io.StringIO()) is None  # off a terminal
     tty = Tty()
-    show = terminal_run_progress(1000, 100.0, tty)
+    show = run_progress(1000, 100.0, tty)
     show(1.0, None)
     show(2.0, 0)
     show(4.0, 500)
     last = tty.getvalue().split('\r')[-1]
-    assert 'step 500/1000' in last and '(5.00/10.00 orbits)' in last
-    assert '250 steps/s' in last and 'ETA 2 s' in last
+    assert '500/1000 steps, 5.00/10.00 orbits' in last and 'ETA 2 s' in last
+    log = io.StringIO()
+    show = run_progress(1000, 100.0, log)
+    for wall_s, step in ((0.0, None), (1.0, 0), (5.0, 100), (11.0, 500), (13.0, 600),
+                         (22.0, 900)):
+        show(wall_s, step)
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 2 and '\r' not in log.getvalue()
+    assert lines[0].startswith('run:  50.0 % (500/1000 steps, 5.00/10.00 orbits), ETA 10 s')
+    assert '900/1000' in lines[1]
 
 
 def test_recorded_progress_follows_a_growing_bag(capsys, tmp_path):

@@ -36,3 +36,46 @@ def test_a_process_group_sigterm_exits_with_the_programs_status(tmp_path):
         if dev.poll() is None:
             os.killpg(dev.pid, signal.SIGKILL)
             dev.wait(TIMEOUT_S)
+
+
+def fake_root(tmp_path: Path) -> Path:
+    """A copy of ./dev beside a fake .venv whose python chatters on stdout as pip does on
+    a first install, and whose tether-hil prints one JSON object."""
+    root = tmp_path / 'clone'
+    for folder in ('tether_rig', 'tether_sim', 'tether_controller', 'tether_hil', 'config',
+                   'launch', 'resource', '.venv/bin'):
+        (root / folder).mkdir(parents=True)
+    for name in ('setup.py', 'package.xml', 'requirements.txt'):
+        (root / name).write_text('')
+    (root / 'dev').write_bytes(DEV.read_bytes())
+    programs = {'python': 'case "$1" in -V) echo "Python 3.0";; *) echo "Collecting numpy";; '
+                          'esac',
+                'tether-hil': 'echo \'{"ok": true}\''}
+    for name, body in programs.items():
+        (root / '.venv' / 'bin' / name).write_text(f'#!/bin/sh\n{body}\n')
+    for path in [root / 'dev', *(root / '.venv' / 'bin').iterdir()]:
+        path.chmod(0o755)
+    return root
+
+
+def test_first_use_installs_on_stderr_so_json_on_stdout_stays_valid(tmp_path):
+    """pip's output on a fresh clone went to stdout, ahead of the results: ./dev tether-hil
+    ... --json > r.json was not JSON."""
+    import json
+
+    root = fake_root(tmp_path)
+    done = subprocess.run([str(root / 'dev'), 'tether-hil', '--json'], capture_output=True,
+                          text=True, timeout=TIMEOUT_S, env=dict(os.environ, TMPDIR=str(tmp_path)))
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == {'ok': True}
+    assert 'Collecting numpy' in done.stderr and 'installing requirements.txt' in done.stderr
+
+
+def test_an_unknown_program_leaves_no_ros_log_folder(tmp_path):
+    root = fake_root(tmp_path)
+    tmp = tmp_path / 'tmp'
+    tmp.mkdir()
+    done = subprocess.run([str(root / 'dev'), 'foo'], capture_output=True, text=True,
+                          timeout=TIMEOUT_S, env=dict(os.environ, TMPDIR=str(tmp)))
+    assert done.returncode == 2 and 'no program foo' in done.stderr
+    assert done.stdout == '' and list(tmp.iterdir()) == []

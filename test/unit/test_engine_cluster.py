@@ -298,3 +298,18 @@ def test_a_scheduler_lost_mid_run_is_one_line_exit_3(params, tmp_path):
     assert out == '' and 'Traceback' not in err
     assert err.splitlines()[-1].startswith(f'tether-hil: failed: {address}: lost the Dask '
                                            'scheduler mid-run')
+
+
+def test_a_local_cluster_leaves_no_dask_scratch_space_in_tmpdir(monkeypatch, tmp_path):
+    """The cluster's workers spill into a temporary folder of their own, removed on close
+    (they used to leave dask-scratch-space in TMPDIR)."""
+    import tempfile
+
+    tmp = tmp_path / 'tmp'
+    tmp.mkdir()
+    monkeypatch.setenv('TMPDIR', str(tmp))
+    monkeypatch.setattr(tempfile, 'tempdir', None)  # gettempdir() reads TMPDIR again
+    with Engine(EngineSettings(jobs=2)) as local:
+        assert local.run(split, [(3, 2)])[0][0].tolist() == split(3, 2)[0].tolist()
+        assert list(tmp.iterdir())  # the scratch folder is in TMPDIR while the cluster runs
+    assert list(tmp.iterdir()) == []

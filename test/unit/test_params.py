@@ -132,7 +132,7 @@ def test_nodes_precheck_only_the_bounds_rcl_lacks(tmp_path):
 
 def test_an_integer_parameter_name_is_unknown(tmp_path):
     path = write(tmp_path, '/**:\n  ros__parameters:\n    5: 1.0\n')
-    with pytest.raises(ConfigError, match='unknown parameter\\(s\\) 5; known'):
+    with pytest.raises(ConfigError, match='unknown parameter\\(s\\) 5; see the README'):
         load_plant_config(path)
 
 

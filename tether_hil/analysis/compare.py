@@ -26,8 +26,8 @@ from tether_controller.law import TensionLaw, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.analysis.optimal import OptimalSettings, orbits_to_terminal, time_optimal
 from tether_hil.offline.loop import simulate, steps_for_orbits
-from tether_hil.offline.metrics import (amplitude, fitted_over_predicted, orbits_to, summarize,
-                                        theta_offset_deg)
+from tether_hil.offline.metrics import (amplitude, fitted_over_predicted, orbits_to,
+                                        predicts_decay, summarize, theta_offset_deg)
 from tether_hil.offline.trajectory import Progress, Trajectory
 from tether_rig.errors import ConfigError, SolverError
 from tether_sim.model import LENGTH
@@ -74,11 +74,14 @@ def run_one(name: str, law: TensionLaw, plant: PlantConfig, steps: int,
     summary = summarize(traj, law)
     orbits = traj.stamps_ns / NS_PER_S / plant.system.orbit_period
     amp = amplitude(traj.states, law.a1)
-    row = {'law': name, 'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
+    predicts = predicts_decay(law)  # pump: None, as the optimum (it predicts no decay)
+    row = {'law': name,
+           'predicted_decay_per_orbit': law.predicted_decay_per_orbit if predicts else None,
            'orbits_to_1_deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
            'orbits_to_target': orbits_to_terminal(traj, plant, law.a1, TARGET),
            'clamped_fraction': summary['clamped_fraction'],
-           'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law),
+           'fitted_over_predicted': (fitted_over_predicted(traj.stamps_ns, traj.states, law)
+                                     if predicts else None),
            **run_figures(traj, plant, law.a1)}
     return Run(name, law.a1, traj, row)
 

@@ -47,12 +47,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from tether_hil.offline.metrics import amplitude
-from tether_hil.offline.trajectory import Trajectory
+from tether_hil.offline.trajectory import Trajectory, duration_text
 from tether_rig.checks import require_in
 from tether_rig.errors import ConfigError, SolverError
 from tether_sim.integrator import rk4_hold
@@ -465,6 +465,7 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
         raise ConfigError('the params file injects faults ('
                           + '; '.join(plant.faults.active())
                           + '): the bound is computed for the nominal plant')
+    say('transcribing the plant\'s model and hold (CasADi); the first solve builds the NLP')
     tr = Transcription(plant, settings)
     low, high = tr.path
     start = tr.x0 / tr.scale
@@ -479,7 +480,14 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
     search: list[Solve] = []
 
     def attempt(label: str, tensions: np.ndarray, nodes: Optional[np.ndarray] = None,
-                energy: bool = False, into: Optional[list] = None) -> Solve:
+                energy: bool = False, into: Optional[list] = None,
+                left: Optional[int] = None) -> Solve:
+        """One solve; ``left``: about how many solves follow it (None: not known yet)."""
+        done = search + spread
+        eta = ('' if left is None or not done else
+               f'; ETA ~{solve_eta(done, left + 1)} for ~{left + 1} more solve(s)')
+        say(f'{label}: solving at N = {len(tensions)} ({tr.orbits(len(tensions)):.3f} orbits), '
+            f'solve {len(done) + 1}{eta}')
         sol = tr.solve(label, tensions, nodes, energy)
         (search if into is None else into).append(sol)
         what = (f'energy {sol.energy:.4g} N^2 s' if energy
@@ -489,12 +497,13 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
             f'({sol.iterations} iterations, {sol.seconds:.1f} s)')
         return sol
 
+    spread: list[Solve] = []
     best = _search_time(tr, attempt) if (settings.objective == 'time'
                                          or settings.horizon_orbits is None) else None
-    spread: list[Solve] = []
     if settings.objective == 'time':
-        for label, tensions in tr.guesses(best.steps):
-            attempt(f'guess {label}', tensions, into=spread)
+        guesses = tr.guesses(best.steps)
+        for k, (label, tensions) in enumerate(guesses):
+            attempt(f'guess {label}', tensions, into=spread, left=len(guesses) - k - 1)
         better = [g for g in spread if g.feasible and g.terminal_amplitude_deg
                   < (1.0 - MARGIN) * best.terminal_amplitude_deg]
         if better:
@@ -507,8 +516,10 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
     else:
         steps = (tr.steps_for(settings.horizon_orbits) if settings.horizon_orbits is not None
                  else math.ceil(ENERGY_HORIZON * best.steps))
-        for label, tensions in tr.guesses(steps):
-            attempt(f'guess {label}', tensions, energy=True, into=spread)
+        guesses = tr.guesses(steps)
+        for k, (label, tensions) in enumerate(guesses):
+            attempt(f'guess {label}', tensions, energy=True, into=spread,
+                    left=len(guesses) - k - 1)
         feasible = [g for g in spread if g.feasible]
         if not feasible:
             raise SolverError(f'no guess reaches A <= {settings.target_deg:g} deg within '
@@ -518,6 +529,11 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
     first, met, detail = check_claim(traj, plant, settings, tr.a1)
     return OptimalResult(settings, plant, best, traj, tr.a1, tuple(search), tuple(spread),
                          time.perf_counter() - started, first, met, detail)
+
+
+def solve_eta(done: Sequence[Solve], solves: int) -> str:
+    """``solves`` more solves at the mean time of those ``done``, as ``42 s`` / ``3.5 min``."""
+    return duration_text(solves * sum(s.seconds for s in done) / len(done))
 
 
 def _search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
@@ -546,7 +562,8 @@ def _search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
             high_amp = best.terminal_amplitude_deg
             frac = math.log(low_amp / target) / math.log(low_amp / high_amp)
             mid = min(best.steps - 1, max(lo + 1, round(lo + frac * width)))
-        sol = attempt('search', *warm(best, mid, tr.nominal))
+        left = math.ceil(math.log2(max(2, width))) - 1 + settings.guesses
+        sol = attempt('search', *warm(best, mid, tr.nominal), left=left)
         if sol.feasible:
             best = sol
         else:

@@ -26,15 +26,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from tether_controller.law import LawBank, derive
 from tether_controller.params import ControllerConfig
 from tether_hil.offline.batch import FAILURES, Batch, run_batch
-from tether_hil.offline.engine import (TASK_TRAJECTORIES, Engine, EngineSettings, progress_lines,
-                                       split)
+from tether_hil.offline.engine import TASK_TRAJECTORIES, Engine, EngineSettings, Report, split
 from tether_hil.offline.loop import steps_for_orbits
 from tether_hil.offline.metrics import amplitude
 from tether_rig.errors import ConfigError
@@ -164,12 +163,11 @@ class RoaResult:
 
 
 def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings: RoaSettings,
-             engine: Optional[Engine] = None,
-             report: Callable[[str], None] = lambda line: None) -> RoaResult:
+             engine: Optional[Engine] = None, progress: Optional[Report] = None) -> RoaResult:
     """Run every law on the same sampled offsets, in tasks of about TASK_TRAJECTORIES
     trajectories (every law on a share of the offsets) on ``engine`` (default: in this
-    process); the split depends on the sample count alone, so the result does not depend
-    on the engine."""
+    process), ``progress(done, total)`` as tasks complete; the split depends on the sample
+    count alone, so the result does not depend on the engine."""
     engine = engine or Engine(EngineSettings())
     names = tuple(configs)
     a1 = derive(next(iter(configs.values()))).a1
@@ -179,7 +177,7 @@ def estimate(plant: PlantConfig, configs: dict[str, ControllerConfig], settings:
     chunks = split(settings.samples, max(1, TASK_TRAJECTORIES // len(names)))
     start = time.monotonic()
     parts = engine.run(_run_chunk, [(plant, list(configs.values()), offsets[c], steps, tail)
-                                    for c in chunks], progress_lines(report, 'chunk'))
+                                    for c in chunks], progress)
     wall = time.monotonic() - start
     verdict = np.empty((len(names), settings.samples), dtype=int)
     failure = np.empty_like(verdict)

@@ -183,6 +183,12 @@ class TuneResult:
         """Predicted decay of the tuned law over the starting law's."""
         return self.best.predicted_decay_per_orbit / self.start.predicted_decay_per_orbit
 
+    @property
+    def at_ceiling(self) -> bool:
+        """Whether the tuned decay is the top of the searched range (``D_GRID[-1]`` x the
+        starting D): a faster law may keep the constraints too."""
+        return self.gain >= D_GRID[-1] * (1.0 - 1e-9)
+
 
 def candidate_configs(start: ControllerConfig, n0: float, a1: float,
                       settings: TuneSettings) -> list[ControllerConfig]:
@@ -292,22 +298,25 @@ def tuned_values(law: TensionLaw) -> dict:
             'decay_per_orbit': float(c.decay_per_orbit)}
 
 
-def write_params(source: Path, result: TuneResult, path: Path, command: str) -> None:
-    """``source`` with its tether_controller section replaced by the tuned law."""
+def write_params(source: Path, result: TuneResult, path: Path, command: str,
+                 label: Optional[str] = None) -> None:
+    """``source`` (named ``label`` in the header, default its path) with its
+    tether_controller section replaced by the tuned law."""
     sections = read_params_file(source)
     sections[CONTROLLER_NODE] = tuned_values(result.best)
     s = result.settings
     header = [
         f'# tether_hil params tuned by: {command}',
-        f'# from {source}: the fastest centre-manifold law found whose runs from phi up to '
-        f'{s.max_offset_deg:g} deg',
+        f'# from {label or source}: the fastest centre-manifold law found whose runs from phi up '
+        f'to {s.max_offset_deg:g} deg',
         f'# (alone and with theta {s.in_plane_deg:g} deg, l {100 * s.length_fraction:+g} %) '
         f'keep the tension in its band and decay',
         f'# within {DECAY_RTOL:.0%} of the prediction ({s.orbits:g}-orbit runs, fit from orbit '
         f'{s.settle_orbits:g}). Predicted decay {result.best.predicted_decay_per_orbit:.4g} '
         f'rad^-2/orbit,',
         f'# {result.gain:.3g} x the starting {result.start.predicted_decay_per_orbit:.4g}.',
-    ]
+    ] + ([f'# That is the top of the searched range ({D_GRID[-1]:g} x the starting decay): '
+          'tune again from this file to search beyond it.'] if result.at_ceiling else [])
     path.write_text('\n'.join(header) + '\n' + params_file_text(sections))
 
 

@@ -278,7 +278,8 @@ def check_target(directory: Path, overwrite: bool) -> None:
     if directory.is_dir() and any(directory.iterdir()):
         if not overwrite:
             raise ConfigError(f'bag directory {directory} exists and is not empty; '
-                              'choose another path or allow overwriting it')
+                              'pass --overwrite to replace it (the recorder: its '
+                              'overwrite parameter), or choose another path')
         foreign = sorted(p.name for p in directory.iterdir() if not _is_bag_file(p))
         if foreign:
             raise ConfigError(f'refusing to overwrite {directory}: it holds files that are '

@@ -48,17 +48,17 @@ def recover(args: argparse.Namespace) -> int:
 def plot(args: argparse.Namespace) -> int:
     from tether_hil.present.bag_plot import plot_bag
 
-    check_output_file(args.output, '-o')
+    check_output_file(args.output, '-o', overwrite=args.overwrite)
     plot_bag(args.directory, args.output, progress=progress('bag plot'))
     print(f'wrote {args.output}')
     return 0
 
 
 def progress(command: str):
-    """Progress per phase of a bag tool, ``(label, unit) -> callback`` (stderr, TTY only)."""
-    from tether_hil.present.progress import terminal_progress
+    """Progress per phase of a bag tool, ``(label, unit) -> callback`` (stderr)."""
+    from tether_hil.present.progress import progress_line
 
-    return lambda label, unit: terminal_progress(f'{command}: {label}', unit=unit)
+    return lambda label, unit: progress_line(f'{command}: {label}', unit=unit)
 
 
 SUB_VERBS = {  # name: (function, help)
@@ -72,11 +72,13 @@ SUB_VERBS = {  # name: (function, help)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest='bag_command', required=True)
     for name, (func, text) in SUB_VERBS.items():
-        p = sub.add_parser(name, help=text)
+        p = sub.add_parser(name, help=text, allow_abbrev=False)
         p.add_argument('directory', type=Path)
         if name == 'plot':
             p.add_argument('-o', '--output', type=Path, required=True,
                            help='PNG file to write')
+            p.add_argument('--overwrite', action='store_true',
+                           help='replace an existing PNG file')
         else:
             p.add_argument('--json', action='store_true', help='machine-readable output')
         p.set_defaults(bag_main=func)

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 from tether_hil.commands.common import (add_engine_options, check_folder, engine_settings,
@@ -54,6 +53,7 @@ def main(args: argparse.Namespace) -> int:
     from tether_hil.analysis.campaign.run import run_campaign
     from tether_hil.analysis.campaign.spec import load_campaign
     from tether_hil.present.figures import plot_dispersions, plot_histograms
+    from tether_hil.present.progress import progress_line
 
     if not 0.0 < args.confidence < 1.0:
         raise ConfigError(f'--confidence {args.confidence!r}: must be in (0, 1)')
@@ -67,9 +67,8 @@ def main(args: argparse.Namespace) -> int:
     report = say('campaign')
     if args.format is None and fmt == 'csv':
         report('pyarrow is not installed: the runs table is CSV')
-    start = time.monotonic()
-    result = run_campaign(campaign, settings, lambda done, total: report(
-        f'task {done}/{total} done after {time.monotonic() - start:.1f} s'), say=report)
+    result = run_campaign(campaign, settings, progress_line('campaign: runs', 'tasks'),
+                          say=report)
     out = args.output
     out.mkdir(exist_ok=True)
     worst_dir = out / 'worst'

@@ -14,6 +14,7 @@ from tether_rig.errors import ConfigError
 EXIT_CHECK_FAILED = 1  # a replay check failed
 EXIT_USAGE = 2  # bad input: the project's own errors (TetherHilError)
 EXIT_FAILURE = 3  # a solver or plant failure, a node that died or hung
+RUN_ORBITS = 10.0  # run's and simulate's default: ~15 s in lockstep, phi 10 deg to ~3 deg
 
 
 def finite_float(text: str) -> float:
@@ -130,9 +131,9 @@ def say(command: str) -> Callable[[str], None]:
 
 def progress_for(command: str, unit: str = 'steps'):
     """A per-label progress callback factory for long batch and scalar runs (stderr)."""
-    from tether_hil.present.progress import terminal_progress
+    from tether_hil.present.progress import progress_line
 
-    return lambda label: terminal_progress(f'{command}: {label}', unit=unit)
+    return lambda label: progress_line(f'{command}: {label}', unit=unit)
 
 
 def default_params_file() -> Path:
@@ -147,6 +148,24 @@ def default_params_file() -> Path:
             raise ConfigError('tether_hil is not in the ament index (AMENT_PREFIX_PATH) and '
                               f'{source} does not exist: pass --params-file') from None
         return source
+
+
+def config_label(path: Path) -> str:
+    """How outputs name a params file: relative to the package's share folder or the source
+    tree (``config/default.yaml``) when it lies in one, else relative to the current folder
+    when below it, else as given: never the machine's path to the installed config."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    resolved = Path(path).resolve()
+    roots = [Path(__file__).resolve().parents[2], Path.cwd()]
+    try:
+        roots.insert(0, Path(get_package_share_directory('tether_hil')).resolve())
+    except (PackageNotFoundError, OSError, ValueError):
+        pass
+    for root in roots:
+        if root != Path(root.anchor) and resolved.is_relative_to(root):
+            return str(resolved.relative_to(root))
+    return str(path)
 
 
 def check_folder(folder: Path, what: str) -> None:

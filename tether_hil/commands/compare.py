@@ -5,11 +5,11 @@ import argparse
 from pathlib import Path
 
 from tether_hil.commands.common import (add_params_options, add_tuned_option, bounded_int,
-                                        check_output_file, finite_float, print_json, progress_for,
-                                        say)
+                                        check_output_file, config_label, finite_float, print_json,
+                                        progress_for, say)
 
-HELP = ('one initial condition under linear, rupp, centre_manifold, tuned and scheduled, '
-        'against the time-optimal run: table and figure')
+HELP = ('one initial condition under linear, rupp, centre_manifold, tuned, scheduled and '
+        'pump, against the time-optimal run: table and figure')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,13 +37,21 @@ def main(args: argparse.Namespace) -> int:
     steps_for_orbits(plant_config, args.orbits)  # refuse a bad horizon before any work
     check_output_file(args.output, '-o')
     base = load_controller_config(args.params_file)
-    configs = comparison_configs(base, tuned_or_tune(args.params_file, args.tuned,
-                                                     say('compare'), progress_for('compare')))
+    report = say('compare')
+    if args.tuned is None:
+        report('tuning the centre-manifold law for the tuned run (--tuned FILE skips this)')
+    configs = comparison_configs(base, tuned_or_tune(args.params_file, args.tuned, report,
+                                                     progress_for('compare')))
+    report(f'simulating {len(configs)} laws for {args.orbits:g} orbits: {", ".join(configs)}')
     runs = compare(plant_config, configs, args.orbits, progress_for('compare'))
     if not args.no_optimal:
+        report(f'the time-optimal anchor: a search over horizons, then '
+               f'{args.optimal_guesses} guess(es) (minutes; --no-optimal skips it)')
         runs = [optimal_run(plant_config, args.optimal_guesses, say('compare: optimal'))] + runs
     runs = with_ratios(runs)
-    plot_compare(runs, plant_config, args.output, f'{args.params_file}: {args.orbits:g} orbits')
+    plot_compare(runs, plant_config, args.output,
+                 f'{config_label(args.params_file)}: {args.orbits:g} orbits, commands from '
+                 'each law (optimal: the stored-profile solve)')
     if args.json:
         print_json({'runs': [r.row for r in runs], 'figure': str(args.output)})
     else:

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from tether_hil.commands.common import (EXIT_FAILURE, add_params_options, bounded_int,
-                                        check_bag_target, finite_float, print_result, say, warn)
+                                        check_bag_target, config_label, finite_float, print_result,
+                                        say, warn)
 
 HELP = ('time-optimal (or minimum-energy) tension profile by CasADi + IPOPT on the plant\'s '
         'model and hold, re-simulated by the plant')
@@ -89,7 +90,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.json:
         summary = {k: v for k, v in summary.items() if k not in ('search', 'spread')}
     print_result(summary, args.json, f'{settings.objective}-optimal profile for '
-                                     f'{args.params_file}')
+                                     f'{config_label(args.params_file)}')
     if not result.claim_met:
         warn([f'the re-simulation misses the optimiser\'s claim: {result.claim_detail}'])
         return EXIT_FAILURE

@@ -5,8 +5,8 @@ import argparse
 from pathlib import Path
 
 from tether_hil.commands.common import (add_engine_options, add_params_options, add_tuned_option,
-                                        check_output_file, engine_settings, finite_float,
-                                        positive_int, print_json, say)
+                                        check_output_file, config_label, engine_settings,
+                                        finite_float, positive_int, print_json, say)
 
 HELP = 'region of attraction of each law by vectorised Monte Carlo over initial offsets'
 
@@ -35,6 +35,7 @@ def main(args: argparse.Namespace) -> int:
     from tether_hil.offline.engine import Engine
     from tether_hil.offline.loop import steps_for_orbits
     from tether_hil.present.figures import plot_roa
+    from tether_hil.present.progress import progress_line
     from tether_sim.params import load_plant_config
 
     settings = RoaSettings(samples=args.samples, orbits=args.orbits, seed=args.seed,
@@ -51,10 +52,11 @@ def main(args: argparse.Namespace) -> int:
     with Engine(engine_settings(args), report) as engine:
         report(f'{len(configs)} laws x {args.samples} samples, {args.orbits:g} orbits, '
                f'{engine.workers} process(es) ({engine.where})')
-        result = estimate(plant_config, configs, settings, engine, report)
+        result = estimate(plant_config, configs, settings, engine,
+                          progress_line('roa: tasks', 'tasks'))
     a1 = derive(base).a1
     plot_roa(result, plant_config, a1, args.output,
-             f'{args.params_file}: converged within {args.orbits:g} orbits')
+             f'{config_label(args.params_file)}: converged within {args.orbits:g} orbits')
     summary = result.summary(a1)
     if args.json:
         print_json(summary | {'figure': str(args.output)})

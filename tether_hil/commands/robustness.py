@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from tether_hil.commands.common import (add_engine_options, add_params_options, check_output_file,
-                                        engine_settings, finite_float, json_text, print_json, say)
+                                        config_label, engine_settings, finite_float, json_text,
+                                        print_json, say)
 
 HELP = 'the law under each injected fault: a Markdown table (--json: the rows)'
 
@@ -22,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing output file')
     parser.add_argument('--source', default=None,
-                        help='how to name the params file in the table (default: its path)')
+                        help='how to name the params file in the table (default: its name, e.g. '
+                             'config/default.yaml)')
     add_engine_options(parser)
 
 
@@ -30,8 +32,9 @@ def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
     from tether_hil.analysis.robustness import SEED, check_target, markdown, robustness
-    from tether_hil.offline.engine import Engine, progress_lines
+    from tether_hil.offline.engine import Engine
     from tether_hil.offline.loop import steps_for_orbits
+    from tether_hil.present.progress import progress_line
     from tether_sim.params import load_plant_config
 
     plant_config = load_plant_config(args.params_file)
@@ -43,8 +46,8 @@ def main(args: argparse.Namespace) -> int:
     report = say('robustness')
     with Engine(engine_settings(args), report) as engine:
         rows = robustness(plant_config, law, args.orbits, args.target_deg, engine,
-                          progress_lines(report, 'case'))
-    source = args.source or str(args.params_file)
+                          progress_line('robustness: fault cases', 'cases'))
+    source = args.source or config_label(args.params_file)
     if args.json:
         result = {'params_file': source, 'orbits': args.orbits, 'target_deg': args.target_deg,
                   'fault_seed': SEED, 'rows': [dataclasses.asdict(r) for r in rows]}

@@ -5,13 +5,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, bounded_int, check_bag_target,
-                                        check_output_file, finite_float, print_result, warn)
+from tether_hil.commands.common import (RUN_ORBITS, add_params_options, bounded_int,
+                                        check_bag_target, check_output_file, finite_float,
+                                        print_result, warn)
 from tether_rig.errors import ConfigError, RunError
 from tether_sim.params import MODES
 
 HELP = 'the HIL run: plant, controller and recorder as processes'
-RUN_ORBITS = 10.0  # default: ~15 s in lockstep, phi from 10 deg to about 3 deg
 MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
 
@@ -60,7 +60,7 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 
     sections = read_params_file(params_file)
     values = {node: node_values({**sections, node: {**sections.get(node, {}), **overrides[node]}},
-                                node, NODE_SPECS[node])
+                                node, NODE_SPECS[node], sections.places)
               for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)}
     RecorderConfig.from_values(values[RECORDER_NODE])
     ViewConfig.from_values(values[VIEW_NODE])
@@ -104,13 +104,13 @@ def main(args: argparse.Namespace) -> int:
     steps_per_orbit = plant_config.system.orbit_period / plant_config.physics_period
     print(f'run: {steps} steps ({steps / steps_per_orbit:.4g} orbits) in {plant_config.mode} '
           f'mode on ROS_DOMAIN_ID {domain}, bag {bag_dir}', file=sys.stderr)
-    progress = run.terminal_run_progress(steps, steps_per_orbit)
+    progress = run.run_progress(steps, steps_per_orbit)
     outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
                           log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
                           progress=progress, view=args.view, recording=args.recording)
-    if progress is not None:
+    if sys.stderr.isatty():
         print(file=sys.stderr)  # end the progress line
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
           'codes ' + ', '.join(f'{k} {v}' for k, v in outcome.exit_codes.items()),

@@ -4,8 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, check_bag_target, finite_float,
-                                        print_result, warn)
+from tether_hil.commands.common import (RUN_ORBITS, add_params_options, check_bag_target,
+                                        config_label, finite_float, print_result, warn)
 from tether_rig.errors import ConfigError
 
 HELP = 'run the closed loop offline and summarise it'
@@ -13,7 +13,8 @@ HELP = 'run the closed loop offline and summarise it'
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_params_options(parser)
-    parser.add_argument('--orbits', type=finite_float, required=True, help='orbits to simulate')
+    parser.add_argument('--orbits', type=finite_float, default=RUN_ORBITS,
+                        help=f'orbits to simulate (default {RUN_ORBITS:g}, as run)')
     parser.add_argument('--bag', type=Path, default=None, help='also write the run as a bag here')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag folder')
@@ -38,7 +39,7 @@ def main(args: argparse.Namespace) -> int:
     from tether_controller.params import load_controller_config
     from tether_hil.offline.loop import domain_warnings, simulate, steps_for_orbits
     from tether_hil.offline.metrics import summarize
-    from tether_hil.present.progress import terminal_progress
+    from tether_hil.present.progress import progress_line
     from tether_sim.params import load_plant_config
 
     if args.view and args.bag is None:
@@ -50,12 +51,12 @@ def main(args: argparse.Namespace) -> int:
     if args.bag is not None:
         check_bag_target(args.bag, args.overwrite)  # before the simulation, not after it
     warn(domain_warnings(plant_config, law))
-    traj = simulate(plant_config, law, steps, terminal_progress('simulate'))
+    traj = simulate(plant_config, law, steps, progress_line('simulate'))
     summary = summarize(traj, law)
     if args.bag is not None:
         from tether_hil.present.trajectory_bag import recorded_parameters, write_trajectory
 
         summary['bag'] = str(write_trajectory(args.bag, traj, law, recorded_parameters(
             args.params_file), overwrite=args.overwrite, view=view).parent)
-    print_result(summary, args.json, f'closed loop from {args.params_file}')
+    print_result(summary, args.json, f'closed loop from {config_label(args.params_file)}')
     return 0

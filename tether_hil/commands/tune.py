@@ -5,8 +5,8 @@ import argparse
 from pathlib import Path
 
 from tether_hil.commands.common import (add_engine_options, add_params_options, check_output_file,
-                                        engine_settings, finite_float, print_result, progress_for,
-                                        say)
+                                        config_label, engine_settings, finite_float, print_result,
+                                        progress_for, say, warn)
 
 HELP = ('search the centre-manifold law for the fastest decay that keeps its tension band '
         'and its predicted decay')
@@ -27,8 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
-    from tether_hil.analysis.tune import (TuneSettings, centre_manifold_of, tune, tuned_values,
-                                          write_params)
+    from tether_hil.analysis.tune import (D_GRID, TuneSettings, centre_manifold_of, tune,
+                                          tuned_values, write_params)
     from tether_hil.offline.engine import Engine
     from tether_sim.params import load_plant_config
 
@@ -52,14 +52,23 @@ def main(args: argparse.Namespace) -> int:
         'tuned_fitted_over_predicted': list(result.best_verdict.fitted_over_predicted),
         'candidates': result.candidates,
         'rounds': result.rounds,
+        'at_search_ceiling': result.at_ceiling,
         'tether_controller': tuned_values(result.best),
     }
+    label = config_label(args.params_file)
     if args.output is not None:
-        command = ' '.join(['tether-hil tune', f'--params-file {args.params_file}',
+        command = ' '.join(['tether-hil tune', f'--params-file {label}',
                             f'--max-offset-deg {args.max_offset_deg:g}', f'-o {args.output}'])
-        write_params(args.params_file, result, args.output, command)
+        write_params(args.params_file, result, args.output, command, label)
         summary['output'] = str(args.output)
-    print_result(summary, args.json, f'tuned from {args.params_file}: decay '
+    if result.at_ceiling:
+        again = (f'tether-hil tune --params-file {args.output} --max-offset-deg '
+                 f'{args.max_offset_deg:g} -o NEW.yaml' if args.output is not None else
+                 'write it with -o FILE, then tune again with --params-file FILE')
+        warn([f'the tuned decay is the top of the searched range ({D_GRID[-1]:g} x the '
+              f'starting decay): a faster law may keep the constraints too; to search '
+              f'beyond it: {again}'])
+    print_result(summary, args.json, f'tuned from {label}: decay '
                  f'{result.best.predicted_decay_per_orbit:.4g} rad^-2/orbit, '
                  f'{result.gain:.3g} x the starting '
                  f'{result.start.predicted_decay_per_orbit:.4g}')

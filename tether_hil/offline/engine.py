@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import logging
 import math
+import shutil
+import tempfile
 import time
 import uuid
 from concurrent.futures import CancelledError
@@ -110,13 +112,6 @@ def _call(fn: Callable[..., T], task: tuple[Any, ...]) -> Any:
         return _Failed(err)
 
 
-def progress_lines(say: Say, what: str = 'task') -> Report:
-    """A Report printing ``{what} i/N done after t s`` through ``say``."""
-    start = time.monotonic()
-    return lambda done, total: say(f'{what} {done}/{total} done after '
-                                   f'{time.monotonic() - start:.1f} s')
-
-
 class Engine:
     """Where tasks run, open for several :meth:`run` calls (a context manager).
 
@@ -128,6 +123,7 @@ class Engine:
         self._say = say or (lambda line: None)
         self._cluster = None
         self._client = None
+        self._scratch: Optional[str] = None  # the local cluster's dask-scratch-space
         self.dashboard_link: Optional[str] = None
 
     @property
@@ -167,6 +163,9 @@ class Engine:
             if part is not None:
                 part.close()
         self._client = self._cluster = None
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            self._scratch = None
 
     def _start_local(self) -> None:
         import dask
@@ -177,10 +176,12 @@ class Engine:
             dashboard: Optional[str] = '127.0.0.1:0'
         except ImportError:
             dashboard = None
+        self._scratch = tempfile.mkdtemp(prefix='tether_hil_dask.')
         with dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES}):
             self._cluster = LocalCluster(
                 n_workers=self.settings.jobs, threads_per_worker=1, processes=True,
-                host='127.0.0.1', dashboard_address=dashboard, silence_logs=logging.ERROR)
+                host='127.0.0.1', dashboard_address=dashboard, silence_logs=logging.ERROR,
+                local_directory=self._scratch)
         self._client = Client(self._cluster, timeout=CONNECT_TIMEOUT_S)
         if dashboard is not None:
             self.dashboard_link = self._cluster.dashboard_link

@@ -125,6 +125,14 @@ SCHEDULED_KEYS = {  # law scheduled: its 1/A^2 does not grow linearly, so say wh
 
 
 TARGET_DEG = 1.0  # the amplitude of the summary's orbits_to_1deg [deg]
+# The centre-manifold analysis' predictions, and the run measured against them: law pump's
+# wave is outside that analysis (its lambda is the linear part's), so it makes none of them.
+PREDICTION_KEYS = ('lambda', 'predicted_decay_per_orbit', 'fitted_over_predicted')
+
+
+def predicts_decay(law: TensionLaw) -> bool:
+    """Whether the law's lambda and predicted decay describe its runs (all but pump)."""
+    return law.pump is None
 
 
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:
@@ -138,12 +146,15 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
     ``length_offset_max_fraction`` (the same over l*) and ``length_rate_max`` (max |v|
     [m/s]).
 
+    Law pump's summary has no ``PREDICTION_KEYS`` (:func:`predicts_decay`).
     For law scheduled three keys are renamed (``SCHEDULED_KEYS``): its predicted decay of
     1/A^2 holds only below the knee amplitude (n_bar = n_bar_max), the slope fitted to 1/A^2
     over the run is a mean over an exponential decay, and the ratio compares the run with
     the schedule's averaged prediction (:func:`amplitude_clock`), not those two numbers.
     """
     summary = _summary(traj, law)
+    if not predicts_decay(law):
+        return {k: v for k, v in summary.items() if k not in PREDICTION_KEYS}
     if law.schedule is None:
         return summary
     return {SCHEDULED_KEYS.get(k, k): v for k, v in summary.items()}

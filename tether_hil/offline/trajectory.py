@@ -8,7 +8,12 @@ from typing import Callable, Optional
 
 import numpy as np
 
-Progress = Callable[[int, int], None]
+Progress = Callable[[int, int], None]  # (done, total)
+
+
+def duration_text(seconds: float) -> str:
+    """A time left as people say it: ``42 s`` below two minutes, else ``3.5 min``."""
+    return f'{seconds:.0f} s' if seconds < 120.0 else f'{seconds / 60.0:.1f} min'
 
 
 @dataclass(frozen=True)

@@ -215,25 +215,20 @@ class RecordedProgress:
             self.step = stamp_ns // self.period_ns
 
 
-def terminal_run_progress(steps: int, steps_per_orbit: float, stream=None):
-    """A progress line on a terminal: steps, orbits, steps/s and ETA (None off a terminal)."""
-    stream = sys.stderr if stream is None else stream
-    if not stream.isatty():
-        return None
-    first: list[tuple[float, int]] = []
+def run_progress(steps: int, steps_per_orbit: float, stream=None) -> RunProgress:
+    """The run's progress line (:func:`tether_hil.present.progress.progress_line`, on the
+    wall clock of the polls): step, orbits and ETA, redrawn on a terminal, a line every
+    10 s off one."""
+    from tether_hil.present.progress import progress_line
+
+    wall = [0.0]
+    line = progress_line('run', 'steps', stream, clock=lambda: wall[0], detail=lambda k: (
+        f'{k / steps_per_orbit:.2f}/{steps / steps_per_orbit:.2f} orbits'))
 
     def show(wall_s: float, step: Optional[int]) -> None:
-        if step is None:
-            stream.write(f'\rrun: starting ({wall_s:.0f} s)')
-        else:
-            first[:] = first or [(wall_s, step)]
-            t0, k0 = first[0]
-            rate = (step - k0) / (wall_s - t0) if wall_s > t0 and step > k0 else 0.0
-            eta = f'{(steps - step) / rate:.0f} s' if rate > 0.0 else '?'
-            stream.write(f'\rrun: step {step}/{steps} ({step / steps_per_orbit:.2f}/'
-                         f'{steps / steps_per_orbit:.2f} orbits), {rate:.0f} steps/s, '
-                         f'ETA {eta}   ')
-        stream.flush()
+        wall[0] = wall_s
+        if step is not None:  # None: no state yet
+            line(step, steps)
     return show
 
 
