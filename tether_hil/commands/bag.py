@@ -15,12 +15,14 @@ HELP = 'inspect, check, recover and plot bags'
 
 def info(args: argparse.Namespace) -> int:
     from tether_hil.bag import info as bag_info
-    from tether_hil.bag.platform import platform_line
+    from tether_hil.present.bag_info import info_text
+    from tether_hil.rig.node_params import NODE_SPECS
 
     result = bag_info(args.directory)
-    if not args.json:  # the text form names the platform in one line
-        result = dict(result, platform=platform_line(result['platform']))
-    print_result(result, args.json, f'bag {args.directory}')
+    if args.json:
+        print_json(result)
+    else:
+        print(info_text(result, NODE_SPECS), end='')
     return 0
 
 

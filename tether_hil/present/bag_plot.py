@@ -13,7 +13,8 @@ import numpy as np
 
 from tether_hil import bag
 from tether_hil.analysis.replay.record import PhaseProgress, Progress, run_from_bag
-from tether_hil.present.style import pyplot
+from tether_hil.analysis.compare import OPTIMAL
+from tether_hil.present.style import OUTSIDE_RIGHT, law_colour, pyplot
 from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.messages import NS_PER_S, STATE_TOPIC
 from tether_rig.names import CONTROLLER_NODE
@@ -82,6 +83,21 @@ def series(recorded: bag.Bag, progress: Optional[Progress] = None) -> dict[str, 
             'law': law}
 
 
+def commands_source(law: dict, profile: Optional[dict]) -> str:
+    """What produced the bag's commands, for the title."""
+    if profile is not None:
+        return (f'stored profile ({profile.get("source", "?")}), '
+                f'{profile.get("objective", "?")} objective')
+    return f'commands from the {law["law"]} law' + (
+        f', lambda = {law["lambda"]:.4g} s^2' if predicts(law, None) else '')
+
+
+def predicts(law: dict, profile: Optional[dict]) -> bool:
+    """Whether the bag's commands follow the law's centre-manifold prediction (not a
+    stored profile, not law pump's wave)."""
+    return profile is None and law['law'] != 'pump'
+
+
 def plot_bag(directory: str | Path, out_png: str | Path,
              recorded: Optional[bag.Bag] = None,
              progress: Optional[PhaseProgress] = None) -> Path:
@@ -104,30 +120,32 @@ def plot_bag(directory: str | Path, out_png: str | Path,
     law = s['law']
     x = s['orbits']
     plt = pyplot()
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(9.0, 10.0), constrained_layout=True)
-    fig.suptitle(f'{Path(directory).name}: {law["law"]} law, {law["equilibrium"]} '
-                 f'equilibrium, lambda = {law["lambda"]:.4g} s^2')
+    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(11.0, 10.0), layout='constrained')
+    fig.suptitle(f'{Path(directory).name}: {commands_source(law, recorded.profile)}, '
+                 f'{law["equilibrium"]} equilibrium')
+    colour = law_colour(law['law']) if recorded.profile is None else law_colour(OPTIMAL)
 
     ax = axes[0]
-    ax.plot(x, s['amplitude_deg'], color='tab:blue', label='A = sqrt(phi^2 + (omega_phi/a1)^2)')
-    ax.plot(x, s['predicted_deg'], color='tab:orange', linestyle='--',
-            label=f'predicted: 1/A^2 grows {law["predicted_decay_per_orbit"]:.3g} '
-                  'rad^-2 per orbit')
+    ax.plot(x, s['amplitude_deg'], color=colour, label='A = sqrt(phi^2 +\n(omega_phi/a1)^2)')
+    if predicts(law, recorded.profile):
+        ax.plot(x, s['predicted_deg'], color='grey', linestyle='--',
+                label=f'predicted: 1/A^2 grows\n{law["predicted_decay_per_orbit"]:.3g} '
+                      'rad^-2 per orbit')
     ax.set_ylabel('phi amplitude [deg]')
     ax.set_ylim(bottom=0.0)
-    ax.legend(loc='upper right')
+    ax.legend(**OUTSIDE_RIGHT)
 
-    axes[1].plot(x, s['theta_offset_deg'], color='tab:green')
+    axes[1].plot(x, s['theta_offset_deg'], color=colour)
     axes[1].set_ylabel('theta - theta_eq [deg]')
 
-    axes[2].plot(x, s['length_offset_m'], color='tab:purple')
+    axes[2].plot(x, s['length_offset_m'], color=colour)
     axes[2].set_ylabel('l - l* [m]')
 
     ax = axes[3]
     # state k's effort is the tension held over the step that ended at it: a stair over
     # [t_(k-1), t_k]; the first state ends no step
-    ax.stairs(s['pull_N'][1:], x, baseline=None, color='tab:red',
-              label='applied -T (held per step)')
+    ax.stairs(s['pull_N'][1:], x, baseline=None, color=colour,
+              label='applied -T\n(held per step)')
     for value, label in zip(law['tension_band_N'], ('limits', None)):
         ax.axhline(value, color='black', linestyle=':', linewidth=1.0, label=label)
     ax.axhline(-law['nominal_tension_N'], color='grey', linestyle='--', linewidth=1.0,
@@ -135,7 +153,7 @@ def plot_bag(directory: str | Path, out_png: str | Path,
     ax.set_ylim(0.0, 1.15 * max(max(law['tension_band_N']), float(np.max(s['pull_N']))))
     ax.set_ylabel('tether tension -T [N]')
     ax.set_xlabel('orbits')
-    ax.legend(loc='upper right')
+    ax.legend(**OUTSIDE_RIGHT)
     for ax in axes:
         ax.grid(True, alpha=0.3)
 
