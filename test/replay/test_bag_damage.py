@@ -400,11 +400,11 @@ class Terminal(io.StringIO):
         return True
 
 
-def test_check_and_plot_show_progress_on_a_terminal_only(
+def test_check_and_plot_show_progress_on_a_terminal_and_no_line_off_one_within_10_s(
         capsys, short_bag, tmp_path, monkeypatch):
-    for argv in (('check',), ('plot', '-o', str(tmp_path / 'p.png'))):
+    for argv in (('check',), ('plot', '-o', str(tmp_path / 'p.png'), '--overwrite')):
         code, _, err = run_tool(capsys, 'bag', argv[0], str(short_bag), *argv[1:])
-        assert code == 0 and err == ''  # not a terminal: nothing extra
+        assert code == 0 and err == ''  # not a terminal, and done within 10 s: no line
         terminal = Terminal()
         monkeypatch.setattr(sys, 'stderr', terminal)
         assert main(['bag', argv[0], str(short_bag), *argv[1:]]) == 0

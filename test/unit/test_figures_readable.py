@@ -207,3 +207,23 @@ def test_bag_info_prints_tables_and_keeps_its_json(capsys, tmp_path):
     result = json.loads(capsys.readouterr().out)
     assert {'path', 'version', 'message_count', 'topics', 'parameters', 'law', 'profile',
             'recovered', 'platform', 'start_ns', 'end_ns', 'duration_s'} == set(result)
+
+
+def test_bag_check_of_a_run_interrupted_before_the_first_state_says_so(capsys, tmp_path):
+    """The empty bag an interrupted run leaves used to fail with 'fewer than two states'."""
+    from tether_hil import bag
+    from tether_hil.bag import PARAMETERS_RECORD, parameters_metadata
+    from tether_hil.cli import main
+    from tether_hil.present.trajectory_bag import bag_topic, recorded_parameters
+    from tether_rig import messages
+
+    parameters = recorded_parameters(CONFIG / 'default.yaml')
+    parameters['tether_plant'] = dict(parameters['tether_plant'], stop_after_steps=100)
+    topics = [bag_topic(messages.STATE_TOPIC, messages.rig_qos())]
+    with bag.BagWriter(tmp_path / 'b', topics,
+                       metadata={PARAMETERS_RECORD: parameters_metadata(parameters)}):
+        pass
+    assert main(['bag', 'check', str(tmp_path / 'b')]) == 1
+    out = capsys.readouterr().out
+    assert 'continuity: no state recorded: the run was interrupted before the first state' \
+        in out.replace('FAIL ', '').replace('[FAIL] ', '')

@@ -79,6 +79,7 @@ from tether_sim.plant import Plant
 PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omega)
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
 MIN_DECAY_ORBITS = 2.0  # shorter runs are too short to fit a slope
+NO_STATE = 'the run was interrupted before the first state'
 PACING_RANGE = (0.5, 2.0)  # realtime: median wall spacing of the states / the planned one
 
 
@@ -86,7 +87,9 @@ def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
     out = []
     steps = np.diff(run.state_stamps_ns)
     bad = np.flatnonzero(steps != period_ns)
-    if run.states.shape[0] < 2:
+    if run.states.shape[0] == 0:
+        out.append(Finding('continuity', False, f'no state recorded: {NO_STATE}'))
+    elif run.states.shape[0] < 2:
         out.append(Finding('continuity', False, 'fewer than two states recorded'))
     elif bad.size:
         k = int(bad[0])
@@ -430,9 +433,11 @@ def check_length(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
                     'shut down)')
     orbits = planned * plant.physics_period / plant.system.orbit_period
     last = int(run.state_stamps_ns[-1]) if run.state_stamps_ns.size else None
+    if last is None:
+        return Finding('planned length', False, f'cut short: {NO_STATE} ({planned} steps '
+                       f'planned, {orbits:.4g} orbits)')
     if last != planned * period_ns:
-        where = 'no state' if last is None else \
-            f'the states stop at step {last / period_ns:.6g} (t = {last / 1e9:g} s)'
+        where = f'the states stop at step {last / period_ns:.6g} (t = {last / 1e9:g} s)'
         return Finding('planned length', False, f'cut short or overrun: {where} of '
                        f'{planned} planned ({orbits:.4g} orbits)')
     return Finding('planned length', True, f'{planned} steps recorded as planned '
