@@ -23,7 +23,7 @@ def test_in_process_results_come_in_task_order_with_a_report_per_task():
     seen = []
     assert run_tasks(operator.sub, [(i, 1) for i in range(5)], EngineSettings(),
                      lambda done, total: seen.append((done, total))) == [-1, 0, 1, 2, 3]
-    assert seen == [(i, 5) for i in range(1, 6)]
+    assert seen == [(i, 5) for i in range(0, 6)]  # 0: before the first task
 
 
 def test_a_tasks_own_error_reaches_the_caller_as_itself():

@@ -271,7 +271,7 @@ def test_on_a_local_cluster_errors_order_and_tune_verdicts_are_as_in_process():
         verdicts = judge(candidates, plant, settings, offsets, local)
     assert [[p.tolist() for p in r] for r in results] == [
         [p.tolist() for p in split(n, 2)] for n in range(1, 9)]
-    assert seen == [(i, 8) for i in range(1, 9)]
+    assert seen == [(i, 8) for i in range(0, 9)]
     assert verdicts == judge(candidates, plant, settings, offsets)
     assert [v.reason.split()[0] for v in verdicts] == ['fitted', 'clamped']  # two verdicts
 

@@ -51,7 +51,7 @@ def main(args: argparse.Namespace) -> int:
     runs = with_ratios(runs)
     plot_compare(runs, plant_config, args.output,
                  f'{config_label(args.params_file)}: {args.orbits:g} orbits, commands from '
-                 'each law (optimal: the stored-profile solve)')
+                 'each law' + ('' if args.no_optimal else ' and the time-optimal profile'))
     if args.json:
         print_json({'runs': [r.row for r in runs], 'figure': str(args.output)})
     else:

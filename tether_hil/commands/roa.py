@@ -56,7 +56,8 @@ def main(args: argparse.Namespace) -> int:
                           progress_line('roa: tasks', 'tasks'))
     a1 = derive(base).a1
     plot_roa(result, plant_config, a1, args.output,
-             f'{config_label(args.params_file)}: converged within {args.orbits:g} orbits')
+             f'{config_label(args.params_file)}: converged within {args.orbits:g} orbits, '
+             f'commands from the laws {", ".join(configs)}')
     summary = result.summary(a1)
     if args.json:
         print_json(summary | {'figure': str(args.output)})

@@ -228,8 +228,11 @@ class Engine:
     def run(self, fn: Callable[..., T], tasks: Sequence[tuple[Any, ...]],
             report: Optional[Report] = None) -> list[T]:
         """``[fn(*task) for task in tasks]``, run where the settings say, in task order;
-        ``report(done, total)`` as tasks complete."""
+        ``report(done, total)`` once before the first (done 0: the clock of an ETA starts)
+        and as tasks complete."""
         tasks = list(tasks)
+        if report is not None and tasks:
+            report(0, len(tasks))
         if self._client is None and not self.settings.in_process:
             raise RuntimeError('Engine.run outside its with block')
         results: list[Any] = [None] * len(tasks)
