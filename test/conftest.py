@@ -39,7 +39,7 @@ SLOW = frozenset({
     'unit/test_paper.py::test_eom_structure',
     'unit/test_engine.py::test_an_unreachable_scheduler_is_one_line_exit_2',
     'unit/test_engine_cluster.py',
-    'unit/test_figures_readable.py::test_compare_has_a_panel_for_the_first_orbits_and_no_legend_on_the_data',
+    'unit/test_figures_readable.py::test_compare_shows_the_first_orbits_and_no_legend_on_data',
     'unit/test_figures_readable.py::test_roa_legends_stay_off_the_samples',
     'unit/test_figures_readable.py::test_campaign_dispersions_have_units_and_law_colours',
     'unit/test_cross_cpu.py',

@@ -33,9 +33,8 @@ def legend_overlaps(fig) -> list[float]:
     fig.set_layout_engine('none')  # freeze the layout just drawn
     for leg in legends:
         leg.set_visible(False)
-    for text in fig.texts + [getattr(fig, name) for name in ('_suptitle', '_supxlabel',
-                                                              '_supylabel') if
-                             getattr(fig, name, None) is not None]:
+    labels = [getattr(fig, name, None) for name in ('_suptitle', '_supxlabel', '_supylabel')]
+    for text in fig.texts + [t for t in labels if t is not None]:
         text.set_visible(False)
     for ax in fig.axes:
         ax.set_axis_off()  # ticks, labels, grid, spines and the background
@@ -85,8 +84,7 @@ def test_law_and_outcome_colours_are_distinct():
     assert not law & {to_rgba(c)[:3] for c in OUTCOME_COLOURS.values()}
 
 
-def test_compare_has_a_panel_for_the_first_orbits_and_no_legend_on_the_data(
-        tmp_path, keep_figure):
+def test_compare_shows_the_first_orbits_and_no_legend_on_data(tmp_path, keep_figure):
     plant = load_plant_config(CONFIG / 'default.yaml')
     configs = comparison_configs(load_controller_config(CONFIG / 'default.yaml'), None)
     configs = {k: configs[k] for k in ('linear', 'centre_manifold', 'pump')}
@@ -145,8 +143,8 @@ def test_campaign_dispersions_have_units_and_law_colours(tmp_path, keep_figure,
     assert {'subsatellite_mass [kg]', 'initial_offset.phi [rad]', 'orbit_radius [m]',
             'sensor_noise_std.length [m]', 'actuator_time_constant [s]'} <= labels
     assert all('[' in label for label in labels), labels
-    assert colours_of(fig) - {(0.0, 0.0, 0.0)} <= {to_rgba(LAW_COLOURS[k])[:3]
-                               for k in campaign_result.campaign.laws}
+    laws = {to_rgba(LAW_COLOURS[k])[:3] for k in campaign_result.campaign.laws}
+    assert colours_of(fig) - {(0.0, 0.0, 0.0)} <= laws  # black: the target line
 
 
 def write_bag(tmp_path: Path, params: Path, profile: bool = False) -> Path:
