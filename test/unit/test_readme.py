@@ -78,7 +78,8 @@ def test_readme_documents_the_run_summary_keys():
     text = README.read_text()
     start = text.index('The run summary (')
     paragraph = text[start:text.index('\n\n', start)]
-    documented = set(re.findall(r'`(\w+)`', paragraph)) - {'simulate', 'run', 'scheduled'}
+    documented = set(re.findall(r'`(\w+)`', paragraph)) - {'simulate', 'run', 'scheduled',
+                                                           'pump'}
     config = README.parent / 'config' / 'default.yaml'
     plant, law = load_plant_config(config), derive(load_controller_config(config))
     summary = summarize(simulate(plant, law, steps_for_orbits(plant, 0.05)), law)

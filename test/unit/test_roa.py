@@ -29,4 +29,4 @@ def test_roa_smoke(tmp_path, capsys):
         assert row['converged'] + row['not converged'] + row['failed'] == pytest.approx(1.0)
     assert summary['trajectories'] == 5 * 6
     assert (tmp_path / 'r.png').stat().st_size > 10_000
-    assert 'roa: chunk' in err  # progress on stderr
+    assert err.startswith('roa: 5 laws x 6 samples')  # what it does, on stderr
