@@ -177,7 +177,8 @@ class Engine:
         except ImportError:
             dashboard = None
         self._scratch = tempfile.mkdtemp(prefix='tether_hil_dask.')
-        with dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES}):
+        with dask.config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES,
+                              'temporary-directory': self._scratch}):
             self._cluster = LocalCluster(
                 n_workers=self.settings.jobs, threads_per_worker=1, processes=True,
                 host='127.0.0.1', dashboard_address=dashboard, silence_logs=logging.ERROR,
