@@ -100,7 +100,7 @@ def test_compare_shows_the_first_orbits_and_no_legend_on_data(tmp_path, keep_fig
 
 
 def test_roa_legends_stay_off_the_samples(tmp_path, keep_figure):
-    from tether_hil.analysis.roa import RoaSettings, estimate
+    from tether_hil.analysis.roa import VERDICTS, RoaSettings, estimate
 
     plant = load_plant_config(CONFIG / 'default.yaml')
     base = load_controller_config(CONFIG / 'default.yaml')
@@ -109,6 +109,7 @@ def test_roa_legends_stay_off_the_samples(tmp_path, keep_figure):
     result = estimate(plant, configs, RoaSettings(samples=60, orbits=1.0))
     figures.plot_roa(result, plant, derive(base).a1, tmp_path / 'r.png', 'roa')
     fig = keep_figure[0]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == list(VERDICTS)
     assert max(legend_overlaps(fig)) <= MAX_HIDDEN
     top = fig.axes[-1] if fig.axes[-1].get_legend() else fig.axes[0]
     assert {to_rgba(line.get_color())[:3] for line in top.lines} == {
