@@ -182,3 +182,16 @@ def test_tune_says_when_its_result_is_the_top_of_the_searched_range(
     assert ('top of the searched range' in header[-1]) is edge
     if edge:
         assert f'tether-hil tune --params-file {out_file} --max-offset-deg 5' in err
+
+
+def test_robustness_names_the_installed_config_by_its_name(capsys, monkeypatch):
+    """Without --params-file the header showed the installed config's absolute path."""
+    from tether_hil.analysis import robustness
+
+    row = robustness.Row('no fault', True, 40.0, 1.0, True, 0.1, 1.0, 2.0, 10.0, 3.0, 5.0,
+                         90.0, 0.0)
+    monkeypatch.setattr(robustness, 'robustness', lambda *args, **kwargs: [row])
+    code, out, err = run(capsys, 'robustness', '--orbits', '1', '--jobs', '1')
+    assert code == 0, err
+    assert 'Produced by `tether-hil robustness --params-file config/default.yaml --orbits 1`' \
+        in out
