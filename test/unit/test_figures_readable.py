@@ -27,8 +27,10 @@ def legend_overlaps(fig) -> list[float]:
     the legend away (lines, fills, markers, bars; no text, grid, axes or titles)."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
-    legends = [leg for ax in fig.axes if ax.get_legend() for leg in [ax.get_legend()]]
-    legends += list(fig.legends)
+    from matplotlib.legend import Legend
+
+    legends = list({id(a): a for ax in fig.axes for a in ax.get_children()
+                    if isinstance(a, Legend)}.values()) + list(fig.legends)
     boxes = [leg.get_window_extent(renderer) for leg in legends]
     fig.set_layout_engine('none')  # freeze the layout just drawn
     for leg in legends:
@@ -109,9 +111,9 @@ def test_roa_legends_stay_off_the_samples(tmp_path, keep_figure):
     result = estimate(plant, configs, RoaSettings(samples=60, orbits=1.0))
     figures.plot_roa(result, plant, derive(base).a1, tmp_path / 'r.png', 'roa')
     fig = keep_figure[0]
-    assert [t.get_text() for t in fig.legends[0].get_texts()] == list(VERDICTS)
+    top = next(ax for ax in fig.axes if ax.get_legend() is not None)
+    assert [t.get_text() for t in top.get_legend().get_texts()] == list(VERDICTS)
     assert max(legend_overlaps(fig)) <= MAX_HIDDEN
-    top = fig.axes[-1] if fig.axes[-1].get_legend() else fig.axes[0]
     assert {to_rgba(line.get_color())[:3] for line in top.lines} == {
         to_rgba(LAW_COLOURS[k])[:3] for k in configs}
 

@@ -135,9 +135,11 @@ def plot_roa(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title
         ax.set_xlim(0, s.max_phi_deg)
     for k in range(len(names), (rows - 1) * cols):
         axes[1 + k // cols][k % cols].remove()
-    fig.legend(*axes[1][0].get_legend_handles_labels(), loc='outside right center', fontsize=9,
-               markerscale=3,
-               title='each sample\n(titles: ' + ' / '.join(VERDICTS) + ')', title_fontsize=8)
+    top.add_artist(top.get_legend())  # the laws' legend; the verdicts' below it
+    top.legend(*axes[1][0].get_legend_handles_labels(), loc='lower left',
+               bbox_to_anchor=(1.01, 0.0), borderaxespad=0.0, fontsize=9, markerscale=3,
+               title='each sample below\n(titles: ' + ' /\n'.join(VERDICTS) + ')',
+               title_fontsize=8)
     fig.supxlabel(f'{s.samples} samples/law, seed {s.seed}: theta~0 +-{s.max_theta_deg:g} deg, '
                   f'l~0 +-{100 * s.max_length:g} % l*, rates +-Omega x those; converged: '
                   f'final-orbit max A <= max({s.ratio:g} A0, {s.floor_deg:g} deg), '
