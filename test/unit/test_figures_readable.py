@@ -24,7 +24,8 @@ MAX_HIDDEN = 0.02  # of a legend box's pixels that may be data
 
 def legend_overlaps(fig) -> list[float]:
     """Per legend of ``fig``: the fraction of its box's pixels that data would paint with
-    the legend away (lines, fills, markers, bars; no text, grid, axes or titles)."""
+    the legend away (lines, fills, markers, bars; no text, grid, axes or titles); each
+    legend must lie inside the figure."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     from matplotlib.legend import Legend
@@ -32,6 +33,10 @@ def legend_overlaps(fig) -> list[float]:
     legends = list({id(a): a for ax in fig.axes for a in ax.get_children()
                     if isinstance(a, Legend)}.values()) + list(fig.legends)
     boxes = [leg.get_window_extent(renderer) for leg in legends]
+    page = fig.bbox
+    for box in boxes:  # a legend cut by the figure's edge is as unreadable
+        assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1, (box, page)
+        assert page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1, (box, page)
     fig.set_layout_engine('none')  # freeze the layout just drawn
     for leg in legends:
         leg.set_visible(False)
@@ -112,7 +117,8 @@ def test_roa_legends_stay_off_the_samples(tmp_path, keep_figure):
     figures.plot_roa(result, plant, derive(base).a1, tmp_path / 'r.png', 'roa')
     fig = keep_figure[0]
     top = next(ax for ax in fig.axes if ax.get_legend() is not None)
-    assert [t.get_text() for t in top.get_legend().get_texts()] == list(VERDICTS)
+    labels = [t.get_text() for t in top.get_legend().get_texts()]
+    assert labels[-3:] == [f'sample: {v}' for v in VERDICTS] and len(labels) == 5
     assert max(legend_overlaps(fig)) <= MAX_HIDDEN
     assert {to_rgba(line.get_color())[:3] for line in top.lines} == {
         to_rgba(LAW_COLOURS[k])[:3] for k in configs}

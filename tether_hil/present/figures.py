@@ -118,7 +118,6 @@ def plot_roa(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title
     top.set_ylim(-3, 103)
     top.set_xlim(0, s.max_phi_deg)
     top.grid(True, alpha=0.3)
-    top.legend(fontsize=9, **OUTSIDE_RIGHT)
     a0 = np.degrees(np.hypot(result.offsets[:, PHI], result.offsets[:, OMEGA_PHI] / a1))
     inplane = np.degrees(result.offsets[:, THETA])
     for k, name in enumerate(names):
@@ -135,11 +134,10 @@ def plot_roa(result: RoaResult, plant: PlantConfig, a1: float, path: Path, title
         ax.set_xlim(0, s.max_phi_deg)
     for k in range(len(names), (rows - 1) * cols):
         axes[1 + k // cols][k % cols].remove()
-    top.add_artist(top.get_legend())  # the laws' legend; the verdicts' below it
-    top.legend(*axes[1][0].get_legend_handles_labels(), loc='lower left',
-               bbox_to_anchor=(1.01, 0.0), borderaxespad=0.0, fontsize=9, markerscale=3,
-               title='each sample below\n(titles: ' + ' /\n'.join(VERDICTS) + ')',
-               title_fontsize=8)
+    laws, verdicts = (ax.get_legend_handles_labels() for ax in (top, axes[1][0]))
+    top.legend(laws[0] + verdicts[0], laws[1] + [f'sample: {v}' for v in verdicts[1]],
+               fontsize=9, title='panels\' titles: ' + ' / '.join(VERDICTS), title_fontsize=8,
+               **OUTSIDE_RIGHT)
     fig.supxlabel(f'{s.samples} samples/law, seed {s.seed}: theta~0 +-{s.max_theta_deg:g} deg, '
                   f'l~0 +-{100 * s.max_length:g} % l*, rates +-Omega x those; converged: '
                   f'final-orbit max A <= max({s.ratio:g} A0, {s.floor_deg:g} deg), '
