@@ -271,7 +271,7 @@ def test_on_a_local_cluster_errors_order_and_tune_verdicts_are_as_in_process():
         verdicts = judge(candidates, plant, settings, offsets, local)
     assert [[p.tolist() for p in r] for r in results] == [
         [p.tolist() for p in split(n, 2)] for n in range(1, 9)]
-    assert seen == [(i, 8) for i in range(1, 9)]
+    assert seen == [(i, 8) for i in range(0, 9)]
     assert verdicts == judge(candidates, plant, settings, offsets)
     assert [v.reason.split()[0] for v in verdicts] == ['fitted', 'clamped']  # two verdicts
 
@@ -298,3 +298,18 @@ def test_a_scheduler_lost_mid_run_is_one_line_exit_3(params, tmp_path):
     assert out == '' and 'Traceback' not in err
     assert err.splitlines()[-1].startswith(f'tether-hil: failed: {address}: lost the Dask '
                                            'scheduler mid-run')
+
+
+def test_a_local_cluster_leaves_no_dask_scratch_space_in_tmpdir(monkeypatch, tmp_path):
+    """The cluster's workers spill into a temporary folder of their own, removed on close
+    (they used to leave dask-scratch-space in TMPDIR)."""
+    import tempfile
+
+    tmp = tmp_path / 'tmp'
+    tmp.mkdir()
+    monkeypatch.setenv('TMPDIR', str(tmp))
+    monkeypatch.setattr(tempfile, 'tempdir', None)  # gettempdir() reads TMPDIR again
+    with Engine(EngineSettings(jobs=2)) as local:
+        assert local.run(split, [(3, 2)])[0][0].tolist() == split(3, 2)[0].tolist()
+        assert list(tmp.iterdir())  # the scratch folder is in TMPDIR while the cluster runs
+    assert list(tmp.iterdir()) == []

@@ -5,13 +5,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (add_params_options, bounded_int, check_bag_target,
-                                        check_output_file, finite_float, print_result, warn)
+from tether_hil.commands.common import (RUN_ORBITS, add_params_options, bounded_int,
+                                        check_bag_target, check_output_file, finite_float,
+                                        print_result, warn)
 from tether_rig.errors import ConfigError, RunError
 from tether_sim.params import MODES
 
 HELP = 'the HIL run: plant, controller and recorder as processes'
-RUN_ORBITS = 10.0  # default: ~15 s in lockstep, phi from 10 deg to about 3 deg
 MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
 WAIT_LINE_S = 10.0  # off a terminal: one line per this much waiting for a controller
@@ -102,7 +102,7 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
 
     sections = read_params_file(params_file)
     values = {node: node_values({**sections, node: {**sections.get(node, {}), **overrides[node]}},
-                                node, NODE_SPECS[node])
+                                node, NODE_SPECS[node], sections.places)
               for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)}
     RecorderConfig.from_values(values[RECORDER_NODE])
     ViewConfig.from_values(values[VIEW_NODE])
@@ -166,7 +166,7 @@ def main(args: argparse.Namespace) -> int:
               f'pairing_token {token} (command_seal {plant_config.command_seal}); waiting up '
               f'to {pair_timeout:g} s for its first command (docs/contract.md)',
               file=sys.stderr)
-    progress = run.terminal_run_progress(steps, steps_per_orbit)
+    progress = run.run_progress(steps, steps_per_orbit)
     outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
                           log_dir=log_dir,
                           mode=args.mode, time_scale=args.time_scale,
@@ -175,11 +175,9 @@ def main(args: argparse.Namespace) -> int:
                           controller=args.controller, pairing_token=token,
                           pair_timeout_s=pair_timeout,
                           pair_progress=wait_progress(pair_timeout) if external else None)
-    if progress is not None:
+    if sys.stderr.isatty():
         print(file=sys.stderr)  # end the progress line
     if outcome.unpaired:
-        if sys.stderr.isatty():
-            print(file=sys.stderr)  # end the waiting line
         raise RunError(f'{outcome.reason} on ROS_DOMAIN_ID {domain}; node logs in '
                        f'{bag_dir.name}.logs')
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
