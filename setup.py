@@ -27,12 +27,13 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant = tether_sim.node:main',
-            'controller = tether_controller.node:main',
-            'recorder = tether_hil.rig.recorder:main',
-            'view = tether_hil.rig.view_node:main',
-            'plant_recorder = tether_hil.rig.inprocess:main',
-            'tether-hil = tether_hil.cli:main',
+            # tether_rig.entry: each program catches the stop signals before its imports
+            'plant = tether_rig.entry:plant',
+            'controller = tether_rig.entry:controller',
+            'recorder = tether_rig.entry:recorder',
+            'view = tether_rig.entry:view',
+            'plant_recorder = tether_rig.entry:plant_recorder',
+            'tether-hil = tether_rig.entry:tether_hil',
         ],
     },
 )

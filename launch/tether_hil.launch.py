@@ -8,28 +8,70 @@ take them from :func:`tether_hil.rig.run.node_parameters`): the controller and t
 on the plant's simulation clock (/clock), and the plant holds its first state until both
 have subscribed. When any node exits (the plant after ``stop_after_steps``, a recorder that
 refuses its bag path with status 2, a crash) the whole launch shuts down, and the reason
-names the node and its exit status, so nothing waits for a node that is gone. Ctrl-C (a
-SIGINT to every node and to launch) finalises the bag: the nodes ignore the repeated signal.
-``view:=true`` also starts the view node (``tether/markers`` for Foxglove, recorded), as
-``tether-hil run --view`` does.
+names the node and its exit status, so nothing waits for a node that is gone; a node that
+exits with a status other than 0 (a refusing recorder: 2) fails the launch (an error in an
+event handler: ``ros2 launch`` exits 1). A ``params_file`` that is not a file fails it before
+any node starts (launch_ros would only warn, and the rig run on built-in defaults). Ctrl-C
+(a SIGINT to every node and to launch) finalises the bag: the nodes ignore the repeated
+signal; a SIGINT to launch alone (which then signals no node, thinking the terminal did) is
+passed on to the nodes at once, so the bag is finalised within launch's 5 s before SIGTERM.
+Each node follows the launch process (``TETHER_HIL_PARENT_PID``, see
+:mod:`tether_rig.runtime`): a SIGTERM to launch, which ends it without stopping its
+processes, stops them too, and the recorder finalises the bag. ``view:=true`` also starts
+the view node (``tether/markers`` for Foxglove, recorded), as ``tether-hil run --view``
+does.
 """
+import os
+import signal
+from pathlib import Path
+
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, RegisterEventHandler, Shutdown
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.conditions import IfCondition
-from launch.event_handlers import OnProcessExit
+from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 from tether_hil.rig.run import node_parameters
+from tether_rig.process import PARENT_PID_ENV
 
 
 def shutdown_on_exit(node, name):
-    """Shut the whole launch down when ``node`` exits, naming it and its exit status."""
+    """Shut the whole launch down when ``node`` exits, naming it and its exit status; a
+    status other than 0 raises, which makes ``ros2 launch`` exit 1."""
     def on_exit(event, context):
+        if event.returncode != 0:
+            raise RuntimeError(f'{name} exited with status {event.returncode}')
         return [Shutdown(reason=f'{name} exited with status {event.returncode}')]
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
+
+
+def require_params_file(context):
+    """Fail the launch, before any node starts, if ``params_file`` is not a file."""
+    path = context.launch_configurations['params_file']
+    if not Path(path).is_file():
+        raise RuntimeError(f'params_file:={path}: not a file (the nodes would run on their '
+                           'built-in defaults)')
+    return []
+
+
+def interrupt_on_sigint(nodes):
+    """On a shutdown caused by SIGINT to launch, SIGINT each running node: launch signals
+    none itself (it assumes the terminal sent Ctrl-C to all) until SIGTERM 5 s later."""
+    def on_shutdown(event, context):
+        if not event.due_to_sigint:
+            return None
+        for node in nodes:
+            details = node.process_details  # None: not started (or never: a condition)
+            if details is not None:
+                try:
+                    os.kill(details['pid'], signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        return None
+    return RegisterEventHandler(OnShutdown(on_shutdown=on_shutdown))
 
 
 def generate_launch_description():
@@ -39,18 +81,21 @@ def generate_launch_description():
         'steps': LaunchConfiguration('stop_after_steps'),
         'overwrite': LaunchConfiguration('overwrite'),
     }
+    # this file runs in the launch process: its PID is the nodes' parent's
+    follow = {PARENT_PID_ENV: str(os.getpid())}
     plant = Node(package='tether_hil', executable='plant', name='tether_plant',
                  parameters=[params_file, node_parameters('plant', **values)],
-                 output='screen')
+                 additional_env=follow, output='screen')
     controller = Node(package='tether_hil', executable='controller', name='tether_controller',
                       parameters=[params_file, node_parameters('controller', **values)],
-                      output='screen')
+                      additional_env=follow, output='screen')
     recorder = Node(package='tether_hil', executable='recorder', name='tether_recorder',
                     parameters=[params_file, node_parameters('recorder', **values)],
-                    output='screen')
+                    additional_env=follow, output='screen')
     view = Node(package='tether_hil', executable='view', name='tether_view',
                 parameters=[params_file, node_parameters('view', **values)],
-                condition=IfCondition(LaunchConfiguration('view')), output='screen')
+                condition=IfCondition(LaunchConfiguration('view')), additional_env=follow,
+                output='screen')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -68,7 +113,9 @@ def generate_launch_description():
         DeclareLaunchArgument('view', default_value='false', choices=['true', 'false'],
                               description='also start the view node: tether/markers for '
                                           'Foxglove, recorded in the bag'),
+        OpaqueFunction(function=require_params_file),
         recorder, view, controller, plant,  # the order of tether-hil run --view
+        interrupt_on_sigint((recorder, view, controller, plant)),
         shutdown_on_exit(recorder, 'tether_recorder'),
         shutdown_on_exit(controller, 'tether_controller'),
         shutdown_on_exit(plant, 'tether_plant'),

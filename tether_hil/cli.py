@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -18,7 +19,9 @@ from typing import Sequence
 from tether_hil.commands import VERBS
 from tether_hil.commands.common import (EXIT_CHECK_FAILED, EXIT_FAILURE, EXIT_USAGE,
                                         default_params_file)
+from tether_rig.entry import release_early
 from tether_rig.errors import DamagedBagError, RunError, SolverError, TetherHilError, shorten
+from tether_rig.process import interrupted
 
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
@@ -51,6 +54,10 @@ def use_own_ament_index() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     use_own_ament_index()
     args = build_parser().parse_args(argv)
+    early = release_early()  # a stop signal during the imports (tether_rig.entry)
+    if early is not None:
+        print(f'tether-hil: {interrupted(early)}', file=sys.stderr)
+        return 128 + early
     try:
         if getattr(args, 'params_file', 'absent') is None:
             args.params_file = default_params_file()
@@ -62,7 +69,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'tether-hil: error: {shorten(str(err))}', file=sys.stderr)
         return EXIT_CHECK_FAILED if isinstance(err, DamagedBagError) else EXIT_USAGE
     except KeyboardInterrupt:
-        print('tether-hil: interrupted', file=sys.stderr)
+        print(f'tether-hil: {interrupted(signal.SIGINT)}', file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader of stdout has gone (| head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit flush

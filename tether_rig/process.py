@@ -16,3 +16,10 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 PARENT_PID_ENV = 'TETHER_HIL_PARENT_PID'  # the supervisor's PID: follow it
 DISK_FULL_MARK = 'disk full: '  # last ERROR line of a node whose write failed (EFBIG, ENOSPC)
 CRASH_MARK = 'crashed: '  # last ERROR line of a node that crashed otherwise
+KEPT_MARK = 'kept the old bag '  # WARN line of a recorder that replaced it with nothing
+
+
+def interrupted(signum: int) -> str:
+    """Why a program stopped by the stop signal ``signum`` ended, in words."""
+    return 'interrupted (Ctrl-C)' if signum == signal.SIGINT else \
+        f'interrupted ({signal.Signals(signum).name})'

@@ -15,7 +15,9 @@ Life cycle (:func:`run_node`):
   node with these signals blocked; they are unblocked here, once the handlers are in, so a
   signal during the imports waits for them instead of raising KeyboardInterrupt;
 * the node is built and spun inside that guard, so a signal during start-up lets the
-  constructor finish (the recorder's bag is opened there) and then stops it cleanly;
+  constructor finish (the recorder's bag is opened there) and then stops it cleanly; a
+  signal the console script kept during the imports (:mod:`tether_rig.entry`) counts as
+  one received here;
 * with ``TETHER_HIL_PARENT_PID`` in the environment (the supervisor sets it; a plain
   ``ros2 run`` does not) the node stops cleanly when that parent is gone: PR_SET_PDEATHSIG
   sends it SIGTERM, and the stop check also compares ``os.getppid()``, which covers a parent
@@ -55,6 +57,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 
+from tether_rig.entry import early_stop_signal
 from tether_rig.errors import ConfigError
 from tether_rig.params import (ParamSpec, check_params_file, is_client_parameter,
                                params_file_arguments, resolve)
@@ -231,6 +234,8 @@ class StopGuard:
     def install(self) -> None:
         for signum in STOP_SIGNALS:
             signal.signal(signum, self._on_signal)
+        if self.signum is None:  # kept by the console script during the imports
+            self.signum = early_stop_signal()
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         self.parent = parent_to_follow()

@@ -96,7 +96,7 @@ def test_run_overrides_are_a_node_scoped_params_file_after_the_users(tmp_path):
         'time_scale': 500.0}
     assert doc['tether_recorder']['ros__parameters'] == {  # the bag records the run's mode
         'use_sim_time': True, 'mode': 'realtime', 'time_scale': 500.0,
-        'bag_path': str(tmp_path / 'bag'), 'overwrite': True}
+        'bag_path': str(tmp_path / 'bag'), 'overwrite': True, 'discard_partial': False}
     assert doc['tether_controller']['ros__parameters'] == {  # its own clock in realtime
         'use_sim_time': True, 'mode': 'realtime', 'time_scale': 500.0}
     user = tmp_path / 'user.yaml'

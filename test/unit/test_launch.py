@@ -9,6 +9,9 @@ launch arguments are substituted as ``launch_ros`` does (a plain value is read a
 from __future__ import annotations
 
 import importlib.util
+import os
+import signal
+import subprocess
 import sys
 import types
 from importlib import metadata
@@ -24,6 +27,7 @@ from tether_hil.rig import run
 from tether_hil.rig.recorder_config import RECORDER_PARAMS
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
 from tether_rig.params import SHARED_PARAMS
+from tether_rig.process import PARENT_PID_ENV
 from tether_sim.params import PLANT_PARAMS
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'tether_hil.launch.py'
@@ -48,9 +52,10 @@ class Recorded:
 def stub_modules() -> dict[str, types.ModuleType]:
     classes = {
         'launch': ['LaunchDescription'],
-        'launch.actions': ['DeclareLaunchArgument', 'RegisterEventHandler', 'Shutdown'],
+        'launch.actions': ['DeclareLaunchArgument', 'OpaqueFunction', 'RegisterEventHandler',
+                           'Shutdown'],
         'launch.conditions': ['IfCondition'],
-        'launch.event_handlers': ['OnProcessExit'],
+        'launch.event_handlers': ['OnProcessExit', 'OnShutdown'],
         'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
         'launch_ros': [],
         'launch_ros.actions': ['Node'],
@@ -118,8 +123,9 @@ def run_nodes(arguments):
 def test_every_node_gets_the_parameters_run_gives_it(description):
     launched, ran = launch_nodes(description, ARGUMENTS), run_nodes(ARGUMENTS)
     assert set(launched) == set(ran) == set(DECLARED)
-    scripts = {e.name: e.value.split(':')[0]
-               for e in metadata.entry_points(group='console_scripts')}
+    scripts = {e.name: e.load().module  # tether_rig.entry: the module it runs
+               for e in metadata.entry_points(group='console_scripts')
+               if e.value.startswith('tether_rig.entry:')}
     for name, (executable, params_file, values) in launched.items():
         module, run_params_file, run_values = ran[name]
         assert scripts[executable] == module, name  # the same program
@@ -152,13 +158,70 @@ def test_the_view_node_starts_only_with_view_true(description):
     assert all('condition' not in n.kwargs for name, n in nodes.items() if name != VIEW_NODE)
 
 
+def exit_handlers(description):
+    return [a.args[0] for a in description.args[0] if type(a).__name__ == 'RegisterEventHandler'
+            and type(a.args[0]).__name__ == 'OnProcessExit']
+
+
 def test_any_node_exit_shuts_the_launch_down_naming_it(description):
-    actions = description.args[0]
-    nodes = [a for a in actions if type(a).__name__ == 'Node']
-    handlers = [a.args[0] for a in actions if type(a).__name__ == 'RegisterEventHandler']
+    nodes = [a for a in description.args[0] if type(a).__name__ == 'Node']
+    handlers = exit_handlers(description)
     assert {id(h.kwargs['target_action']) for h in handlers} == {id(n) for n in nodes}
     for handler in handlers:
         name = handler.kwargs['target_action'].kwargs['name']
-        (shutdown,) = handler.kwargs['on_exit'](SimpleNamespace(returncode=2), None)
+        (shutdown,) = handler.kwargs['on_exit'](SimpleNamespace(returncode=0), None)
         assert type(shutdown).__name__ == 'Shutdown'
-        assert shutdown.kwargs['reason'] == f'{name} exited with status 2'
+        assert shutdown.kwargs['reason'] == f'{name} exited with status 0'
+
+
+@pytest.mark.parametrize('returncode', [2, 3, -9])
+def test_a_node_that_fails_fails_the_launch(description, returncode):
+    """An exception in an event handler is what makes launch's ``run()`` return 1 (launch
+    3.4, ``LaunchService.run_async``); a Shutdown action alone leaves it 0."""
+    for handler in exit_handlers(description):
+        name = handler.kwargs['target_action'].kwargs['name']
+        with pytest.raises(RuntimeError, match=f'^{name} exited with status {returncode}$'):
+            handler.kwargs['on_exit'](SimpleNamespace(returncode=returncode), None)
+
+
+def test_every_node_follows_the_launch_process(description):
+    nodes = [a for a in description.args[0] if type(a).__name__ == 'Node']
+    assert len(nodes) == 4
+    for node in nodes:  # the file is evaluated in the launch process: this one here
+        assert node.kwargs['additional_env'] == {PARENT_PID_ENV: str(os.getpid())}
+
+
+def test_a_missing_params_file_fails_the_launch_before_any_node(description, tmp_path):
+    actions = description.args[0]
+    (check,) = [a for a in actions if type(a).__name__ == 'OpaqueFunction']
+    first_node = min(i for i, a in enumerate(actions) if type(a).__name__ == 'Node')
+    assert actions.index(check) < first_node
+    function = check.kwargs['function']
+    for path in (tmp_path / 'nosuch.yaml', tmp_path):
+        context = SimpleNamespace(launch_configurations={'params_file': str(path)})
+        with pytest.raises(RuntimeError, match=f'params_file:={path}: not a file'):
+            function(context)
+    (tmp_path / 'p.yaml').write_text('{}\n')
+    context = SimpleNamespace(launch_configurations={'params_file': str(tmp_path / 'p.yaml')})
+    assert function(context) == []
+
+
+def test_a_sigint_to_launch_alone_reaches_every_running_node(description):
+    (handler,) = [a.args[0] for a in description.args[0]
+                  if type(a).__name__ == 'RegisterEventHandler'
+                  and type(a.args[0]).__name__ == 'OnShutdown']
+    on_shutdown = handler.kwargs['on_shutdown']
+    nodes = [a for a in description.args[0] if type(a).__name__ == 'Node']
+    children = [subprocess.Popen(['sleep', '60']) for _ in nodes[:-1]]
+    try:
+        for node, child in zip(nodes, children):
+            node.process_details = {'pid': child.pid}
+        nodes[-1].process_details = None  # not started
+        assert on_shutdown(SimpleNamespace(due_to_sigint=False), None) is None
+        assert all(c.poll() is None for c in children)  # launch signals them itself
+        on_shutdown(SimpleNamespace(due_to_sigint=True), None)
+        assert [c.wait(timeout=10) for c in children] == [-signal.SIGINT] * len(children)
+    finally:
+        for child in children:
+            child.kill()
+            child.wait()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from tether_hil.commands.common import (add_params_options, bounded_int, check_bag_target,
                                         check_output_file, finite_float, print_result, warn)
+from tether_hil.rig.recorder_config import check_partial
 from tether_rig.errors import ConfigError, RunError
 from tether_sim.params import MODES
 
@@ -32,7 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='bag folder (default: bags/runs/run_<UTC time>, relative to the '
                              'current folder)')
     parser.add_argument('--overwrite', action='store_true',
-                        help='replace an existing bag folder')
+                        help='replace an existing bag folder (only with a bag that holds a '
+                             'state: else the old one is kept)')
+    parser.add_argument('--discard-partial', action='store_true',
+                        help='with --overwrite: delete the partial bag a killed recorder left '
+                             'in .NAME.partial/ beside the bag folder (refused otherwise)')
     parser.add_argument('--recording', choices=('node', 'in-process'), default='node',
                         help='node: the recorder in a process of its own (default); '
                              'in-process: in the plant\'s, which records the bytes it '
@@ -68,6 +73,17 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     return plant, derive(ControllerConfig.from_values(values[CONTROLLER_NODE]))
 
 
+def kept(bag_dir: Path, outcome, json: bool) -> None:
+    """The run did not replace the old bag (no state recorded, or the recorder died): say
+    so, never report the old bag as this run's (``--json``: no checks), and fail."""
+    reason = (f'{outcome.reason.splitlines()[0].rstrip(":")}; the old bag {bag_dir} is kept: '
+              'this run left no finalised bag with a state to replace it')
+    if json:
+        print_result({'bag': str(bag_dir), 'bag_replaced': False, 'checks': None,
+                      'reason': reason}, True, '')
+    raise RunError(reason)
+
+
 def main(args: argparse.Namespace) -> int:
     from tether_hil.offline.loop import domain_warnings, steps_for_orbits
     from tether_hil.rig import ros_env, run
@@ -83,7 +99,8 @@ def main(args: argparse.Namespace) -> int:
 
     def overrides(steps: int) -> dict:
         return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite,
-                                  recording=args.recording)
+                                  recording=args.recording,
+                                  discard_partial=args.discard_partial)
 
     # the step count needs the physics, which no override changes
     plant_config, law = check_run_config(args.params_file, overrides(1))
@@ -93,6 +110,9 @@ def main(args: argparse.Namespace) -> int:
     steps = steps_for_orbits(plant_config, args.orbits)
     check_run_config(args.params_file, overrides(steps))
     check_bag_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
+    if args.overwrite:
+        check_partial(bag_dir, args.discard_partial, '--discard-partial')
+    old_bag = run.bag_identity(bag_dir) if args.overwrite else None
     if not args.no_plot and args.plot is not None:
         check_output_file(args.plot, '--plot')
     warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
@@ -109,7 +129,8 @@ def main(args: argparse.Namespace) -> int:
                           log_dir=bag_dir.with_name(bag_dir.name + '.logs'),
                           mode=args.mode, time_scale=args.time_scale,
                           overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
-                          progress=progress, view=args.view, recording=args.recording)
+                          progress=progress, view=args.view, recording=args.recording,
+                          discard_partial=args.discard_partial)
     if progress is not None:
         print(file=sys.stderr)  # end the progress line
     print(f'run: {outcome.reason.splitlines()[0].rstrip(":")} after {outcome.wall_s:.1f} s; exit '
@@ -117,6 +138,8 @@ def main(args: argparse.Namespace) -> int:
           file=sys.stderr)
     if not outcome.ok:
         print(outcome.reason, file=sys.stderr)
+    if old_bag is not None and run.bag_identity(bag_dir) == old_bag:
+        kept(bag_dir, outcome, args.json)
     if not (bag_dir / 'metadata.yaml').exists():
         raise RunError(f'the run left no bag in {bag_dir}; node logs in '
                        f'{bag_dir.name}.logs')

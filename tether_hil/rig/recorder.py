@@ -41,14 +41,19 @@ written, and a signal during start-up lets the bag open and then finalises it. S
 SIGTERM and SIGHUP finalise the bag (a second signal does not interrupt that) and exit 0.
 With ``overwrite`` an existing bag stays untouched until the new one is finalised: the new
 one is written in :func:`tether_hil.rig.recorder_config.staging_dir` and swapped in by
-:meth:`Recorder.close`, so a stop at any moment leaves the old bag or a finalised new one
-(SIGKILL during the run: the old bag, and the new one unfinalised in the staging folder).
+:meth:`Recorder.close` in one rename (:func:`swap_in`), and only if it holds a state: a
+stop before the first state keeps the old bag (a WARN line ``KEPT_MARK``), and a stop at
+any moment leaves the old bag or a finalised new one (SIGKILL during the run: the old bag,
+and the new one unfinalised in the staging folder, which a later recorder deletes only with
+``discard_partial``).
 A write that fails (a full disk, ``ulimit -f``) ends the recorder with status 3 and the
 line ``disk full: ...``. SIGKILL loses at most the last ~0.5 s, see :mod:`tether_hil.bag`;
 ``tether-hil bag recover`` then rewrites the bag.
 """
 from __future__ import annotations
 
+import ctypes
+import errno
 import os
 import shutil
 import time
@@ -67,11 +72,12 @@ from tether_hil import bag
 from tether_hil.bag.platform import platform_metadata
 from tether_hil.bag.topics import bag_qos
 from tether_hil.rig.merged_subscriptions import Witnessed
-from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, staging_dir,
-                                            writes_into)
+from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, check_partial,
+                                            staging_dir, writes_into)
 from tether_rig import messages
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from tether_rig.process import KEPT_MARK
 from tether_rig.params import SHARED_PARAMS, ParamSpec, recorded_values
 from tether_rig.runtime import declare_spec_parameters, run_node
 
@@ -85,6 +91,8 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
 SPECS: tuple[ParamSpec, ...] = SHARED_PARAMS + RECORDER_PARAMS
+_AT_FDCWD = -100  # fcntl.h
+_RENAME_EXCHANGE = 2  # linux/fs.h
 
 
 def own_parameters(node: Node) -> dict[str, Any]:
@@ -151,6 +159,27 @@ class LocalParameters:
         """Nothing to ask: the values are there."""
 
 
+def swap_in(new: Path, target: Path) -> None:
+    """Put the directory ``new`` at ``target`` in one step: renameat2(RENAME_EXCHANGE), so
+    that ``target`` holds the old bag or the new one at every moment (a SIGKILL cannot
+    leave it missing); the old one is then at ``new``. Where the kernel or the file system
+    cannot exchange (or ``target`` is gone): two renames, the old one to ``new.old``."""
+    if target.exists():
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = getattr(libc, 'renameat2', None)
+        if renameat2 is not None:
+            renameat2.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                                  ctypes.c_uint)
+            if renameat2(_AT_FDCWD, os.fsencode(new), _AT_FDCWD, os.fsencode(target),
+                         _RENAME_EXCHANGE) == 0:
+                return
+            code = ctypes.get_errno()
+            if code not in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
+                raise OSError(code, f'cannot swap {new} and {target}: {os.strerror(code)}')
+        os.rename(target, new.with_name(new.name + '.old'))
+    os.rename(new, target)
+
+
 class Recorder(Node):
     """The recorder node; a subclass hosting a node of the rig in its process
     (:mod:`tether_hil.rig.inprocess`) names it in ``local`` (its parameters are read directly)
@@ -195,6 +224,7 @@ class Recorder(Node):
             if not self._staged:
                 return bag.BagWriter(self.target, [], metadata={})
             staged = staging_dir(self.target)
+            check_partial(self.target, self.config.discard_partial, '-p discard_partial:=true')
             bag.check_target(staged, True)  # a staging folder left by a killed recorder
             shutil.rmtree(staged.parent, ignore_errors=True)
             return bag.BagWriter(staged, [], metadata={}, overwrite=True)
@@ -338,14 +368,15 @@ class Recorder(Node):
         if self._commands is not None:
             self._commands.release(everything=True)
         self.writer.close()
-        if self._staged:
-            staged = self.writer.directory
-            old = staged.with_name(staged.name + '.old')
-            if self.target.exists():  # (unless someone removed it meanwhile)
-                os.rename(self.target, old)
-            os.rename(staged, self.target)
-            shutil.rmtree(staged.parent)
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
+        if self._staged and not self.writer.message_counts.get(self._deferred):
+            shutil.rmtree(self.writer.directory.parent)
+            self.get_logger().warning(f'{KEPT_MARK}{self.target}: the new one holds no state '
+                                      f'({counts or "no topics"}), discarded')
+            return
+        if self._staged:
+            swap_in(self.writer.directory, self.target)
+            shutil.rmtree(self.writer.directory.parent)  # the old bag, now in the staging folder
         self.get_logger().info(f'bag {self.target} closed: {counts or "no topics"}')
 
 

@@ -16,6 +16,9 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
               'unless overwrite is true'),
     ParamSpec('overwrite', 'bool', False,
               'replace an existing bag at bag_path (only a directory holding a bag\'s files)'),
+    ParamSpec('discard_partial', 'bool', False,
+              'with overwrite: delete the partial bag a killed recorder left in '
+              '.NAME.partial/ beside bag_path (refused otherwise)'),
 )
 
 
@@ -25,17 +28,20 @@ class RecorderConfig:
 
     bag_path: str
     overwrite: bool = False
+    discard_partial: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.bag_path, str) or not self.bag_path.strip():
             raise ConfigError(f'bag_path = {self.bag_path!r}: required, the directory of the '
                               'bag to write (-p bag_path:=DIR)')
-        if not isinstance(self.overwrite, bool):
-            raise ConfigError(f'overwrite = {self.overwrite!r}: must be true or false')
+        for name in ('overwrite', 'discard_partial'):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be true or false')
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> 'RecorderConfig':
-        return cls(bag_path=values['bag_path'], overwrite=values['overwrite'])
+        return cls(bag_path=values['bag_path'], overwrite=values['overwrite'],
+                   discard_partial=values['discard_partial'])
 
 
 def staging_dir(bag_path: Path) -> Path:
@@ -51,4 +57,16 @@ def writes_into(bag_path: Path, overwrite: bool) -> Path:
     return staging_dir(bag_path) if replaces else bag_path
 
 
-__all__ = ['RecorderConfig', 'staging_dir', 'writes_into']
+def check_partial(bag_path: Path, discard: bool, flag: str) -> None:
+    """ConfigError if the staging folder of ``bag_path`` holds anything (the partial bag of
+    a recorder killed while replacing it, which ``bag recover`` can still save) and
+    ``discard`` is false; ``flag`` is how the user says discard."""
+    folder = staging_dir(bag_path).parent
+    if discard or not folder.is_dir() or not any(folder.iterdir()):
+        return
+    raise ConfigError(f'{folder} holds a partial bag left by a recorder killed while replacing '
+                      f'{bag_path} (tether-hil bag recover {staging_dir(bag_path)} saves it); '
+                      f'{flag} deletes it')
+
+
+__all__ = ['RecorderConfig', 'staging_dir', 'writes_into', 'check_partial']

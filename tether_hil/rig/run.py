@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import datetime
 import os
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -45,6 +44,7 @@ from tether_hil.rig import ros_env
 from tether_hil.rig.recorder_config import staging_dir, writes_into
 from tether_hil.rig.supervisor import Child, Interrupted, Supervisor
 from tether_rig import pairing
+from tether_rig.process import interrupted
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, VIEW_NODE
 
 NODES = (  # name, module; started in this order, stopped in reverse
@@ -87,8 +87,8 @@ def default_bag_dir(root: Path = Path('bags') / 'runs') -> Path:
 
 def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = None,
                     time_scale: Optional[Any] = None, overwrite: Any = False,
-                    pairing_token: Optional[Any] = None, in_process: bool = False
-                    ) -> dict[str, Any]:
+                    pairing_token: Optional[Any] = None, in_process: bool = False,
+                    discard_partial: Any = False) -> dict[str, Any]:
     """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
     by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
     launch substitutions). ``in_process``: the recorder runs in the plant's process
@@ -106,7 +106,8 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
     if time_scale is not None:
         values['time_scale'] = time_scale
     if name == 'recorder':
-        values |= {'bag_path': bag_dir, 'overwrite': overwrite}
+        values |= {'bag_path': bag_dir, 'overwrite': overwrite,
+                   'discard_partial': discard_partial}
     elif pairing_token is not None and name != 'view':
         values['pairing_token'] = pairing_token
     return values
@@ -128,8 +129,8 @@ def run_nodes(view: bool = False, recording: str = 'node') -> tuple[tuple[str, s
 
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
                    time_scale: Optional[float] = None, overwrite: bool = False,
-                   pairing_token: Optional[str] = None, recording: str = 'node'
-                   ) -> dict[str, dict[str, Any]]:
+                   pairing_token: Optional[str] = None, recording: str = 'node',
+                   discard_partial: bool = False) -> dict[str, dict[str, Any]]:
     """The parameters a run sets on each node (:func:`node_parameters`), by node name: they
     win over the user's file (``pairing_token`` too, for plant and controller, when given).
 
@@ -138,7 +139,7 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
     """
     return {NODE_NAMES[name]: node_parameters(
         name, str(bag_dir), int(steps), mode, None if time_scale is None else float(time_scale),
-        bool(overwrite), pairing_token, recording == IN_PROCESS)
+        bool(overwrite), pairing_token, recording == IN_PROCESS, bool(discard_partial))
         for name, _ in run_nodes(view=True)}
 
 
@@ -262,16 +263,12 @@ def drain(bag_dir: Path) -> None:
             size, since = bag_bytes(bag_dir), time.monotonic()
 
 
-def interrupted(signum: int) -> str:
-    return 'interrupted (Ctrl-C)' if signum == signal.SIGINT else \
-        f'interrupted ({signal.Signals(signum).name})'
-
-
 def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             log_dir: Path, mode: Optional[str] = None, time_scale: Optional[float] = None,
             overwrite: bool = False, progress: Optional[RunProgress] = None,
             domain_id: Optional[int] = None, stall_s: float = STALL_S,
-            view: bool = False, recording: str = 'node') -> RunOutcome:
+            view: bool = False, recording: str = 'node', discard_partial: bool = False
+            ) -> RunOutcome:
     """Start the three nodes (four with ``view``: :data:`VIEW`), wait for the plant to
     finish ``steps`` of ``step_s`` [s of simulation time: the control period, or
     1 / plant_rate], stop everything.
@@ -294,7 +291,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
         env['ROS_DOMAIN_ID'] = str(domain_id)
     log_dir.mkdir(parents=True, exist_ok=True)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
-        bag_dir, steps, mode, time_scale, overwrite, pairing.new_token(), recording))
+        bag_dir, steps, mode, time_scale, overwrite, pairing.new_token(), recording,
+        discard_partial))
     recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
     start = time.monotonic()
     reason, ok = '', False
@@ -319,6 +317,17 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     if not reason.startswith('interrupted') and sup.signals:
         ok, reason = False, interrupted(sup.signals[0])  # during the final stop
     return RunOutcome(ok, reason, time.monotonic() - start, codes)
+
+
+def bag_identity(bag_dir: Path) -> Optional[tuple[int, int]]:
+    """(device, inode) of the bag folder, None if there is none: a recorder that replaces
+    the bag (``overwrite``) swaps in another folder, so the same identity after a run means
+    the old bag was kept."""
+    try:
+        st = bag_dir.stat()
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
 
 
 def died(child: Child) -> str:
