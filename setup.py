@@ -1,9 +1,15 @@
 """ament_python package tether_hil: plant, controller, recorder and the tether-hil tools."""
+import os
+import sys
+import sysconfig
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'tether_hil'
+# site-packages, relative to the prefix: where the .pth that blocks the stop signals of the
+# rig's programs from the interpreter's start goes (tether_rig/early_mask.py)
+SITE_PACKAGES = os.path.relpath(sysconfig.get_path('purelib'), sys.prefix)
 
 setup(
     name=PACKAGE,
@@ -18,6 +24,7 @@ setup(
         ('share/' + PACKAGE + '/config/cases', glob('config/cases/*.yaml')),
         ('share/' + PACKAGE + '/config/campaigns', glob('config/campaigns/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+        (SITE_PACKAGES, ['a0_tether_hil_signals.pth']),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

@@ -9,6 +9,8 @@ Ctrl-C). Here the first stop signal is only kept (:func:`early_stop_signal`), un
 program's own stop handling takes it over: :class:`tether_rig.runtime.StopGuard` in a node
 (which then stops as soon as the node is built), :func:`tether_hil.cli.main` in the tools
 (which then exits with ``128 + signal`` and one line). This module imports nothing heavy.
+Before it runs, :mod:`tether_rig.early_mask` keeps the signals blocked from the
+interpreter's start (the ROS wheels re-execute it once).
 """
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ def catch_early() -> None:
     for signum in STOP_SIGNALS:
         previous = signal.signal(signum, _keep)
         _previous.setdefault(signum, previous)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # tether_rig.early_mask
 
 
 def early_stop_signal() -> Optional[int]:

@@ -19,7 +19,7 @@ import pytest
 from tether_hil.bag import read_bag
 from tether_hil.rig.recorder_config import staging_dir
 from tether_hil.rig.supervisor import Supervisor
-from tether_rig.process import PARENT_PID_ENV
+from tether_rig.process import KEPT_MARK, PARENT_PID_ENV
 
 REFERENCE_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'linear'
 RECORDER = [sys.executable, '-m', 'tether_hil.rig.recorder', '--ros-args']
@@ -74,19 +74,41 @@ def assert_new_bag(path: Path) -> None:
     assert not staging_dir(path).parent.exists()
 
 
-def test_overwrite_keeps_the_old_bag_until_the_new_one_is_final(
-        supervisor, old_bag, folder_digest):
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_overwrite_keeps_the_old_bag_unless_the_new_one_holds_a_state(
+        supervisor, old_bag, folder_digest, signum):
+    """Alone, the recorder records no state: the old bag stays, byte for byte, and the log
+    says so (it was replaced by an empty bag whose check said "holds no states")."""
     path, old = old_bag
     recorder = supervisor.start('recorder', RECORDER + [
         '-p', f'bag_path:={path}', '-p', 'overwrite:=true'], node=True)
     wait_log(recorder, UP)
     assert str(staging_dir(path)) in recorder.output()
     assert folder_digest(path) == old  # recording: the old bag untouched
+    recorder.popen.send_signal(signum)
+    assert recorder.wait(EXIT_TIMEOUT_S) == 0, recorder.output()
+    assert folder_digest(path) == old
+    assert not staging_dir(path).parent.exists()
+    assert f'{KEPT_MARK}{path}: the new one holds no state' in recorder.output()
+    assert_clean(recorder)
+
+
+def test_a_partial_bag_is_not_deleted_unless_told(supervisor, old_bag, folder_digest):
+    path, old = old_bag
+    shutil.copytree(REFERENCE_BAG, staging_dir(path))  # a killed recorder's, maybe recovered
+    partial = folder_digest(staging_dir(path))
+    recorder = supervisor.start('recorder', RECORDER + [
+        '-p', f'bag_path:={path}', '-p', 'overwrite:=true'], node=True)
+    assert recorder.wait(EXIT_TIMEOUT_S) == 2, recorder.output()
+    assert 'discard_partial:=true deletes it' in recorder.output()
+    assert folder_digest(staging_dir(path)) == partial and folder_digest(path) == old
+    recorder = supervisor.start('recorder', RECORDER + [
+        '-p', f'bag_path:={path}', '-p', 'overwrite:=true', '-p', 'discard_partial:=true'],
+        node=True)
+    wait_log(recorder, UP)
     recorder.popen.send_signal(signal.SIGINT)
     assert recorder.wait(EXIT_TIMEOUT_S) == 0, recorder.output()
-    assert folder_digest(path) != old
-    assert_new_bag(path)
-    assert_clean(recorder)
+    assert not staging_dir(path).parent.exists() and folder_digest(path) == old
 
 
 @pytest.mark.parametrize('delay_s', [0.0, 0.2, 0.5, 1.0, 1.5, 2.5])

@@ -253,7 +253,7 @@ def test_bad_parameters_exit_2(recorder, tmp_path, args, message):
     assert not (tmp_path / 'b').exists()
 
 
-def test_existing_bag_is_refused_then_overwritten(recorder, tmp_path):
+def test_existing_bag_is_refused_then_kept_by_an_overwrite_without_a_state(recorder, tmp_path):
     path = tmp_path / 'old'
     path.mkdir()
     (path / 'metadata.yaml').write_text('x: 1\n')
@@ -267,5 +267,7 @@ def test_existing_bag_is_refused_then_overwritten(recorder, tmp_path):
     assert (path / 'metadata.yaml').read_text() == 'x: 1\n'  # until the new one is final
     popen.send_signal(signal.SIGINT)
     assert wait_exit(popen, log) == 0, log.read_text()
-    assert bag.read_bag(path).messages == []
-    assert sorted(p.name for p in path.iterdir()) == ['metadata.yaml', 'old_0.mcap']
+    # no state recorded: the old one is not traded for an empty bag
+    assert sorted(p.name for p in path.iterdir()) == ['metadata.yaml']
+    assert (path / 'metadata.yaml').read_text() == 'x: 1\n'
+    assert 'kept the old bag' in log.read_text()

@@ -95,7 +95,8 @@ def test_an_overwrite_after_a_killed_recorder_follows_the_new_bag(tmp_path):
     mcap = next(REFERENCE_BAG.glob('*.mcap')).read_bytes()
     (staged / 'bag_0.mcap').write_bytes(mcap[:len(mcap) // 20])  # cut mid-record
     with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
-        run = supervisor.start('run', run_args(bag_dir, orbits='1') + ['--overwrite'])
+        run = supervisor.start('run', run_args(bag_dir, orbits='1') + ['--overwrite',
+                                                                        '--discard-partial'])
         code = run.wait(RUN_TIMEOUT_S)
         assert not followers(run.pid)
     assert code == 0, run.output()

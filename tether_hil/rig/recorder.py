@@ -52,9 +52,6 @@ line ``disk full: ...``. SIGKILL loses at most the last ~0.5 s, see :mod:`tether
 """
 from __future__ import annotations
 
-import ctypes
-import errno
-import os
 import shutil
 import time
 from pathlib import Path
@@ -73,7 +70,7 @@ from tether_hil.bag.platform import platform_metadata
 from tether_hil.bag.topics import bag_qos
 from tether_hil.rig.merged_subscriptions import Witnessed
 from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, check_partial,
-                                            staging_dir, writes_into)
+                                            staging_dir, swap_in, writes_into)
 from tether_rig import messages
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
@@ -91,8 +88,6 @@ REQUEST_TIMEOUT_S = 5.0  # [s] wall clock: a parameter request not answered by t
 # taken while behind (~300 bytes a message).
 SUBSCRIPTION_DEPTH = 100_000
 SPECS: tuple[ParamSpec, ...] = SHARED_PARAMS + RECORDER_PARAMS
-_AT_FDCWD = -100  # fcntl.h
-_RENAME_EXCHANGE = 2  # linux/fs.h
 
 
 def own_parameters(node: Node) -> dict[str, Any]:
@@ -157,27 +152,6 @@ class LocalParameters:
 
     def step(self) -> None:
         """Nothing to ask: the values are there."""
-
-
-def swap_in(new: Path, target: Path) -> None:
-    """Put the directory ``new`` at ``target`` in one step: renameat2(RENAME_EXCHANGE), so
-    that ``target`` holds the old bag or the new one at every moment (a SIGKILL cannot
-    leave it missing); the old one is then at ``new``. Where the kernel or the file system
-    cannot exchange (or ``target`` is gone): two renames, the old one to ``new.old``."""
-    if target.exists():
-        libc = ctypes.CDLL(None, use_errno=True)
-        renameat2 = getattr(libc, 'renameat2', None)
-        if renameat2 is not None:
-            renameat2.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
-                                  ctypes.c_uint)
-            if renameat2(_AT_FDCWD, os.fsencode(new), _AT_FDCWD, os.fsencode(target),
-                         _RENAME_EXCHANGE) == 0:
-                return
-            code = ctypes.get_errno()
-            if code not in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
-                raise OSError(code, f'cannot swap {new} and {target}: {os.strerror(code)}')
-        os.rename(target, new.with_name(new.name + '.old'))
-    os.rename(new, target)
 
 
 class Recorder(Node):

@@ -3,6 +3,9 @@ client library). The table is ``RECORDER_PARAMS``.
 """
 from __future__ import annotations
 
+import ctypes
+import errno
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -10,6 +13,8 @@ from typing import Any, Mapping
 from tether_rig.errors import ConfigError
 from tether_rig.params import ParamSpec
 
+_AT_FDCWD = -100  # fcntl.h
+_RENAME_EXCHANGE = 2  # linux/fs.h
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('bag_path', 'str', '',
               'directory of the bag to write (required); it must not exist or be empty '
@@ -69,4 +74,25 @@ def check_partial(bag_path: Path, discard: bool, flag: str) -> None:
                       f'{flag} deletes it')
 
 
-__all__ = ['RecorderConfig', 'staging_dir', 'writes_into', 'check_partial']
+def swap_in(new: Path, target: Path) -> None:
+    """Put the directory ``new`` at ``target`` in one step: renameat2(RENAME_EXCHANGE), so
+    that ``target`` holds the old bag or the new one at every moment (a SIGKILL cannot
+    leave it missing); the old one is then at ``new``. Where the kernel or the file system
+    cannot exchange (or ``target`` is gone): two renames, the old one to ``new.old``."""
+    if target.exists():
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = getattr(libc, 'renameat2', None)
+        if renameat2 is not None:
+            renameat2.argtypes = (ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                                  ctypes.c_uint)
+            if renameat2(_AT_FDCWD, os.fsencode(new), _AT_FDCWD, os.fsencode(target),
+                         _RENAME_EXCHANGE) == 0:
+                return
+            code = ctypes.get_errno()
+            if code not in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
+                raise OSError(code, f'cannot swap {new} and {target}: {os.strerror(code)}')
+        os.rename(target, new.with_name(new.name + '.old'))
+    os.rename(new, target)
+
+
+__all__ = ['RecorderConfig', 'staging_dir', 'writes_into', 'check_partial', 'swap_in']
