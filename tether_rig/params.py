@@ -25,7 +25,8 @@ from tether_rig.names import MODES, NODE_NAMES, ROS_PARAMETERS, SHARED_SECTION
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB; the shipped files are ~2 kB
 MAX_DEPTH = 16  # nested mappings and lists; qos_overrides, the deepest real use, needs 6
-UNSET_WORDS = frozenset({'null', 'Null', 'NULL', '~'})
+# 'None': what rclpy's params-file loader (ros2 param load) sends for a null, as a string
+UNSET_WORDS = frozenset({'null', 'Null', 'NULL', '~', 'None'})
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,8 @@ def is_client_parameter(name: str) -> bool:
 # --- values: coercion shared by nodes and the file reader -----------------------------------
 
 def is_unset(value: Any) -> bool:
-    """None (NOT_SET) or a null word (``null``, ``~``): the parameter is not given."""
+    """None (NOT_SET) or a null word (``null``, ``~``, ``None``): the parameter is not
+    given."""
     return value is None or (isinstance(value, str) and value in UNSET_WORDS)
 
 

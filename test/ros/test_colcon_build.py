@@ -69,7 +69,8 @@ def workspace(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     ws = tmp_path_factory.mktemp('colcon_ws')
     shutil.copytree(ROOT, ws / 'src' / 'tether_hil', ignore=IGNORED)
     shell_lines = [line for line in recipe() if not line.startswith('ros2 ')]
-    assert [line.split()[0] for line in shell_lines] == ['colcon', 'source'], shell_lines
+    assert [line.split()[0] for line in shell_lines] == ['export', 'colcon', 'source'], \
+        shell_lines
     script = 'set -e\n' + '\n'.join(shell_lines) + f'\nprintf %s {ENV_MARK}\nenv -0'
     done = clean_shell(script, ws, BUILD_TIMEOUT_S)
     assert done.returncode == 0 and ENV_MARK in done.stdout, done.stdout + done.stderr
@@ -77,11 +78,27 @@ def workspace(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     return ws, dict(item.split('=', 1) for item in variables if item)
 
 
-def test_setup_bash_leaves_the_venv_out_of_the_ament_index(workspace):
-    """The situation the recipe must survive: nothing but the workspace is indexed."""
+def test_the_recipe_indexes_the_workspace_then_the_venv(workspace):
+    """The venv's activate alone indexes nothing ("AMENT_PREFIX_PATH is not set" from every
+    ros2 verb); after the recipe the workspace comes first, then the ROS wheels' venv."""
     ws, env = workspace
-    assert env['AMENT_PREFIX_PATH'].split(os.pathsep) == [str(ws / 'install' / 'tether_hil')]
+    assert env['AMENT_PREFIX_PATH'].split(os.pathsep) == [str(ws / 'install' / 'tether_hil'),
+                                                          sys.prefix]
     assert 'PYTHONSAFEPATH' not in env and env['VIRTUAL_ENV'] == sys.prefix
+
+
+def test_the_recipe_gives_a_complete_ros_shell(workspace):
+    """What ``ros2 pkg list`` and ``ros2 interface show sensor_msgs/msg/JointState`` look up:
+    the ROS packages of the wheels and this one, in the shell the recipe leaves."""
+    ws, env = workspace
+    code = ('from ament_index_python.packages import get_package_share_directory as g; '
+            'print(g("sensor_msgs")); print(g("tether_hil"))')
+    done = subprocess.run(['python', '-c', code], env=env, cwd=ws, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    sensor_msgs, tether_hil = (Path(line) for line in done.stdout.split())
+    assert (sensor_msgs / 'msg' / 'JointState.msg').is_file()
+    assert tether_hil == ws / 'install' / 'tether_hil' / 'share' / 'tether_hil'
 
 
 def test_ament_index_resolves_the_installed_package(workspace):

@@ -8,8 +8,10 @@ declared, so that it can be set again. (A ``null`` in ``--params-file``:
 """
 from __future__ import annotations
 
+import pytest
+import yaml
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_dict_from_yaml_file, parameter_value_to_python
 
 TIMEOUT_S = 30.0
 
@@ -70,3 +72,28 @@ def test_plant_takes_not_set_as_unset_and_keeps_the_parameter(driver, start_node
     (frozen,) = driver.set_parameters('tether_plant', [unset('mode')])
     assert frozen.successful, frozen.reason
     assert plant.running(), plant.output()
+
+
+@pytest.mark.parametrize('role', ['controller', 'plant'])
+def test_a_param_dump_loads_back_through_ros2_param_load(
+        driver, start_node, params_file, tmp_path, role):
+    """``ros2 param dump`` then ``ros2 param load``: the loader (rclpy's
+    ``parameter_dict_from_yaml_file``) sends each ``null`` as the string ``'None'``, which
+    failed 14 times ("k1 = 'None': must be a number")."""
+    node = f'tether_{role}'
+    start_node(role, params_file())
+    names = sorted(call(driver, node, ListParameters, 'list_parameters',
+                        ListParameters.Request()).result.names)
+    dumped = values(driver, node, names)
+    assert any(v is None for v in dumped.values())  # optional parameters dump as null
+    dump = tmp_path / 'dump.yaml'
+    dump.write_text(yaml.safe_dump({f'/{node}': {'ros__parameters': dumped}}))  # ros2 param dump
+    loaded = parameter_dict_from_yaml_file(str(dump), target_nodes=[f'/{node}'])
+    assert set(loaded) == set(names)
+    results = driver.set_parameters(node, [Parameter.from_parameter_msg(m)
+                                           for m in loaded.values()])
+    failed = [(name, r.reason) for name, r in zip(loaded, results) if not r.successful]
+    assert failed == []
+    again = values(driver, node, names)  # unset stays unset: the defaults, as dumped
+    assert {n for n, v in again.items() if v in (None, 'None')} == {
+        n for n, v in dumped.items() if v is None}

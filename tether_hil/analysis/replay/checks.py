@@ -67,7 +67,7 @@ from tether_hil.analysis.replay.record import (NOT_NAMED, PhaseProgress, Progres
 from tether_hil.bag.format import shorten
 from tether_hil.bag.platform import platform_line, platform_record
 from tether_hil.offline.loop import steps_for_orbits
-from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_over_predicted
+from tether_hil.offline.metrics import amplitude, fitted_decay_per_orbit, fitted_over_predicted
 from tether_rig.errors import ConfigError, TetherHilError
 from tether_rig.names import NO_COMMAND, RECORDER_NODE
 from tether_sim.faults import FaultInjector
@@ -402,6 +402,9 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
         out.append(skip('decay', f'{steps_recorded(run, plant)} steps ({orbits:.4g} orbits) '
                         f'recorded, fewer than the {steps_for_orbits(plant, MIN_DECAY_ORBITS)} '
                         f'of {MIN_DECAY_ORBITS:g} orbits'))
+    elif not np.any(amplitude(run.truth, law.a1) > 0.0):
+        out.append(skip('decay', 'no libration to decay: the amplitude is 0 throughout (a run '
+                        'from the equilibrium, initial_offset zero)'))
     elif law.schedule is None:
         fitted = fitted_decay_per_orbit(run.state_stamps_ns - run.state_stamps_ns[0],
                                         run.truth, law.a1, plant.system.orbit_period)
