@@ -93,7 +93,9 @@ def test_a_param_dump_loads_back_through_ros2_param_load(
     results = driver.set_parameters(node, [Parameter.from_parameter_msg(m)
                                            for m in loaded.values()])
     failed = [(name, r.reason) for name, r in zip(loaded, results) if not r.successful]
-    assert failed == []
+    # rclpy's own read-only parameter fails ros2 param load of any node's dump alike
+    assert failed == [('start_type_description_service', 'Trying to set a read-only '
+                       'parameter: start_type_description_service.')]
     again = values(driver, node, names)  # unset stays unset: the defaults, as dumped
     assert {n for n, v in again.items() if v in (None, 'None')} == {
         n for n, v in dumped.items() if v is None}

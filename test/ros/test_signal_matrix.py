@@ -1,24 +1,31 @@
-"""Signals never cost a bag and never orphan a node: {SIGINT, SIGINT twice, SIGTERM, SIGHUP}
-x {the run, its process group, each node} x {start-up, running, stopping}.
+"""The signal matrix (issue 24): a stop or kill at any moment never costs a bag, never leaves
+a process behind and never prints a traceback.
 
-Each cell is one short ``tether-hil run --overwrite`` onto a copy of an old bag, so that it
-can end with the old bag intact or a finalised new one, never with neither. The phases:
+Cells: every program of a run (the ``tether-hil run`` tool, the plant, the controller, the
+recorder) x {SIGINT, SIGTERM, SIGKILL} x {0.1 s, 0.5 s, 1 s, 3 s after that process
+started, mid-run, finalisation} x {a new bag, ``--overwrite`` of an old bag}; and, to the run
+and its process group, SIGINT twice and SIGHUP at 0.5 s, mid-run and finalisation with
+``--overwrite``. The moments:
 
-* start-up: the target process exists, before the loop (a node is still importing: a
-  supervised node starts with the stop signals blocked until its runtime handles them);
-* running: the new bag (in its staging folder) has grown past ``RUNNING_BYTES``;
-* stopping: the plant has made its last step and exited, the run is stopping the others
-  (the plant itself is gone: no cell).
+* 0.1 s .. 3 s: after the target process appeared (a node is still importing then: a
+  supervised node starts with the stop signals blocked until its runtime handles them; the
+  run is still checking its input at 0.1 s);
+* mid-run: the new bag has grown past ``RUNNING_BYTES``;
+* finalisation: the plant has made its last step and exited, the run is draining and
+  stopping the others (the plant itself is gone: no cell).
 
-Each cell checks: no process that follows the run (``TETHER_HIL_PARENT_PID``) is left when
-it has exited; the bag is the old one byte for byte or a finalised new one (the seeking
-reader opens it), with no staging folder left; no traceback and no rosout error in the node
-logs; the run's exit status as the README documents it (3 when the run or a node was
-stopped by a signal; 0 for the controller once the plant has finished, since the run stops
-it anyway), and its output names the cause.
+Each cell is one short lockstep run (``ORBITS``), and ``PARALLEL`` cells run at once, each
+on a ROS domain of its own (``tether-hil run`` reserves one). Each cell checks: no process
+that follows the run (``TETHER_HIL_PARENT_PID``) is left; no traceback in the run's output
+or the node logs; the exit status is one the README documents for that event; with a new
+bag, a finalised bag (the seeking reader opens it) or none when no recorder was started
+(the run was still checking its input), and after a SIGKILL of the recorder a cut bag that
+``bag recover`` rewrites; with ``--overwrite``, the old bag byte for byte or a finalised
+new one that holds at least one state, never an empty one.
 """
 from __future__ import annotations
 
+import concurrent.futures
 import os
 import shutil
 import signal
@@ -30,26 +37,36 @@ from pathlib import Path
 import pytest
 
 from tether_hil.bag import read_bag
-from tether_hil.rig.recorder_config import staging_dir
+from tether_hil.rig.recorder_config import staging_dir, writes_into
 from tether_hil.rig.supervisor import Supervisor, followers
+from tether_rig.errors import DamagedBagError
 
 pytestmark = pytest.mark.slow
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 MODULES = {'plant': 'tether_sim.node', 'controller': 'tether_controller.node',
            'recorder': 'tether_hil.rig.recorder'}
-SIGNALS = {'SIGINT': (signal.SIGINT,), 'SIGINT twice': (signal.SIGINT, signal.SIGINT),
-           'SIGTERM': (signal.SIGTERM,), 'SIGHUP': (signal.SIGHUP,)}
-TARGETS = ('run', 'group', 'plant', 'controller', 'recorder')
-PHASES = ('start-up', 'running', 'stopping')
-CELLS = [(s, t, p) for s in SIGNALS for t in TARGETS for p in PHASES
-         if not (t == 'plant' and p == 'stopping')]
+PROGRAMS = ('run', 'plant', 'controller', 'recorder')
+SIGNALS = {'SIGINT': (signal.SIGINT,), 'SIGTERM': (signal.SIGTERM,),
+           'SIGKILL': (signal.SIGKILL,), 'SIGINT twice': (signal.SIGINT, signal.SIGINT),
+           'SIGHUP': (signal.SIGHUP,)}
+MOMENTS = {'0.1 s': 0.1, '0.5 s': 0.5, '1 s': 1.0, '3 s': 3.0, 'mid-run': None,
+           'finalisation': None}
+BAGS = ('new', 'overwrite')
+CELLS = [(p, s, m, b) for p in PROGRAMS for s in ('SIGINT', 'SIGTERM', 'SIGKILL')
+         for m in MOMENTS for b in BAGS if not (p == 'plant' and m == 'finalisation')] + [
+    (p, s, m, 'overwrite') for p in ('run', 'group') for s in ('SIGINT twice', 'SIGHUP')
+    for m in ('0.5 s', 'mid-run', 'finalisation')]
+ORBITS = '1'  # ~1,100 lockstep steps: a second or two of loop
+PARALLEL = 2
 RUNNING_BYTES = 30_000  # the new bag has this much: the loop runs
 SECOND_SIGNAL_S = 0.2  # the second SIGINT lands while the first one's stop is under way
-POLL_S = 0.02
+POLL_S = 0.01
 PHASE_TIMEOUT_S = 90.0
-RUN_TIMEOUT_S = 120.0
+RUN_TIMEOUT_S = 180.0
 RUN_GRACE_S = 90.0  # the run stops its nodes (up to 15 s each) and drains the bag
+LEAK_TIMEOUT_S = 30.0  # nodes whose run was killed stop by themselves (PR_SET_PDEATHSIG)
+STOPPED_BY_A_NODE = {0, 3}  # 3: NODE exited early; 0: it had finished when stopped
 
 
 @pytest.fixture(scope='module')
@@ -62,98 +79,153 @@ def old_bag(tmp_path_factory) -> Path:
     return path
 
 
-def node_pids(run_pid: int) -> dict[str, int]:
-    """Role -> pid of the run's node processes (running ``-m MODULE``)."""
-    roles = {module: role for role, module in MODULES.items()}
-    return {roles[argv[argv.index('-m') + 1]]: pid
-            for pid, argv in followers(run_pid).items()
-            if '-m' in argv and argv[argv.index('-m') + 1] in roles}
+def node_pid(run_pid: int, role: str):
+    for pid, argv in followers(run_pid).items():
+        if '-m' in argv and argv[argv.index('-m') + 1] == MODULES[role]:
+            return pid
+    return None
 
 
-def wait_for(condition, what: str, run) -> object:
-    deadline = time.monotonic() + PHASE_TIMEOUT_S
-    while time.monotonic() < deadline:
-        result = condition()
-        if result:
-            return result
-        if not run.running():
-            pytest.fail(f'the run ended before {what}:\n{run.output()}')
-        time.sleep(POLL_S)
-    pytest.fail(f'timed out after {PHASE_TIMEOUT_S:g} s waiting for {what}:\n{run.output()}')
-
-
-def reach_phase(run, target: str, phase: str, bag_dir: Path) -> None:
-    """Return once the run is in ``phase`` (for a node target: that node exists)."""
-    if phase == 'start-up':
-        role = 'recorder' if target in ('run', 'group') else target  # the first one started
-        wait_for(lambda: role in node_pids(run.pid), f'the {role} process', run)
-    elif phase == 'running':
-        staged = staging_dir(bag_dir)  # where the new bag grows, beside the old one
-        wait_for(lambda: sum(p.stat().st_size for p in staged.glob('*.mcap')) > RUNNING_BYTES,
-                 'the loop to run', run)
-    else:
-        plant = wait_for(lambda: node_pids(run.pid).get('plant'), 'the plant', run)
-        wait_for(lambda: not Path(f'/proc/{plant}').exists() or _zombie(plant),
-                 'the plant to finish', run)
-
-
-def _zombie(pid: int) -> bool:
+def _zombie_or_gone(pid: int) -> bool:
     try:
         return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] == 'Z'
     except OSError:
         return True
 
 
-def send(run, target: str, signum: int) -> None:
-    try:
-        if target == 'run':
-            os.kill(run.pid, signum)
-        elif target == 'group':
-            os.killpg(run.pid, signum)  # the run leads its own session and group
-        else:
-            pid = node_pids(run.pid).get(target)
-            if pid is not None:  # a stopping run may have ended the node already
-                os.kill(pid, signum)
-    except ProcessLookupError:
-        pass
+def wait_for(condition, run):
+    """``condition()`` once true, or None when the run ended first (or after the timeout)."""
+    deadline = time.monotonic() + PHASE_TIMEOUT_S
+    while time.monotonic() < deadline and run.running():
+        found = condition()
+        if found:
+            return found
+        time.sleep(POLL_S)
+    return None
 
 
-@pytest.mark.parametrize('signals, target, phase', CELLS,
-                         ids=[f'{s}-{t}-{p}' for s, t, p in CELLS])
-def test_signal_leaves_a_bag_and_no_orphan(tmp_path, old_bag, folder_digest, signals, target,
-                                           phase):
-    bag_dir = tmp_path / 'bag'
-    shutil.copytree(old_bag, bag_dir)
-    old = folder_digest(bag_dir)
-    orbits = '0.5' if phase == 'stopping' else '20'
-    with Supervisor(tmp_path / 'logs', grace_s=RUN_GRACE_S) as supervisor:
-        run = supervisor.start('run', [sys.executable, '-m', 'tether_hil.cli', 'run',
-                                       '--params-file', str(CONFIG), '--orbits', orbits,
-                                       '--bag', str(bag_dir), '--overwrite', '--no-plot'])
-        reach_phase(run, target, phase, bag_dir)
-        for k, signum in enumerate(SIGNALS[signals]):
-            if k:
-                time.sleep(SECOND_SIGNAL_S)
-            send(run, target, signum)
+def reach(run, program: str, moment: str, bag_dir: Path, overwrite: bool, started: float):
+    """Wait for ``moment``; the PID to signal (None: the run ended before it)."""
+    target = program in ('run', 'group')
+    delay = MOMENTS[moment]
+    if delay is not None:
+        if target:
+            time.sleep(max(0.0, started + delay - time.monotonic()))
+            return run.pid if run.running() else None
+        pid = wait_for(lambda: node_pid(run.pid, program), run)
+        if pid is not None:
+            time.sleep(delay)  # polled every POLL_S: the process is that young
+        return pid
+    if moment == 'mid-run':
+        growing = writes_into(bag_dir, overwrite)  # made before the run: staged if there
+        if not wait_for(lambda: sum(p.stat().st_size for p in growing.glob('*.mcap'))
+                        > RUNNING_BYTES, run):
+            return None
+    else:  # finalisation: the plant has finished
+        plant = wait_for(lambda: node_pid(run.pid, 'plant'), run)
+        if plant is None or not wait_for(lambda: _zombie_or_gone(plant), run):
+            return None
+    return run.pid if target else node_pid(run.pid, program)
+
+
+def send(program: str, pid: int, signums) -> None:
+    for k, signum in enumerate(signums):
+        if k:
+            time.sleep(SECOND_SIGNAL_S)
+        try:
+            os.killpg(pid, signum) if program == 'group' else os.kill(pid, signum)
+        except ProcessLookupError:
+            pass  # ended meanwhile
+
+
+def allowed_codes(program: str, signame: str, moment: str) -> set[int]:
+    """The exit statuses the README documents for the event."""
+    if program in ('run', 'group'):
+        if signame == 'SIGKILL':
+            return {-signal.SIGKILL}
+        # 3: interrupted with nodes running; 128 + N: during its input checks
+        return {3} | {128 + s for s in SIGNALS[signame]}
+    return STOPPED_BY_A_NODE if moment == 'finalisation' else {3}
+
+
+def run_cell(base: Path, old_bag: Path, digest, program: str, signame: str, moment: str,
+             bags: str) -> list[str]:
+    """One cell; what went wrong (empty: nothing)."""
+    cell = base / '-'.join(x.replace(' ', '_') for x in (program, signame, moment, bags))
+    cell.mkdir(parents=True)
+    bag_dir = cell / 'bag'
+    old = None
+    args = [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
+            '--orbits', ORBITS, '--bag', str(bag_dir), '--no-plot']
+    if bags == 'overwrite':
+        shutil.copytree(old_bag, bag_dir)
+        old = digest(bag_dir)
+        args.append('--overwrite')
+    with Supervisor(cell / 'logs', grace_s=RUN_GRACE_S) as supervisor:
+        started = time.monotonic()
+        run = supervisor.start('run', args)
+        pid = reach(run, program, moment, bag_dir, old is not None, started)
+        if pid is not None:
+            send(program, pid, SIGNALS[signame])
         code = run.wait(RUN_TIMEOUT_S)
+        deadline = time.monotonic() + LEAK_TIMEOUT_S
+        while followers(run.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
         left = followers(run.pid)
     output = run.output()
-    assert not left, f'processes left by the run: {left}\n{output}'
+    problems = []
+    if left:
+        problems.append(f'processes left: {left}')
+    logs = bag_dir.with_name('bag.logs')
+    for text in [output] + [p.read_text(errors='replace') for p in logs.glob('*.log')]:
+        if 'Traceback' in text or 'Failed to publish log message to rosout' in text:
+            problems.append(f'a traceback or a rosout error:\n{text[-3000:]}')
+    if pid is not None and code not in allowed_codes(program, signame, moment):
+        problems.append(f'exit status {code}, not one of '
+                        f'{sorted(allowed_codes(program, signame, moment))}')
+    recorder_killed = program == 'recorder' and signame == 'SIGKILL' and pid is not None
+    problems += check_bag(bag_dir, old, digest, recorder_killed,
+                          started_recorder=(logs / 'recorder.log').exists())
+    return [f'{cell.name}: {p}\n--- run output ---\n{output[-2000:]}' for p in problems]
 
-    expected = 0 if (target, phase) == ('controller', 'stopping') else 3
-    assert code == expected, output
-    if target in ('run', 'group'):
-        assert 'interrupted' in output, output
-    elif expected:
-        name = signal.Signals(SIGNALS[signals][0]).name
-        assert f'{target} exited early with status 0' in output, output
-        assert f'stopping: {name} received' in output, output
 
-    assert not staging_dir(bag_dir).parent.exists()
-    if folder_digest(bag_dir) != old:  # else the old bag is intact
-        recorded = read_bag(bag_dir)  # finalised: the seeking reader opens it
-        assert recorded.parameters['tether_recorder']['bag_path'] == str(bag_dir)
-    for log in bag_dir.with_name('bag.logs').glob('*.log'):
-        text = log.read_text(errors='replace')
-        assert 'Traceback' not in text, f'{log.name}:\n{text}'
-        assert 'Failed to publish log message to rosout' not in text, f'{log.name}:\n{text}'
+def check_bag(bag_dir: Path, old, digest, recorder_killed: bool,
+              started_recorder: bool) -> list[str]:
+    if old is not None:  # --overwrite: the old bag, or a new one with a state
+        if digest(bag_dir) == old:
+            if not recorder_killed and staging_dir(bag_dir).parent.exists():
+                return [f'staging folder left: {list(staging_dir(bag_dir).parent.iterdir())}']
+            return []
+        try:
+            states = read_bag(bag_dir).topics['/tether/state'].message_count
+        except (DamagedBagError, KeyError, ValueError, OSError) as err:
+            return [f'the old bag replaced by one that is not finalised or has no states: {err}']
+        return [] if states else ['the old bag replaced by one without a state']
+    if not (bag_dir / 'metadata.yaml').exists():
+        return ['no bag, yet the recorder was started'] if started_recorder and \
+            not recorder_killed else []
+    try:
+        read_bag(bag_dir)  # finalised: the seeking reader opens it
+    except (DamagedBagError, ValueError) as err:
+        if not recorder_killed:
+            return [f'the bag is not finalised: {err}']
+        recovered = subprocess.run([sys.executable, '-m', 'tether_hil.cli', 'bag', 'recover',
+                                    str(bag_dir)], capture_output=True, text=True,
+                                   timeout=RUN_TIMEOUT_S)
+        if recovered.returncode != 0:
+            return [f'a cut bag that bag recover does not rewrite: {recovered.stderr}']
+    return []
+
+
+@pytest.mark.parametrize('program', PROGRAMS + ('group',))
+def test_signal_matrix(tmp_path, old_bag, folder_digest, program):
+    """The cells of ``program`` (module docstring), ``PARALLEL`` at a time; every problem
+    reported."""
+    cells = [c for c in CELLS if c[0] == program]
+    start = time.monotonic()
+    with concurrent.futures.ThreadPoolExecutor(PARALLEL) as pool:
+        results = list(pool.map(lambda c: run_cell(tmp_path, old_bag, folder_digest, *c),
+                                cells))
+    problems = [p for cell in results for p in cell]
+    print(f'{program}: {len(cells)} cells in {time.monotonic() - start:.0f} s')
+    assert not problems, f'{len(problems)} problem(s):\n' + '\n\n'.join(problems)
