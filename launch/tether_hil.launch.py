@@ -64,8 +64,8 @@ def interrupt_on_sigint(nodes):
         if not event.due_to_sigint:
             return None
         for node in nodes:
-            details = node.process_details  # None: not started (or never: a condition)
-            if details is not None:
+            details = node.process_details or {}  # None: not started (or never: a condition)
+            if details.get('pid') is not None:  # set once the process runs
                 try:
                     os.kill(details['pid'], signal.SIGINT)
                 except ProcessLookupError:

@@ -19,11 +19,10 @@ from typing import Sequence
 from tether_hil.commands import VERBS
 from tether_hil.commands.common import (EXIT_CHECK_FAILED, EXIT_FAILURE, EXIT_USAGE,
                                         default_params_file)
-from tether_rig.entry import release_early
+from tether_rig.entry import Stopped, ignoring_stop_signals, release_early, stop_raises
 from tether_rig.errors import DamagedBagError, RunError, SolverError, TetherHilError, shorten
 from tether_rig.process import interrupted
 
-EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
 
 
@@ -59,18 +58,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'tether-hil: {interrupted(early)}', file=sys.stderr)
         return 128 + early
     try:
-        if getattr(args, 'params_file', 'absent') is None:
-            args.params_file = default_params_file()
-        return args.main(args)
+        with stop_raises():
+            if getattr(args, 'params_file', 'absent') is None:
+                args.params_file = default_params_file()
+            return args.main(args)
     except (SolverError, RunError) as err:
         print(f'tether-hil: failed: {shorten(str(err))}', file=sys.stderr)
         return EXIT_FAILURE
     except TetherHilError as err:  # one line, whatever the library quoted
         print(f'tether-hil: error: {shorten(str(err))}', file=sys.stderr)
         return EXIT_CHECK_FAILED if isinstance(err, DamagedBagError) else EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f'tether-hil: {interrupted(signal.SIGINT)}', file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except (KeyboardInterrupt, Stopped) as stop:  # Stopped: SIGTERM, SIGHUP
+        signum = getattr(stop, 'signum', signal.SIGINT)
+        with ignoring_stop_signals():  # a second Ctrl-C cannot cut the line short
+            print(f'tether-hil: {interrupted(signum)}', file=sys.stderr)
+        return 128 + signum
     except BrokenPipeError:  # the reader of stdout has gone (| head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit flush
         return EXIT_BROKEN_PIPE

@@ -14,9 +14,10 @@ interpreter's start (the ROS wheels re-execute it once).
 """
 from __future__ import annotations
 
+import contextlib
 import importlib
 import signal
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Iterator, Optional
 
 from tether_rig.process import STOP_SIGNALS
 
@@ -51,11 +52,54 @@ def release_early() -> Optional[int]:
     return early_stop_signal()
 
 
+class Stopped(BaseException):
+    """SIGTERM or SIGHUP reached a tool: raised where it runs, as Python raises
+    KeyboardInterrupt for SIGINT, so that the tool ends with one line (no library's
+    ``except Exception`` takes it)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_stopped(signum: int, frame: object) -> None:
+    raise Stopped(signum)
+
+
+@contextlib.contextmanager
+def stop_raises() -> Iterator[None]:
+    """Inside, SIGTERM and SIGHUP raise :class:`Stopped` (those at their default action:
+    an ignored one stays ignored)."""
+    previous = {signum: signal.signal(signum, _raise_stopped)
+                for signum in (signal.SIGTERM, signal.SIGHUP)
+                if signal.getsignal(signum) is signal.SIG_DFL}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+@contextlib.contextmanager
+def ignoring_stop_signals() -> Iterator[None]:
+    """Inside, the stop signals are ignored."""
+    previous = {signum: signal.signal(signum, signal.SIG_IGN) for signum in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
 def _program(module: str) -> Callable[[], Any]:
     """The console script that runs ``module.main()`` with the stop signals caught first."""
     def main() -> Any:
         catch_early()
-        return importlib.import_module(module).main()
+        try:
+            return importlib.import_module(module).main()
+        finally:  # the work is over: a late stop signal cannot cut the exit short
+            for signum in STOP_SIGNALS:
+                signal.signal(signum, signal.SIG_IGN)
     main.__doc__ = f'{module}.main(), the stop signals caught before its imports'
     main.module = module  # type: ignore[attr-defined]
     return main
@@ -68,5 +112,7 @@ view = _program('tether_hil.rig.view_node')
 plant_recorder = _program('tether_hil.rig.inprocess')
 tether_hil = _program('tether_hil.cli')
 
-__all__ = ['catch_early', 'early_stop_signal', 'release_early', 'plant', 'controller',
+__all__ = ['catch_early', 'early_stop_signal', 'release_early', 'Stopped', 'stop_raises',
+           'ignoring_stop_signals',
+           'plant', 'controller',
            'recorder', 'view', 'plant_recorder', 'tether_hil']

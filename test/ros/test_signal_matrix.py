@@ -44,6 +44,7 @@ from tether_rig.errors import DamagedBagError
 pytestmark = pytest.mark.slow
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
+TOOL = Path(sys.executable).parent / 'tether-hil'  # the console script, as a user starts it
 MODULES = {'plant': 'tether_sim.node', 'controller': 'tether_controller.node',
            'recorder': 'tether_hil.rig.recorder'}
 PROGRAMS = ('run', 'plant', 'controller', 'recorder')
@@ -143,7 +144,7 @@ def allowed_codes(program: str, signame: str, moment: str) -> set[int]:
     if program in ('run', 'group'):
         if signame == 'SIGKILL':
             return {-signal.SIGKILL}
-        # 3: interrupted with nodes running; 128 + N: during its input checks
+        # 3: interrupted with nodes running; 128 + N: during its input checks or the report
         return {3} | {128 + s for s in SIGNALS[signame]}
     return STOPPED_BY_A_NODE if moment == 'finalisation' else {3}
 
@@ -155,7 +156,7 @@ def run_cell(base: Path, old_bag: Path, digest, program: str, signame: str, mome
     cell.mkdir(parents=True)
     bag_dir = cell / 'bag'
     old = None
-    args = [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
+    args = [str(TOOL), 'run', '--params-file', str(CONFIG),
             '--orbits', ORBITS, '--bag', str(bag_dir), '--no-plot']
     if bags == 'overwrite':
         shutil.copytree(old_bag, bag_dir)
