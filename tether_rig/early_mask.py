@@ -3,10 +3,11 @@ bootstrapper, whose ``.pth`` re-executes Python): in the rig's console scripts o
 (:mod:`tether_rig.entry`), the stop signals are blocked, so one that arrives during the
 interpreter's start-up or that re-exec (the signal mask survives ``exec``) waits for
 :func:`tether_rig.entry.catch_early`, which unblocks them once its handler is in. Any
-other program of this Python is left alone. Standard library only; never raises.
+other program of this Python is left alone. Only built-in modules (``_signal``: the
+``signal`` module's enums take ~0.1 s to build on a loaded machine); never raises.
 """
+import _signal
 import os
-import signal
 import sys
 
 
@@ -23,4 +24,5 @@ def _is_rig_program(argv: list) -> bool:
 
 
 if _is_rig_program(getattr(sys, 'orig_argv', [])):
-    signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
+    _signal.pthread_sigmask(_signal.SIG_BLOCK, (_signal.SIGINT, _signal.SIGTERM,
+                                                _signal.SIGHUP))

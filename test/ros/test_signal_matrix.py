@@ -20,8 +20,9 @@ that follows the run (``TETHER_HIL_PARENT_PID``) is left; no traceback in the ru
 or the node logs; the exit status is one the README documents for that event; with a new
 bag, a finalised bag (the seeking reader opens it) or none when no recorder was started
 (the run was still checking its input), and after a SIGKILL of the recorder a cut bag that
-``bag recover`` rewrites; with ``--overwrite``, the old bag byte for byte or a finalised
-new one that holds at least one state, never an empty one.
+``bag recover`` rewrites (or refuses: killed before its first message); with
+``--overwrite``, the old bag byte for byte or a finalised new one that holds at least one
+state, never an empty one.
 """
 from __future__ import annotations
 
@@ -213,7 +214,7 @@ def check_bag(bag_dir: Path, old, digest, recorder_killed: bool,
         recovered = subprocess.run([sys.executable, '-m', 'tether_hil.cli', 'bag', 'recover',
                                     str(bag_dir)], capture_output=True, text=True,
                                    timeout=RUN_TIMEOUT_S)
-        if recovered.returncode != 0:
+        if recovered.returncode != 0 and 'before it wrote any message' not in recovered.stderr:
             return [f'a cut bag that bag recover does not rewrite: {recovered.stderr}']
     return []
 
