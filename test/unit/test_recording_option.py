@@ -25,7 +25,8 @@ def test_in_process_recording_is_two_processes_the_plant_hosting_the_recorder():
     overrides = run.node_overrides(Path('b'), 10, recording=run.IN_PROCESS)
     assert overrides[PLANT_NODE]['wait_for_subscribers'] == 1  # the controller alone
     assert overrides[RECORDER_NODE] == {'use_sim_time': False, 'bag_path': 'b',
-                                        'overwrite': False}
+                                        'overwrite': False,
+                                        'discard_partial': False}
     assert overrides[CONTROLLER_NODE]['use_sim_time'] is True
 
 
