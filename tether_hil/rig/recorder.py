@@ -42,8 +42,11 @@ written, and a signal during start-up lets the bag open and then finalises it. S
 SIGTERM and SIGHUP finalise the bag (a second signal does not interrupt that) and exit 0.
 With ``overwrite`` an existing bag stays untouched until the new one is finalised: the new
 one is written in :func:`tether_hil.rig.recorder_config.staging_dir` and swapped in by
-:meth:`Recorder.close`, so a stop at any moment leaves the old bag or a finalised new one
-(SIGKILL during the run: the old bag, and the new one unfinalised in the staging folder).
+:meth:`Recorder.close` in one rename (:func:`swap_in`), and only if it holds a state: a
+stop before the first state keeps the old bag (a WARN line ``KEPT_MARK``), and a stop at
+any moment leaves the old bag or a finalised new one (SIGKILL during the run: the old bag,
+and the new one unfinalised in the staging folder, which a later recorder deletes only with
+``discard_partial``).
 A write that fails (a full disk, ``ulimit -f``) ends the recorder with status 5
 (``EXIT_DISK_FULL``) and the line ``disk full: ...``. The bag's MCAP file is locked
 (``flock``) from open to close, so ``bag recover`` refuses it while it is recorded.
@@ -52,7 +55,6 @@ recover`` then rewrites the bag.
 """
 from __future__ import annotations
 
-import os
 import shutil
 import time
 from pathlib import Path
@@ -70,11 +72,12 @@ from tether_hil import bag
 from tether_hil.bag.platform import platform_metadata
 from tether_hil.bag.topics import bag_qos
 from tether_hil.rig.merged_subscriptions import Witnessed
-from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, staging_dir,
-                                            writes_into)
+from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, check_partial,
+                                            staging_dir, swap_in, writes_into)
 from tether_rig import messages
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from tether_rig.process import KEPT_MARK
 from tether_rig.params import SHARED_PARAMS, ParamSpec, recorded_values
 from tether_rig.runtime import declare_spec_parameters, run_node
 
@@ -198,6 +201,7 @@ class Recorder(Node):
             if not self._staged:
                 return bag.BagWriter(self.target, [], metadata={})
             staged = staging_dir(self.target)
+            check_partial(self.target, self.config.discard_partial, '-p discard_partial:=true')
             bag.check_target(staged, True)  # a staging folder left by a killed recorder
             shutil.rmtree(staged.parent, ignore_errors=True)
             return bag.BagWriter(staged, [], metadata={}, overwrite=True)
@@ -353,14 +357,15 @@ class Recorder(Node):
         if self._commands is not None:
             self._commands.release(everything=True)
         self.writer.close()
-        if self._staged:
-            staged = self.writer.directory
-            old = staged.with_name(staged.name + '.old')
-            if self.target.exists():  # (unless someone removed it meanwhile)
-                os.rename(self.target, old)
-            os.rename(staged, self.target)
-            shutil.rmtree(staged.parent)
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
+        if self._staged and not self.writer.message_counts.get(self._deferred):
+            shutil.rmtree(self.writer.directory.parent)
+            self.get_logger().warning(f'{KEPT_MARK}{self.target}: the new one holds no state '
+                                      f'({counts or "no topics"}), discarded')
+            return
+        if self._staged:
+            swap_in(self.writer.directory, self.target)
+            shutil.rmtree(self.writer.directory.parent)  # the old bag, now in the staging folder
         self.get_logger().info(f'bag {self.target} closed: {counts or "no topics"}')
 
 
