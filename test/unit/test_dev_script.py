@@ -3,6 +3,7 @@ through: it passes on its program's exit status, also when a signal stops both."
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -42,11 +43,12 @@ def fake_root(tmp_path: Path) -> Path:
     """A copy of ./dev beside a fake .venv whose python chatters on stdout as pip does on
     a first install, and whose tether-hil prints one JSON object."""
     root = tmp_path / 'clone'
-    for folder in ('tether_rig', 'tether_sim', 'tether_controller', 'tether_hil', 'config',
-                   'launch', 'resource', '.venv/bin'):
-        (root / folder).mkdir(parents=True)
-    for name in ('setup.py', 'package.xml', 'requirements.txt'):
-        (root / name).write_text('')
+    (root / '.venv' / 'bin').mkdir(parents=True)
+    # what ./dev hashes (its package_sources: folders, and files with a suffix) exists
+    sources = re.search(r'package_sources=\(([^)]*)\)', DEV.read_text()).group(1).split()
+    for name in sources:
+        (root / name).mkdir() if '.' not in name else (root / name).write_text('')
+    (root / 'requirements.txt').write_text('')
     (root / 'dev').write_bytes(DEV.read_bytes())
     programs = {'python': 'case "$1" in -V) echo "Python 3.0";; *) echo "Collecting numpy";; '
                           'esac',
