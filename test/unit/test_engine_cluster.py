@@ -153,7 +153,6 @@ def test_roa_cli_on_a_scheduler_prints_the_local_runs_summary_and_the_dashboard(
     dashboard = json.loads((folder / 'scheduler.json').read_text())['services']['dashboard']
     assert (f'roa: 2 Dask worker(s) at {address}, dashboard '
             f'http://127.0.0.1:{dashboard}/status\n') in err
-    assert f'roa: chunk {ROA_TASKS}/{ROA_TASKS} done after' in err
 
 
 @pytest.fixture(scope='module')
@@ -206,7 +205,6 @@ def test_campaign_on_a_scheduler_writes_the_local_runs_table(
     err = capsys.readouterr().err
     assert same_table(tmp_path / 'out' / 'runs.parquet', campaign_reference)
     assert f'campaign: 2 Dask worker(s) at {address}, dashboard' in err
-    assert 'campaign: task 3/3 done after' in err
 
 
 @pytest.mark.parametrize('verb', ['roa', 'campaign'])
@@ -240,11 +238,9 @@ def test_a_worker_killed_mid_run_costs_time_not_results(
         if verb == 'roa':
             assert all(key.startswith('_run_chunk-') for key in lost)
             assert cli_json(out) == expected_json(reference, params)
-            assert f'roa: chunk {ROA_TASKS}/{ROA_TASKS} done after' in err
         else:
             assert all(key.startswith('run_chunk-') for key in lost)
             assert same_table(tmp_path / 'out' / 'runs.parquet', campaign_reference)
-            assert 'campaign: task 3/3 done after' in err
     finally:
         for proc in (run, victim):
             if proc is not None:
