@@ -373,8 +373,19 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
         # action (death by the signal) of its handled signals when the interpreter ends.
         for signum in STOP_SIGNALS:
             signal.signal(signum, signal.SIG_IGN)
+    settle_streams()
     if code:
         raise SystemExit(code)
+
+
+def settle_streams() -> None:
+    """Flush stdout and stderr now; one that cannot take it (a log on a full disk) is set
+    aside, or Python's own flush at exit would fail and turn the exit status into 120."""
+    for name in ('stdout', 'stderr'):
+        try:
+            getattr(sys, name).flush()
+        except OSError:
+            setattr(sys, name, open(os.devnull, 'w'))
 
 
 __all__ = ['EXIT_OK', 'EXIT_FAILURE', 'EXIT_CONFIG', 'EXIT_CRASH', 'EXIT_DISK_FULL',

@@ -69,6 +69,7 @@ RUN_TIMEOUT_S = 180.0
 RUN_GRACE_S = 90.0  # the run stops its nodes (up to 15 s each) and drains the bag
 LEAK_TIMEOUT_S = 30.0  # nodes whose run was killed stop by themselves (PR_SET_PDEATHSIG)
 STOPPED_BY_A_NODE = {0, 3}  # 3: NODE exited early; 0: it had finished when stopped
+FINISHED = 'run: plant finished'  # the run's line when the plant made all its steps
 
 
 @pytest.fixture(scope='module')
@@ -182,9 +183,11 @@ def run_cell(base: Path, old_bag: Path, digest, program: str, signame: str, mome
     for text in [output] + [p.read_text(errors='replace') for p in logs.glob('*.log')]:
         if 'Traceback' in text or 'Failed to publish log message to rosout' in text:
             problems.append(f'a traceback or a rosout error:\n{text[-3000:]}')
-    if pid is not None and code not in allowed_codes(program, signame, moment):
-        problems.append(f'exit status {code}, not one of '
-                        f'{sorted(allowed_codes(program, signame, moment))}')
+    allowed = allowed_codes(program, signame, moment)
+    if program in MODULES and FINISHED in output:  # the signal came after the last step
+        allowed = allowed | {0}  # (a fast machine ends a 1-orbit run within 3 s)
+    if pid is not None and code not in allowed:
+        problems.append(f'exit status {code}, not one of {sorted(allowed)}')
     recorder_killed = program == 'recorder' and signame == 'SIGKILL' and pid is not None
     problems += check_bag(bag_dir, old, digest, recorder_killed,
                           started_recorder=(logs / 'recorder.log').exists())

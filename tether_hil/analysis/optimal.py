@@ -21,7 +21,7 @@ At a fixed N the NLP minimises the terminal out-of-plane amplitude A_N^2 = phi_N
 the target (tightened by ``MARGIN``). The search:
 
 1. bracket: from ``START_ORBITS`` the horizon doubles until feasible (up to
-   ``max_orbits``: beyond, RuntimeError), warm-started from the previous solution;
+   ``max_orbits``: beyond, SolverError), warm-started from the previous solution;
 2. regula falsi on log A(N) between the last infeasible and the first feasible horizon
    (a bisection step after any step that did not halve the bracket), each solve
    warm-started from the feasible solution nearest above (truncated to N periods: the
@@ -33,14 +33,10 @@ the target (tightened by ``MARGIN``). The search:
    search's solution, N is descended from it while it stays feasible.
 
 The result is the best solution (lowest terminal amplitude at the smallest feasible N).
-``objective='energy'`` instead minimises sum((T_k - T_nom)^2) dt with A_N <= target as a
-constraint, at ``horizon_orbits`` (default: ``ENERGY_HORIZON`` x the time-optimal N, found
-first), from every guess.
-
-The profile is clipped to the band and re-simulated with :class:`tether_sim.plant.Plant`,
-the code the plant node runs: every figure of :class:`OptimalResult` (orbits to target,
-constraint maxima, tension range, switches) comes from that re-simulation, and
-``claim_met`` says whether it meets what the NLP claimed.
+``objective='energy'`` minimises sum((T_k - T_nom)^2) dt with A_N <= target instead, at
+``horizon_orbits`` (default ``ENERGY_HORIZON`` x the time-optimal N). Every figure of
+:class:`OptimalResult` comes from re-simulating the profile (clipped to the band) with
+:class:`tether_sim.plant.Plant`; ``claim_met`` says whether it meets the NLP's claim.
 """
 from __future__ import annotations
 
