@@ -42,15 +42,11 @@ def recorded_law(record: Optional[Mapping[str, Any]], law: TensionLaw) -> Tensio
                   **(PUMP_KEYS if law.pump is not None else {}))
     swing = record.get('schedule_swing_limits_N')
 
-    def number(value: Any) -> bool:
-        return isinstance(value, (int, float)) and not isinstance(value, bool) \
-            and math.isfinite(value)
-
     bad = [key for key, n in wanted.items() if not (
-        number(record.get(key)) if n == 0 else isinstance(record.get(key), list)
-        and len(record[key]) == n and all(map(number, record[key])))]
+        _finite_number(record.get(key)) if n == 0 else isinstance(record.get(key), list)
+        and len(record[key]) == n and all(map(_finite_number, record[key])))]
     if law.schedule is not None and not (isinstance(swing, dict) and all(
-            number(swing.get(side)) for side in ('pull', 'slack'))):
+            _finite_number(swing.get(side)) for side in ('pull', 'slack'))):
         bad.append('schedule_swing_limits_N')
     if bad:
         raise ConfigError(f'the law record lacks or mistypes {shorten(", ".join(bad))}')
@@ -75,6 +71,10 @@ def recorded_law(record: Optional[Mapping[str, Any]], law: TensionLaw) -> Tensio
 
 def _number(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _finite_number(x: Any) -> bool:
+    return _number(x) and math.isfinite(x)
 
 
 def rounding_apart(a: Any, b: Any, scale: float = 0.0) -> Optional[float]:
@@ -103,7 +103,7 @@ def rounding_apart(a: Any, b: Any, scale: float = 0.0) -> Optional[float]:
         pairs = list(zip(a, b))
     else:
         return 0.0 if a == b else None
-    inner = max((abs(x) for pair in pairs for x in pair if _number(x) and math.isfinite(x)),
+    inner = max((abs(x) for pair in pairs for x in pair if _finite_number(x)),
                 default=0.0)
     parts = [rounding_apart(x, y, inner) for x, y in pairs]
     return None if None in parts else max(parts, default=0.0)
