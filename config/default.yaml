@@ -1,6 +1,6 @@
 # tether_hil default case: 300 km circular orbit, 20 km tether, 500 kg subsatellite,
 # 10 deg initial out-of-plane offset, centre-manifold law (Ji & Gao 1993).
-# One file serves every node: shared physics under /**, node values under the node name.
+# One file serves every node: shared physics under /**, node values under /**/NODE (any namespace).
 # Units are SI (m, s, kg, N, rad). Integers are accepted where floats are meant.
 /**:
   ros__parameters:
@@ -14,12 +14,12 @@
     control_period: 5.0                # [s] of simulation time per state/command
     mode: lockstep                     # or realtime; the rig's clock: shared by every node
 
-tether_plant:
+/**/tether_plant:
   ros__parameters:
     # phi, omega_phi, theta, omega_theta, length, length_rate (added to the equilibrium)
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]   # phi = 10 deg
 
-tether_controller:
+/**/tether_controller:
   ros__parameters:
     law: centre_manifold
     closed_loop_poles: [-1.0, -1.5, -2.0, -2.5]   # A^- poles [Omega]

@@ -15,12 +15,12 @@
     control_period: 5.0                # [s] of simulation time per state/command
     mode: lockstep                     # or realtime; the rig's clock: shared by every node
 
-tether_plant:
+/**/tether_plant:
   ros__parameters:
     # phi, omega_phi, theta, omega_theta, length, length_rate (added to the equilibrium)
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]   # phi = 10 deg
 
-tether_controller:
+/**/tether_controller:
   ros__parameters:
     law: pump
     closed_loop_poles: [-2.09, -0.96, -0.91, -0.77]   # A^- poles while pumping [Omega] (its default)

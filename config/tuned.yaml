@@ -14,10 +14,10 @@
     tension_max: 100.0
     control_period: 5.0
     mode: lockstep                     # or realtime; the rig's clock: shared by every node
-tether_plant:
+/**/tether_plant:
   ros__parameters:
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]
-tether_controller:
+/**/tether_controller:
   ros__parameters:
     law: centre_manifold
     closed_loop_poles: [-1.5, -2.25, -3.0, -3.75]

@@ -23,6 +23,8 @@ from typing import Any, Iterator, Mapping, Optional, Sequence
 import yaml
 
 from tether_rig.errors import QUOTE_LIMIT, ConfigError, quote
+from tether_rig.sections import (components, fully_qualified, matches, node_section,
+                                 normalised)
 from tether_rig.names import MODES, NODE_NAMES, ROS_PARAMETERS, SHARED_SECTION
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB; the shipped files are ~2 kB
@@ -314,19 +316,20 @@ def _events(p: Path, text: str, bounds_only: bool = False, what: str = 'params f
 
 
 def _section_name(p: Path, name: str) -> str:
-    """``/**`` for a wildcard section, else the node it names (``/tether_plant`` too)."""
-    if name in ('/**', '/*'):
-        return SHARED_SECTION
-    node = name.removeprefix('/').removeprefix('**/')
-    if node not in NODE_NAMES:
+    """``name`` as written, once checked: a pattern rcl accepts whose node level is a rig
+    node or a wildcard (:mod:`tether_rig.sections`)."""
+    parts = components(name)
+    if parts is None or parts[-1] not in NODE_NAMES + ('*', '**'):
         raise ConfigError(f'params file {str(p)!r}: unknown section {quote(name)}; expected '
-                          f'{", ".join((SHARED_SECTION,) + NODE_NAMES)}')
-    return node
+                          f'{SHARED_SECTION}, a node name ({", ".join(NODE_NAMES)}) or one '
+                          f'under a namespace, e.g. {node_section(NODE_NAMES[0])}')
+    return name
 
 
 class Sections(dict):
-    """``{section: {name: value}}`` of a params file, with ``places[section, name]``: the
-    file and line each value was read from (for errors that name them)."""
+    """``{section: {name: value}}`` of a params file, sections as written and in file order
+    (what rcl keeps), with ``places[section, name]``: the file and line each value was read
+    from (for errors that name them)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -429,26 +432,42 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
 
 
 def check_shared_clock(sections: Mapping[str, Mapping[str, Any]], where: str) -> None:
-    """ConfigError if the nodes the file configures (has a section for) would see different
-    values of a ``CLOCK_PARAMS`` parameter: one set in a node's section only, say ``mode:
-    realtime`` under ``tether_plant`` with a ``tether_controller`` section too, leaves the
-    controller answering each state as in lockstep. (A file for one node, as ``ros2 param
-    dump`` writes, has nothing to disagree with.)"""
-    shared = sections.get(SHARED_SECTION, {})
-    nodes = [node for node in NODE_NAMES if node in sections]
-    for name in CLOCK_PARAMS:
-        spec = next(s for s in SHARED_PARAMS if s.name == name)
-        seen = {node: sections[node].get(name, shared.get(name, spec.default)) for node in nodes}
-        if not all(_valid_clock(spec, value) for value in seen.values()):
-            continue  # a bad value: its own error (naming the parameter and rule) comes later
-        own = [node for node in nodes if name in sections[node]]
-        differ = [(a, b) for a in own for b in nodes if seen[a] != seen[b]]
-        if differ:
-            a, b = differ[0]
-            raise ConfigError(
-                f'{where}: {name} is {quote(seen[a])} for {a} but {quote(seen[b])} for {b}: '
-                f'{name} is the rig\'s clock and every node must share it; set it under '
-                f'{SHARED_SECTION}, not in a node\'s section')
+    """ConfigError if the nodes the file configures (has a section naming them for) would
+    see different values of a ``CLOCK_PARAMS`` parameter, in the root namespace or any
+    other: one set in a node's section only, say ``mode: realtime`` under ``tether_plant``
+    with a ``tether_controller`` section too, leaves the controller answering each state as
+    in lockstep. (A file for one node, as ``ros2 param dump`` writes, has nothing to
+    disagree with.)"""
+    named = {normalised(s).rsplit('/', 1)[-1] for s in sections}
+    nodes = [node for node in NODE_NAMES if node in named]
+    for namespace in _namespaces(sections):
+        for name in CLOCK_PARAMS:
+            spec = next(s for s in SHARED_PARAMS if s.name == name)
+            seen, own = {}, []
+            for node in nodes:
+                fqn = fully_qualified(node, namespace)
+                reaching = [s for s in sections if matches(s, fqn) and name in sections[s]]
+                seen[node] = sections[reaching[-1]][name] if reaching else spec.default
+                if reaching and normalised(reaching[-1]).endswith('/' + node):
+                    own.append(node)
+            if not all(_valid_clock(spec, value) for value in seen.values()):
+                continue  # a bad value: its own error (naming the parameter and rule) later
+            differ = [(a, b) for a in own for b in nodes if seen[a] != seen[b]]
+            if differ:
+                a, b = (fully_qualified(n, namespace) if namespace != '/' else n
+                        for n in differ[0])
+                raise ConfigError(
+                    f'{where}: {name} is {quote(seen[differ[0][0]])} for {a} but '
+                    f'{quote(seen[differ[0][1]])} for {b}: {name} is the rig\'s clock and '
+                    f'every node must share it; set it under {SHARED_SECTION}, not in a '
+                    'node\'s section')
+
+
+def _namespaces(sections: Mapping[str, Any]) -> list[str]:
+    """Where the file's sections may reach a node differently: the root, each namespace a
+    section names without wildcards, and one that none names."""
+    named = {normalised(s).rsplit('/', 1)[0] for s in sections}
+    return ['/'] + sorted(n for n in named if n and '*' not in n) + ['/tether_hil_other']
 
 
 def _valid_clock(spec: ParamSpec, value: Any) -> bool:
@@ -459,22 +478,24 @@ def _valid_clock(spec: ParamSpec, value: Any) -> bool:
     return value in MODES if spec.name == 'mode' else math.isfinite(value) and value > 0
 
 
-def check_params_file(path: str | Path) -> None:
+def check_params_file(path: str | Path) -> list[str]:
     """ConfigError if the file breaks a bound of :func:`read_params_file` that rcl does not
     have (size, nesting depth) or splits the rig's clock (:func:`check_shared_clock`): the
     nodes call it before rcl reads the file, so that they refuse what the tools refuse.
-    Everything else is left to rcl."""
+    Everything else is left to rcl. The file's section names, as written (none when the
+    tools cannot read it: rcl says why, or reads it as it does)."""
     p = Path(path)
     if p.is_dir() or not os.access(p, os.R_OK):
-        return  # rcl says why it cannot read it
+        return []  # rcl says why it cannot read it
     text = bounded_text(p)
     for _ in _events(p, text, bounds_only=True):
         pass
     try:
         sections = _parse(p, _events(p, text))
     except ConfigError:
-        return  # rcl says why (or reads it as it does)
+        return []  # rcl says why (or reads it as it does)
     check_shared_clock(sections, f'params file {str(p)!r}')
+    return list(sections)
 
 
 def params_file_arguments(args: Sequence[str]) -> list[str]:
@@ -484,14 +505,22 @@ def params_file_arguments(args: Sequence[str]) -> list[str]:
 
 def node_values(sections: Mapping[str, Mapping[str, Any]], node: str,
                 specs: Sequence[ParamSpec],
-                places: Optional[Mapping[tuple[str, str], str]] = None) -> dict[str, Any]:
-    """What ``node`` sees: ``/**`` merged with its own section, resolved against ``specs``
-    (the node's table). The client library's own are checked, then dropped. ``places``
-    (default: those of :class:`Sections`): where each value was read, for its error."""
-    given = {**sections.get(SHARED_SECTION, {}), **sections.get(node, {})}
+                places: Optional[Mapping[tuple[str, str], str]] = None, namespace: str = '/',
+                extra: Optional[Mapping[str, Any]] = None) -> dict[str, Any]:
+    """What ``node`` in ``namespace`` sees: every section that reaches it
+    (:func:`tether_rig.sections.matches`), in file order, then ``extra`` (a run's own
+    values), resolved against ``specs`` (the node's table). The client library's own are
+    checked, then dropped. ``places`` (default: those of :class:`Sections`): where each
+    value was read, for its error."""
+    fqn = fully_qualified(node, namespace)
+    reaching = [section for section in sections if matches(section, fqn)]
+    given: dict[str, Any] = {}
+    for section in reaching:
+        given.update(sections[section])
+    given.update(extra or {})
     places = getattr(sections, 'places', {}) if places is None else places
-    where = {name: places[section, name] for section in (SHARED_SECTION, node)
-             for name in sections.get(section, {}) if (section, name) in places}
+    where = {name: places[section, name] for section in reaching
+             for name in sections[section] if (section, name) in places}
     client = {s.name: s for s in CLIENT_PARAMS}
     for name in [n for n in given if is_client_parameter(n)]:
         if name in client:
@@ -510,8 +539,14 @@ _ParamsDumper.add_representer(list, lambda dumper, data: dumper.represent_sequen
 
 def params_file_text(sections: Mapping[str, Mapping[str, Any]]) -> str:
     """A params file of ``sections`` (section name -> parameters), as the shipped ones are
-    laid out: what ``read_params_file`` reads back."""
-    return yaml.dump({name: {ROS_PARAMETERS: dict(values)} for name, values in sections.items()},
+    laid out: what ``read_params_file`` reads back. A bare node name is written as
+    ``/**/NAME`` (:func:`tether_rig.sections.node_section`), which reaches the node in any
+    namespace, as rcl matches it."""
+    def written(name: str) -> str:
+        return node_section(name) if name in NODE_NAMES else name
+
+    return yaml.dump({written(name): {ROS_PARAMETERS: dict(values)}
+                      for name, values in sections.items()},
                      Dumper=_ParamsDumper, sort_keys=False, width=99)
 
 

@@ -14,12 +14,12 @@
     control_period: 5.0                # [s] of simulation time per state/command
     mode: lockstep                     # or realtime; the rig's clock: shared by every node
 
-tether_plant:
+/**/tether_plant:
   ros__parameters:
     # phi, omega_phi, theta, omega_theta, length, length_rate (added to the equilibrium)
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]   # phi = 10 deg
 
-tether_controller:
+/**/tether_controller:
   ros__parameters:
     law: centre_manifold
     closed_loop_poles: [-1.0, -1.5, -2.0, -2.5]   # A^- poles [Omega]

@@ -12,11 +12,11 @@
     control_period: 5.0
     mode: lockstep
 
-tether_plant:
+/**/tether_plant:
   ros__parameters:
     initial_offset: [0.17453292519943295, 0.0, 0.0, 0.0, 0.0, 0.0]
 
-tether_controller:
+/**/tether_controller:
   ros__parameters:
     law: centre_manifold
     closed_loop_poles: [-1.0, -1.5, -2.0, -2.5]

@@ -36,7 +36,7 @@ def test_run_with_a_file_where_its_node_logs_go_is_one_line_exit_2(tmp_path, cap
 def test_an_absurd_manifold_parameter_is_refused_by_name(tmp_path, capsys, name, value,
                                                          verb):
     doc = yaml.safe_load(DEFAULT.read_text())
-    doc['tether_controller']['ros__parameters'][name] = value
+    doc['/**/tether_controller']['ros__parameters'][name] = value
     path = tmp_path / 'absurd.yaml'
     path.write_text(yaml.safe_dump(doc))
     assert main([verb[0], '--params-file', str(path), *verb[1:]]) == 2

@@ -7,10 +7,13 @@ import yaml
 
 from tether_controller.params import (CONTROLLER_PARAMS, controller_values,
                                       load_controller_config)
+from tether_hil.rig.node_params import NODE_SPECS
 from tether_rig.errors import ConfigError
-from tether_rig.names import SHARED_SECTION
-from tether_rig.params import (MAX_FILE_BYTES, SHARED_PARAMS, check_params_file,
-                               params_file_arguments, read_params_file, scalar_value)
+from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, SHARED_SECTION
+from tether_rig.params import (MAX_FILE_BYTES, SHARED_PARAMS, check_params_file, node_values,
+                               params_file_arguments, params_file_text, read_params_file,
+                               scalar_value)
+from tether_rig.sections import fully_qualified, matches, stray_line, stray_sections
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -80,9 +83,59 @@ def test_repeated_sections_merge_and_section_names_resolve(tmp_path):
                            '    decay_per_orbit: 100.0\n/*:\n  ros__parameters:\n'
                            '    subsatellite_mass: 400.0\n---\n/**/tether_plant:\n'
                            '  ros__parameters:\n    fault_seed: 3\n')
-    assert read_params_file(path) == {
-        'tether_controller': {'decay_per_orbit': 100.0, 'm_bar': 1.0},
-        '/**': {'subsatellite_mass': 400.0}, 'tether_plant': {'fault_seed': 3}}
+    assert read_params_file(path) == {  # as written, in file order: what rcl keeps
+        'tether_controller': {'decay_per_orbit': 40.0, 'm_bar': 1.0},
+        '/tether_controller': {'decay_per_orbit': 100.0},
+        '/*': {'subsatellite_mass': 400.0}, '/**/tether_plant': {'fault_seed': 3}}
+    sections = read_params_file(path)
+    controller = node_values(sections, CONTROLLER_NODE, NODE_SPECS[CONTROLLER_NODE])
+    assert (controller['decay_per_orbit'], controller['m_bar']) == (100.0, 1.0)
+    plant = node_values(sections, PLANT_NODE, NODE_SPECS[PLANT_NODE])
+    assert (plant['fault_seed'], plant['subsatellite_mass']) == (3, 400.0)
+    plant = node_values(sections, PLANT_NODE, NODE_SPECS[PLANT_NODE], namespace='/sat1')
+    assert (plant['fault_seed'], plant['subsatellite_mass']) == (3, 500.0)  # /*: the root's
+
+
+def test_sections_reach_nodes_as_rclpy_matches_them():
+    """The matches seen with a real node (rclpy 7.1.6, a node started with
+    ``-r __ns:=NS --params-file``, one section at a time)."""
+    reached = {'/**': {'/', '/sat1', '/sat1/a'}, '/**/tether_plant': {'/', '/sat1', '/sat1/a'},
+               'tether_plant': {'/'}, '/tether_plant': {'/'}, '/sat1/tether_plant': {'/sat1'},
+               '/*/tether_plant': {'/sat1'}, 'sat1/tether_plant': {'/sat1'}, '/*': {'/'},
+               '/sat1/*': {'/sat1'}, '**/tether_plant': {'/', '/sat1', '/sat1/a'},
+               '/sat1/**': {'/sat1', '/sat1/a'}, '/**/*': {'/', '/sat1', '/sat1/a'}}
+    for section, namespaces in reached.items():
+        assert {ns for ns in ('/', '/sat1', '/sat1/a')
+                if matches(section, fully_qualified(PLANT_NODE, ns))} == namespaces, section
+
+
+def test_a_later_section_wins_whatever_it_names(tmp_path):
+    """rcl applies the sections that reach a node in file order: a ``/**`` after the node's
+    own section wins (rclpy 7.1.6)."""
+    path = write(tmp_path, 'tether_plant:\n  ros__parameters:\n    fault_seed: 2\n'
+                           '/**:\n  ros__parameters:\n    subsatellite_mass: 400.0\n'
+                           '/**/tether_plant:\n  ros__parameters:\n    fault_seed: 5\n')
+    assert node_values(read_params_file(path), PLANT_NODE, NODE_SPECS[PLANT_NODE])[
+        'fault_seed'] == 5
+
+
+def test_the_writer_names_node_sections_for_any_namespace():
+    text = params_file_text({SHARED_SECTION: {'subsatellite_mass': 400.0},
+                             PLANT_NODE: {'fault_seed': 3}})
+    assert list(yaml.safe_load(text)) == ['/**', '/**/tether_plant']
+
+
+def test_a_node_section_in_another_namespace_is_named(tmp_path):
+    sections = ['/**', 'tether_plant', '/**/tether_controller']
+    assert stray_sections(sections, PLANT_NODE, '/sat1/tether_plant') == ['tether_plant']
+    assert stray_sections(sections, PLANT_NODE, '/tether_plant') == []
+    assert stray_sections(sections, CONTROLLER_NODE, '/sat1/tether_controller') == []
+    assert stray_sections(sections + ['/sat1/tether_plant'], PLANT_NODE,
+                          '/sat1/tether_plant') == []
+    line = stray_line("params file 'p.yaml'", 'tether_plant', '/sat1/tether_plant')
+    assert line == ("params file 'p.yaml': section 'tether_plant' does not reach node "
+                    '/sat1/tether_plant (namespace /sat1), which would run without its values; '
+                    'name the section /**/tether_plant (any namespace) or /sat1/tether_plant')
 
 
 def test_null_and_empty_lists_mean_unset(tmp_path):
@@ -197,7 +250,7 @@ def test_a_bad_clock_value_gets_its_own_error_not_the_split_clock_one(tmp_path):
                                          ('controller', 'mine')])
 def test_command_seal_and_controller_take_only_their_values(tmp_path, name, value):
     params = yaml.safe_load((CONFIG / 'default.yaml').read_text())
-    params['tether_plant']['ros__parameters'][name] = value
+    params['/**/tether_plant']['ros__parameters'][name] = value
     path = tmp_path / 'p.yaml'
     path.write_text(yaml.safe_dump(params))
     with pytest.raises(ConfigError, match=name):
@@ -206,7 +259,7 @@ def test_command_seal_and_controller_take_only_their_values(tmp_path, name, valu
 
 def test_the_open_bench_and_an_external_controller_load(tmp_path):
     params = yaml.safe_load((CONFIG / 'default.yaml').read_text())
-    params['tether_plant']['ros__parameters'] |= {'command_seal': 'off',
+    params['/**/tether_plant']['ros__parameters'] |= {'command_seal': 'off',
                                                   'controller': 'external'}
     path = tmp_path / 'p.yaml'
     path.write_text(yaml.safe_dump(params))  # 'off' quoted, as the README says to write it

@@ -40,6 +40,7 @@ from tether_hil.offline.metrics import fitted_decay_per_orbit, fitted_slope, sum
 from tether_rig.errors import ConfigError, SolverError
 from tether_rig.names import CONTROLLER_NODE
 from tether_rig.params import params_file_text, read_params_file
+from tether_rig.sections import node_section, normalised
 from tether_sim.model import LENGTH, OMEGA_PHI, PHI, STATE_NAMES, THETA
 from tether_sim.params import PlantConfig, load_plant_config
 
@@ -303,7 +304,9 @@ def write_params(source: Path, result: TuneResult, path: Path, command: str,
     """``source`` (named ``label`` in the header, default its path) with its
     tether_controller section replaced by the tuned law."""
     sections = read_params_file(source)
-    sections[CONTROLLER_NODE] = tuned_values(result.best)
+    for name in [s for s in sections if normalised(s).rsplit('/', 1)[-1] == CONTROLLER_NODE]:
+        del sections[name]  # every controller section, whatever namespace it names
+    sections[node_section(CONTROLLER_NODE)] = tuned_values(result.best)
     s = result.settings
     header = [
         f'# tether_hil params tuned by: {command}',
