@@ -66,10 +66,14 @@ from tether_rig.entry import early_stop_signal
 from tether_rig.errors import ConfigError
 from tether_rig.params import (ParamSpec, check_params_file, is_client_parameter,
                                params_file_arguments, resolve)
+from tether_rig.sections import GLOBAL_TOPICS, stray_line, stray_sections
 from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CRASH,
                                 EXIT_DISK_FULL, EXIT_FAILURE, EXIT_OK, PARENT_PID_ENV,
                                 STOP_SIGNALS)
 
+# The sections of each --params-file of this node's command line (run_node), for the
+# namespace check of declare_spec_parameters
+_PARAMS_FILES: dict[str, list[str]] = {}
 STOP_CHECK_S = 0.1  # [s] the longest a requested stop or a lost parent waits to be noticed
 DISK_FULL = (errno.EFBIG, errno.ENOSPC)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -203,6 +207,7 @@ def declare_spec_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str,
                 node.declare_parameter(spec.name, None, descriptor(spec), ignore_override=True)
 
     node.add_post_set_parameters_callback(keep_declared)
+    check_namespace_sections(node)
     # rclpy silently drops overrides that no one declares; the private _parameter_overrides
     # is the only way to see them, so a misspelt name fails here.
     unknown = sorted(name for name in node._parameter_overrides
@@ -211,6 +216,25 @@ def declare_spec_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str,
         raise ConfigError(f'node {node.get_name()}: unknown parameter(s) {", ".join(unknown)}; '
                           f'known: {", ".join(sorted(s.name for s in specs))}')
     return spec_values(node, specs)
+
+
+def check_namespace_sections(node: Node) -> None:
+    """ConfigError if a params file of this node has a section for it that does not reach
+    it, and none that does (``tether_plant:`` for ``/sat1/tether_plant``: it would run on
+    built-in values); a WARN if the node is in a namespace but ``/clock`` or
+    ``/diagnostics`` is not remapped into it (two rigs would share them)."""
+    fqn = node.get_fully_qualified_name()
+    for path, names in _PARAMS_FILES.items():
+        stray = stray_sections(names, node.get_name(), fqn)
+        if stray:
+            raise ConfigError(stray_line(f'params file {path!r}', stray[0], fqn))
+    if node.get_namespace() != '/':
+        shared = [t for t in GLOBAL_TOPICS if node.resolve_topic_name(t) == t]
+        if shared:
+            node.get_logger().warning(
+                f'namespace {node.get_namespace()}, but {" and ".join(shared)} stay global: '
+                'another rig in this domain would share them; add '
+                + ' '.join(f'-r {t}:={t[1:]}' for t in shared))
 
 
 def spec_values(node: Node, specs: Sequence[ParamSpec],
@@ -333,7 +357,8 @@ def run_node(make_node: Callable[[], Node], name: str, args: Optional[list[str]]
     try:
         guard.install()
         for path in params_file_arguments(sys.argv if args is None else args):
-            check_params_file(path)  # the tools' bounds (size, depth), before rcl reads it
+            # the tools' bounds (size, depth), before rcl reads it
+            _PARAMS_FILES[path] = check_params_file(path)
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         except _rclpy.RCLError as err:  # rcl could not parse the arguments or params file

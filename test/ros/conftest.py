@@ -131,8 +131,8 @@ def params_file(tmp_path: Path) -> Callable[..., Path]:
     def write(shared: Optional[dict] = None, plant: Optional[dict] = None,
               controller: Optional[dict] = None) -> Path:
         doc = copy.deepcopy(base)
-        for section, extra in (('/**', shared), ('tether_plant', plant),
-                               ('tether_controller', controller)):
+        for section, extra in (('/**', shared), ('/**/tether_plant', plant),
+                               ('/**/tether_controller', controller)):
             values = doc.setdefault(section, {'ros__parameters': {}})['ros__parameters']
             for key, value in (extra or {}).items():
                 if value is None:

@@ -51,7 +51,7 @@ def sample_states(config: PlantConfig, n: int) -> list[tuple]:
 
 
 TUNED = yaml.safe_load((Path(__file__).resolve().parents[2] / 'config' / 'tuned.yaml')
-                       .read_text())['tether_controller']['ros__parameters']
+                       .read_text())['/**/tether_controller']['ros__parameters']
 LAW_VARIANTS = {  # controller overrides of rig.yaml
     'centre_manifold': {},
     'scheduled': {'law': 'scheduled', 'decay_per_orbit': None, 'schedule_fraction': 0.8,

@@ -91,7 +91,7 @@ def test_an_external_run_without_a_controller_gives_up_after_the_timeout(tmp_pat
 
 def open_bench(tmp_path: Path) -> Path:
     params = yaml.safe_load(CONFIG.read_text())
-    params['tether_plant']['ros__parameters']['command_seal'] = 'off'  # dumped quoted
+    params['/**/tether_plant']['ros__parameters']['command_seal'] = 'off'  # dumped quoted
     path = tmp_path / 'open_bench.yaml'
     path.write_text(yaml.safe_dump(params))
     return path

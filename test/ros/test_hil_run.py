@@ -88,7 +88,7 @@ def test_two_lockstep_runs_record_identical_messages(tmp_path, run_program):
 def test_faulted_lockstep_run_equals_offline_simulation(tmp_path, run_program):
     """Every fault type at once: the plant node and simulate share the fault code and seed."""
     doc = yaml.safe_load(CONFIG.read_text())
-    doc['tether_plant']['ros__parameters'].update(FAULTS)
+    doc['/**/tether_plant']['ros__parameters'].update(FAULTS)
     params = tmp_path / 'faulted.yaml'
     params.write_text(yaml.safe_dump(doc))
     result = hil_run(run_program, tmp_path / 'run', params=params)

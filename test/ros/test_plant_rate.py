@@ -23,7 +23,7 @@ def rate_params(path: Path) -> Path:
     on its own clock) at PLANT_RATE."""
     doc = yaml.safe_load(CONFIG.read_text())
     doc['/**']['ros__parameters'] |= {'mode': 'realtime', 'time_scale': TIME_SCALE}
-    doc['tether_plant']['ros__parameters']['plant_rate'] = PLANT_RATE
+    doc['/**/tether_plant']['ros__parameters']['plant_rate'] = PLANT_RATE
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 

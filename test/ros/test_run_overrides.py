@@ -22,8 +22,8 @@ RUN_TIMEOUT_S = 180
 
 def test_run_options_beat_the_files_node_sections(tmp_path, run_program):
     doc = yaml.safe_load(CONFIG.read_text())
-    doc['tether_plant']['ros__parameters'].update(mode='lockstep', time_scale=1.0,
-                                                  stop_after_steps=300)
+    doc['/**/tether_plant']['ros__parameters'].update(mode='lockstep', time_scale=1.0,
+                                                      stop_after_steps=300)
     elsewhere = tmp_path / 'elsewhere'
     doc['tether_recorder'] = {'ros__parameters': {'bag_path': str(elsewhere),
                                                   'overwrite': True}}
@@ -51,4 +51,4 @@ def test_run_options_beat_the_files_node_sections(tmp_path, run_program):
     assert (recorder['bag_path'], recorder['overwrite']) == (str(bag_dir), False)
     assert recorded['tether_controller']['use_sim_time'] is True
     overrides = yaml.safe_load((tmp_path / 'run.logs' / 'overrides.yaml').read_text())
-    assert overrides['tether_plant']['ros__parameters']['mode'] == 'realtime'
+    assert overrides['/tether_plant']['ros__parameters']['mode'] == 'realtime'

@@ -91,13 +91,13 @@ def test_run_overrides_are_a_node_scoped_params_file_after_the_users(tmp_path):
     overrides = run_module.node_overrides(tmp_path / 'bag', 2172, 'realtime', 500.0, True)
     path = run_module.write_overrides(tmp_path / 'overrides.yaml', overrides)
     doc = yaml.safe_load(path.read_text())
-    assert doc['tether_plant']['ros__parameters'] == {
+    assert doc['/tether_plant']['ros__parameters'] == {
         'stop_after_steps': 2172, 'wait_for_subscribers': 2, 'mode': 'realtime',
         'time_scale': 500.0}
-    assert doc['tether_recorder']['ros__parameters'] == {  # the bag records the run's mode
+    assert doc['/tether_recorder']['ros__parameters'] == {  # the bag records the run's mode
         'use_sim_time': True, 'mode': 'realtime', 'time_scale': 500.0,
         'bag_path': str(tmp_path / 'bag'), 'overwrite': True, 'discard_partial': False}
-    assert doc['tether_controller']['ros__parameters'] == {  # its own clock in realtime
+    assert doc['/tether_controller']['ros__parameters'] == {  # its own clock in realtime
         'use_sim_time': True, 'mode': 'realtime', 'time_scale': 500.0}
     user = tmp_path / 'user.yaml'
     args = run_module.node_args(user, path)

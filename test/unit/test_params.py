@@ -260,7 +260,7 @@ def test_command_seal_and_controller_take_only_their_values(tmp_path, name, valu
 def test_the_open_bench_and_an_external_controller_load(tmp_path):
     params = yaml.safe_load((CONFIG / 'default.yaml').read_text())
     params['/**/tether_plant']['ros__parameters'] |= {'command_seal': 'off',
-                                                  'controller': 'external'}
+                                                      'controller': 'external'}
     path = tmp_path / 'p.yaml'
     path.write_text(yaml.safe_dump(params))  # 'off' quoted, as the README says to write it
     config = load_plant_config(path)

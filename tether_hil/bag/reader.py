@@ -25,6 +25,7 @@ from tether_hil.bag.format import (
     ROSBAG2_RECORD, RUN_RECORD_TOPIC, SCHEMA_ENCODING, STORAGE_IDENTIFIER, VERSION_RECORD,
     decode_json_record, parse_bound_record, quote, shorten)
 from tether_rig.errors import ConfigError, DamagedBagError
+from tether_rig.sections import rig_namespace
 
 _FOOTER_LENGTH = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, offsets start, crc
 _DATA_END_LENGTH = 1 + 8 + 4  # opcode, length, data section crc
@@ -471,4 +472,5 @@ def info(directory: str | Path) -> dict[str, Any]:
             k: v for k, v in bag.profile.items() if k != 'tensions_N'},
         'recovered': bag.recovered,
         'platform': bag.platform,
+        'namespace': rig_namespace(bag.topics),
     }

@@ -16,7 +16,6 @@ HELP = 'the HIL run: plant, controller and recorder as processes'
 MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
 WAIT_LINE_S = 10.0  # off a terminal: one line per this much waiting for a controller
-NAMESPACE = '/'  # the rig's topics are relative: under the nodes' namespace, the root
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar='N',
                         help='ROS_DOMAIN_ID of the run (default: one reserved for it), e.g. '
                              'to watch it with ros2 topic echo')
+    parser.add_argument('--namespace', type=namespace, default='/', metavar='NAME',
+                        help='ROS namespace of the rig\'s nodes and topics, its /clock too '
+                             '(default: the root), e.g. sat1 for two rigs in one domain')
     parser.add_argument('--controller', choices=('rig', 'external'), default='rig',
                         help='rig: start the rig\'s controller (default); external: start '
                              'the plant and the recorder only and wait for a controller '
@@ -74,6 +76,16 @@ def pairing_token(text: str) -> str:
     return text
 
 
+def namespace(text: str) -> str:
+    """A --namespace, as ROS writes it (``sat1`` -> ``/sat1``)."""
+    from tether_rig.sections import check_namespace
+
+    try:
+        return check_namespace(text, 'namespace')
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def wait_progress(timeout_s: float, stream=None):
     """The pairing wait on stderr: a line updated in place on a terminal, else a line
     every ``WAIT_LINE_S``."""
@@ -93,9 +105,10 @@ def wait_progress(timeout_s: float, stream=None):
     return show
 
 
-def check_run_config(params_file: Path, overrides: dict) -> tuple:
-    """(plant config, law) as the nodes will see them: each node's section of the file with
-    the run's overrides on top, every section checked (the recorder's too)."""
+def check_run_config(params_file: Path, overrides: dict, namespace: str = '/') -> tuple:
+    """(plant config, law) as the nodes in ``namespace`` will see them: the sections of the
+    file that reach each node with the run's overrides on top, every node checked (the
+    recorder's too); a section naming a node that does not reach it is refused."""
     from tether_controller.law import derive
     from tether_controller.params import ControllerConfig
     from tether_hil.rig.node_params import NODE_SPECS
@@ -103,12 +116,18 @@ def check_run_config(params_file: Path, overrides: dict) -> tuple:
     from tether_hil.rig.recorder_config import RecorderConfig
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
     from tether_rig.params import node_values, read_params_file
+    from tether_rig.sections import fully_qualified, stray_line, stray_sections
     from tether_sim.params import PlantConfig
 
     sections = read_params_file(params_file)
-    values = {node: node_values({**sections, node: {**sections.get(node, {}), **overrides[node]}},
-                                node, NODE_SPECS[node], sections.places)
-              for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE)}
+    values = {}
+    for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE):
+        stray = stray_sections(sections, node, fully_qualified(node, namespace))
+        if stray:
+            raise ConfigError(stray_line(f'params file {str(params_file)!r}', stray[0],
+                                         fully_qualified(node, namespace)))
+        values[node] = node_values(sections, node, NODE_SPECS[node], namespace=namespace,
+                                   extra=overrides[node])
     RecorderConfig.from_values(values[RECORDER_NODE])
     ViewConfig.from_values(values[VIEW_NODE])
     plant = PlantConfig.from_values(values[PLANT_NODE])
@@ -128,7 +147,7 @@ def kept(bag_dir: Path, outcome, json: bool) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from tether_hil.offline.loop import domain_warnings, steps_for_orbits
-    from tether_hil.rig import ros_env, run
+    from tether_hil.rig import domain_lock, ros_env, run
     from tether_rig import pairing
     from tether_rig.messages import COMMAND_TOPIC
 
@@ -154,12 +173,12 @@ def main(args: argparse.Namespace) -> int:
                                   args.discard_partial)
 
     # the step count needs the physics, which no override changes
-    plant_config, law = check_run_config(args.params_file, overrides(1))
+    plant_config, law = check_run_config(args.params_file, overrides(1), args.namespace)
     if args.time_scale is not None and plant_config.mode != 'realtime':
         raise ConfigError(f'--time-scale {args.time_scale:g}: only realtime mode has a time '
                           f'scale, and the plant runs {plant_config.mode} (pass --mode realtime)')
     steps = steps_for_orbits(plant_config, args.orbits)
-    check_run_config(args.params_file, overrides(steps))
+    check_run_config(args.params_file, overrides(steps), args.namespace)
     check_bag_target(bag_dir, args.overwrite)  # as the recorder will, before anything starts
     log_dir = bag_dir.with_name(bag_dir.name + '.logs')
     run.check_log_dir(log_dir)
@@ -171,18 +190,21 @@ def main(args: argparse.Namespace) -> int:
     if not external:  # (the rig's law: an external controller brings its own)
         warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
     domain = ros_env.session_domain_id() if args.domain_id is None else args.domain_id
+    domain_lock.hold(domain, args.namespace)  # one run per domain and namespace here
     stall_s = run.STALL_S
     if plant_config.mode == 'realtime':
         stall_s = max(stall_s, STALL_PERIODS * plant_config.control_period
                       / plant_config.time_scale)
     steps_per_orbit = plant_config.system.orbit_period / plant_config.physics_period
     print(f'run: {steps} steps ({steps / steps_per_orbit:.4g} orbits) in {plant_config.mode} '
-          f'mode on ROS_DOMAIN_ID {domain}, bag {bag_dir}', file=sys.stderr)
+          f'mode on ROS_DOMAIN_ID {domain}'
+          + (f' in namespace {args.namespace}' if args.namespace != '/' else '')
+          + f', bag {bag_dir}', file=sys.stderr)
     pairing_info = {'controller': args.controller}
     if external:
-        pairing_info |= {'ros_domain_id': domain, 'namespace': NAMESPACE,
+        pairing_info |= {'ros_domain_id': domain, 'namespace': args.namespace,
                          'pairing_token': token, 'command_seal': plant_config.command_seal}
-        print(f'run: external controller: ROS_DOMAIN_ID={domain} namespace {NAMESPACE} '
+        print(f'run: external controller: ROS_DOMAIN_ID={domain} namespace {args.namespace} '
               f'pairing_token {token} (command_seal {plant_config.command_seal}); waiting up '
               f'to {pair_timeout:g} s for its first command (docs/contract.md)',
               file=sys.stderr)
@@ -195,7 +217,7 @@ def main(args: argparse.Namespace) -> int:
                           controller=args.controller, pairing_token=token,
                           pair_timeout_s=pair_timeout,
                           pair_progress=wait_progress(pair_timeout) if external else None,
-                          discard_partial=args.discard_partial)
+                          discard_partial=args.discard_partial, namespace=args.namespace)
     if sys.stderr.isatty():
         print(file=sys.stderr)  # end the progress line
     if outcome.unpaired:
@@ -220,7 +242,8 @@ def main(args: argparse.Namespace) -> int:
         raise RunError(f'{outcome.reason.splitlines()[0]}; the bag is not readable '
                        f'({err})') from None
     lines = [f.line() for f in report['checks']]
-    result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain}
+    result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain,
+                                                   'namespace': args.namespace}
     result |= pairing_info
     print_result(result | {'checks': lines} if args.json else result, args.json,
                  f'HIL run, bag {bag_dir}')

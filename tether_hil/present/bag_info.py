@@ -9,7 +9,7 @@ from typing import Any, Mapping, Optional, Sequence
 from tether_hil.bag.platform import platform_line
 from tether_rig.params import ParamSpec
 
-HEADER = ('path', 'version', 'message_count', 'start_ns', 'end_ns', 'duration_s')
+HEADER = ('path', 'version', 'message_count', 'start_ns', 'end_ns', 'duration_s', 'namespace')
 UNIT = re.compile(r'\[(?!\d+\s*,)([^\]]+)\]')  # the first [unit] of a description, no range
 NOT_A_UNIT = {'scheduled_faults'}  # its [N] is that of a T inside the list
 # The law's key numbers: (record key, label, unit); others (eta, Routh-Hurwitz) in --json.

@@ -28,6 +28,7 @@ from typing import Mapping, Optional
 
 from domain_coordinator.impl import PORT_BASE
 
+from tether_hil.rig import domain_lock
 from tether_rig.errors import RunError
 
 BOOTSTRAP_FLAG = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
@@ -60,9 +61,11 @@ def session_domain_id() -> int:
 
 
 def reservation_fds() -> tuple[int, ...]:
-    """The file descriptor that holds this process's domain reservation, for a child's
-    ``pass_fds`` (empty before :func:`session_domain_id`)."""
-    return () if _reservation is None else (_reservation.fileno(),)
+    """The file descriptors that hold this process's domain reservation and its domain
+    locks (:mod:`tether_hil.rig.domain_lock`), for a child's ``pass_fds`` (empty before
+    :func:`session_domain_id` and any lock)."""
+    own = () if _reservation is None else (_reservation.fileno(),)
+    return own + domain_lock.held_fds()
 
 
 def session_log_dir() -> str:

@@ -54,6 +54,7 @@ from tether_rig import pairing
 from tether_rig.errors import ConfigError
 from tether_rig.process import interrupted
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, ROS_PARAMETERS, VIEW_NODE
+from tether_rig.sections import GLOBAL_TOPICS, fully_qualified
 
 NODES = (  # name, module; started in this order, stopped in reverse
     ('recorder', 'tether_hil.rig.recorder'),
@@ -167,17 +168,30 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
         for name, _ in run_nodes(view=True)}
 
 
-def write_overrides(path: Path, overrides: Mapping[str, Mapping[str, Any]]) -> Path:
-    """Write ``overrides`` (:func:`node_overrides`) as a node-scoped ROS 2 params file."""
-    path.write_text(yaml.safe_dump({node: {ROS_PARAMETERS: dict(values)}
-                                    for node, values in overrides.items()}, sort_keys=True))
+def write_overrides(path: Path, overrides: Mapping[str, Mapping[str, Any]],
+                    namespace: str = '/') -> Path:
+    """Write ``overrides`` (:func:`node_overrides`) as a params file with a section per
+    node, named by the node's fully qualified name in ``namespace``."""
+    path.write_text(yaml.safe_dump({fully_qualified(node, namespace): {
+        ROS_PARAMETERS: dict(values)} for node, values in overrides.items()}, sort_keys=True))
     return path
 
 
-def node_args(params_file: Path, overrides_file: Path) -> list[str]:
+def namespace_args(namespace: str) -> list[str]:
+    """The ROS arguments that put a node in ``namespace`` with the rig's clock and
+    diagnostics in it too (``/sat1/clock``: each rig keeps its clock to itself); none for
+    the root namespace."""
+    if namespace == '/':
+        return []
+    return ['-r', f'__ns:={namespace}'] + [
+        arg for topic in GLOBAL_TOPICS for arg in ('-r', f'{topic}:={topic.lstrip("/")}')]
+
+
+def node_args(params_file: Path, overrides_file: Path, namespace: str = '/') -> list[str]:
     """The ROS arguments of every node of a run: the user's params file, then the run's
-    overrides (:func:`write_overrides`), which rcl applies last, so they win."""
-    return ['--ros-args', '--params-file', str(params_file),
+    overrides (:func:`write_overrides`), which rcl applies last, so they win; the
+    namespace's (:func:`namespace_args`)."""
+    return ['--ros-args', *namespace_args(namespace), '--params-file', str(params_file),
             '--params-file', str(overrides_file)]
 
 
@@ -188,8 +202,9 @@ class RecordedProgress:
     records appended since the last one (a partial record at the end waits for the next).
     """
 
-    def __init__(self, bag_dir: Path, period_s: float) -> None:
+    def __init__(self, bag_dir: Path, period_s: float, namespace: str = '/') -> None:
         self.bag_dir = bag_dir
+        self.namespace = namespace
         self.period_ns = round(period_s * 1e9)
         self.step: Optional[int] = None  # of the last recorded state
         self._offset = len(MCAP_MAGIC)
@@ -230,7 +245,7 @@ class RecordedProgress:
         last = None
         for record in records:
             if isinstance(record, Channel) and \
-                    record.topic.lstrip('/') == messages.STATE_TOPIC:
+                    record.topic == fully_qualified(messages.STATE_TOPIC, self.namespace):
                 self._state_channels.add(record.id)
             elif getattr(record, 'channel_id', None) in self._state_channels:
                 last = record.data
@@ -308,8 +323,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             domain_id: Optional[int] = None, stall_s: float = STALL_S,
             view: bool = False, recording: str = 'node', controller: str = 'rig',
             pairing_token: Optional[str] = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
-            pair_progress: Optional[PairProgress] = None, discard_partial: bool = False
-            ) -> RunOutcome:
+            pair_progress: Optional[PairProgress] = None, discard_partial: bool = False,
+            namespace: str = '/') -> RunOutcome:
     """Start the three nodes (four with ``view``: :data:`VIEW`), wait for the plant to
     finish ``steps`` of ``step_s`` [s of simulation time: the control period, or
     1 / plant_rate], stop everything.
@@ -322,6 +337,9 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     ``progress(wall_s, step)`` is called on each poll (step None before the first state);
     ``domain_id`` replaces the isolated ROS_DOMAIN_ID; no new state for ``stall_s`` [s]
     (``STARTUP_GRACE_S`` before the first) stops the run as hung.
+
+    ``namespace``: every node runs in it, with the rig's clock and diagnostics
+    (:func:`namespace_args`).
 
     ``controller`` ``external``: no controller is started; the run waits up to
     ``pair_timeout_s`` for the plant's first accepted command (``pair_progress(wall_s)`` on
@@ -343,8 +361,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             from None
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
         bag_dir, steps, mode, time_scale, overwrite, pairing_token or pairing.new_token(),
-        recording, controller, discard_partial))  # (the plant records what drives it)
-    recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
+        recording, controller, discard_partial), namespace)  # (the plant records what drives
+    recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s, namespace)  # it)
     start = time.monotonic()
     reason, ok, unpaired = '', False, False
     pairing_wait = None if controller != 'external' else (pair_timeout_s, pair_progress)
@@ -352,9 +370,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     with Supervisor(log_dir, env, STOP_TIMEOUT_S) as sup, sup.catch_stop_signals():
         try:
             for name, module in run_nodes(view, recording, controller):
-                sup.start(name, [sys.executable, '-m', module] + node_args(params_file,
-                                                                           overrides),
-                          node=True)
+                sup.start(name, [sys.executable, '-m', module] + node_args(
+                    params_file, overrides, namespace), node=True)
             ok, reason = watch(sup.children, recorded, start, stall_s, progress, pairing_wait)
             unpaired = not ok and reason.startswith(UNPAIRED)
         except Interrupted as stop:

@@ -20,6 +20,7 @@ from tether_rig import pairing
 from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 from tether_rig.params import SHARED_PARAMS, recorded_values
+from tether_rig.sections import rig_namespace, rig_topic
 from tether_sim.params import PLANT_PARAMS, PlantConfig
 
 NOT_NAMED = -2  # applied_stamps: the state's tether/state_true names no command
@@ -244,9 +245,12 @@ def _describe_command(msg) -> str:
 
 
 def run_from_bag(recorded, progress: Optional[Progress] = None) -> RunRecord:
-    """The :class:`RunRecord` of a bag read by :func:`tether_hil.bag.read_bag`."""
+    """The :class:`RunRecord` of a bag read by :func:`tether_hil.bag.read_bag`, its topics
+    read under the namespace the rig ran in (:func:`tether_rig.sections.rig_namespace`)."""
+    namespace = rig_namespace(recorded.topics)
     return run_from_messages(recorded.parameters,
-                             ((m.topic, m.data, m.publish_time_ns) for m in recorded.messages),
+                             ((rig_topic(m.topic, namespace), m.data, m.publish_time_ns)
+                              for m in recorded.messages),
                              str(recorded.directory), progress, len(recorded.messages),
                              law_record=recorded.law, recovered=recorded.recovered,
                              profile=recorded.profile, platform=recorded.platform)
