@@ -1,16 +1,22 @@
 """Start the plant, the controller and the recorder with one params file.
 
     ros2 launch tether_hil tether_hil.launch.py params_file:=/path/to/params.yaml \\
-        bag_path:=my_bag overwrite:=false stop_after_steps:=0 view:=false
+        bag_path:=my_bag overwrite:=false stop_after_steps:=0 view:=false namespace:=sat1
 
 The same three processes, with the same parameters, that ``tether-hil run`` starts (both
 take them from :func:`tether_hil.rig.run.node_parameters`): the controller and the recorder run
 on the plant's simulation clock (/clock), and the plant holds its first state until both
-have subscribed. When any node exits (the plant after ``stop_after_steps``, a recorder that
-refuses its bag path with status 2, a crash) the whole launch shuts down, and the reason
-names the node and its exit status, so nothing waits for a node that is gone; a node that
-exits with a status other than 0 (a refusing recorder: 2) fails the launch (an error in an
-event handler: ``ros2 launch`` exits 1). A ``params_file`` that is not a file fails it before
+have subscribed. ``namespace:=NAME`` (as ``tether-hil run --namespace NAME``; under a
+``PushRosNamespace`` too) puts the nodes in it, and each node remaps ``/clock`` and
+``/diagnostics`` to ``clock`` and ``diagnostics``, relative names, so a rig in a namespace
+keeps its clock to itself (``/sat1/clock``; the root namespace's is ``/clock``). When any
+node exits (the plant after ``stop_after_steps``, a recorder that refuses its bag path with
+status 2, a crash) the other nodes of this rig, and only those, are stopped (a
+``ShutdownProcess`` for each: a second rig of the same launch runs on) with a line naming
+the node and its exit status, so nothing waits for a node that is gone; launch ends once
+every rig has. A node that exits with a status other than 0 (a refusing recorder: 2) fails
+the launch: at its shutdown an event handler raises, naming it, and ``ros2 launch`` exits 1.
+A ``params_file`` that is not a file fails it before
 any node starts (launch_ros would only warn, and the rig run on built-in defaults). Ctrl-C
 (a SIGINT to every node and to launch) finalises the bag: the nodes ignore the repeated
 signal; a SIGINT to launch alone (which then signals no node, thinking the terminal did) is
@@ -29,9 +35,12 @@ import signal
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
+from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
+                            RegisterEventHandler)
 from launch.conditions import IfCondition, LaunchConfigurationEquals
 from launch.event_handlers import OnProcessExit, OnShutdown
+from launch.events import matches_action
+from launch.events.process import ShutdownProcess
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
@@ -39,16 +48,31 @@ from launch_ros.substitutions import FindPackageShare
 
 from tether_hil.rig.run import node_parameters
 from tether_rig.process import PARENT_PID_ENV
+from tether_rig.sections import GLOBAL_TOPICS
 
 
-def shutdown_on_exit(node, name):
-    """Shut the whole launch down when ``node`` exits, naming it and its exit status; a
-    status other than 0 raises, which makes ``ros2 launch`` exit 1."""
+def stop_rig_on_exit(node, name, rig, failures):
+    """When ``node`` exits, stop the other nodes of its rig (``rig``), and only those, with a
+    line naming it and its exit status; a status other than 0 goes into ``failures``
+    (:func:`fail_at_shutdown`)."""
     def on_exit(event, context):
+        reason = f'{name} exited with status {event.returncode}'
         if event.returncode != 0:
-            raise RuntimeError(f'{name} exited with status {event.returncode}')
-        return [Shutdown(reason=f'{name} exited with status {event.returncode}')]
+            failures.append(reason)
+        return [LogInfo(msg=f'{reason}: stopping the other nodes of this rig')] + [
+            EmitEvent(event=ShutdownProcess(process_matcher=matches_action(other)))
+            for other in rig if other is not node]
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
+
+
+def fail_at_shutdown(failures):
+    """At launch's shutdown, raise naming the nodes of this rig that failed: an error in an
+    event handler is what makes ``ros2 launch`` exit 1."""
+    def on_shutdown(event, context):
+        if failures:
+            raise RuntimeError('; '.join(failures))
+        return None
+    return RegisterEventHandler(OnShutdown(on_shutdown=on_shutdown))
 
 
 def require_params_file(context):
@@ -86,22 +110,23 @@ def generate_launch_description():
         'pairing_token': ParameterValue(LaunchConfiguration('pairing_token'), value_type=str),
         'controller': LaunchConfiguration('controller'),
     }
-    # this file runs in the launch process: its PID is the nodes' parent's
-    follow = {PARENT_PID_ENV: str(os.getpid())}
+    # this file runs in the launch process: its PID is the nodes' parent's; every node in
+    # the rig's namespace, its clock and diagnostics too (relative: /NS/clock)
+    common = {'additional_env': {PARENT_PID_ENV: str(os.getpid())}, 'output': 'screen',
+              'namespace': LaunchConfiguration('namespace'),
+              'remappings': [(topic, topic.lstrip('/')) for topic in GLOBAL_TOPICS]}
     plant = Node(package='tether_hil', executable='plant', name='tether_plant',
-                 parameters=[params_file, node_parameters('plant', **values)],
-                 additional_env=follow, output='screen')
+                 parameters=[params_file, node_parameters('plant', **values)], **common)
     controller = Node(package='tether_hil', executable='controller', name='tether_controller',
                       parameters=[params_file, node_parameters('controller', **values)],
-                      condition=LaunchConfigurationEquals('controller', 'rig'),
-                      additional_env=follow, output='screen')
+                      condition=LaunchConfigurationEquals('controller', 'rig'), **common)
     recorder = Node(package='tether_hil', executable='recorder', name='tether_recorder',
-                    parameters=[params_file, node_parameters('recorder', **values)],
-                    additional_env=follow, output='screen')
+                    parameters=[params_file, node_parameters('recorder', **values)], **common)
     view = Node(package='tether_hil', executable='view', name='tether_view',
                 parameters=[params_file, node_parameters('view', **values)],
-                condition=IfCondition(LaunchConfiguration('view')), additional_env=follow,
-                output='screen')
+                condition=IfCondition(LaunchConfiguration('view')), **common)
+    rig = (recorder, view, controller, plant)  # the order of tether-hil run --view
+    failures = []  # this rig's nodes that exited with a status other than 0
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file',
@@ -127,10 +152,14 @@ def generate_launch_description():
         DeclareLaunchArgument('pairing_token', default_value='',
                               description='the pairing_token of plant and controller (the '
                                           'key of the command seal, docs/contract.md)'),
-        recorder, view, controller, plant,  # the order of tether-hil run --view
-        interrupt_on_sigint((recorder, view, controller, plant)),
-        shutdown_on_exit(recorder, 'tether_recorder'),
-        shutdown_on_exit(controller, 'tether_controller'),
-        shutdown_on_exit(plant, 'tether_plant'),
-        shutdown_on_exit(view, 'tether_view'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='ROS namespace of the rig\'s nodes, topics and clock '
+                                          '(/NAME/clock), as tether-hil run --namespace; '
+                                          'default: the enclosing one (the root)'),
+        *rig,
+        interrupt_on_sigint(rig),
+        fail_at_shutdown(failures),
+        *(stop_rig_on_exit(node, name, rig, failures) for node, name in (
+            (recorder, 'tether_recorder'), (controller, 'tether_controller'),
+            (plant, 'tether_plant'), (view, 'tether_view'))),
     ])

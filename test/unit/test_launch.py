@@ -1,4 +1,5 @@
-"""The launch file against ``tether-hil run``: same nodes, same parameters, shut down together.
+"""The launch file against ``tether-hil run``: same nodes, same parameters, same namespace, a
+rig's nodes shut down together (and no other rig's).
 
 ``launch`` and ``launch_ros`` are not installed (no ``ros2 launch`` in the PyPI wheels), so
 ``generate_launch_description()`` runs on stand-ins that keep what the file passes; the
@@ -40,7 +41,7 @@ DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
 }
 ARGUMENTS = {'params_file': '/cfg/p.yaml', 'bag_path': '/bags/b1', 'overwrite': 'true',
              'stop_after_steps': '2172', 'view': 'true', 'controller': 'rig',
-             'pairing_token': 'run-0123'}
+             'pairing_token': 'run-0123', 'namespace': 'sat1'}
 
 
 class Recorded:
@@ -53,10 +54,12 @@ class Recorded:
 def stub_modules() -> dict[str, types.ModuleType]:
     classes = {
         'launch': ['LaunchDescription'],
-        'launch.actions': ['DeclareLaunchArgument', 'OpaqueFunction', 'RegisterEventHandler',
-                           'Shutdown'],
+        'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'LogInfo', 'OpaqueFunction',
+                           'RegisterEventHandler', 'Shutdown'],
         'launch.conditions': ['IfCondition', 'LaunchConfigurationEquals'],
         'launch.event_handlers': ['OnProcessExit', 'OnShutdown'],
+        'launch.events': ['matches_action'],
+        'launch.events.process': ['ShutdownProcess'],
         'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
         'launch_ros': [],
         'launch_ros.actions': ['Node'],
@@ -181,25 +184,84 @@ def exit_handlers(description):
             and type(a.args[0]).__name__ == 'OnProcessExit']
 
 
-def test_any_node_exit_shuts_the_launch_down_naming_it(description):
-    nodes = [a for a in description.args[0] if type(a).__name__ == 'Node']
-    handlers = exit_handlers(description)
+def shutdown_handler(description, maker: str):
+    """The ``on_shutdown`` function that ``maker`` (a function of the launch file) made."""
+    (handler,) = [a.args[0].kwargs['on_shutdown'] for a in description.args[0]
+                  if type(a).__name__ == 'RegisterEventHandler'
+                  and type(a.args[0]).__name__ == 'OnShutdown'
+                  and a.args[0].kwargs['on_shutdown'].__qualname__.startswith(maker + '.')]
+    return handler
+
+
+@pytest.fixture
+def two_rigs(monkeypatch):
+    """The launch file included twice, as under two PushRosNamespace groups."""
+    for name, module in stub_modules().items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location('tether_hil_launch', LAUNCH_FILE)
+    launch_file = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch_file)
+    return launch_file.generate_launch_description(), launch_file.generate_launch_description()
+
+
+def test_a_node_exit_stops_its_own_rig_only_naming_it(two_rigs):
+    """One rig's end does not stop another's launch: a node's exit stops the other nodes of
+    its rig (ShutdownProcess, each matching one of them), never the launch (Shutdown)."""
+    mine, other = two_rigs
+    nodes = [a for a in mine.args[0] if type(a).__name__ == 'Node']
+    others = {id(a) for a in other.args[0] if type(a).__name__ == 'Node'}
+    handlers = exit_handlers(mine)
     assert {id(h.kwargs['target_action']) for h in handlers} == {id(n) for n in nodes}
     for handler in handlers:
-        name = handler.kwargs['target_action'].kwargs['name']
-        (shutdown,) = handler.kwargs['on_exit'](SimpleNamespace(returncode=0), None)
-        assert type(shutdown).__name__ == 'Shutdown'
-        assert shutdown.kwargs['reason'] == f'{name} exited with status 0'
+        node = handler.kwargs['target_action']
+        log, *events = handler.kwargs['on_exit'](SimpleNamespace(returncode=0), None)
+        assert type(log).__name__ == 'LogInfo'
+        assert log.kwargs['msg'].startswith(f'{node.kwargs["name"]} exited with status 0')
+        assert all(type(e).__name__ == 'EmitEvent' for e in events)
+        stopped = [e.kwargs['event'].kwargs['process_matcher'].args[0] for e in events]
+        assert all(type(e.kwargs['event']).__name__ == 'ShutdownProcess' for e in events)
+        assert {id(n) for n in stopped} == {id(n) for n in nodes} - {id(node)}
+        assert not {id(n) for n in stopped} & others
 
 
 @pytest.mark.parametrize('returncode', [2, 3, -9])
 def test_a_node_that_fails_fails_the_launch(description, returncode):
     """An exception in an event handler is what makes launch's ``run()`` return 1 (launch
-    3.4, ``LaunchService.run_async``); a Shutdown action alone leaves it 0."""
-    for handler in exit_handlers(description):
-        name = handler.kwargs['target_action'].kwargs['name']
-        with pytest.raises(RuntimeError, match=f'^{name} exited with status {returncode}$'):
-            handler.kwargs['on_exit'](SimpleNamespace(returncode=returncode), None)
+    3.4, ``LaunchService.run_async``); a Shutdown action alone leaves it 0. The rig's
+    shutdown handler raises, naming the node, once the launch shuts down."""
+    fail = shutdown_handler(description, 'fail_at_shutdown')
+    assert fail(SimpleNamespace(due_to_sigint=False), None) is None  # nothing failed
+    handler = exit_handlers(description)[0]
+    name = handler.kwargs['target_action'].kwargs['name']
+    handler.kwargs['on_exit'](SimpleNamespace(returncode=returncode), None)  # no raise here
+    with pytest.raises(RuntimeError, match=f'^{name} exited with status {returncode}$'):
+        fail(SimpleNamespace(due_to_sigint=False), None)
+
+
+def test_a_failing_rig_does_not_fail_another(two_rigs):
+    mine, other = two_rigs
+    exit_handlers(mine)[0].kwargs['on_exit'](SimpleNamespace(returncode=2), None)
+    assert shutdown_handler(other, 'fail_at_shutdown')(
+        SimpleNamespace(due_to_sigint=False), None) is None
+    with pytest.raises(RuntimeError):
+        shutdown_handler(mine, 'fail_at_shutdown')(SimpleNamespace(due_to_sigint=False), None)
+
+
+def test_the_namespace_is_the_runs_clock_included(description):
+    """``namespace:=sat1`` gives each node the ROS arguments ``run --namespace sat1`` gives
+    it (launch_ros: ``-r __ns:=/sat1`` from the namespace, ``-r FROM:=TO`` per remapping)."""
+    from tether_rig.sections import check_namespace
+
+    for node in (a for a in description.args[0] if type(a).__name__ == 'Node'):
+        namespace = node.kwargs['namespace']
+        assert type(namespace).__name__ == 'LaunchConfiguration'
+        ns = '/' + ARGUMENTS[namespace.args[0]]
+        launched = ['-r', f'__ns:={ns}'] + [arg for src, dst in node.kwargs['remappings']
+                                            for arg in ('-r', f'{src}:={dst}')]
+        assert launched == run.namespace_args(check_namespace(ns))
+    arguments = {a.args[0]: a.kwargs for a in description.args[0]
+                 if type(a).__name__ == 'DeclareLaunchArgument'}
+    assert arguments['namespace']['default_value'] == ''  # the enclosing one
 
 
 def test_every_node_follows_the_launch_process(description):
@@ -225,10 +287,7 @@ def test_a_missing_params_file_fails_the_launch_before_any_node(description, tmp
 
 
 def test_a_sigint_to_launch_alone_reaches_every_running_node(description):
-    (handler,) = [a.args[0] for a in description.args[0]
-                  if type(a).__name__ == 'RegisterEventHandler'
-                  and type(a.args[0]).__name__ == 'OnShutdown']
-    on_shutdown = handler.kwargs['on_shutdown']
+    on_shutdown = shutdown_handler(description, 'interrupt_on_sigint')
     nodes = [a for a in description.args[0] if type(a).__name__ == 'Node']
     children = [subprocess.Popen(['sleep', '60']) for _ in nodes[:-1]]
     try:
