@@ -1,0 +1,38 @@
+"""A bag recorded in a namespace (``run --namespace sat1``: ``/sat1/tether/state``,
+``/sat1/clock``, ...): ``bag check`` and ``bag info`` find the rig's topics under it."""
+from __future__ import annotations
+
+import json
+
+from tether_hil import bag
+
+from bag_tools import make_short_bag, run_tool
+
+
+def namespaced(src, dst, namespace: str = '/sat1'):
+    """``src`` with every topic moved under ``namespace``, as its recorder would name them."""
+    original = bag.read_bag(src)
+    topics = [bag.TopicSpec(namespace + t.name, t.type_name, t.definition, t.qos_yaml,
+                            t.type_hash) for t in original.topics.values()]
+    metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
+    with bag.BagWriter(dst, topics, metadata=metadata) as writer:
+        for m in original.messages:
+            writer.write(namespace + m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    return dst
+
+
+def test_bag_check_and_info_read_a_namespaced_bag_as_the_root_one(capsys, tmp_path):
+    root = make_short_bag(tmp_path / 'root')
+    capsys.readouterr()
+    sat1 = namespaced(root, tmp_path / 'sat1')
+    code, root_lines, _ = run_tool(capsys, 'bag', 'check', str(root))
+    assert code == 0
+    code, sat1_lines, err = run_tool(capsys, 'bag', 'check', str(sat1))
+    assert code == 0, sat1_lines + err
+    assert sat1_lines == root_lines  # the same findings, the same counts
+    code, out, _ = run_tool(capsys, 'bag', 'info', '--json', str(sat1))
+    result = json.loads(out)
+    assert result['namespace'] == '/sat1'
+    assert '/sat1/tether/state' in result['topics']
+    code, out, _ = run_tool(capsys, 'bag', 'info', '--json', str(root))
+    assert json.loads(out)['namespace'] == '/'
