@@ -336,11 +336,13 @@ class Sections(dict):
         self.places: dict[tuple[str, str], str] = {}
 
 
-def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
+def _parse(p: Path, events: Iterator[yaml.Event], strict: bool = True
+           ) -> dict[str, dict[str, Any]]:
     """rcl's walk over the events: node keys, then ``ros__parameters``, then values.
 
     Section names are checked once the whole file has parsed, so a file that rcl refuses
-    is refused for rcl's reason.
+    is refused for rcl's reason; ``strict`` false keeps them unchecked (a node's file may
+    configure other nodes too).
     """
     raw: dict[str, dict[str, Any]] = {}
     lines: dict[tuple[str, str], int] = {}
@@ -411,7 +413,7 @@ def _parse(p: Path, events: Iterator[yaml.Event]) -> dict[str, dict[str, Any]]:
             raise fail(event, 'expected a mapping of node sections')
     sections = Sections()
     for name, params in raw.items():
-        node = _section_name(p, name)
+        node = _section_name(p, name) if strict else name  # (a node's file may name others)
         sections.setdefault(node, {}).update(params)
         sections.places.update({(node, key): f'params file {str(p)!r}, line {lines[name, key]}'
                                 for key in params})
@@ -491,7 +493,7 @@ def check_params_file(path: str | Path) -> list[str]:
     for _ in _events(p, text, bounds_only=True):
         pass
     try:
-        sections = _parse(p, _events(p, text))
+        sections = _parse(p, _events(p, text), strict=False)
     except ConfigError:
         return []  # rcl says why (or reads it as it does)
     check_shared_clock(sections, f'params file {str(p)!r}')

@@ -47,7 +47,8 @@ def _pattern(section: str) -> re.Pattern:
     """rclpy's regular expression of a section: ``/**`` -> ``(/\\w+)*``, ``/*`` -> ``(/\\w+)``."""
     text = ''
     for part in normalised(section)[1:].split('/'):
-        text += r'(/\w+)*' if part == '**' else r'(/\w+)' if part == '*' else '/' + part
+        text += r'(/\w+)*' if part == '**' else r'(/\w+)' if part == '*' \
+            else '/' + re.escape(part)
     return re.compile(text)
 
 

@@ -57,8 +57,11 @@ def test_a_namespaced_node_reads_its_sections_as_the_tools_do(driver, start_node
 
 
 def test_a_section_that_misses_the_nodes_namespace_is_refused(start_node, tmp_path):
+    """Also in a file that configures a node of another project (which the tools refuse,
+    and a node leaves to rcl)."""
     path = tmp_path / 'root_only.yaml'
-    path.write_text(CONFIG.read_text().replace('/**/tether_controller:', 'tether_controller:'))
+    path.write_text(CONFIG.read_text().replace('/**/tether_controller:', 'tether_controller:')
+                    + '/camera/driver:\n  ros__parameters:\n    fps: 30\n')
     process = start_node('controller', path, *namespace_args('/sat1'))
     assert process.wait(EXIT_TIMEOUT_S) == 2, process.output()
     assert (f"params file '{path}': section 'tether_controller' does not reach node "

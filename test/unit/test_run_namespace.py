@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from tether_hil.cli import main
+from tether_hil.rig import domain_lock
 from tether_hil.rig import run as run_module
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
@@ -48,6 +49,7 @@ def test_run_passes_the_namespace_on(capsys, tmp_path, started):
               '--no-plot'])
     assert started[0]['namespace'] == '/sat1'
     assert 'in namespace /sat1' in capsys.readouterr().err
+    assert not domain_lock.held_fds()  # released once its nodes are stopped
 
 
 @pytest.mark.parametrize('name', ['9sat', 'sat-1', 'sat 1', 'a//b'])

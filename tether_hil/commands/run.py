@@ -209,15 +209,18 @@ def main(args: argparse.Namespace) -> int:
               f'to {pair_timeout:g} s for its first command (docs/contract.md)',
               file=sys.stderr)
     progress = run.run_progress(steps, steps_per_orbit)
-    outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
-                          log_dir=log_dir,
-                          mode=args.mode, time_scale=args.time_scale,
-                          overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
-                          progress=progress, view=args.view, recording=args.recording,
-                          controller=args.controller, pairing_token=token,
-                          pair_timeout_s=pair_timeout,
-                          pair_progress=wait_progress(pair_timeout) if external else None,
-                          discard_partial=args.discard_partial, namespace=args.namespace)
+    try:
+        outcome = run.execute(args.params_file, bag_dir, steps, plant_config.physics_period,
+                              log_dir=log_dir,
+                              mode=args.mode, time_scale=args.time_scale,
+                              overwrite=args.overwrite, domain_id=domain, stall_s=stall_s,
+                              progress=progress, view=args.view, recording=args.recording,
+                              controller=args.controller, pairing_token=token,
+                              pair_timeout_s=pair_timeout,
+                              pair_progress=wait_progress(pair_timeout) if external else None,
+                              discard_partial=args.discard_partial, namespace=args.namespace)
+    finally:  # the nodes are stopped (any still running keep their copy of the lock)
+        domain_lock.release(domain, args.namespace)
     if sys.stderr.isatty():
         print(file=sys.stderr)  # end the progress line
     if outcome.unpaired:

@@ -62,9 +62,18 @@ def hold(domain: int, namespace: str) -> int:
     return fd
 
 
+def release(domain: int, namespace: str) -> None:
+    """Close this process's descriptor of the lock (its nodes' copies, if any still run,
+    keep it held until they exit)."""
+    fd = _held.pop((domain, namespace), None)
+    if fd is not None:
+        os.close(fd)
+
+
 def held_fds() -> tuple[int, ...]:
     """The descriptors of the locks this process holds, for a child's ``pass_fds``."""
     return tuple(_held.values())
 
 
-__all__ = ['hold', 'held_fds', 'lock_path', 'lock_dir', 'LOCK_DIR_ENV', 'DEFAULT_LOCK_DIR']
+__all__ = ['hold', 'release', 'held_fds', 'lock_path', 'lock_dir', 'LOCK_DIR_ENV',
+           'DEFAULT_LOCK_DIR']
