@@ -36,3 +36,16 @@ def test_bag_check_and_info_read_a_namespaced_bag_as_the_root_one(capsys, tmp_pa
     assert '/sat1/tether/state' in result['topics']
     code, out, _ = run_tool(capsys, 'bag', 'info', '--json', str(root))
     assert json.loads(out)['namespace'] == '/'
+
+
+def test_the_runs_progress_follows_the_namespaced_state_topic(capsys, tmp_path):
+    """``run --namespace``'s progress (and its stall watch) reads the recorded
+    ``/sat1/tether/state``, not ``/tether/state``."""
+    from tether_hil.rig.run import RecordedProgress
+
+    root = make_short_bag(tmp_path / 'root')
+    (tmp_path / 'sat1').mkdir()
+    progress = {ns: RecordedProgress(tmp_path / 'sat1', 5.0, ns) for ns in ('/sat1', '/')}
+    namespaced(root, tmp_path / 'sat1')
+    assert progress['/sat1'].poll() == 326  # 0.3 orbits of 5 s steps
+    assert progress['/'].poll() is None
