@@ -55,6 +55,12 @@ CASES = {
     'alias bomb': ('plant', alias_bomb(), REFUSE),
     'leading slash': ('plant', RIG + '/tether_plant:\n  ros__parameters:\n'
                       '    fault_seed: 7\n', ACCEPT),
+    'a later /* beats the node section (file order)':  # (a second /** merges into the
+        ('plant', plant('    subsatellite_mass: 400.0\n') + '/*:\n  ros__parameters:\n'
+         '    subsatellite_mass: 450.0\n', ACCEPT),  # first, at its place)
+    'a /*/ section does not reach the root node': ('plant', RIG + '/*/tether_plant:\n'
+                                                   '  ros__parameters:\n    fault_seed: 7\n',
+                                                   ACCEPT),
     'underscores in a number': ('plant', RIG.replace('6678137.0', '6_678_137.0'), REFUSE),
     'fault_seed 1e30': ('plant', plant('    fault_seed: 1e30\n'), REFUSE),
     'fault_seed 0x10 (strtol)': ('plant', plant('    fault_seed: 0x10\n'), ACCEPT),
