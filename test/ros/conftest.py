@@ -15,11 +15,11 @@ import pytest
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import JointState
 
 from tether_rig import messages, pairing
@@ -87,6 +87,20 @@ class Driver:
                     return entry[1:]
             return None
         return self.spin_until(found, timeout, f'{name} diagnostics with {what}')
+
+    def get_parameters(self, node: str, names: list[str], timeout: float = START_TIMEOUT_S
+                       ) -> dict[str, Any]:
+        """GetParameters of ``names`` on ``node`` (a name, or a full one: ``/sat1/...``),
+        as plain values."""
+        client = self.node.create_client(GetParameters, f'/{node.lstrip("/")}/get_parameters')
+        try:
+            self.spin_until(client.service_is_ready, timeout, f'{node}/get_parameters')
+            future = client.call_async(GetParameters.Request(names=names))
+            self.spin_until(future.done, timeout, f'the {node} get_parameters reply')
+            return dict(zip(names, (parameter_value_to_python(v)
+                                    for v in future.result().values)))
+        finally:
+            self.node.destroy_client(client)
 
     def set_parameters(self, node_name: str, params: list[Parameter],
                        timeout: float = START_TIMEOUT_S):

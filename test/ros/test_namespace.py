@@ -9,9 +9,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from rcl_interfaces.srv import GetParameters
-from rclpy.parameter import parameter_value_to_python
-
 from tether_hil.analysis.replay.record import run_from_bag
 from tether_hil.bag import info, read_bag
 from tether_hil.rig.node_params import NODE_SPECS
@@ -26,19 +23,6 @@ ORBITS = 0.03  # 33 lockstep steps
 RUN_TIMEOUT_S = 240.0  # two runs at once on 2 loaded cores
 
 
-def fetched(driver, fqn: str) -> dict:
-    """Every rig parameter of the running node ``fqn`` (``/sat1/tether_controller``)."""
-    names = [s.name for s in NODE_SPECS[CONTROLLER_NODE]]
-    client = driver.node.create_client(GetParameters, f'{fqn}/get_parameters')
-    try:
-        driver.spin_until(client.service_is_ready, UP_TIMEOUT_S, f'{fqn}/get_parameters')
-        future = client.call_async(GetParameters.Request(names=names))
-        driver.spin_until(future.done, UP_TIMEOUT_S, f'the {fqn} get_parameters reply')
-        return dict(zip(names, (parameter_value_to_python(v) for v in future.result().values)))
-    finally:
-        driver.node.destroy_client(client)
-
-
 def test_a_namespaced_node_reads_its_sections_as_the_tools_do(driver, start_node, tmp_path):
     """The shipped /**/tether_controller, a /*/ one (one level: /sat1) and a root-only one
     after them, read by a real node in /sat1 and by the tools' reader alike."""
@@ -47,8 +31,9 @@ def test_a_namespaced_node_reads_its_sections_as_the_tools_do(driver, start_node
                     '    decay_per_orbit: 55.0\ntether_controller:\n  ros__parameters:\n'
                     '    m_bar: 3.0\n')
     start_node('controller', path, *namespace_args('/sat1'))
-    got = resolve(NODE_SPECS[CONTROLLER_NODE], fetched(driver, '/sat1/tether_controller'),
-                  'node')
+    names = [s.name for s in NODE_SPECS[CONTROLLER_NODE]]
+    got = resolve(NODE_SPECS[CONTROLLER_NODE],
+                  driver.get_parameters('/sat1/tether_controller', names, UP_TIMEOUT_S), 'node')
     expected = node_values(read_params_file(path), CONTROLLER_NODE, NODE_SPECS[CONTROLLER_NODE],
                            namespace='/sat1')
     assert got == expected

@@ -10,8 +10,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from rcl_interfaces.srv import GetParameters
-from rclpy.parameter import parameter_value_to_python
 
 from tether_hil.cli import main
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
@@ -85,15 +83,7 @@ CASES = {
 
 def node_parameters(driver, node: str) -> dict:
     """Every rig parameter of the running ``node``, through its GetParameters service."""
-    names = [s.name for s in NODE_SPECS[node]]
-    client = driver.node.create_client(GetParameters, f'/{node}/get_parameters')
-    try:
-        driver.spin_until(client.service_is_ready, UP_TIMEOUT_S, f'{node}/get_parameters')
-        future = client.call_async(GetParameters.Request(names=names))
-        driver.spin_until(future.done, UP_TIMEOUT_S, f'the {node} get_parameters reply')
-        return dict(zip(names, (parameter_value_to_python(v) for v in future.result().values)))
-    finally:
-        driver.node.destroy_client(client)
+    return driver.get_parameters(node, [s.name for s in NODE_SPECS[node]], UP_TIMEOUT_S)
 
 
 def tool_verdict(capsys, which: str, path: Path) -> str:

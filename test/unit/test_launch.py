@@ -75,15 +75,20 @@ def stub_modules() -> dict[str, types.ModuleType]:
     return modules
 
 
-@pytest.fixture
-def description(monkeypatch):
-    """The launch file's LaunchDescription, built on the stand-ins."""
+def launch_file(monkeypatch):
+    """The launch file as a module, on the stand-ins."""
     for name, module in stub_modules().items():
         monkeypatch.setitem(sys.modules, name, module)
     spec = importlib.util.spec_from_file_location('tether_hil_launch', LAUNCH_FILE)
-    launch_file = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(launch_file)
-    return launch_file.generate_launch_description()
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture
+def description(monkeypatch):
+    """The launch file's LaunchDescription, built on the stand-ins."""
+    return launch_file(monkeypatch).generate_launch_description()
 
 
 def substitute(value, arguments):
@@ -196,12 +201,8 @@ def shutdown_handler(description, maker: str):
 @pytest.fixture
 def two_rigs(monkeypatch):
     """The launch file included twice, as under two PushRosNamespace groups."""
-    for name, module in stub_modules().items():
-        monkeypatch.setitem(sys.modules, name, module)
-    spec = importlib.util.spec_from_file_location('tether_hil_launch', LAUNCH_FILE)
-    launch_file = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(launch_file)
-    return launch_file.generate_launch_description(), launch_file.generate_launch_description()
+    module = launch_file(monkeypatch)
+    return module.generate_launch_description(), module.generate_launch_description()
 
 
 def test_a_node_exit_stops_its_own_rig_only_naming_it(two_rigs):
