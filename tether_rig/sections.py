@@ -14,7 +14,7 @@ node in any namespace, as ``/**`` does.
 from __future__ import annotations
 
 import re
-from typing import Iterable, Optional
+from typing import Any, Iterable, Mapping, Optional
 
 from tether_rig.errors import ConfigError, quote
 
@@ -91,6 +91,23 @@ def stray_line(where: str, section: str, fqn: str) -> str:
             f'{node_section(node)} (any namespace) or {fqn}')
 
 
+def beaten_by(sections: Mapping[str, Mapping[str, Any]], fqn: str,
+              values: Mapping[str, Any]) -> Optional[tuple[str, str]]:
+    """A later params file's section ``fqn`` (``values``) merges into this file's section of
+    that spelling, at its place (rcl): the first section after it that reaches the node and
+    sets one of ``values`` otherwise (it would win over the later file), as (section, name);
+    None if none does (or the file has no section ``fqn``: the later one comes last)."""
+    names = list(sections)
+    if fqn not in sections:
+        return None
+    for section in names[names.index(fqn) + 1:]:
+        shared = [name for name, value in values.items()
+                  if name in sections[section] and sections[section][name] != value]
+        if shared and matches(section, fqn):
+            return section, shared[0]
+    return None
+
+
 def rig_namespace(topics: Iterable[str], state_topic: str = 'tether/state') -> str:
     """The namespace a bag's rig ran in, from its recorded topic names: the prefix of its
     ``state_topic`` (``/sat1/tether/state`` -> ``/sat1``); the root if none is recorded."""
@@ -108,6 +125,6 @@ def rig_topic(topic: str, namespace: str) -> str:
     return '/' + rest if '/' + rest in GLOBAL_TOPICS else rest
 
 
-__all__ = ['ANY_NAMESPACE', 'GLOBAL_TOPICS', 'node_section', 'normalised', 'components', 'matches',
-           'fully_qualified', 'check_namespace', 'stray_sections', 'stray_line', 'rig_namespace',
-           'rig_topic']
+__all__ = ['ANY_NAMESPACE', 'GLOBAL_TOPICS', 'node_section', 'normalised', 'components',
+           'matches', 'fully_qualified', 'check_namespace', 'stray_sections', 'stray_line',
+           'beaten_by', 'rig_namespace', 'rig_topic']

@@ -72,3 +72,22 @@ def test_a_section_that_misses_the_namespace_is_refused_before_any_node(capsys, 
                     'not reach node /sat1/tether_plant (namespace /sat1), which would run '
                     'without its values; name the section /**/tether_plant (any namespace) '
                     'or /sat1/tether_plant')
+
+
+def test_a_section_that_would_beat_the_runs_own_value_is_refused(capsys, tmp_path, started):
+    """rcl merges the run's ``/tether_plant`` overrides into the file's ``/tether_plant``, at
+    its place: a later ``/**/tether_plant`` setting stop_after_steps would win over the run."""
+    path = tmp_path / 'late.yaml'
+    own = '/tether_plant:\n  ros__parameters:\n    fault_seed: 1\n'
+    path.write_text(CONFIG.read_text() + own + '/*:\n  ros__parameters:\n    mode: realtime\n')
+    code = main(['run', '--params-file', str(path), '--orbits', '0.01', '--bag',
+                 str(tmp_path / 'b'), '--no-plot', '--mode', 'lockstep'])
+    assert code == 2 and not started
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"tether-hil: error: params file '{path}': section '/*' sets mode "
+                           'after section /tether_plant, into which rcl merges'), line
+    path.write_text(CONFIG.read_text() + own + '/*:\n  ros__parameters:\n    mode: lockstep\n')
+    with pytest.raises(SystemExit):  # the same value as the run's: nothing to beat
+        main(['run', '--params-file', str(path), '--orbits', '0.01', '--bag',
+              str(tmp_path / 'b'), '--no-plot', '--mode', 'lockstep'])
+    assert started

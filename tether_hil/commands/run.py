@@ -116,16 +116,24 @@ def check_run_config(params_file: Path, overrides: dict, namespace: str = '/') -
     from tether_hil.rig.recorder_config import RecorderConfig
     from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE, VIEW_NODE
     from tether_rig.params import node_values, read_params_file
-    from tether_rig.sections import fully_qualified, stray_line, stray_sections
+    from tether_rig.errors import quote
+    from tether_rig.sections import beaten_by, fully_qualified, stray_line, stray_sections
     from tether_sim.params import PlantConfig
 
     sections = read_params_file(params_file)
+    where = f'params file {str(params_file)!r}'
     values = {}
     for node in (PLANT_NODE, CONTROLLER_NODE, RECORDER_NODE, VIEW_NODE):
-        stray = stray_sections(sections, node, fully_qualified(node, namespace))
+        fqn = fully_qualified(node, namespace)
+        stray = stray_sections(sections, node, fqn)
         if stray:
-            raise ConfigError(stray_line(f'params file {str(params_file)!r}', stray[0],
-                                         fully_qualified(node, namespace)))
+            raise ConfigError(stray_line(where, stray[0], fqn))
+        beaten = beaten_by(sections, fqn, overrides[node])  # (run.write_overrides: fqn)
+        if beaten:
+            raise ConfigError(
+                f'{where}: section {quote(beaten[0])} sets {beaten[1]} after section {fqn}, '
+                'into which rcl merges the run\'s own value, so the file would win over the '
+                f'run; put section {fqn} after it, or drop {beaten[1]} from it')
         values[node] = node_values(sections, node, NODE_SPECS[node], namespace=namespace,
                                    extra=overrides[node])
     RecorderConfig.from_values(values[RECORDER_NODE])
