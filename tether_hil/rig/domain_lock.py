@@ -45,6 +45,8 @@ def hold(domain: int, namespace: str) -> int:
             path.parent.mkdir(parents=True, exist_ok=True)
             os.chmod(path.parent, 0o1777)  # every user's runs lock here, as in /tmp
         fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        if os.fstat(fd).st_uid == os.getuid():
+            os.fchmod(fd, 0o666)  # past the umask: another user's run locks it too
     except OSError as err:
         raise ConfigError(f'cannot take the lock {path} of ROS_DOMAIN_ID {domain} '
                           f'({err.strerror}); set {LOCK_DIR_ENV} to a writable folder') from None
