@@ -15,11 +15,11 @@ import pytest
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import JointState
 
 from tether_rig import messages, pairing
@@ -88,6 +88,20 @@ class Driver:
             return None
         return self.spin_until(found, timeout, f'{name} diagnostics with {what}')
 
+    def get_parameters(self, node: str, names: list[str], timeout: float = START_TIMEOUT_S
+                       ) -> dict[str, Any]:
+        """GetParameters of ``names`` on ``node`` (a name, or a full one: ``/sat1/...``),
+        as plain values."""
+        client = self.node.create_client(GetParameters, f'/{node.lstrip("/")}/get_parameters')
+        try:
+            self.spin_until(client.service_is_ready, timeout, f'{node}/get_parameters')
+            future = client.call_async(GetParameters.Request(names=names))
+            self.spin_until(future.done, timeout, f'the {node} get_parameters reply')
+            return dict(zip(names, (parameter_value_to_python(v)
+                                    for v in future.result().values)))
+        finally:
+            self.node.destroy_client(client)
+
     def set_parameters(self, node_name: str, params: list[Parameter],
                        timeout: float = START_TIMEOUT_S):
         """SetParameters on ``node_name``; the list of SetParametersResult."""
@@ -131,8 +145,8 @@ def params_file(tmp_path: Path) -> Callable[..., Path]:
     def write(shared: Optional[dict] = None, plant: Optional[dict] = None,
               controller: Optional[dict] = None) -> Path:
         doc = copy.deepcopy(base)
-        for section, extra in (('/**', shared), ('tether_plant', plant),
-                               ('tether_controller', controller)):
+        for section, extra in (('/**', shared), ('/**/tether_plant', plant),
+                               ('/**/tether_controller', controller)):
             values = doc.setdefault(section, {'ros__parameters': {}})['ros__parameters']
             for key, value in (extra or {}).items():
                 if value is None:
