@@ -26,6 +26,9 @@ topic                       type                              content
                                                               computed from;
                                                               frame_id = the controller's
                                                               seal (tether_rig.pairing)
+``tether/parameter_changes`` std_msgs/msg/String               one run-time parameter change
+                                                              per message, a JSON object
+                                                              (tether_rig.changes)
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray
 ``/clock``                  rosgraph_msgs/msg/Clock
 ``tether/markers``          visualization_msgs/msg/MarkerArray the view (present.scene) in
@@ -48,7 +51,7 @@ from geometry_msgs.msg import Point
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA
+from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from tether_rig.errors import ConfigError, RunError
@@ -58,6 +61,7 @@ from tether_rig.shapes import Shape
 STATE_TOPIC = 'tether/state'
 STATE_TRUE_TOPIC = 'tether/state_true'
 COMMAND_TOPIC = 'tether/tension_command'
+PARAMETER_CHANGES_TOPIC = 'tether/parameter_changes'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
 MARKERS_TOPIC = 'tether/markers'
@@ -78,6 +82,7 @@ MESSAGE_TYPES = {
     STATE_TOPIC: JointState,
     STATE_TRUE_TOPIC: JointState,
     COMMAND_TOPIC: JointState,
+    PARAMETER_CHANGES_TOPIC: String,
     DIAGNOSTICS_TOPIC: DiagnosticArray,
     CLOCK_TOPIC: Clock,
     MARKERS_TOPIC: MarkerArray,
@@ -196,6 +201,11 @@ def msg_to_command(msg: JointState) -> tuple[int, float]:
     """(stamp_ns of the answered state, T [N]); ValueError if malformed."""
     _check_joint_state(msg, (COMMAND_JOINT,), ('effort',), 'tension command')
     return stamp_to_ns(msg.header.stamp), float(msg.effort[0])
+
+
+def change_msg(text: str) -> String:
+    """A record of ``tether/parameter_changes`` (:func:`tether_rig.changes.record`)."""
+    return String(data=text)
 
 
 def clock_msg(stamp_ns: int) -> Clock:
@@ -391,7 +401,8 @@ def _nested_types(text: str, package: str) -> list[str]:
 
 
 def rig_qos(publisher: bool = True):
-    """QoS of ``tether/state``, ``tether/tension_command`` and ``/clock``.
+    """QoS of ``tether/state``, ``tether/tension_command``, ``tether/parameter_changes`` and
+    ``/clock``.
 
     Reliable, keep-last ``RIG_QOS_DEPTH``. Publishers are transient-local, so a recorder
     whose subscription matched a publisher a moment after the loop started still receives

@@ -67,6 +67,9 @@ SHARED_PARAMS: tuple[ParamSpec, ...] = (
               'key of the seal on each tension command (tether_rig.pairing): the plant '
               'obeys only the controller sealing with the same token; tether-hil run draws '
               'a random one per run'),
+    ParamSpec('freeze_parameters', 'bool', False,
+              'refuse every run-time parameter change (tether-hil run --freeze-parameters); '
+              'off: the changes a node takes are recorded (tether/parameter_changes)'),
 )
 
 # The rig's clock: every node must see the same values (check_shared_clock).

@@ -47,6 +47,7 @@ import errno
 import os
 import signal
 import sys
+import time
 import traceback
 from typing import Any, Callable, Iterable, Optional, Sequence
 
@@ -61,10 +62,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 
+from tether_rig import changes, messages
 from tether_rig.entry import early_stop_signal
 from tether_rig.errors import ConfigError
-from tether_rig.params import (ParamSpec, check_params_file, is_client_parameter,
+from tether_rig.params import (ParamSpec, check_params_file, coerce, is_client_parameter,
                                params_file_arguments, resolve)
 from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CRASH,
                                 EXIT_DISK_FULL, EXIT_FAILURE, EXIT_OK, PARENT_PID_ENV,
@@ -91,33 +94,82 @@ class RigNode(Node):
     _pending_change: Any = None  # what the accepted set in progress applies (post_set)
 
     def check_then_apply(self, check: Callable[[list[Parameter]], Any],
-                         apply: Callable[[Any], None], kept: str) -> None:
+                         apply: Callable[[Any], None], kept: str,
+                         specs: Sequence[ParamSpec]) -> None:
         """Validate each parameter set in on_set, apply it in post_set (ros2/demos
         ``set_parameters_callback.py``): rclpy stores the values only once every on_set
         callback accepts, so a refused set changes nothing.
 
+        Each value a set changes (compared as ``specs`` read them: unset is the default)
+        is first held to the rig's rules
+        (:func:`tether_rig.changes.refusal`: ``freeze_parameters``, the clock); then
         ``check(params)`` returns what ``apply`` takes (None: nothing to apply) or raises
         ConfigError with the reason, which refuses the set and is logged at WARN as
         ``parameter change refused, {kept}: {reason}``. ``apply`` runs after rclpy has
-        stored the accepted values.
+        stored the accepted values, then :meth:`changes_taken` with each (name, old, new).
         """
+        self.change_pub = self.create_publisher(String, messages.PARAMETER_CHANGES_TOPIC,
+                                                messages.rig_qos())
+
         def on_set(params: list[Parameter]) -> SetParametersResult:
             self._pending_change = None
             try:
+                changed = self.changed_values(params, specs)
+                frozen = self.get_parameter_or(changes.FREEZE_PARAMETER).value is True
+                for name, old, new in changed:
+                    reason = changes.refusal(name, old, new, frozen)
+                    if reason is not None:
+                        raise ConfigError(reason)
                 change = check(params)
             except ConfigError as err:
                 self.get_logger().warning(f'parameter change refused, {kept}: {err}')
                 return rejected(str(err))
-            self._pending_change = change
+            self._pending_change = (change, changed)
             return SetParametersResult(successful=True)
 
         def post_set(params: list[Parameter]) -> None:
-            change, self._pending_change = self._pending_change, None
+            pending, self._pending_change = self._pending_change, None
+            if pending is None:
+                return
+            change, changed = pending
             if change is not None:
                 apply(change)
+            if changed:
+                self.changes_taken(changed)
 
         self.add_on_set_parameters_callback(on_set)
         self.add_post_set_parameters_callback(post_set)
+
+    def changed_values(self, params: list[Parameter], specs: Sequence[ParamSpec]
+                       ) -> list[tuple[str, Any, Any]]:
+        """(name, old, new) of each value ``params`` would change (JSON-able values, as
+        ``specs`` read them; a value they refuse as it is: the node's check names it)."""
+        by_name = {spec.name: spec for spec in specs}
+        out = []
+        for p in params:
+            old, new = self.get_parameter_or(p.name).value, p.value
+            if p.name in by_name:
+                try:
+                    old, new = coerce(by_name[p.name], old), coerce(by_name[p.name], new)
+                except ConfigError:
+                    pass
+            old, new = changes.plain(old), changes.plain(new)
+            if new != old:
+                out.append((p.name, old, new))
+        return out
+
+    def changes_taken(self, changed: list[tuple[str, Any, Any]]) -> None:
+        """An accepted set changed these values: record them (the node says from when)."""
+
+    def publish_change(self, name: str, old: Any, new: Any, stamp_ns: int,
+                       step: Optional[int], law: Optional[dict] = None) -> None:
+        """One record on ``tether/parameter_changes`` (:mod:`tether_rig.changes`)."""
+        text = changes.record(self.get_name(), name, old, new, stamp_ns, step, time.time_ns(),
+                              self.get_parameter_or('pairing_token').value or '', law)
+        self.change_pub.publish(messages.change_msg(text))
+        self.get_logger().info(f'parameter {name}: {old!r} -> {new!r} from t = '
+                               f'{stamp_ns / messages.NS_PER_S:g} s'
+                               + ('' if step is None else f' (step {step})'))
 
     def check_qos(self) -> None:
         found = tuple(self.qos_conflicts())
