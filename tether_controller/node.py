@@ -18,7 +18,9 @@ Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at st
 (bad values exit with status 2). At run time a change is checked as a whole new set
 (config and derivation); a refused one returns the reason and the old law keeps running,
 an accepted one swaps the law in a single assignment; ``pairing_token`` (the plant would
-refuse every later command) and ``mode`` cannot change at run time. ``use_sim_time``
+refuse every later command), ``mode`` and ``time_scale`` cannot change at run time
+(:func:`tether_rig.changes.refusal`); each change taken is recorded on
+``tether/parameter_changes`` with the first state answered under it. ``use_sim_time``
 (declared by rclpy) only stamps ``/diagnostics``; every other timing is wall time.
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
@@ -29,7 +31,7 @@ the graph cannot talk to the controller (``qos_conflicts``; :class:`tether_rig.r
 from __future__ import annotations
 
 import time
-from typing import Optional
+from typing import Any, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -73,6 +75,7 @@ class ControllerNode(RigNode):
         self.idle_ticks = 0  # realtime: ticks with no new state to answer
         self._latest: Optional[JointState] = None  # realtime: the state the next tick answers
         self.instance = pairing.new_instance()
+        self._unrecorded: list[tuple[str, Any, Any]] = []  # taken, no state answered yet
         qos = messages.rig_qos()
         self.command_pub = self.create_publisher(JointState, messages.COMMAND_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
@@ -80,7 +83,7 @@ class ControllerNode(RigNode):
         self.create_subscription(JointState, messages.STATE_TOPIC,
                                  self.keep_latest if realtime else self.on_state,
                                  messages.rig_qos(publisher=False))
-        self.check_then_apply(self.check_change, self.apply_change, 'old law kept')
+        self.check_then_apply(self.check_change, self.apply_change, 'old law kept', SPECS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
         self.tick_timer = self.create_timer(wall, self.tick, clock=steady) if realtime \
@@ -123,16 +126,27 @@ class ControllerNode(RigNode):
         command = messages.command_to_msg(
             tension, stamp, pairing.seal(self.token, self.instance, stamp, tension))
         self.compute_us = (time.perf_counter() - start) * 1e6  # parse, law, message
+        if self._unrecorded:  # the first state answered under the changed law
+            self.record_changes(law, stamp)
         self.command_pub.publish(command)
+
+    def changes_taken(self, changed: list[tuple[str, Any, Any]]) -> None:
+        """Recorded with the first state answered under them (:meth:`record_changes`)."""
+        self._unrecorded += changed
+
+    def record_changes(self, law: TensionLaw, stamp_ns: int) -> None:
+        """The changes taken since the last answer, from the state ``stamp_ns`` on, with
+        the law they gave (the record does not know the plant's step: null)."""
+        summary = law.summary()
+        for name, old, new in self._unrecorded:
+            self.publish_change(name, old, new, stamp_ns, None, summary)
+        self._unrecorded = []
 
     def check_change(self, params: list[Parameter]) -> Optional[tuple[TensionLaw, float]]:
         """on_set: the law and the realtime wall period [s] of the whole new set (config
         and derivation), None if it touches none of ours; ConfigError refuses it."""
         if not any(p.name in {s.name for s in SPECS} for p in params):
             return None
-        for name, now in (('pairing_token', self.token), ('mode', self.mode)):
-            if any(p.name == name and p.value != now for p in params):
-                raise ConfigError(f'restart the controller to change {name}')
         try:
             values = spec_values(self, SPECS, params)
             law = derive(ControllerConfig.from_values(values))

@@ -12,7 +12,7 @@ import math
 import sys
 import threading
 import time
-from typing import Callable, Mapping, NoReturn, Optional
+from typing import Any, Callable, Mapping, NoReturn, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -21,7 +21,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from tether_rig import messages
+from tether_rig import changes, messages
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
 from tether_rig.params import SHARED_PARAMS
@@ -34,7 +34,7 @@ from tether_sim.integrator import UnphysicalStateError
 from tether_sim.latency import LatencyHistogram
 from tether_sim.loop import (DeadlineSchedule, SpinMargin, process_threads, request_realtime,
                              run_loop)
-from tether_sim.params import PLANT_PARAMS, PlantConfig
+from tether_sim.params import PLANT_PARAMS, PLANT_RUNTIME_PARAMS, PlantConfig
 from tether_sim.plant import Plant
 
 RESEND_START_S = 0.075  # lockstep: re-send an unanswered state before the first command
@@ -49,7 +49,6 @@ ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be 
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 # (resolved topic, CDR bytes, publish time [ns, system clock]) of each message sent or received
 WireTap = Callable[[str, bytes, int], None]
-RUNTIME_PARAMS = ('time_scale', 'command_timeout', 'stop_after_steps')  # the rest: restart
 SWITCH_INTERVAL_S = 1e-4  # realtime: the loop thread waits at most this for the GIL
 STEP_SWITCH_INTERVAL_S = 5e-3  # ... and keeps it this long once its step has begun
 
@@ -109,7 +108,7 @@ class PlantNode(RigNode):
             JointState, messages.COMMAND_TOPIC,
             self.on_command if tap is None else self.on_command_bytes,
             messages.rig_qos(publisher=False), raw=tap is not None)
-        self.check_then_apply(self.check_change, self.apply_change, 'old values kept')
+        self.check_then_apply(self.check_change, self.apply_change, 'old values kept', SPECS)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.diagnostics_tick, clock=self.steady)
         self._diagnostics_due = False  # realtime: the loop publishes the report
@@ -407,28 +406,38 @@ class PlantNode(RigNode):
 
     def check_change(self, params: list[Parameter]) -> PlantConfig:
         """on_set: the configuration of the whole new set; ConfigError refuses it (only
-        ``RUNTIME_PARAMS`` may change while running)."""
+        ``PLANT_RUNTIME_PARAMS`` may change while running, ``stop_after_steps`` only to a step
+        still ahead)."""
         try:
             new = spec_values(self, SPECS, params)
             config = PlantConfig.from_values(new)
         except ValueError as err:
             raise ConfigError(str(err)) from None
         old = spec_values(self, SPECS)
-        frozen = [name for name in new if new[name] != old[name] and name not in RUNTIME_PARAMS]
-        if frozen:
-            raise ConfigError(f'restart the plant to change {", ".join(frozen)}; only '
-                              f'{", ".join(RUNTIME_PARAMS)} can change at run time')
+        fixed = [name for name in new
+                 if new[name] != old[name] and name not in PLANT_RUNTIME_PARAMS]
+        if fixed:
+            raise ConfigError(f'restart the plant to change {", ".join(fixed)}; only '
+                              f'{", ".join(PLANT_RUNTIME_PARAMS)} can change at run time')
+        if new['stop_after_steps'] != old['stop_after_steps']:
+            reason = changes.stop_refusal(new['stop_after_steps'], self.plant.step_index)
+            if reason is not None:
+                raise ConfigError(reason)
         return config
 
     def apply_change(self, config: PlantConfig) -> None:
-        """post_set: run with ``config`` (the realtime loop's period and timeout too)."""
+        """post_set: run with ``config`` (the realtime loop's timeout too), from the step
+        out of the current state."""
         with self.lock:
-            rescale = config.time_scale != self.config.time_scale
             self.config = config
             self.hold.timeout_ns = self.timeout_ns()
-            if rescale:
-                self.schedule.rescale(self.wall_step_ns())
-                self.spin.period_ns = self.wall_step_ns()
+            self._taken_at = (self.plant.stamp_ns, self.plant.step_index)
+
+    def changes_taken(self, changed: list[tuple[str, Any, Any]]) -> None:
+        """Record each change from the state the plant was at when it applied the set."""
+        stamp, step = self._taken_at
+        for name, old, new in changed:
+            self.publish_change(name, old, new, stamp, step)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()

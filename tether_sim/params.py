@@ -23,6 +23,7 @@ MAX_PLANT_RATE = 10_000.0  # [Hz] of simulation time: 0.1 ms physics steps
 MAX_PRIORITY = 99  # SCHED_FIFO's range is 1..99 on Linux
 NS_PER_S = 1_000_000_000
 
+PLANT_RUNTIME_PARAMS = ('command_timeout', 'stop_after_steps')  # the rest: restart the plant
 # The plant's own parameters (the node declares SHARED_PARAMS + PLANT_PARAMS).
 PLANT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('initial_offset', 'float_array', [0.0] * 6,

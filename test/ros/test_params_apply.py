@@ -19,7 +19,7 @@ NEW_POLES = [-2.0, -2.5, -3.0, -3.5]
 # node, what it applies, (a set its check refuses, a set it accepts), the name set
 CASES = {
     'controller': (ControllerNode, lambda n: n.law, 'closed_loop_poles', BAD_POLES, NEW_POLES),
-    'plant': (PlantNode, lambda n: n.config, 'time_scale', -1.0, 3.0),
+    'plant': (PlantNode, lambda n: n.config, 'command_timeout', -1.0, 3.0),
 }
 
 
@@ -73,4 +73,4 @@ def test_the_change_is_applied_after_rclpy_stored_it(case):
         assert node.law.gains == derive(node.law.config).gains
         assert list(node.law.config.closed_loop_poles) == NEW_POLES
     else:
-        assert node.config.time_scale == good
+        assert node.config.command_timeout == good

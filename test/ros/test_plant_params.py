@@ -57,12 +57,14 @@ def test_run_time_changes_are_checked(driver, start_node, params_file):
     driver.spin_until(lambda: 'parameter change refused, old values kept: restart the plant '
                       'to change orbit_radius' in plant.output(), TIMEOUT_S,
                       'the plant to log the refusal')
-    (bad,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=-1.0)])
-    assert not bad.successful and 'time_scale = -1.0: must be > 0' in bad.reason
+    (bad,) = driver.set_parameters('tether_plant', [Parameter('command_timeout', value=-1.0)])
+    assert not bad.successful and 'command_timeout = -1.0: must be > 0' in bad.reason
     (wrong_type,) = driver.set_parameters('tether_plant',
                                           [Parameter('command_timeout', value='soon')])
     assert not wrong_type.successful and 'command_timeout' in wrong_type.reason
-    (good,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=3)])
+    (clock,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=3)])
+    assert not clock.successful and 'time_scale = 3: set at start-up only' in clock.reason
+    (good,) = driver.set_parameters('tether_plant', [Parameter('command_timeout', value=3)])
     assert good.successful, good.reason
     assert plant.running()
 
