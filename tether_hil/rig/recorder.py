@@ -1,8 +1,8 @@
 """The recorder node ``tether_recorder``: the rig's topics into a rosbag2 MCAP bag.
 
 It records ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
-``/diagnostics`` and ``/clock`` as raw CDR (``raw=True`` subscriptions: exactly the bytes on
-the wire) with
+``tether/parameter_changes``, ``/diagnostics`` and ``/clock`` as raw CDR (``raw=True``
+subscriptions: exactly the bytes on the wire) with
 
 * log time = receive time on the node clock [ns] (simulation time under use_sim_time),
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
@@ -17,7 +17,10 @@ the wire) with
   ``tether_hil.platform`` (this machine: :mod:`tether_hil.bag.platform`). The bag is opened at
   start, so no message waits for the other nodes; these records are written when both nodes
   have answered, or at shutdown with what was fetched (a warning names the missing nodes).
-  They are a snapshot: later parameter changes are not recorded. ``tether/state`` alone is
+  They are a snapshot at start-up; each later change is a message of
+  ``tether/parameter_changes`` (:mod:`tether_rig.changes`), reliable and transient-local
+  like the states, so none published before the recorder matched is lost. The recorder's
+  own parameters refuse every run-time change. ``tether/state`` alone is
   subscribed only once both nodes have answered (or once the plant says ``controller:
   external``, or after ``PARAMETER_WAIT_S``, with a warning): the plant holds its first
   state until its ``wait_for_subscribers`` have subscribed, so a run that counts the
@@ -60,6 +63,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Optional
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -70,11 +74,11 @@ from tether_controller.law import derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_hil import bag
 from tether_hil.bag.platform import platform_metadata
-from tether_hil.bag.topics import bag_qos
+from tether_hil.bag.topics import bag_qos, schema_definition
 from tether_hil.rig.merged_subscriptions import Witnessed
 from tether_hil.rig.recorder_config import (RECORDER_PARAMS, RecorderConfig, check_partial,
                                             staging_dir, swap_in, writes_into)
-from tether_rig import messages
+from tether_rig import changes, messages
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 from tether_rig.process import KEPT_MARK
@@ -167,11 +171,11 @@ class Recorder(Node):
         super().__init__(RECORDER_NODE)
         # the shared section is type-checked too, though this node only carries it
         self.config = RecorderConfig.from_values(declare_spec_parameters(self, SPECS))
+        self.add_on_set_parameters_callback(self._refuse_changes)
         self._types = {self.resolve_topic_name(topic): msg_type
                        for topic, msg_type in messages.MESSAGE_TYPES.items()}
         self._type_names = {topic: messages.type_name(t) for topic, t in self._types.items()}
-        self._definitions = {topic: messages.message_definition(t)
-                             for topic, t in self._types.items()}
+        self._definitions = {topic: schema_definition(t) for topic, t in self._types.items()}
         self._added: set[str] = set()  # topics in the bag so far
         self._recording: dict[str, Any] = {}
         self._tapped = frozenset(self.resolve_topic_name(t) for t in tapped)
@@ -192,6 +196,19 @@ class Recorder(Node):
         self.create_timer(bag.DEFAULT_FLUSH_INTERVAL_S / 2.0, self._flush_if_due, clock=wall)
         self.writer = self._open_bag()  # last: nothing is written if anything above fails
         self.get_logger().info(f'recording into {self.writer.path}')
+
+    def _refuse_changes(self, params: list) -> SetParametersResult:
+        """Every run-time change is refused: the recorder reads its parameters at start-up,
+        and the bag records them as they were then."""
+        names = [p.name for p in params if p.value != self.get_parameter_or(p.name).value]
+        if not names:
+            return SetParametersResult(successful=True)
+        reason = changes.FROZEN_REASON if self.get_parameter_or(
+            changes.FREEZE_PARAMETER).value is True else (
+            f'restart the recorder to change {", ".join(names)}: it reads its parameters at '
+            'start-up only')
+        self.get_logger().warning(f'parameter change refused: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
 
     def _open_bag(self) -> bag.BagWriter:
         """The bag, at ``bag_path`` or (replacing a bag) in its staging folder; ConfigError
@@ -232,7 +249,8 @@ class Recorder(Node):
         topic joins the bag with its first message, when its publishers' offered QoS and
         type hash are known."""
         durable = {self.resolve_topic_name(t) for t in (
-            messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC)}
+            messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC,
+            messages.PARAMETER_CHANGES_TOPIC)}
         clock = topic == self.resolve_topic_name(messages.CLOCK_TOPIC)
         request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                              reliability=ReliabilityPolicy.BEST_EFFORT if clock
