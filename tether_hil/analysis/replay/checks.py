@@ -44,7 +44,13 @@ core:
   fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the
   scheduled law the amplitude runs down at the pace its averaged reduced dynamics predicts
   (:func:`tether_hil.offline.loop.amplitude_clock`: fitted slope of the clock within
-  ``DECAY_RTOL`` of 1); linear and rupp have no prediction to hold.
+  ``DECAY_RTOL`` of 1); linear and rupp have no prediction to hold
+  (:mod:`~tether_hil.analysis.replay.physics`);
+* parameter changes (``tether/parameter_changes``): each recorded run-time change is
+  sealed by the rig's node and one it takes; every check above replays the run with each
+  change in force from its state on (:mod:`~tether_hil.analysis.replay.timeline`): the
+  law of each span, its own decay prediction, the ``command_timeout`` of each step, the
+  last ``stop_after_steps``.
 """
 from __future__ import annotations
 
@@ -57,18 +63,17 @@ from typing import Any, Callable, Optional
 import numpy as np
 
 from tether_controller.law import TensionLaw
-from tether_controller.params import MANIFOLD_LAWS
 from tether_controller.safe import safe_command
 from tether_hil.analysis.replay.finding import Finding, skip
 from tether_hil.analysis.replay.integrity import check_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
-from tether_hil.analysis.replay.record import (PhaseProgress, Progress, RunRecord, configs,
-                                               load_run)
+from tether_hil.analysis.replay.physics import DECAY_RTOL, check_physics  # noqa: F401
+from tether_hil.analysis.replay.record import (EXTERNAL, PhaseProgress, Progress, RunRecord,
+                                               configs, load_run, replayable)
+from tether_hil.analysis.replay.timeline import Schedule, check_changes, schedule
 from tether_hil.bag.format import EDITED_KEY, shorten
 from tether_hil.bag.platform import platform_line, platform_record
-from tether_hil.offline.loop import steps_for_orbits
-from tether_hil.offline.metrics import amplitude, fitted_decay_per_orbit, fitted_over_predicted
 from tether_rig.errors import ConfigError, TetherHilError
 from tether_rig.names import RECORDER_NODE
 from tether_sim.faults import FaultInjector
@@ -78,8 +83,6 @@ from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
 PLANT_TOLERANCE = 1e-9  # of each state's scale (1, Omega, 1, Omega, l*, l* Omega)
-DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
-MIN_DECAY_ORBITS = 2.0  # shorter runs are too short to fit a slope
 NO_STATE = 'the run was interrupted before the first state'
 PACING_RANGE = (0.5, 2.0)  # realtime: median wall spacing of the states / the planned one
 
@@ -118,15 +121,16 @@ def check_continuity(run: RunRecord, period_ns: int) -> list[Finding]:
     return out
 
 
-def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
-    """Each command is ``law``'s safe command for the state it answers, bit for bit."""
+def check_controller(run: RunRecord, laws: Schedule) -> Finding:
+    """Each command is the safe command of the law in force for the state it answers, bit
+    for bit."""
     index = {int(s): k for k, s in enumerate(run.state_stamps_ns)}
     mismatches = []
     for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
         k = index.get(stamp)
         if k is None:
             continue
-        expected = safe_command(law, tuple(run.states[k])).tension
+        expected = safe_command(laws.law_at(stamp), tuple(run.states[k])).tension
         if expected != tension:
             mismatches.append((stamp, tension, float(expected)))
     if mismatches:
@@ -134,9 +138,11 @@ def check_controller(run: RunRecord, law: TensionLaw) -> Finding:
         return Finding('controller replay', False,
                        f'{len(mismatches)} of {run.commands.size} commands differ from the '
                        f'law; first at {stamp} ns: recorded {got!r} N, law gives {want!r} N')
+    spans = len(laws.law_segments())
     return Finding('controller replay', True,
                    f'{run.commands.size} commands recomputed bit for bit from the bag\'s law '
-                   'record')
+                   'record' + (f' and the {spans - 1} law(s) of its parameter changes, each '
+                               'from its step' if spans > 1 else ''))
 
 
 def state_scale(plant: PlantConfig) -> np.ndarray:
@@ -261,85 +267,6 @@ def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Fi
                    f'recomputed bit for bit ({counts})')
 
 
-def steps_recorded(run: RunRecord, plant: PlantConfig) -> int:
-    """Plant steps between the first and the last recorded state."""
-    return round((run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / plant.step_ns)
-
-
-def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
-    """Applied tensions and commands inside the band; the commands at a band limit are
-    exactly those the law clamps (``run`` has at least two states)."""
-    lim = plant.limits
-    band = f'[{lim.tension_min:g}, {lim.tension_max:g}] N'
-    applied = -run.applied[1:]  # the first state has no step behind it
-    if not np.isfinite(applied).all() or applied.min() < lim.tension_min \
-            or applied.max() > lim.tension_max:
-        return Finding('tension limits', False, f'applied tension {applied.min():.6g}..'
-                       f'{applied.max():.6g} N leaves {band}')
-    pulls = -run.commands
-    outside = np.flatnonzero(~((pulls >= lim.tension_min) & (pulls <= lim.tension_max)))
-    if outside.size:
-        return Finding('tension limits', False, f'{outside.size} command(s) outside {band}; '
-                       f'first {run.commands[outside[0]]!r} N')
-    if run.profile is not None or not replayable(run):
-        what = 'a stored profile' if run.profile is not None else 'an external controller\'s'
-        return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
-                       f'within {band}; the commands are {what} (no law clamps)')
-    index = {int(t): k for k, t in enumerate(run.state_stamps_ns)}
-    clamped = sum(safe_command(law, tuple(run.states[index[int(t)]])).clamped
-                  for t in run.command_stamps_ns if int(t) in index)
-    at_limit = int(np.count_nonzero((pulls == lim.tension_min) | (pulls == lim.tension_max)))
-    if at_limit != clamped:
-        return Finding('tension limits', False, f'{at_limit} command(s) at a band limit, but '
-                       f'the law clamps {clamped} of the recorded states')
-    return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
-                   f'within {band}; {clamped} command(s) clamped, as the law clamps them')
-
-
-def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[Finding]:
-    out = [check_band(run, plant, law)]
-    orbits = (run.state_stamps_ns[-1] - run.state_stamps_ns[0]) / 1e9 / plant.system.orbit_period
-    if run.profile is not None:
-        out.append(skip('decay', 'the commands are a stored profile, not the law'))
-    elif not replayable(run):
-        out.append(skip('decay', EXTERNAL))
-    elif law.pump is not None:
-        out.append(skip('decay', 'law pump: no averaged decay rate to hold it to (its '
-                        'bang-bang pumping saturates the band); its commands are replayed'))
-    elif law.config.law not in MANIFOLD_LAWS:
-        out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
-                           'baseline, whose slow decay (predicted '
-                           f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '
-                           'not hold it to', skipped=True))
-    elif plant.faults.active():
-        out.append(skip('decay', 'faults injected (' + '; '.join(plant.faults.active()) + ')'))
-    elif steps_recorded(run, plant) < steps_for_orbits(plant, MIN_DECAY_ORBITS):
-        out.append(skip('decay', f'{steps_recorded(run, plant)} steps ({orbits:.4g} orbits) '
-                        f'recorded, fewer than the {steps_for_orbits(plant, MIN_DECAY_ORBITS)} '
-                        f'of {MIN_DECAY_ORBITS:g} orbits'))
-    elif not np.any(amplitude(run.truth, law.a1) > 0.0):
-        out.append(skip('decay', 'no libration to decay: the amplitude is 0 throughout (a run '
-                        'from the equilibrium, initial_offset zero)'))
-    elif law.schedule is None:
-        fitted = fitted_decay_per_orbit(run.state_stamps_ns - run.state_stamps_ns[0],
-                                        run.truth, law.a1, plant.system.orbit_period)
-        predicted = law.predicted_decay_per_orbit
-        ok = abs(fitted - predicted) <= DECAY_RTOL * abs(predicted)
-        out.append(Finding('decay', ok, f'fitted {fitted:.4g} vs predicted {predicted:.4g} '
-                           f'rad^-2/orbit (tolerance {DECAY_RTOL:.0%})'))
-    else:
-        ratio = fitted_over_predicted(run.state_stamps_ns - run.state_stamps_ns[0],
-                                      run.truth, law)
-        if ratio is None:
-            out.append(skip('decay', 'the schedule predicts no decay (lambda >= 0 at n_bar = '
-                            '0) over part of the recorded amplitudes'))
-        else:
-            out.append(Finding('decay', abs(ratio - 1.0) <= DECAY_RTOL,
-                               f'amplitude clock runs at {ratio:.4f} x the scheduled '
-                               f'prediction (tolerance {DECAY_RTOL:.0%})'))
-    return out
-
-
 def check_length(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
     """The planned length (``stop_after_steps``) against the recorded states."""
     planned = plant.stop_after_steps
@@ -427,16 +354,6 @@ def check_mode(run: RunRecord, plant: PlantConfig) -> Finding:
                    f'(median; planned {planned:.4g} s)')
 
 
-EXTERNAL = ('external controller: it declares none of the rig\'s laws (no tether_controller '
-            'parameters recorded)')
-
-
-def replayable(run: RunRecord) -> bool:
-    """Whether the bag's commands come from a law the checks can replay: the rig's
-    controller, or an external one declaring one of the rig's laws."""
-    return not run.external or run.law_declared
-
-
 def check_recovered(run: RunRecord) -> Finding:
     mark = run.recovered
     if mark is None:
@@ -464,21 +381,26 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
             replayed = recorded_law(run.law_record, law)
         except ConfigError as err:
             unusable = str(err)
-    findings = [check_recovered(run), check_length(run, plant, period_ns)]
+    try:
+        laws = schedule(run, plant, replayed)
+    except ConfigError as err:
+        return [check_recovered(run), Finding('parameter changes', False, shorten(str(err)))]
+    findings = [check_recovered(run), check_length(run, laws.final_plant, period_ns)]
     findings += check_continuity(run, period_ns)
     if run.states.shape[0] < 2:
         return findings
     checks: list[Callable[[], Any]] = [
         lambda: (check_law_record(run, law) if replayable(run)
                  else skip('law record', EXTERNAL)), lambda: check_start(run, plant),
-        lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns),
+        lambda: check_changes(run, period_ns),
+        lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns, laws),
         lambda: (check_profile(run, plant, period_ns) if run.profile is not None
                  else skip('controller replay', EXTERNAL) if not replayable(run)
-                 else check_controller(run, replayed) if not unusable
+                 else check_controller(run, laws) if not unusable
                  else Finding('controller replay', False, f'not checked: {unusable}')),
         lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),
         lambda: check_command_path(run, plant, period_ns),
-        lambda: check_physics(run, plant, replayed)]
+        lambda: check_physics(run, plant, laws)]
     for k, check in enumerate(checks):
         if progress is not None:
             progress(k, len(checks))

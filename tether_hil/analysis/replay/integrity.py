@@ -7,11 +7,13 @@ import numpy as np
 
 from tether_hil.analysis.replay.finding import Finding, skip
 from tether_hil.analysis.replay.record import NOT_NAMED, RunRecord
+from tether_hil.analysis.replay.timeline import Schedule
 from tether_rig.names import NO_COMMAND
 from tether_sim.params import PlantConfig
 
 
-def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[Finding]:
+def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int, laws: Schedule
+                    ) -> list[Finding]:
     """No foreign command recorded; each requested tension explained (module docstring)."""
     refused = run.plant_refusals
     if run.seal_off:
@@ -38,19 +40,24 @@ def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[
     else:
         out = [Finding('command integrity', True, f'{run.commands.size} commands, all sealed '
                        'by the run\'s controller')]
-    return out + [check_explained(run, plant, period_ns)]
+    return out + [check_explained(run, plant, laws)]
 
 
-def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:
+def timeout_ns(laws: Schedule, stamp_ns: int) -> int:
+    """Realtime: the ``command_timeout`` [ns] in force at the state stamped ``stamp_ns``."""
+    return round(laws.plant_at(stamp_ns).command_timeout * 1e9)
+
+
+def check_explained(run: RunRecord, plant: PlantConfig, laws: Schedule) -> Finding:
     """Each requested tension is a controller command for its state, or the fail-safe."""
     if run.requested is None:
         if not run.sealed:
             return skip('tensions explained', 'no tether/state_true recorded')
         return Finding('tensions explained', False, 'not checked: no tether/state_true recorded')
     nominal = -plant.system.nominal_tension_magnitude()
-    window = 0 if plant.mode == 'lockstep' else round(plant.command_timeout * 1e9)
+    lockstep = plant.mode == 'lockstep'
     if run.applied_stamps is not None:
-        return check_applied(run, nominal, window)
+        return check_applied(run, nominal, laws)
     by_stamp: dict[int, set[float]] = {}
     for stamp, tension in zip(run.command_stamps_ns.tolist(), run.commands.tolist()):
         by_stamp.setdefault(stamp, set()).add(tension)
@@ -59,6 +66,7 @@ def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Findi
     for k in range(run.states.shape[0] - 1):
         wanted = float(run.requested[k + 1])
         stamp = int(run.state_stamps_ns[k])
+        window = 0 if lockstep else timeout_ns(laws, stamp)
         lo = np.searchsorted(stamps, stamp - window, side='left')
         hi = np.searchsorted(stamps, stamp, side='right')
         if any(wanted in by_stamp[int(s)] for s in stamps[lo:hi]):
@@ -79,22 +87,31 @@ def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Findi
                    f'for its state or the fail-safe nominal tension ({fail_safe} fail-safe)')
 
 
-def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
+def check_applied(run: RunRecord, nominal: float, laws: Schedule) -> Finding:
     """Each step's requested tension is the command the plant names for it (recorded,
-    sealed, not ahead of the step, at most ``window_ns`` old), or none and the nominal
-    tension (before the first command, or fail-safe)."""
+    sealed, not ahead of the step, at most the ``command_timeout`` in force old), or none
+    and the nominal tension: before the first command, or fail-safe, which holds only once
+    the last command the plant applied is older than that timeout (the plant keeps the
+    newest command it accepted, so it held at least that one)."""
     by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
     wrong: list[tuple[int, str]] = []
     held = fail_safe = 0
+    last = None  # stamp of the last command applied so far
     for k in range(run.states.shape[0] - 1):
         wanted, source = float(run.requested[k + 1]), int(run.applied_stamps[k + 1])
         start = int(run.state_stamps_ns[k])
+        window_ns = timeout_ns(laws, start)
         if source == NOT_NAMED:
             wrong.append((k, 'the state names no applied command'))
         elif source == NO_COMMAND:
             fail_safe += 1
             if wanted != nominal:
                 wrong.append((k, f'requested {wanted!r} N without a command'))
+            elif last is not None and start - last <= window_ns:
+                wrong.append((k, f'the nominal tension (fail-safe), but the command of '
+                              f'{last} ns it held is within the command_timeout '
+                              f'{window_ns / 1e9:g} s in force (a changed timeout the bag '
+                              'does not record?)'))
         elif source not in by_stamp:
             wrong.append((k, f'the applied command ({source} ns) is not recorded'))
         elif not start - window_ns <= source <= start:
@@ -104,6 +121,8 @@ def check_applied(run: RunRecord, nominal: float, window_ns: int) -> Finding:
                           f'says {by_stamp[source]!r} N'))
         else:
             held += 1
+        if source >= 0:
+            last = source if last is None else max(last, source)
     if wrong:
         k, why = wrong[0]
         return Finding('tensions explained', False,

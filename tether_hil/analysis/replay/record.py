@@ -62,6 +62,10 @@ class RunRecord:
     foreign_statuses: int = 0  # /diagnostics statuses under a rig node's name it did not seal
     # sealed commands per controller instance (a second instance's the plant may refuse)
     instance_commands: Mapping[str, int] = field(default_factory=dict)
+    # the rig's run-time parameter changes (tether_rig.changes records), as recorded
+    parameter_changes: tuple[Mapping[str, Any], ...] = ()
+    foreign_changes: int = 0  # records on tether/parameter_changes not the rig's nodes'
+    first_foreign_change: str = ''  # why the first of them is not
 
     @property
     def external(self) -> bool:
@@ -94,6 +98,16 @@ class RunRecord:
     def truth(self) -> np.ndarray:
         """The true states, or the measured ones for a bag without tether/state_true."""
         return self.states if self.true_states is None else self.true_states
+
+
+EXTERNAL = ('external controller: it declares none of the rig\'s laws (no tether_controller '
+            'parameters recorded)')
+
+
+def replayable(run: RunRecord) -> bool:
+    """Whether the bag's commands come from a law the checks can replay: the rig's
+    controller, or an external one declaring one of the rig's laws."""
+    return not run.external or run.law_declared
 
 
 def configs(run: RunRecord) -> tuple[PlantConfig, TensionLaw]:
@@ -134,6 +148,9 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     state_topic, command_topic = msgs.STATE_TOPIC.lstrip('/'), msgs.COMMAND_TOPIC.lstrip('/')
     true_topic = msgs.STATE_TRUE_TOPIC.lstrip('/')
     diagnostics_topic = msgs.DIAGNOSTICS_TOPIC.lstrip('/')
+    changes_topic = msgs.PARAMETER_CHANGES_TOPIC.lstrip('/')
+    changes: list[Mapping[str, Any]] = []
+    foreign_changes, first_foreign_change = 0, ''
     statuses: dict[str, dict[str, Any]] = {}
     foreign_statuses = 0
     instances: dict[str, int] = {}  # controller instance -> its sealed commands
@@ -157,6 +174,14 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             progress(i, total)
         if name == diagnostics_topic:
             foreign_statuses += rig_statuses(data, token, statuses)
+            continue
+        if name == changes_topic:
+            change, why = parameter_change(data, topic, token)
+            if change is not None:
+                changes.append(change)
+            else:
+                foreign_changes += 1
+                first_foreign_change = first_foreign_change or why
             continue
         try:
             if name == state_topic:
@@ -220,7 +245,23 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
                      first_foreign=first_foreign, applied_stamps=applied_stamps,
                      command_publish_ns=np.array(command_published, dtype=np.int64),
                      seal_off=seal_off, statuses=statuses, foreign_statuses=foreign_statuses,
-                     instance_commands=instances, **extra)
+                     instance_commands=instances, parameter_changes=tuple(changes),
+                     foreign_changes=foreign_changes,
+                     first_foreign_change=first_foreign_change, **extra)
+
+
+def parameter_change(data: bytes, topic: str, token: Optional[str]
+                     ) -> tuple[Optional[dict[str, Any]], str]:
+    """A recorded change record (:func:`tether_rig.changes.parse`), or (None, why not)."""
+    from tether_rig import changes
+    from tether_rig import messages as msgs
+
+    try:
+        text = msgs.deserialize(data, topic).data
+    except Exception as err:  # noqa: BLE001 (not the rig's: its nodes publish well-formed ones)
+        return None, f'does not decode ({type(err).__name__})'
+    change, why = changes.parse(text, token)
+    return change, '' if change is not None else f'{shorten(text, 60)}: {why}'
 
 
 def sealed_instance(token: str, msg) -> Optional[str]:
