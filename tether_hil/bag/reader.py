@@ -441,6 +441,23 @@ def read_bag(directory: str | Path, progress: Optional[Progress] = None) -> Bag:
                messages=messages, start_ns=opened.start_ns, end_ns=opened.end_ns)
 
 
+def topic_messages(directory: str | Path, topic: str) -> list[BagMessage]:
+    """The messages on ``topic`` (fully qualified) of a finalised bag, in log-time order,
+    without reading the others (errors as :func:`read_bag`'s on opening)."""
+    directory = Path(directory)
+    mcap_path = find_mcap(directory)
+    with open_mcap(mcap_path) as stream:
+        _, reader = open_bag(directory, stream, mcap_path)
+        try:
+            return [BagMessage(channel.topic, message.log_time, message.publish_time,
+                               message.data)
+                    for _, channel, message in reader.iter_messages(topics=[topic],
+                                                                    log_time_order=True)]
+        except Exception as err:  # as in open_bag
+            raise edited(mcap_path, f'unreadable: {type(err).__name__}: '
+                                    f'{shorten(str(err))}') from err
+
+
 def info(directory: str | Path) -> dict[str, Any]:
     """Summary for ``tether-hil bag info``, from the MCAP summary and the bound records.
 

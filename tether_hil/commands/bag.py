@@ -14,11 +14,13 @@ HELP = 'inspect, check, recover and plot bags'
 
 
 def info(args: argparse.Namespace) -> int:
+    from tether_hil.analysis.replay.timeline import bag_changes
     from tether_hil.bag import info as bag_info
     from tether_hil.present.bag_info import info_text
     from tether_hil.rig.node_params import NODE_SPECS
 
     result = bag_info(args.directory)
+    result['parameter_changes'] = bag_changes(args.directory, result['parameters'])
     if args.json:
         print_json(result)
     else:

@@ -95,4 +95,10 @@ def info_text(result: Mapping[str, Any], specs: Mapping[str, Sequence[ParamSpec]
     if result.get('parameters'):
         lines += ['', 'parameters'] + table(parameter_rows(result['parameters'], specs),
                                             ('node', 'name', 'value', 'unit', 'origin'))
+    changes = result.get('parameter_changes')
+    if changes is not None:
+        lines += ['', 'parameter changes at run time'] + (table(
+            [(c['node'], c['name'], shown(c['old']), shown(c['value']),
+              shown(c['step'])) for c in changes],
+            ('node', 'name', 'old', 'new', 'from step')) if changes else ['  none'])
     return '\n'.join(lines) + '\n'
