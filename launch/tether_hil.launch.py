@@ -85,6 +85,7 @@ def generate_launch_description():
         'overwrite': LaunchConfiguration('overwrite'),
         'pairing_token': ParameterValue(LaunchConfiguration('pairing_token'), value_type=str),
         'controller': LaunchConfiguration('controller'),
+        'freeze_parameters': LaunchConfiguration('freeze_parameters'),
     }
     # this file runs in the launch process: its PID is the nodes' parent's
     follow = {PARENT_PID_ENV: str(os.getpid())}
@@ -127,6 +128,11 @@ def generate_launch_description():
         DeclareLaunchArgument('pairing_token', default_value='',
                               description='the pairing_token of plant and controller (the '
                                           'key of the command seal, docs/contract.md)'),
+        DeclareLaunchArgument('freeze_parameters', default_value='false',
+                              choices=['true', 'false'],
+                              description='true: every node refuses run-time parameter '
+                                          'changes (as tether-hil run --freeze-parameters); '
+                                          'wins over the params file'),
         recorder, view, controller, plant,  # the order of tether-hil run --view
         interrupt_on_sigint((recorder, view, controller, plant)),
         shutdown_on_exit(recorder, 'tether_recorder'),

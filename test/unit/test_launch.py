@@ -40,7 +40,7 @@ DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
 }
 ARGUMENTS = {'params_file': '/cfg/p.yaml', 'bag_path': '/bags/b1', 'overwrite': 'true',
              'stop_after_steps': '2172', 'view': 'true', 'controller': 'rig',
-             'pairing_token': 'run-0123'}
+             'pairing_token': 'run-0123', 'freeze_parameters': 'true'}
 
 
 class Recorded:
@@ -115,7 +115,9 @@ def run_nodes(arguments):
                                    int(arguments['stop_after_steps']),
                                    overwrite=yaml.safe_load(arguments['overwrite']),
                                    pairing_token=arguments['pairing_token'],
-                                   controller=arguments['controller'])
+                                   controller=arguments['controller'],
+                                   freeze_parameters=yaml.safe_load(
+                                       arguments['freeze_parameters']))
     args = run.node_args(Path(arguments['params_file']), Path('overrides.yaml'))
     assert args == ['--ros-args', '--params-file', arguments['params_file'],
                     '--params-file', 'overrides.yaml']
@@ -151,6 +153,7 @@ def test_launch_arguments(description):
     assert declared['overwrite']['default_value'] == 'false'
     assert declared['stop_after_steps']['default_value'] == '0'
     assert declared['view']['default_value'] == 'false'
+    assert declared['freeze_parameters']['default_value'] == 'false'
 
 
 def test_the_view_node_starts_only_with_view_true(description):

@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--discard-partial', action='store_true',
                         help='with --overwrite: delete the partial bag a killed recorder left '
                              'in .NAME.partial/ beside the bag folder (refused otherwise)')
+    parser.add_argument('--freeze-parameters', action='store_true',
+                        help='every node refuses run-time parameter changes (ros2 param set) '
+                             'for the run; without it each change taken is recorded in the bag')
     parser.add_argument('--recording', choices=('node', 'in-process'), default='node',
                         help='node: the recorder in a process of its own (default); '
                              'in-process: in the plant\'s, which records the bytes it '
@@ -151,7 +154,7 @@ def main(args: argparse.Namespace) -> int:
     def overrides(steps: int) -> dict:
         return run.node_overrides(bag_dir, steps, args.mode, args.time_scale, args.overwrite,
                                   token, args.recording, args.controller,
-                                  args.discard_partial)
+                                  args.discard_partial, args.freeze_parameters)
 
     # the step count needs the physics, which no override changes
     plant_config, law = check_run_config(args.params_file, overrides(1))
@@ -195,7 +198,8 @@ def main(args: argparse.Namespace) -> int:
                           controller=args.controller, pairing_token=token,
                           pair_timeout_s=pair_timeout,
                           pair_progress=wait_progress(pair_timeout) if external else None,
-                          discard_partial=args.discard_partial)
+                          discard_partial=args.discard_partial,
+                          freeze_parameters=args.freeze_parameters)
     if sys.stderr.isatty():
         print(file=sys.stderr)  # end the progress line
     if outcome.unpaired:

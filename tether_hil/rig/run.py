@@ -104,13 +104,15 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
                     time_scale: Optional[Any] = None, overwrite: Any = False,
                     pairing_token: Optional[Any] = None, in_process: bool = False,
                     controller: Optional[Any] = None,
-                    discard_partial: Any = False) -> dict[str, Any]:
+                    discard_partial: Any = False,
+                    freeze_parameters: Optional[Any] = None) -> dict[str, Any]:
     """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
     by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
     launch substitutions). ``in_process``: the recorder runs in the plant's process
     (:mod:`tether_hil.rig.inprocess`): the plant waits for the controller alone, and the
     recorder logs at the plant's simulation time, without ``/clock``. ``controller``
-    (``CONTROLLERS``): the plant records what drives it."""
+    (``CONTROLLERS``): the plant records what drives it. ``freeze_parameters`` (None: the
+    params file's): every node refuses run-time changes."""
     values: dict[str, Any] = {}
     if name == 'plant':  # the first state waits for the controller and the recorder
         values = {'stop_after_steps': steps, 'wait_for_subscribers': 1 if in_process else 2}
@@ -124,6 +126,8 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
         values['mode'] = mode
     if time_scale is not None:
         values['time_scale'] = time_scale
+    if freeze_parameters is not None:
+        values['freeze_parameters'] = freeze_parameters
     if name == 'recorder':
         values |= {'bag_path': bag_dir, 'overwrite': overwrite,
                    'discard_partial': discard_partial}
@@ -152,8 +156,8 @@ def run_nodes(view: bool = False, recording: str = 'node', controller: str = 'ri
 def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
                    time_scale: Optional[float] = None, overwrite: bool = False,
                    pairing_token: Optional[str] = None, recording: str = 'node',
-                   controller: Optional[str] = None, discard_partial: bool = False
-                   ) -> dict[str, dict[str, Any]]:
+                   controller: Optional[str] = None, discard_partial: bool = False,
+                   freeze_parameters: bool = False) -> dict[str, dict[str, Any]]:
     """The parameters a run sets on each node (:func:`node_parameters`), by node name: they
     win over the user's file (``pairing_token`` too, for plant and controller, when given).
 
@@ -163,7 +167,7 @@ def node_overrides(bag_dir: Path, steps: int, mode: Optional[str] = None,
     return {NODE_NAMES[name]: node_parameters(
         name, str(bag_dir), int(steps), mode, None if time_scale is None else float(time_scale),
         bool(overwrite), pairing_token, recording == IN_PROCESS, controller,
-        bool(discard_partial))
+        bool(discard_partial), True if freeze_parameters else None)
         for name, _ in run_nodes(view=True)}
 
 
@@ -308,8 +312,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
             domain_id: Optional[int] = None, stall_s: float = STALL_S,
             view: bool = False, recording: str = 'node', controller: str = 'rig',
             pairing_token: Optional[str] = None, pair_timeout_s: float = PAIR_TIMEOUT_S,
-            pair_progress: Optional[PairProgress] = None, discard_partial: bool = False
-            ) -> RunOutcome:
+            pair_progress: Optional[PairProgress] = None, discard_partial: bool = False,
+            freeze_parameters: bool = False) -> RunOutcome:
     """Start the three nodes (four with ``view``: :data:`VIEW`), wait for the plant to
     finish ``steps`` of ``step_s`` [s of simulation time: the control period, or
     1 / plant_rate], stop everything.
@@ -326,7 +330,8 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     ``controller`` ``external``: no controller is started; the run waits up to
     ``pair_timeout_s`` for the plant's first accepted command (``pair_progress(wall_s)`` on
     each poll meanwhile), else it stops with ``unpaired``. ``pairing_token``: the run's
-    token (default: a fresh one).
+    token (default: a fresh one). ``freeze_parameters``: every node refuses run-time
+    parameter changes.
 
     Every way out (the plant's end, a node's failure, an exception, SIGINT, SIGTERM or
     SIGHUP to this process, once or repeatedly) stops the plant and the controller, lets a
@@ -341,9 +346,10 @@ def execute(params_file: Path, bag_dir: Path, steps: int, step_s: float,
     except OSError as err:
         raise ConfigError(f'cannot create {log_dir} for the node logs ({err.strerror})') \
             from None
+    # (the plant records what drives it)
     overrides = write_overrides(log_dir / OVERRIDES_FILE, node_overrides(
         bag_dir, steps, mode, time_scale, overwrite, pairing_token or pairing.new_token(),
-        recording, controller, discard_partial))  # (the plant records what drives it)
+        recording, controller, discard_partial, freeze_parameters))
     recorded = RecordedProgress(writes_into(bag_dir, overwrite), step_s)
     start = time.monotonic()
     reason, ok, unpaired = '', False, False
