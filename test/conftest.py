@@ -56,6 +56,10 @@ SLOW = frozenset({
     'ros/test_plant_rate.py::test_own_clock_realtime_run_passes_its_replay',
     'ros/test_inprocess.py::test_in_process_run_holds_every_state_and_command',
     'ros/test_external_controller.py',
+    'ros/test_parameter_changes.py::'
+    'test_a_live_tuning_of_the_controller_is_recorded_and_passes_bag_check',
+    'ros/test_parameter_changes.py::'
+    'test_a_tiny_command_timeout_set_in_a_realtime_run_is_recorded_and_replayed',
 })
 SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
 SESSION_TOKEN = uuid.uuid4().hex
