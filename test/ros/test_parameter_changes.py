@@ -213,6 +213,8 @@ def test_a_tiny_command_timeout_set_in_a_realtime_run_is_recorded_and_replayed(
     fail_safe = int(np.count_nonzero(run.applied_stamps[step + 1:] == NO_COMMAND))
     unrecorded = {f.check: f for f in check_run(replace(run, parameter_changes=()))}
     if fail_safe:  # (a machine so idle that every answer came in time has none)
+        assert found['tensions explained'].status == 'WARN'
+        assert 'shorter than one plant step' in found['tensions explained'].detail
         assert not unrecorded['tensions explained'].ok
         assert 'within the command_timeout 30 s in force' in \
             unrecorded['tensions explained'].detail

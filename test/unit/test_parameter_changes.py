@@ -164,13 +164,16 @@ def test_a_fail_safe_step_with_a_command_within_the_timeout_fails():
     finding = check_applied(run, nominal, timeouts((0, 30.0), (4, 1e-9)))
     assert finding.ok, finding.line()
     assert '1 under the nominal tension' in finding.detail
+    assert finding.status == 'WARN'  # a timeout below one step refuses every late answer
+    assert '1 of them fail-safe under a command_timeout (1e-09 s at step 4) shorter than one ' \
+        'plant step (5 s)' in finding.detail
 
 
 def test_a_fail_safe_step_after_the_timeout_passes():
     """No command after state 0: fail-safe once it is older than 10 s (steps 3, 4)."""
     nominal = -load_plant_config(CONFIG).system.nominal_tension_magnitude()
     run = realtime_run([0, 0, 0, NO_COMMAND, NO_COMMAND])
-    assert check_applied(run, nominal, timeouts((0, 10.0))).ok
+    assert check_applied(run, nominal, timeouts((0, 10.0))).status == 'PASS'
     assert not check_applied(run, nominal, timeouts((0, 15.0))).ok  # step 3: 15 s old
 
 

@@ -92,10 +92,12 @@ def check_applied(run: RunRecord, nominal: float, laws: Schedule) -> Finding:
     sealed, not ahead of the step, at most the ``command_timeout`` in force old), or none
     and the nominal tension: before the first command, or fail-safe, which holds only once
     the last command the plant applied is older than that timeout (the plant keeps the
-    newest command it accepted, so it held at least that one)."""
+    newest command it accepted, so it held at least that one). WARN when fail-safe steps
+    ran under a timeout shorter than one plant step (every late answer is then refused)."""
     by_stamp = dict(zip(run.command_stamps_ns.tolist(), run.commands.tolist()))
     wrong: list[tuple[int, str]] = []
     held = fail_safe = 0
+    short: list[int] = []  # fail-safe steps under a timeout below one plant step
     last = None  # stamp of the last command applied so far
     for k in range(run.states.shape[0] - 1):
         wanted, source = float(run.requested[k + 1]), int(run.applied_stamps[k + 1])
@@ -105,6 +107,8 @@ def check_applied(run: RunRecord, nominal: float, laws: Schedule) -> Finding:
             wrong.append((k, 'the state names no applied command'))
         elif source == NO_COMMAND:
             fail_safe += 1
+            if window_ns < laws.plant_at(start).step_ns:
+                short.append(k)
             if wanted != nominal:
                 wrong.append((k, f'requested {wanted!r} N without a command'))
             elif last is not None and start - last <= window_ns:
@@ -129,7 +133,12 @@ def check_applied(run: RunRecord, nominal: float, laws: Schedule) -> Finding:
                        f'{len(wrong)} step(s) not explained by the command they name; first '
                        f'over step {k} (t = {int(run.state_stamps_ns[k]) / 1e9:g} s): {why}')
     used = len(set(run.applied_stamps[run.applied_stamps >= 0].tolist()))
-    return Finding('tensions explained', True,
-                   f'{run.states.shape[0] - 1} steps: {held} under the recorded command they '
-                   f'name ({used} distinct commands), {fail_safe} under the nominal tension '
-                   'without one')
+    detail = (f'{run.states.shape[0] - 1} steps: {held} under the recorded command they name '
+              f'({used} distinct commands), {fail_safe} under the nominal tension without one')
+    if short:
+        start = int(run.state_stamps_ns[short[0]])
+        detail += (f'; {len(short)} of them fail-safe under a command_timeout '
+                   f'({timeout_ns(laws, start) / 1e9:g} s at step {short[0]}) shorter than one '
+                   f'plant step ({laws.plant_at(start).step_ns / 1e9:g} s): every answer later '
+                   'than its own step was refused')
+    return Finding('tensions explained', True, detail, warning=bool(short))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
@@ -39,10 +40,13 @@ class Schedule:
 
     segments: tuple[Segment, ...]
 
+    @cached_property
+    def _starts(self) -> list[int]:
+        return [s.start_ns for s in self.segments]
+
     def at(self, stamp_ns: int) -> Segment:
         """The segment in force at the state stamped ``stamp_ns``."""
-        starts = [s.start_ns for s in self.segments]
-        return self.segments[max(0, bisect.bisect_right(starts, stamp_ns) - 1)]
+        return self.segments[max(0, bisect.bisect_right(self._starts, stamp_ns) - 1)]
 
     def law_at(self, stamp_ns: int) -> TensionLaw:
         return self.at(stamp_ns).law
