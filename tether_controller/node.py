@@ -75,7 +75,8 @@ class ControllerNode(RigNode):
         self.idle_ticks = 0  # realtime: ticks with no new state to answer
         self._latest: Optional[JointState] = None  # realtime: the state the next tick answers
         self.instance = pairing.new_instance()
-        self._unrecorded: list[tuple[str, Any, Any]] = []  # taken, no state answered yet
+        # (name, old, new, wall_ns) taken, no state answered under them yet
+        self._unrecorded: list[tuple[str, Any, Any, int]] = []
         qos = messages.rig_qos()
         self.command_pub = self.create_publisher(JointState, messages.COMMAND_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
@@ -130,16 +131,16 @@ class ControllerNode(RigNode):
             self.record_changes(law, stamp)
         self.command_pub.publish(command)
 
-    def changes_taken(self, changed: list[tuple[str, Any, Any]]) -> None:
+    def changes_taken(self, changed: list[tuple[str, Any, Any]], wall_ns: int) -> None:
         """Recorded with the first state answered under them (:meth:`record_changes`)."""
-        self._unrecorded += changed
+        self._unrecorded += [(name, old, new, wall_ns) for name, old, new in changed]
 
     def record_changes(self, law: TensionLaw, stamp_ns: int) -> None:
         """The changes taken since the last answer, from the state ``stamp_ns`` on, with
         the law they gave (the record does not know the plant's step: null)."""
         summary = law.summary()
-        for name, old, new in self._unrecorded:
-            self.publish_change(name, old, new, stamp_ns, None, summary)
+        for name, old, new, wall_ns in self._unrecorded:
+            self.publish_change(name, old, new, wall_ns, stamp_ns, None, summary)
         self._unrecorded = []
 
     def check_change(self, params: list[Parameter]) -> Optional[tuple[TensionLaw, float]]:

@@ -106,7 +106,8 @@ class RigNode(Node):
         ``check(params)`` returns what ``apply`` takes (None: nothing to apply) or raises
         ConfigError with the reason, which refuses the set and is logged at WARN as
         ``parameter change refused, {kept}: {reason}``. ``apply`` runs after rclpy has
-        stored the accepted values, then :meth:`changes_taken` with each (name, old, new).
+        stored the accepted values, then :meth:`changes_taken` with each (name, old, new)
+        and the wall time [ns, system clock] it was taken.
         """
         self.change_pub = self.create_publisher(String, messages.PARAMETER_CHANGES_TOPIC,
                                                 messages.rig_qos())
@@ -135,7 +136,7 @@ class RigNode(Node):
             if change is not None:
                 apply(change)
             if changed:
-                self.changes_taken(changed)
+                self.changes_taken(changed, time.time_ns())
 
         self.add_on_set_parameters_callback(on_set)
         self.add_post_set_parameters_callback(post_set)
@@ -158,13 +159,14 @@ class RigNode(Node):
                 out.append((p.name, old, new))
         return out
 
-    def changes_taken(self, changed: list[tuple[str, Any, Any]]) -> None:
-        """An accepted set changed these values: record them (the node says from when)."""
+    def changes_taken(self, changed: list[tuple[str, Any, Any]], wall_ns: int) -> None:
+        """An accepted set changed these values at ``wall_ns``: record them (the node says
+        from which state)."""
 
-    def publish_change(self, name: str, old: Any, new: Any, stamp_ns: int,
+    def publish_change(self, name: str, old: Any, new: Any, wall_ns: int, stamp_ns: int,
                        step: Optional[int], law: Optional[dict] = None) -> None:
         """One record on ``tether/parameter_changes`` (:mod:`tether_rig.changes`)."""
-        text = changes.record(self.get_name(), name, old, new, stamp_ns, step, time.time_ns(),
+        text = changes.record(self.get_name(), name, old, new, stamp_ns, step, wall_ns,
                               self.get_parameter_or('pairing_token').value or '', law)
         self.change_pub.publish(messages.change_msg(text))
         self.get_logger().info(f'parameter {name}: {old!r} -> {new!r} from t = '

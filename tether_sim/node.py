@@ -433,11 +433,11 @@ class PlantNode(RigNode):
             self.hold.timeout_ns = self.timeout_ns()
             self._taken_at = (self.plant.stamp_ns, self.plant.step_index)
 
-    def changes_taken(self, changed: list[tuple[str, Any, Any]]) -> None:
+    def changes_taken(self, changed: list[tuple[str, Any, Any]], wall_ns: int) -> None:
         """Record each change from the state the plant was at when it applied the set."""
         stamp, step = self._taken_at
         for name, old, new in changed:
-            self.publish_change(name, old, new, stamp, step)
+            self.publish_change(name, old, new, wall_ns, stamp, step)
 
     def diagnostic_values(self) -> Mapping[str, object]:
         now = time.monotonic()

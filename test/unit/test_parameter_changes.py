@@ -111,6 +111,18 @@ def test_a_recorded_change_the_rig_refuses_fails_the_check(recorded, node, name,
     assert why in result['parameter changes'].detail, result['parameter changes'].detail
 
 
+def test_a_change_before_the_first_state_may_be_in_the_start_up_record(recorded):
+    """Taken before the recorder read the parameters: the start-up record holds the new
+    value already."""
+    parameters, stream = recorded
+    result = findings(parameters, stream + [change(PLANT_NODE, 'command_timeout', 12.0, 30.0,
+                                                   0)])
+    assert result['parameter changes'].ok, result['parameter changes'].line()
+    result = findings(parameters, stream + [change(PLANT_NODE, 'command_timeout', 12.0, 30.0,
+                                                   1)])
+    assert not result['parameter changes'].ok  # later, the old value must be in force
+
+
 def test_any_change_of_a_frozen_run_fails_the_check(recorded):
     parameters, stream = recorded
     frozen = {node: dict(values, freeze_parameters=True) for node, values in parameters.items()}

@@ -110,7 +110,9 @@ def refused_reason(change: Mapping[str, Any], in_force: Any, period_ns: int,
     """Why the rig's node would not have taken ``change`` (``in_force``: the value the
     record says was in force before), or None."""
     node, name, value = change['node'], change['name'], change['value']
-    if change['old'] != in_force:
+    # (a change before the first state may be in the start-up record already: taken before
+    # the recorder read the parameters)
+    if change['old'] != in_force and not (change['stamp_ns'] == 0 and value == in_force):
         return f'its old value {change["old"]!r} is not the {in_force!r} in force'
     reason = changes.refusal(name, change['old'], value, frozen)
     if reason is not None:
