@@ -213,7 +213,9 @@ def test_bag_info_prints_tables_and_keeps_its_json(capsys, tmp_path):
     assert main(['bag', 'info', str(bag_dir), '--json']) == 0
     result = json.loads(capsys.readouterr().out)
     assert {'path', 'version', 'message_count', 'topics', 'parameters', 'law', 'profile',
-            'recovered', 'platform', 'start_ns', 'end_ns', 'duration_s'} == set(result)
+            'recovered', 'platform', 'start_ns', 'end_ns', 'duration_s',
+            'parameter_changes'} == set(result)
+    assert result['parameter_changes'] == []  # an offline bag: none
 
 
 def test_bag_check_of_a_run_interrupted_before_the_first_state_says_so(capsys, tmp_path):
