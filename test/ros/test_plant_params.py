@@ -63,7 +63,7 @@ def test_run_time_changes_are_checked(driver, start_node, params_file):
                                           [Parameter('command_timeout', value='soon')])
     assert not wrong_type.successful and 'command_timeout' in wrong_type.reason
     (clock,) = driver.set_parameters('tether_plant', [Parameter('time_scale', value=3)])
-    assert not clock.successful and 'time_scale = 3: set at start-up only' in clock.reason
+    assert not clock.successful and 'time_scale = 3.0: set at start-up only' in clock.reason
     (good,) = driver.set_parameters('tether_plant', [Parameter('command_timeout', value=3)])
     assert good.successful, good.reason
     assert plant.running()
