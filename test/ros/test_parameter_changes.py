@@ -160,10 +160,10 @@ def bag_cli(capsys, *args: str) -> tuple[int, str]:
 
 def test_a_live_tuning_of_the_controller_is_recorded_and_passes_bag_check(
         driver, start_node, params_file, tmp_path, capsys):
-    """decay_per_orbit 40 -> 80 on the running controller (lockstep, 5 orbits): the change
-    is in the bag with its step, the controller replay uses the law of 80 from there, and
-    the decay after it is held to 80."""
-    steps = 5 * STEPS_PER_ORBIT
+    """decay_per_orbit 40 -> 80 on the running controller (lockstep, 6 orbits, set after
+    the first): the change is in the bag with its step, the controller replay uses the law
+    of 80 from there, and the decay after it (at least 3 orbits) is held to 80."""
+    steps = 6 * STEPS_PER_ORBIT
     path = params_file(plant={'stop_after_steps': steps, 'wait_for_subscribers': 3})
     bag_dir = tmp_path / 'bag'
     run, code = live_run(driver, start_node, path, bag_dir,
@@ -172,7 +172,7 @@ def test_a_live_tuning_of_the_controller_is_recorded_and_passes_bag_check(
     (change,) = run.parameter_changes
     step = change['stamp_ns'] // PERIOD_NS
     assert (change['name'], change['old'], change['value']) == ('decay_per_orbit', 40.0, 80.0)
-    assert STEPS_PER_ORBIT <= step < 2 * STEPS_PER_ORBIT, step  # when it was set
+    assert STEPS_PER_ORBIT <= step < 3 * STEPS_PER_ORBIT, step  # (the call takes a while)
     found = {f.check: f for f in check_run(run)}
     assert all(f.ok for f in found.values()), [f.line() for f in found.values()]
     assert 'and the 1 law(s) of its parameter changes' in found['controller replay'].detail
