@@ -15,10 +15,10 @@ calls :func:`run_loop`; everything here is tested without DDS
 :class:`SpinMargin`
     How long before a deadline the sleep ends and the busy-wait begins. The OS wakes a
     sleeper late: a few hundred microseconds on a loaded machine, up to 2-6 ms on this
-    virtual machine (its halted vCPU wakes slowly; ``bench/realtime_loop.py``). The margin follows the
-    lateness it sees: it rises at once to a late wake-up plus ``SPIN_SLACK_NS`` and decays
-    back over ~``SPIN_DECAY_STEPS`` steps, never above a third of the period (the
-    busy-wait's cost in CPU).
+    virtual machine (its halted vCPU wakes slowly; ``bench/realtime_loop.py``). The margin
+    follows the lateness it sees: it rises at once to a late wake-up plus ``SPIN_SLACK_NS``
+    and decays back over ~``SPIN_DECAY_STEPS`` steps, never above a third of the period
+    (the busy-wait's cost in CPU).
 :func:`wait_until`
     Sleeps to ``deadline - margin``, then busy-waits the rest on the clock: the step starts
     within a clock read of its deadline whenever the sleep came back within the margin.
@@ -58,7 +58,6 @@ class DeadlineSchedule:
     overruns: int = 0
     errors: LatencyHistogram = field(default_factory=LatencyHistogram)  # [s]
     _last_ns: Optional[int] = None  # start of the previous step
-    _rescaled: Optional[int] = None  # a new period, applied at the next step
 
     def __post_init__(self) -> None:
         if isinstance(self.period_ns, bool) or not isinstance(self.period_ns, int) \
@@ -78,10 +77,6 @@ class DeadlineSchedule:
         """A step starts at ``now_ns``; account for it. Returns whether it is an overrun
         (then the schedule is re-anchored at ``now_ns``)."""
         self.steps += 1
-        if self._rescaled is not None:  # a new period: re-anchor, no error for this gap
-            self.period_ns, self._rescaled = self._rescaled, None
-            self.start(now_ns)
-            return False
         if self._last_ns is not None:
             self.errors.add(abs(now_ns - self._last_ns - self.period_ns) / NS_PER_S)
         self._last_ns = now_ns
@@ -91,11 +86,6 @@ class DeadlineSchedule:
             return True
         self.ticks += 1
         return False
-
-    def rescale(self, period_ns: int) -> None:
-        """Use ``period_ns`` from the next step on (re-anchored there)."""
-        DeadlineSchedule(period_ns)  # the same check
-        self._rescaled = period_ns
 
     def summary(self) -> dict[str, str]:
         """Diagnostic values: ``overruns``, ``period_count`` and the period error

@@ -47,17 +47,6 @@ def test_an_overrun_is_counted_and_re_anchors_the_schedule():
         (late - MS - MS) / 1e6)  # the longest gap, 2 ms + 1 ns over 1 ms
 
 
-def test_rescale_takes_effect_at_the_next_step_without_an_error_sample():
-    schedule = DeadlineSchedule(MS)
-    schedule.start(0)
-    schedule.begin(MS)
-    schedule.rescale(5 * MS)
-    assert schedule.begin(1_500_000) is False  # re-anchored here, no error counted
-    assert schedule.errors.count == 1 and schedule.deadline_ns == 6_500_000
-    with pytest.raises(ConfigError, match='period_ns'):
-        schedule.rescale(0)
-
-
 def test_summary_before_two_steps_is_nan_and_periods_are_checked():
     values = DeadlineSchedule(MS).summary()
     assert values['overruns'] == '0' and math.isnan(float(values['period_err_p99_ms']))
