@@ -37,11 +37,12 @@ from pathlib import Path
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
                             RegisterEventHandler)
-from launch.conditions import IfCondition, LaunchConfigurationEquals
+from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.events import matches_action
 from launch.events.process import ShutdownProcess
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import (EqualsSubstitution, LaunchConfiguration,
+                                  PathJoinSubstitution)
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
@@ -109,6 +110,7 @@ def generate_launch_description():
         'overwrite': LaunchConfiguration('overwrite'),
         'pairing_token': ParameterValue(LaunchConfiguration('pairing_token'), value_type=str),
         'controller': LaunchConfiguration('controller'),
+        'freeze_parameters': LaunchConfiguration('freeze_parameters'),
     }
     # this file runs in the launch process: its PID is the nodes' parent's; every node in
     # the rig's namespace, its clock and diagnostics too (relative: /NS/clock)
@@ -119,7 +121,8 @@ def generate_launch_description():
                  parameters=[params_file, node_parameters('plant', **values)], **common)
     controller = Node(package='tether_hil', executable='controller', name='tether_controller',
                       parameters=[params_file, node_parameters('controller', **values)],
-                      condition=LaunchConfigurationEquals('controller', 'rig'), **common)
+                      condition=IfCondition(EqualsSubstitution(
+                          LaunchConfiguration('controller'), 'rig')), **common)
     recorder = Node(package='tether_hil', executable='recorder', name='tether_recorder',
                     parameters=[params_file, node_parameters('recorder', **values)], **common)
     view = Node(package='tether_hil', executable='view', name='tether_view',
@@ -152,6 +155,11 @@ def generate_launch_description():
         DeclareLaunchArgument('pairing_token', default_value='',
                               description='the pairing_token of plant and controller (the '
                                           'key of the command seal, docs/contract.md)'),
+        DeclareLaunchArgument('freeze_parameters', default_value='false',
+                              choices=['true', 'false'],
+                              description='true: every node refuses run-time parameter '
+                                          'changes (as tether-hil run --freeze-parameters); '
+                                          'wins over the params file'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='ROS namespace of the rig\'s nodes, topics and clock '
                                           '(/NAME/clock), as tether-hil run --namespace; '

@@ -214,7 +214,8 @@ def test_bag_info_prints_tables_and_keeps_its_json(capsys, tmp_path):
     result = json.loads(capsys.readouterr().out)
     assert {'path', 'version', 'message_count', 'topics', 'parameters', 'law', 'profile',
             'recovered', 'platform', 'start_ns', 'end_ns', 'duration_s',
-            'namespace'} == set(result)
+            'namespace', 'parameter_changes'} == set(result)
+    assert result['parameter_changes'] == []  # an offline bag: none
 
 
 def test_bag_check_of_a_run_interrupted_before_the_first_state_says_so(capsys, tmp_path):

@@ -41,7 +41,7 @@ DECLARED = {  # what each node declares (rclpy adds use_sim_time to every node)
 }
 ARGUMENTS = {'params_file': '/cfg/p.yaml', 'bag_path': '/bags/b1', 'overwrite': 'true',
              'stop_after_steps': '2172', 'view': 'true', 'controller': 'rig',
-             'pairing_token': 'run-0123', 'namespace': 'sat1'}
+             'pairing_token': 'run-0123', 'namespace': 'sat1', 'freeze_parameters': 'true'}
 
 
 class Recorded:
@@ -56,11 +56,12 @@ def stub_modules() -> dict[str, types.ModuleType]:
         'launch': ['LaunchDescription'],
         'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'LogInfo', 'OpaqueFunction',
                            'RegisterEventHandler', 'Shutdown'],
-        'launch.conditions': ['IfCondition', 'LaunchConfigurationEquals'],
+        'launch.conditions': ['IfCondition'],
         'launch.event_handlers': ['OnProcessExit', 'OnShutdown'],
         'launch.events': ['matches_action'],
         'launch.events.process': ['ShutdownProcess'],
-        'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
+        'launch.substitutions': ['EqualsSubstitution', 'LaunchConfiguration',
+                                 'PathJoinSubstitution'],
         'launch_ros': [],
         'launch_ros.actions': ['Node'],
         'launch_ros.parameter_descriptions': ['ParameterValue'],
@@ -123,7 +124,9 @@ def run_nodes(arguments):
                                    int(arguments['stop_after_steps']),
                                    overwrite=yaml.safe_load(arguments['overwrite']),
                                    pairing_token=arguments['pairing_token'],
-                                   controller=arguments['controller'])
+                                   controller=arguments['controller'],
+                                   freeze_parameters=yaml.safe_load(
+                                       arguments['freeze_parameters']))
     args = run.node_args(Path(arguments['params_file']), Path('overrides.yaml'))
     assert args == ['--ros-args', '--params-file', arguments['params_file'],
                     '--params-file', 'overrides.yaml']
@@ -159,6 +162,7 @@ def test_launch_arguments(description):
     assert declared['overwrite']['default_value'] == 'false'
     assert declared['stop_after_steps']['default_value'] == '0'
     assert declared['view']['default_value'] == 'false'
+    assert declared['freeze_parameters']['default_value'] == 'false'
 
 
 def test_the_view_node_starts_only_with_view_true(description):
@@ -173,8 +177,11 @@ def test_the_view_node_starts_only_with_view_true(description):
 def test_controller_external_starts_no_controller_and_tells_the_plant(description):
     nodes = {a.kwargs['name']: a for a in description.args[0] if type(a).__name__ == 'Node'}
     condition = nodes[CONTROLLER_NODE].kwargs['condition']
-    assert type(condition).__name__ == 'LaunchConfigurationEquals'
-    assert condition.args == ('controller', 'rig')  # controller:=external: not started
+    # (not LaunchConfigurationEquals: deprecated in Jazzy, a warning on every launch)
+    assert type(condition).__name__ == 'IfCondition'
+    equals = condition.args[0]
+    assert type(equals).__name__ == 'EqualsSubstitution'
+    assert equals.args[0].args == ('controller',) and equals.args[1] == 'rig'
     arguments = ARGUMENTS | {'controller': 'external', 'pairing_token': 'run-given'}
     launched = launch_nodes(description, arguments)
     assert launched[PLANT_NODE][2]['controller'] == 'external'
