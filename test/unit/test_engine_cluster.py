@@ -157,12 +157,14 @@ def test_roa_cli_on_a_scheduler_prints_the_local_runs_summary_and_the_dashboard(
 
 @pytest.fixture(scope='module')
 def campaign_file(params, tmp_path_factory) -> Path:
-    """A campaign of 1200 samples x 2 laws over 1 orbit of the 20 s case, physics, initial
-    state and faults dispersed: 3 tasks of 400 samples on a cluster."""
+    """A campaign of 300 samples x 2 laws over 1 orbit of the 20 s case, physics, initial
+    state and faults dispersed: 2 tasks on two workers, 3 on three (the victim's). Small
+    enough for a loaded machine: 1200 samples took over 300 s at load 10 (reference and
+    cluster run)."""
     path = tmp_path_factory.mktemp('campaign') / 'c.yaml'
     path.write_text(yaml.safe_dump({
         'params_file': str(params), 'laws': ['centre_manifold', 'scheduled'], 'seed': 5,
-        'samples': 1200, 'horizon_orbits': 1.0,
+        'samples': 300, 'horizon_orbits': 1.0,
         'target': {'amplitude_deg': 8.0, 'theta_max_deg': 20.0, 'length_max': 0.3},
         'dispersions': {
             'subsatellite_mass': {'distribution': 'normal', 'relative': 0.05},
@@ -177,7 +179,7 @@ def campaign_file(params, tmp_path_factory) -> Path:
 def campaign_reference(campaign_file, tmp_path_factory) -> dict:
     """The campaign's runs table, run in this process (--jobs 1)."""
     result = run_campaign(load_campaign(campaign_file), EngineSettings(),
-                          chunk_samples=400)
+                          chunk_samples=100)  # other tasks than the cluster's: same rows
     table = read_table(write_table(result, tmp_path_factory.mktemp('ref') / 'runs.parquet',
                                    'parquet'))
     assert {'converged', 'not converged'} <= set(table['outcome'])  # an outcome could differ
