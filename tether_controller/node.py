@@ -12,7 +12,9 @@ implausible (``check_state``: |phi| at the singular limit, l <= 0) or the law gi
 non-finite tension (a throttled warning and a counter say so; a non-finite or out-of-band
 tension is never sent). Each command carries the seal of :mod:`tether_rig.pairing` in
 ``header.frame_id``: this process's random instance id and a MAC keyed with
-``pairing_token``, which the plant checks (:mod:`tether_sim.command_policy`).
+``pairing_token``, which the plant checks (:mod:`tether_sim.command_policy`). A state is
+answered only if it carries the plant's seal with the same token; any other (a node
+publishing on the state topic) is counted as ``foreign_states`` (WARN on /diagnostics).
 
 Parameters: ``SHARED_PARAMS`` + ``CONTROLLER_PARAMS``, checked and derived at start-up
 (bad values exit with status 2). At run time a change is checked as a whole new set
@@ -28,6 +30,7 @@ the graph cannot talk to the controller (``qos_conflicts``; :class:`tether_rig.r
 """
 from __future__ import annotations
 
+import math
 import time
 from typing import Optional
 
@@ -71,15 +74,17 @@ class ControllerNode(RigNode):
         self.token = self.get_parameter('pairing_token').value
         self.mode = self.get_parameter('mode').value
         self.idle_ticks = 0  # realtime: ticks with no new state to answer
+        self.foreign_states = 0  # states not sealed by the paired plant: never answered
+        self._foreign_logged_at = -math.inf
         self._latest: Optional[JointState] = None  # realtime: the state the next tick answers
         self.instance = pairing.new_instance()
         qos = messages.rig_qos()
         self.command_pub = self.create_publisher(JointState, messages.COMMAND_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
         realtime = self.mode == 'realtime'
-        self.create_subscription(JointState, messages.STATE_TOPIC,
-                                 self.keep_latest if realtime else self.on_state,
-                                 messages.rig_qos(publisher=False))
+        self.state_sub = self.create_subscription(
+            JointState, messages.STATE_TOPIC, self.keep_latest if realtime else self.on_state,
+            messages.rig_qos(publisher=False))
         self.check_then_apply(self.check_change, self.apply_change, 'old law kept')
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
@@ -90,9 +95,28 @@ class ControllerNode(RigNode):
             f': a command every {wall:g} s of wall time' if realtime else
             ': one command per state'))
 
+    def paired(self, msg: JointState) -> bool:
+        """Whether ``msg`` is a state of the paired plant (sealed with ``pairing_token``);
+        another is counted in ``foreign_states`` and logged (throttled), never answered."""
+        if messages.state_sealed(msg, self.token, self.state_sub.topic_name):
+            return True
+        self.foreign_states += 1
+        now = time.monotonic()
+        if now - self._foreign_logged_at >= WARN_THROTTLE_S:
+            self._foreign_logged_at = now
+            names = self.publisher_names(self.state_sub.topic_name)
+            self.get_logger().warning(
+                f'ignoring foreign state #{self.foreign_states} (t = '
+                f'{messages.stamp_to_ns(msg.header.stamp) / messages.NS_PER_S:g} s, frame_id '
+                f'{msg.header.frame_id[:40]!r}): not sealed by the paired plant '
+                f'(pairing_token); {len(names)} publisher(s) on {self.state_sub.topic_name}: '
+                f'{", ".join(names)}')
+        return False
+
     def keep_latest(self, msg: JointState) -> None:
-        """Realtime: keep the state for the next tick."""
-        self._latest = msg
+        """Realtime: keep the state (of the paired plant) for the next tick."""
+        if self.paired(msg):
+            self._latest = msg
 
     def tick(self) -> None:
         """Realtime: answer the latest state, unless it was answered already."""
@@ -103,6 +127,9 @@ class ControllerNode(RigNode):
             self.on_state(msg)
 
     def on_state(self, msg: JointState) -> None:
+        """Lockstep: answer a state of the paired plant; realtime: the tick's state."""
+        if self.mode == 'lockstep' and not self.paired(msg):
+            return
         law = self.law  # one read: a concurrent swap cannot mix two laws in one answer
         self.states += 1
         start = time.perf_counter()
@@ -171,9 +198,13 @@ class ControllerNode(RigNode):
             'last_fail_safe': self.last_fail_safe,
             'last_compute_us': f'{self.compute_us:.1f}',
             'instance': self.instance,
+            'foreign_states': self.foreign_states,
         } | self.qos_values()
         if self.fail_safes > self._fail_safes_reported:
             level, message = 'WARN', 'fail-safe nominal tension sent since the last report'
+        elif self.foreign_states:
+            level, message = 'WARN', (f'{self.foreign_states} foreign state(s) ignored (not '
+                                      'sealed by the paired plant)')
         elif self.conflicts:
             level, message = 'WARN', f'QoS or type conflict: {self.conflicts[0]}'
         else:

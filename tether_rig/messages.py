@@ -11,7 +11,9 @@ topic                       type                              content
                                                               theta, l), velocity (omega_phi,
                                                               omega_theta, v), effort (0, 0,
                                                               applied T); header.stamp =
-                                                              simulation time
+                                                              simulation time; frame_id =
+                                                              ':' + the plant's seal
+                                                              (tether_rig.pairing)
 ``tether/state_true``       sensor_msgs/msg/JointState        the true state, laid out the
                                                               same; effort (0, requested T,
                                                               applied T): requested = what
@@ -20,7 +22,8 @@ topic                       type                              content
                                                               realtime: frame_id = the stamp
                                                               [ns, decimal] of the command
                                                               requested, 'none' for the
-                                                              nominal tension (no command)
+                                                              nominal tension (no command),
+                                                              then ':' + the seal
 ``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
                                                               stamp = the state it was
                                                               computed from;
@@ -51,6 +54,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from tether_rig import pairing
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import NO_COMMAND, STATE_NAMES
 from tether_rig.shapes import Shape
@@ -155,12 +159,33 @@ def requested_tension(msg: JointState) -> float:
     return float(msg.effort[1])
 
 
+def _kind(topic: str) -> str:
+    """The kind a state of ``topic`` is sealed as: ``state`` or ``state_true``."""
+    return topic.rstrip('/').rsplit('/', 1)[-1]
+
+
+def seal_state(msg: JointState, token: str, topic: str) -> None:
+    """Seal a state built by :func:`state_to_msg` for ``topic`` (``STATE_TOPIC``,
+    ``STATE_TRUE_TOPIC``, relative or resolved) with the run's ``token``, in place: its
+    ``header.frame_id`` becomes ``<frame_id>:<mac>`` (:func:`tether_rig.pairing.seal_state`)."""
+    msg.header.frame_id = pairing.seal_state(
+        token, _kind(topic), stamp_to_ns(msg.header.stamp),
+        [*msg.position, *msg.velocity, *msg.effort], msg.header.frame_id)
+
+
+def state_sealed(msg: JointState, token: str, topic: str) -> bool:
+    """Whether a state received on ``topic`` carries the seal of the plant with ``token``."""
+    return pairing.state_sealed(token, _kind(topic), msg.header.frame_id,
+                                stamp_to_ns(msg.header.stamp),
+                                [*msg.position, *msg.velocity, *msg.effort])
+
+
 def command_stamp(msg: JointState) -> Optional[int]:
-    """``header.frame_id`` of a realtime ``tether/state_true``: the stamp [ns] of the
-    command whose tension was requested over the step to this state, ``NO_COMMAND`` for
-    ``none`` (the nominal or fail-safe tension), None when empty (not recorded: lockstep).
-    ValueError if it is anything else."""
-    text = msg.header.frame_id
+    """``header.frame_id`` of a realtime ``tether/state_true`` (its seal aside): the stamp
+    [ns] of the command whose tension was requested over the step to this state,
+    ``NO_COMMAND`` for ``none`` (the nominal or fail-safe tension), None when empty (not
+    recorded: lockstep). ValueError if it is anything else."""
+    text = pairing.state_body(msg.header.frame_id)
     if not text:
         return None
     if text == 'none':
@@ -206,8 +231,6 @@ def diagnostics_msg(stamp_ns: int, name: str, level: str, message: str,
                     values: Mapping[str, object], token: str = '') -> DiagnosticArray:
     """One status; with the run's pairing ``token`` sealed in its ``hardware_id``
     (:func:`tether_rig.pairing.seal_status`), else ``hardware_id`` 'tether_hil'."""
-    from tether_rig import pairing
-
     texts = {k: str(v) for k, v in values.items()}
     status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
                               hardware_id=pairing.seal_status(token, name, message, texts)

@@ -21,6 +21,13 @@ parameter, visible to whoever can list the nodes' parameters, and stored in the 
 whoever holds the bag can seal commands again (see the README, "Command integrity"). The
 byte layout, with a worked example held to this code by ``test/unit/test_contract.py``, is
 in docs/contract.md, section 4.
+
+The plant seals each state it publishes the same way (:func:`seal_state`, section 4 of the
+contract too): ``header.frame_id`` = ``<body>:<mac>``, the MAC over the topic's kind
+(``state``, ``state_true``), the body (what the frame_id said before: empty, or the command
+stamp of a realtime true state), the stamp and the nine floats of position, velocity and
+effort. The controller answers only states whose seal verifies (:func:`state_sealed`), and
+``bag check`` takes only those as the plant's.
 """
 from __future__ import annotations
 
@@ -29,11 +36,13 @@ import hmac
 import json
 import secrets
 import struct
-from typing import Mapping, Optional
+from typing import Mapping, Optional, Sequence
 
 MAC_HEX = 16  # hex digits kept of the HMAC-SHA256 (64 bits)
 INSTANCE_CHARS = 8  # length of a controller instance id (new_instance: hex digits)
 SEPARATOR = ':'
+STATE_KINDS = ('state', 'state_true')  # the kind sealed in a state: its topic's last part
+STATE_VALUES = 9  # floats sealed in a state: position, velocity, effort (3 each)
 
 
 def new_instance() -> str:
@@ -68,6 +77,39 @@ def sealed_by(token: str, frame_id: str, stamp_ns: int, tension: float) -> Optio
     except (struct.error, OverflowError):  # a stamp beyond int64
         return None
     return instance if hmac.compare_digest(expected, mac) else None
+
+
+def _state_mac(token: str, kind: str, body: str, stamp_ns: int,
+               values: Sequence[float]) -> str:
+    payload = (kind.encode() + b'|' + body.encode() + b'|' + struct.pack('<q', stamp_ns)
+               + struct.pack(f'<{STATE_VALUES}d', *values))
+    return hmac.new(token.encode(), payload, hashlib.sha256).hexdigest()[:MAC_HEX]
+
+
+def seal_state(token: str, kind: str, stamp_ns: int, values: Sequence[float],
+               body: str = '') -> str:
+    """The ``frame_id`` of a state of ``kind`` (``STATE_KINDS``): ``body`` + ':' + MAC;
+    ``values``: position, velocity, effort (3 each), as in the message."""
+    return f'{body}{SEPARATOR}{_state_mac(token, kind, body, stamp_ns, values)}'
+
+
+def state_sealed(token: str, kind: str, frame_id: str, stamp_ns: int,
+                 values: Sequence[float]) -> bool:
+    """Whether a state of ``kind`` carries the plant's seal with ``token``."""
+    body, sep, mac = frame_id.rpartition(SEPARATOR)
+    if not sep or len(mac) != MAC_HEX or len(values) != STATE_VALUES:
+        return False
+    try:
+        expected = _state_mac(token, kind, body, stamp_ns, values)
+    except (struct.error, OverflowError):  # a stamp beyond int64
+        return False
+    return hmac.compare_digest(expected, mac)
+
+
+def state_body(frame_id: str) -> str:
+    """The ``frame_id`` of a state without its seal (a bag from before the seal: as is)."""
+    body, sep, _ = frame_id.rpartition(SEPARATOR)
+    return body if sep else frame_id
 
 
 def _status_mac(token: str, name: str, message: str, values: Mapping[str, str]) -> str:

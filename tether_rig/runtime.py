@@ -73,6 +73,31 @@ from tether_rig.process import (CRASH_MARK, DISK_FULL_MARK, EXIT_CONFIG, EXIT_CR
 STOP_CHECK_S = 0.1  # [s] the longest a requested stop or a lost parent waits to be noticed
 DISK_FULL = (errno.EFBIG, errno.ENOSPC)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
+CLOCK_WARN_S = 2.0  # [s] the longest a node is quiet about /clock messages it ignores
+
+
+def guard_time_source(node: Node) -> None:
+    """No /clock value can crash ``node``: rclpy's time source turns each /clock message
+    into a ``Time``, which raises (ValueError: ``sec`` < 0) in the executor's callback and
+    so ended the node with a traceback. Such a message is ignored, with a warning every
+    ``CLOCK_WARN_S``; any other value sets the node's ROS time as before (a node of the
+    rig reads its timing from the plant's stamps, never from /clock). Covers the /clock
+    subscription of ``use_sim_time`` now and after a later switch."""
+    source = node._time_source  # rclpy keeps it private; its callback is the only way in
+    original = source.clock_callback
+
+    def on_clock(msg: Any) -> None:
+        try:
+            original(msg)
+        except (ValueError, OverflowError) as err:
+            node.get_logger().warning(
+                f'ignoring a /clock message of {msg.clock.sec} s {msg.clock.nanosec} ns '
+                f'({err}): not a time', throttle_duration_sec=CLOCK_WARN_S)
+
+    source.clock_callback = on_clock
+    if source._clock_sub is not None:
+        source._clock_sub.callback = on_clock
 
 
 class RigNode(Node):
@@ -89,6 +114,10 @@ class RigNode(Node):
 
     conflicts: tuple[str, ...] = ()
     _pending_change: Any = None  # what the accepted set in progress applies (post_set)
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        guard_time_source(self)
 
     def check_then_apply(self, check: Callable[[list[Parameter]], Any],
                          apply: Callable[[Any], None], kept: str) -> None:
@@ -134,6 +163,12 @@ class RigNode(Node):
         """Diagnostic values: ``qos_conflicts`` (a count) and the first one."""
         return {'qos_conflicts': len(self.conflicts),
                 'qos_conflict': self.conflicts[0] if self.conflicts else 'none'}
+
+    def publisher_names(self, topic: str) -> list[str]:
+        """The publishers on ``topic`` (resolved) from the graph, one ``/ns/node`` each."""
+        return sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
+                      for i in self.get_publishers_info_by_topic(topic))
 
     def create_publisher(self, *args: Any, **kwargs: Any):
         kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))
@@ -390,4 +425,4 @@ def settle_streams() -> None:
 
 __all__ = ['EXIT_OK', 'EXIT_FAILURE', 'EXIT_CONFIG', 'EXIT_CRASH', 'EXIT_DISK_FULL',
            'STOP_SIGNALS', 'PARENT_PID_ENV', 'NodeStopped', 'declare_spec_parameters',
-           'spec_values', 'rejected', 'run_node', 'crash_line']
+           'spec_values', 'rejected', 'run_node', 'crash_line', 'guard_time_source']

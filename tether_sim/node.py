@@ -44,7 +44,6 @@ START_CHECK_S = 0.025
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
 WARN_THROTTLE_S = 2.0
 PAIRED_MARK = 'first command accepted'  # in the log: a controller drives the plant
-UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 # (resolved topic, CDR bytes, publish time [ns, system clock]) of each message sent or received
@@ -154,7 +153,8 @@ class PlantNode(RigNode):
 
     def publish_state(self, command_stamp_ns: Optional[int] = None) -> None:
         """/clock, the measured state, then the true state (realtime: with the stamp of the
-        command requested over the step, ``NO_COMMAND`` for the nominal tension). All
+        command requested over the step, ``NO_COMMAND`` for the nominal tension), both
+        sealed with the run's token (:func:`tether_rig.messages.seal_state`). All
         three are built first and the state follows /clock at once: in realtime the
         state's send time is what a consumer sees of the step's timing."""
         stamp = self.plant.stamp_ns
@@ -162,6 +162,8 @@ class PlantNode(RigNode):
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
         true = messages.state_to_msg(self.plant.state, stamp, self.applied_tension,
                                      self.requested_tension, command_stamp_ns)
+        messages.seal_state(self.state_msg, self.gate.token, messages.STATE_TOPIC)
+        messages.seal_state(true, self.gate.token, messages.STATE_TRUE_TOPIC)
         self.send(self.clock_pub, clock)
         self.send(self.state_pub, self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
@@ -297,14 +299,11 @@ class PlantNode(RigNode):
         elif now - self._foreign_logged_at < WARN_THROTTLE_S:
             return
         self._foreign_logged_at = now
-        infos = self.get_publishers_info_by_topic(messages.COMMAND_TOPIC)
-        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                       if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
-                       for i in infos)
+        names = self.publisher_names(self.command_sub.topic_name)
         self.get_logger().warning(
             f'refusing foreign command #{self.foreign_commands} (T = {command.tension!r} N '
             f'for t = {command.stamp_ns / messages.NS_PER_S:g} s): not sealed by the paired '
-            f'controller (pairing_token); {len(infos)} publisher(s) on '
+            f'controller (pairing_token); {len(names)} publisher(s) on '
             f'{messages.COMMAND_TOPIC}: {", ".join(names) or "none"}')
 
     def resend_if_unanswered(self) -> None:

@@ -34,8 +34,10 @@ class ScriptedStates:
                           'the controller\'s command publisher')
 
     def ask(self, msg: JointState) -> tuple[int, float]:
-        """Publish ``msg`` and return the one command that answers it."""
+        """Publish ``msg``, sealed as the plant seals a state (rig.yaml sets no token), and
+        return the one command that answers it."""
         seen = len(self.commands)
+        messages.seal_state(msg, '', messages.STATE_TOPIC)
         self.states.publish(msg)
         self.driver.spin_until(lambda: len(self.commands) > seen, TIMEOUT_S,
                                f'the command for t = {msg.header.stamp.sec} s')
@@ -85,9 +87,6 @@ def test_non_finite_or_implausible_state_gets_the_nominal_tension(driver, start_
     state[0] = math.nan
     stamp, tension = rig.ask(messages.state_to_msg(state, 3 * PERIOD_NS, -40.0))
     assert (stamp, tension) == (3 * PERIOD_NS, law.nominal_tension())
-    malformed = JointState(name=['phi'], position=[0.1])
-    malformed.header.stamp = messages.ns_to_stamp(4 * PERIOD_NS)
-    assert rig.ask(malformed) == (4 * PERIOD_NS, law.nominal_tension())
     implausible = [(5, 0, 1.49), (6, 4, -5.0)]  # |phi| at the 85 deg limit, l < 0
     for k, index, value in implausible:
         bad = list(state)
@@ -95,10 +94,10 @@ def test_non_finite_or_implausible_state_gets_the_nominal_tension(driver, start_
         assert rig.ask(messages.state_to_msg(bad, k * PERIOD_NS, -40.0)) == \
             (k * PERIOD_NS, law.nominal_tension())
     level, message, values = driver.status(
-        'tether_controller', lambda lvl, msg, v: v['fail_safe_count'] == '4', TIMEOUT_S,
-        'fail_safe_count 4')
+        'tether_controller', lambda lvl, msg, v: v['fail_safe_count'] == '3', TIMEOUT_S,
+        'fail_safe_count 3')
     assert level == WARN and 'fail-safe' in message
-    assert values['states'] == '4'
+    assert values['states'] == '3'
     assert values['last_fail_safe'] == 't = 30 s: state: length = -5.0 m: a tether needs ' \
         'length > 0'
     assert 'fail-safe #1' in controller.output()  # (the log is throttled)
@@ -126,3 +125,39 @@ def test_run_time_law_change(driver, start_node, params_file):
         Parameter('closed_loop_poles', value=new_poles)])
     assert accepted.successful, accepted.reason
     assert rig.ask(msg)[1] == new_law.command(state)[0]
+
+
+def test_states_the_plant_did_not_seal_are_counted_and_never_answered(driver, start_node,
+                                                                      params_file):
+    """A state stamped ahead, one sealed with another token, a sealed one with other values
+    (a copied header), one on the wrong topic's seal and a malformed one: none is answered;
+    each counts in ``foreign_states`` (WARN); the plant's next state is answered."""
+    token = 'run-test-pairing'
+    path = params_file(shared={'pairing_token': token})
+    controller = start_node('controller', path)
+    rig = ScriptedStates(driver)
+    state = list(load_plant_config(path).system.equilibrium_state())
+    wrong_token = messages.state_to_msg(state, 1 * PERIOD_NS, -40.0)
+    messages.seal_state(wrong_token, 'run-another', messages.STATE_TOPIC)
+    copied = messages.state_to_msg(state, 2 * PERIOD_NS, -40.0)
+    messages.seal_state(copied, token, messages.STATE_TOPIC)
+    copied.position[0] = 0.5
+    true_seal = messages.state_to_msg(state, 3 * PERIOD_NS, -40.0)
+    messages.seal_state(true_seal, token, messages.STATE_TRUE_TOPIC)
+    malformed = JointState(name=['phi'], position=[0.1])
+    malformed.header.stamp = messages.ns_to_stamp(4 * PERIOD_NS)
+    foreign = [messages.state_to_msg(state, 1000 * PERIOD_NS, -40.0), wrong_token, copied,
+               true_seal, malformed]
+    for msg in foreign:
+        rig.states.publish(msg)
+    level, message, values = driver.status(
+        'tether_controller', lambda lvl, msg, v: v['foreign_states'] == str(len(foreign)),
+        TIMEOUT_S, f'foreign_states {len(foreign)}')
+    assert level == WARN and 'foreign state(s)' in message
+    assert rig.commands == [] and values['states'] == '0'
+    sealed = messages.state_to_msg(state, 5 * PERIOD_NS, -40.0)
+    messages.seal_state(sealed, token, messages.STATE_TOPIC)
+    rig.states.publish(sealed)
+    driver.spin_until(lambda: rig.commands, TIMEOUT_S, 'the answer to the sealed state')
+    assert [stamp for stamp, _ in rig.commands] == [5 * PERIOD_NS]
+    assert 'ignoring foreign state #1 ' in controller.output()

@@ -1,10 +1,11 @@
-"""docs/contract.md held to the code: the seal's worked example, the shared parameters, the
+"""docs/contract.md held to the code: the seals' worked examples, the shared parameters, the
 QoS depth, the timing constants it states."""
 import re
 import struct
 from pathlib import Path
+from types import SimpleNamespace
 
-from tether_rig import pairing
+from tether_rig import messages, pairing
 from tether_rig.messages import RIG_QOS_DEPTH
 from tether_rig.params import SHARED_PARAMS, coerce, scalar_value
 from tether_sim import command_policy
@@ -66,3 +67,44 @@ def test_the_stated_qos_and_timing_are_the_code_s():
     assert f'[s of simulation time, default {defaults["command_timeout"]:g}]' in CONTRACT
     assert '`command_seal` (`required` or `off`)' in CONTRACT
     assert defaults['command_seal'] == 'required'
+
+
+def state_example() -> dict[str, str]:
+    """The key: value lines of the fenced block after 'Worked example of a state'."""
+    block = CONTRACT.split('Worked example of a state', 1)[1].split('```text\n', 1)[1]
+    lines = block.split('```', 1)[0].strip().splitlines()
+    return {k.strip(): v.strip() for k, v in (line.split(':', 1) for line in lines)}
+
+
+def example_values(ex: dict[str, str]) -> list[float]:
+    return [float(v) for field in ('position', 'velocity', 'effort') for v in ex[field].split()]
+
+
+def test_the_state_example_is_the_seal_the_plant_writes():
+    ex = state_example()
+    stamp, values = int(ex['stamp_ns']), example_values(ex)
+    payload = (ex['kind'].encode() + b'||' + struct.pack('<q', stamp)
+               + struct.pack('<9d', *values))
+    assert payload.hex() == ex['payload']  # the byte layout as written
+    msg = messages.state_to_msg([values[0], values[3], values[1], values[4], values[2],
+                                 values[5]], stamp, values[8])
+    messages.seal_state(msg, ex['token'], messages.STATE_TOPIC)
+    assert msg.header.frame_id == ex['frame_id']
+    assert messages.state_sealed(msg, ex['token'], '/' + messages.STATE_TOPIC)
+    assert not messages.state_sealed(msg, ex['token'], messages.STATE_TRUE_TOPIC)
+    assert not messages.state_sealed(msg, 'run-another', messages.STATE_TOPIC)
+
+
+def test_the_python_snippet_verifies_the_state_example():
+    snippet = CONTRACT.split('Worked example of a state', 1)[1].split('```python\n', 1)[1]
+    ex = state_example()
+    values = example_values(ex)
+    msg = SimpleNamespace(header=SimpleNamespace(
+        frame_id=ex['frame_id'], stamp=SimpleNamespace(sec=int(ex['stamp_ns']) // 10**9,
+                                                       nanosec=int(ex['stamp_ns']) % 10**9)),
+        position=values[:3], velocity=values[3:6], effort=values[6:])
+    for frame_id, sealed in ((ex['frame_id'], True), (':' + '0' * 16, False), ('', False)):
+        msg.header.frame_id = frame_id
+        scope = {'token': ex['token'], 'msg': msg}
+        exec(snippet.split('```', 1)[0], scope)  # noqa: S102 (the document's own code)
+        assert scope['sealed'] is sealed, frame_id
