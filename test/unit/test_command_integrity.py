@@ -15,7 +15,7 @@ from tether_hil.bag import read_bag
 from tether_hil.offline.loop import simulate
 from tether_hil.present.trajectory_bag import recorded_parameters, write_trajectory
 from tether_hil.rig import run
-from tether_rig import messages
+from tether_rig import messages, pairing
 from tether_rig.names import PLANT_NODE
 from tether_sim.params import load_plant_config
 
@@ -38,6 +38,13 @@ def recorded(tmp_path_factory) -> tuple[dict, list[tuple[str, bytes]]]:
     directory = tmp_path_factory.mktemp('bag') / 'run'
     write_trajectory(directory, traj, law, parameters)
     return parameters, [(m.topic, m.data) for m in read_bag(directory).messages]
+
+
+def resealed(msg, topic: str) -> bytes:
+    """``msg`` edited, sealed again with ``TOKEN`` (as the plant seals what it publishes)."""
+    msg.header.frame_id = pairing.state_body(msg.header.frame_id)
+    messages.seal_state(msg, TOKEN, topic)
+    return messages.serialize(msg)
 
 
 def findings(parameters, stream) -> dict[str, object]:
@@ -83,7 +90,7 @@ def test_a_tension_no_command_explains_fails_at_its_step(recorded):
             msg = messages.deserialize(data, topic)
             if messages.stamp_to_ns(msg.header.stamp) == 8 * 5 * messages.NS_PER_S:
                 msg.effort = [0.0, -1e6, msg.effort[2]]
-                data = messages.serialize(msg)
+                data = resealed(msg, topic)
         forged.append((topic, data))
     finding = findings(parameters, forged)['tensions explained']
     assert not finding.ok
@@ -120,8 +127,9 @@ def test_run_exit_status(finished, passed, foreign, status):
 
 
 def test_a_command_for_a_forged_state_is_named_with_plain_numbers(recorded):
-    """A rogue state (as a fake-state publisher leaves in the bag): the controller replay
-    names the recorded and the recomputed tension as numbers, not as numpy reprs."""
+    """A state the controller's command does not answer (sealed again, as whoever holds
+    the bag's token can): the controller replay names the recorded and the recomputed
+    tension as numbers, not as numpy reprs."""
     parameters, stream = recorded
     measured = '/' + messages.STATE_TOPIC
     forged = []
@@ -130,9 +138,56 @@ def test_a_command_for_a_forged_state_is_named_with_plain_numbers(recorded):
             msg = messages.deserialize(data, topic)
             if messages.stamp_to_ns(msg.header.stamp) == 3 * 5 * messages.NS_PER_S:
                 msg.position = [msg.position[0] + 0.01] + list(msg.position[1:])  # not clamped
-                data = messages.serialize(msg)
+                data = resealed(msg, topic)
         forged.append((topic, data))
     finding = findings(parameters, forged)['controller replay']
     assert not finding.ok
     assert 'first at 15000000000 ns: recorded -' in finding.detail
     assert 'np.' not in finding.detail and 'law gives -' in finding.detail, finding.detail
+
+
+def with_rogue_states(stream, topic: str, stamp_ahead: int) -> list[tuple[str, bytes]]:
+    """``stream`` with an unsealed state on ``topic`` before each recorded one: the next
+    state's values, stamped ``stamp_ahead`` steps ahead, its effort a rogue tension."""
+    out = []
+    for recorded_topic, data in stream:
+        if recorded_topic == topic:
+            msg = messages.deserialize(data, topic)
+            msg.header.stamp = messages.ns_to_stamp(
+                messages.stamp_to_ns(msg.header.stamp) + stamp_ahead * 5 * messages.NS_PER_S)
+            msg.header.frame_id = ''
+            msg.effort = [0.0, -1e6, -1e6]
+            out.append((topic, messages.serialize(msg)))
+        out.append((recorded_topic, data))
+    return out
+
+
+@pytest.mark.parametrize('topic', ['/' + messages.STATE_TOPIC, TRUE])
+def test_states_the_plant_did_not_seal_fail_state_integrity_only(recorded, topic):
+    """A rogue on a state topic: its states are named (topic, count) and never used as the
+    plant's, so no other check blames the plant (a fake tether/state_true stamped ahead
+    used to take the true state's slot)."""
+    result = findings(recorded[0], with_rogue_states(recorded[1], topic, 1))
+    finding = result['state integrity']
+    assert not finding.ok
+    assert f'{STEPS + 1} recorded state(s) not sealed by the plant' in finding.detail
+    assert f'{STEPS + 1} on {topic}' in finding.detail
+    assert [f.check for f in result.values() if not f.ok] == ['state integrity']
+
+
+def test_a_bag_whose_states_carry_no_seal_is_checked_as_before_and_says_so(recorded):
+    """A bag from before the state seal: every state is the plant's, state integrity SKIP."""
+    parameters, stream = recorded
+    unsealed = []
+    for topic, data in stream:
+        if topic in ('/' + messages.STATE_TOPIC, TRUE):
+            msg = messages.deserialize(data, topic)
+            msg.header.frame_id = ''
+            data = messages.serialize(msg)
+        unsealed.append((topic, data))
+    result = findings(parameters, unsealed)
+    assert result['state integrity'].status == 'SKIP'
+    assert 'recorded before states were sealed' in result['state integrity'].detail
+    assert all(f.ok for f in result.values()), [f.line() for f in result.values()]
+    sealed = findings(*recorded)['state integrity']
+    assert sealed.ok and f'{STEPS + 1} states, all sealed by the plant' in sealed.detail

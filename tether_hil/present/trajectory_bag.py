@@ -7,7 +7,7 @@ The plant's recorded ``stop_after_steps`` is the number of steps simulated (the 
 length that ``bag check`` holds the bag to).
 
 The commands are sealed (:mod:`tether_rig.pairing`) with the recorded ``pairing_token``, by
-the controller instance ``OFFLINE_INSTANCE``.
+the controller instance ``OFFLINE_INSTANCE``, and the states as the plant seals them.
 
 With a ``view`` (:class:`tether_hil.present.view.ViewConfig`, ``simulate --bag DIR --view``) the
 bag also holds what the view node would publish, ``tether/markers`` and
@@ -77,10 +77,11 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
         applied = requested = 0.0
         for k, stamp in enumerate(traj.stamps_ns.tolist()):
             writer.write(clock, messages.serialize(messages.clock_msg(stamp)), stamp)
-            writer.write(true, messages.serialize(
-                messages.state_to_msg(traj.states[k], stamp, applied, requested)), stamp)
-            writer.write(state, messages.serialize(
-                messages.state_to_msg(measured[k], stamp, applied)), stamp)
+            for topic, msg in ((true, messages.state_to_msg(traj.states[k], stamp, applied,
+                                                            requested)),
+                               (state, messages.state_to_msg(measured[k], stamp, applied))):
+                messages.seal_state(msg, token, topic)
+                writer.write(topic, messages.serialize(msg), stamp)
             if scene is not None and (k % stride == 0 or k == len(traj.stamps_ns) - 1):
                 writer.write(markers, messages.serialize(messages.markers_to_msg(
                     scene.update(traj.states[k]), stamp, FRAME_ID)), stamp)

@@ -60,7 +60,7 @@ from tether_controller.law import TensionLaw
 from tether_controller.params import MANIFOLD_LAWS
 from tether_controller.safe import safe_command
 from tether_hil.analysis.replay.finding import Finding, skip
-from tether_hil.analysis.replay.integrity import check_integrity
+from tether_hil.analysis.replay.integrity import check_integrity, check_state_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
 from tether_hil.analysis.replay.record import (PhaseProgress, Progress, RunRecord, configs,
@@ -472,6 +472,7 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
         lambda: (check_law_record(run, law) if replayable(run)
                  else skip('law record', EXTERNAL)), lambda: check_start(run, plant),
         lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns),
+        lambda: check_state_integrity(run),
         lambda: (check_profile(run, plant, period_ns) if run.profile is not None
                  else skip('controller replay', EXTERNAL) if not replayable(run)
                  else check_controller(run, replayed) if not unusable

@@ -1,6 +1,7 @@
 """Command integrity: the recorded commands are the run's controller's, the plant's own
 count of the foreign ones it refused is not more than the bag holds, and each tension the
-plant requested is explained (see :mod:`tether_hil.analysis.replay.checks`)."""
+plant requested is explained; state integrity: the recorded states are the plant's (see
+:mod:`tether_hil.analysis.replay.checks`)."""
 from __future__ import annotations
 
 import numpy as np
@@ -39,6 +40,22 @@ def check_integrity(run: RunRecord, plant: PlantConfig, period_ns: int) -> list[
         out = [Finding('command integrity', True, f'{run.commands.size} commands, all sealed '
                        'by the run\'s controller')]
     return out + [check_explained(run, plant, period_ns)]
+
+
+def check_state_integrity(run: RunRecord) -> Finding:
+    """No recorded state (either state topic) that the plant did not seal."""
+    if not run.states_sealed:
+        return skip('state integrity', 'the bag\'s states carry no seal (recorded before '
+                    'states were sealed, or without a pairing_token): every recorded state '
+                    'is taken as the plant\'s')
+    if run.foreign_states:
+        counts = ', '.join(f'{n} on {topic}' for topic, n in sorted(run.foreign_states.items()))
+        return Finding('state integrity', False,
+                       f'{sum(run.foreign_states.values())} recorded state(s) not sealed by '
+                       f'the plant (a foreign publisher on the state topic; not used as the '
+                       f'plant\'s): {counts}; first: {run.first_foreign_state}')
+    return Finding('state integrity', True, f'{run.states.shape[0]} states, all sealed by '
+                   'the plant')
 
 
 def check_explained(run: RunRecord, plant: PlantConfig, period_ns: int) -> Finding:

@@ -14,6 +14,7 @@ from tether_controller.law import TensionLaw, derive
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
 from tether_controller.safe import safe_command
 from tether_hil.analysis.replay.diagnostics import rig_statuses
+from tether_hil.analysis.replay.state_record import NOT_NAMED, StateStreams
 from tether_hil.bag.format import shorten
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig import pairing
@@ -22,7 +23,6 @@ from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 from tether_rig.params import SHARED_PARAMS, recorded_values
 from tether_sim.params import PLANT_PARAMS, PlantConfig
 
-NOT_NAMED = -2  # applied_stamps: the state's tether/state_true names no command
 Progress = Callable[[int, int], None]  # (done, total)
 PhaseProgress = Callable[[str, str], Optional[Progress]]  # (label, unit) -> progress
 
@@ -62,6 +62,10 @@ class RunRecord:
     foreign_statuses: int = 0  # /diagnostics statuses under a rig node's name it did not seal
     # sealed commands per controller instance (a second instance's the plant may refuse)
     instance_commands: Mapping[str, int] = field(default_factory=dict)
+    states_sealed: bool = False  # the plant sealed its states (false: a bag from before)
+    # topic -> recorded states not sealed by the plant (left out of the arrays above)
+    foreign_states: Mapping[str, int] = field(default_factory=dict)
+    first_foreign_state: str = ''  # what the first of them was
 
     @property
     def external(self) -> bool:
@@ -128,6 +132,10 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     ``resent_states``, and the controller's identical answer to the copy is one command,
     counted in ``repeated_commands``; the same stamp with other values stays in, for the
     continuity checks to flag.
+
+    States (both topics) are the plant's only if sealed with its recorded token, once the
+    bag holds any sealed one (a bag from before the state seal: every state is the
+    plant's); the others are counted in ``foreign_states`` and left out.
     """
     from tether_rig import messages as msgs
 
@@ -138,17 +146,15 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
     foreign_statuses = 0
     instances: dict[str, int] = {}  # controller instance -> its sealed commands
     # (bags name topics fully qualified: /tether/state)
-    stamps, states, applied, cstamps, commands = [], [], [], [], []
-    truth: dict[int, tuple[tuple, float, int]] = {}  # stamp -> (true state, requested T,
-    # stamp of the requested command or NO_COMMAND, NOT_NAMED)
-    resent = repeated = foreign = 0
+    cstamps, commands = [], []
+    repeated = foreign = 0
     first_foreign = ''
     answered: dict[int, float] = {}
-    token = parameters.get(PLANT_NODE, {}).get('pairing_token')  # None: before pairing
+    plant_token = parameters.get(PLANT_NODE, {}).get('pairing_token')  # None: before pairing
     seal_off = parameters.get(PLANT_NODE, {}).get('command_seal') == 'off'
-    if seal_off:
-        token = None  # the open bench: every command counts as the controller's
-    published: list[int] = []
+    token = None if seal_off else plant_token  # the open bench: every command counts as
+    # the controller's (the plant seals its states all the same)
+    streams = StateStreams(plant_token if isinstance(plant_token, str) else None, where)
     command_published: list[int] = []
     for i, item in enumerate(messages):
         topic, data = item[0], item[1]
@@ -159,13 +165,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             foreign_statuses += rig_statuses(data, token, statuses)
             continue
         try:
-            if name == state_topic:
-                stamp, state, tension = msgs.msg_to_state(msgs.deserialize(data, topic))
-            elif name == true_topic:
+            if name in (state_topic, true_topic):
                 msg = msgs.deserialize(data, topic)
-                stamp, state, _ = msgs.msg_to_state(msg)
-                requested_t = msgs.requested_tension(msg)
-                applied_stamp = msgs.command_stamp(msg)
             elif name == command_topic:
                 msg = msgs.deserialize(data, topic)
                 instance = None if token is None else sealed_instance(token, msg)
@@ -175,18 +176,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
         except Exception as err:  # noqa: BLE001 (whatever the decoder says, the bag is bad)
             raise DamagedBagError(f'{where}: message {i} on {topic} is malformed or does not '
                                   f'decode: {type(err).__name__}: {shorten(str(err))}') from err
-        if name == state_topic:
-            if stamps and stamps[-1] == stamp and states[-1] == state \
-                    and applied[-1] == tension:
-                resent += 1
-                continue
-            stamps.append(stamp)
-            states.append(state)
-            applied.append(tension)
-            published.append(item[2] if len(item) > 2 else -1)
-        elif name == true_topic:
-            truth.setdefault(stamp, (state, requested_t,
-                                     NOT_NAMED if applied_stamp is None else applied_stamp))
+        if name in (state_topic, true_topic):
+            streams.add(i, topic, msg, item[2] if len(item) > 2 else -1)
         elif name == command_topic:
             if not sealed:
                 foreign += 1
@@ -204,6 +195,8 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
             command_published.append(item[2] if len(item) > 2 else -1)
     if progress is not None:
         progress(total, total)
+    found = streams.finish()
+    stamps, truth = found['stamps'], found['truth']
     true_states = requested = applied_stamps = None
     if truth:
         missing = ((math.nan,) * 6, math.nan, NOT_NAMED)  # a state without its true state
@@ -213,14 +206,17 @@ def run_from_messages(parameters: Mapping[str, Mapping[str, Any]],
         if (applied_stamps == NOT_NAMED).all():  # lockstep, or from before plant_rate
             applied_stamps = None
     return RunRecord(parameters, np.array(stamps, dtype=np.int64),
-                     np.array(states, dtype=float).reshape(-1, 6), np.array(applied),
-                     np.array(cstamps, dtype=np.int64), np.array(commands), resent, repeated,
-                     true_states, requested, np.array(published, dtype=np.int64),
+                     np.array(found['states'], dtype=float).reshape(-1, 6),
+                     np.array(found['applied']), np.array(cstamps, dtype=np.int64),
+                     np.array(commands), found['resent'], repeated, true_states, requested,
+                     np.array(found['published'], dtype=np.int64),
                      sealed=token is not None, foreign_commands=foreign,
                      first_foreign=first_foreign, applied_stamps=applied_stamps,
                      command_publish_ns=np.array(command_published, dtype=np.int64),
                      seal_off=seal_off, statuses=statuses, foreign_statuses=foreign_statuses,
-                     instance_commands=instances, **extra)
+                     instance_commands=instances, states_sealed=found['states_sealed'],
+                     foreign_states=found['foreign_states'],
+                     first_foreign_state=found['first_foreign_state'], **extra)
 
 
 def sealed_instance(token: str, msg) -> Optional[str]:
