@@ -79,7 +79,7 @@ from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 from tether_rig.process import KEPT_MARK
 from tether_rig.params import SHARED_PARAMS, ParamSpec, recorded_values
-from tether_rig.runtime import declare_spec_parameters, run_node
+from tether_rig.runtime import declare_spec_parameters, guard_time_source, run_node
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
 PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock
@@ -179,7 +179,10 @@ class Recorder(Node):
         self._fetches = [LocalParameters(here[remote]) if remote in here
                          else ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
-        self._commands: Optional[Witnessed] = None  # the command topic's streams, once heard
+        self._merged: list[Witnessed] = []  # the streams of the topics heard on every QoS
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._plant_time_ns = 0  # the stamp of the latest state the plant sealed
+        guard_time_source(self)
         self.target = Path(self.config.bag_path)
         self._staged = writes_into(self.target, self.config.overwrite) != self.target
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
@@ -212,8 +215,8 @@ class Recorder(Node):
             raise ConfigError(f'bag_path = {str(self.target)!r}: {err}') from None
 
     def _flush_if_due(self) -> None:
-        if self._commands is not None:
-            self._commands.release()
+        for merged in self._merged:
+            merged.release()
         self.writer.flush_if_due()
 
     def _subscribe_all(self) -> None:
@@ -240,15 +243,16 @@ class Recorder(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
                              else DurabilityPolicy.VOLATILE)
         write = self._writer_for(topic)
-        if topic != self.resolve_topic_name(messages.COMMAND_TOPIC):
+        if topic not in durable:
             self._recording[topic] = self.create_subscription(
                 self._types[topic], topic, write, request, raw=True)
             return
-        self._commands = Witnessed(write)
+        merged = Witnessed(write)
+        self._merged.append(merged)
         self._recording[topic] = [self.create_subscription(
             self._types[topic], topic, callback, qos, raw=True) for callback, qos in (
-                (self._commands.primary, request), *(
-                    (self._commands.witness, QoSProfile(
+                (merged.primary, request), *(
+                    (merged.witness, QoSProfile(
                         history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                         reliability=reliability, durability=DurabilityPolicy.VOLATILE))
                     for reliability in (ReliabilityPolicy.RELIABLE,
@@ -270,12 +274,30 @@ class Recorder(Node):
         self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
 
     def log_time_ns(self) -> int:
-        """Log time of a message received now: the node clock (simulation time under
-        use_sim_time)."""
-        return self.get_clock().now().nanoseconds
+        """Log time of a message received now: under use_sim_time the simulation time of
+        the plant's latest sealed state (never /clock, which any node can publish), else
+        the node clock (wall time)."""
+        return self._plant_time_ns if self._sim_time else self.get_clock().now().nanoseconds
+
+    def _follow_plant(self, data: bytes) -> None:
+        """Under use_sim_time: a state the plant sealed (with the plant's recorded token,
+        else this node's) moves the log time forward to its stamp."""
+        if not self._sim_time:
+            return
+        plant = next(f for f in self._fetches if f.remote == PLANT_NODE).values or {}
+        token = plant.get('pairing_token', self.get_parameter('pairing_token').value)
+        try:
+            msg = messages.deserialize(data, self._deferred)
+            stamp = messages.stamp_to_ns(msg.header.stamp)
+        except Exception:  # noqa: BLE001 (not the plant's: it is recorded, and checked)
+            return
+        if messages.state_sealed(msg, str(token), self._deferred):
+            self._plant_time_ns = max(self._plant_time_ns, stamp)
 
     def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
         def write(data: bytes, info: dict) -> None:
+            if topic == self._deferred:
+                self._follow_plant(data)
             self.record(topic, data, self.log_time_ns(), info['source_timestamp'])
         return write
 
@@ -354,8 +376,8 @@ class Recorder(Node):
         replaces one, swap it in (the old one is removed only then)."""
         if not self._parameters_written:
             self._write_parameters()
-        if self._commands is not None:
-            self._commands.release(everything=True)
+        for merged in self._merged:
+            merged.release(everything=True)
         self.writer.close()
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
         if self._staged and not self.writer.message_counts.get(self._deferred):

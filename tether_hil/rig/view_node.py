@@ -35,7 +35,7 @@ from tether_hil.present.view import VIEW_PARAMS, ViewConfig, view_signals
 from tether_rig import messages
 from tether_rig.names import VIEW_NODE
 from tether_rig.params import SHARED_PARAMS
-from tether_rig.runtime import declare_spec_parameters, run_node
+from tether_rig.runtime import declare_spec_parameters, guard_time_source, run_node
 
 SPECS = SHARED_PARAMS + VIEW_PARAMS
 FORWARDED = (messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC)
@@ -44,6 +44,7 @@ FORWARDED = (messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_T
 class ViewNode(Node):
     def __init__(self) -> None:
         super().__init__(VIEW_NODE)
+        guard_time_source(self)
         self.config = ViewConfig.from_values(declare_spec_parameters(self, SPECS))
         self.scene = Scene(self.config.scene)
         self._latest: Optional[bytes] = None  # the newest true state not yet shown
