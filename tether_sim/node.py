@@ -76,6 +76,7 @@ class PlantNode(RigNode):
                                 self.config.mode == 'lockstep',
                                 sealed=self.config.command_seal == 'required')
         self.command_publishers = 0  # the most publishers seen at once on the command topic
+        self.foreign_clock_publishers = 0  # the most seen at once on /clock besides this one
         self._repairs_logged = 0
         self._foreign_logged_at = -math.inf
         self.resends = 0
@@ -232,6 +233,7 @@ class PlantNode(RigNode):
         else:
             self.get_logger().info(reason)
         self.count_command_publishers()
+        self.count_clock_publishers()
         self.publish_diagnostics()
         for pub in (self.state_pub, self.true_pub, self.clock_pub, self.diag_pub):
             pub.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
@@ -456,6 +458,7 @@ class PlantNode(RigNode):
             'command_seal': self.config.command_seal,
             'controller': self.config.controller,
             'command_publishers': self.command_publishers,
+            'foreign_clock_publishers': self.foreign_clock_publishers,
             'resends': self.resends,
             'late_commands': self.late_commands,
             'scheduling': self.scheduling,
@@ -469,6 +472,19 @@ class PlantNode(RigNode):
         self.command_publishers = max(self.command_publishers,
                                       self.count_publishers(messages.COMMAND_TOPIC))
 
+    def count_clock_publishers(self) -> None:
+        """The most publishers seen at once on the clock topic this node publishes (its
+        resolved name, whatever the namespace or remapping) besides its own, from the
+        graph: a second clock would move every ``use_sim_time`` node's time (``tether-hil
+        run`` fails on it). A rise is logged with the publishers' names."""
+        topic = self.clock_pub.topic_name
+        others = max(0, self.count_publishers(topic) - 1)
+        if others > self.foreign_clock_publishers:
+            self.get_logger().warning(
+                f'{others} publisher(s) on {topic} besides this plant: '
+                f'{", ".join(self.publisher_names(topic))}')
+            self.foreign_clock_publishers = others
+
     def diagnostics_tick(self) -> None:
         """Report now, or (the realtime loop running) have the loop report right after its
         next step: the report holds the GIL for up to a millisecond, which would otherwise
@@ -476,6 +492,7 @@ class PlantNode(RigNode):
         check runs here, in the executor."""
         self.check_qos()
         self.count_command_publishers()
+        self.count_clock_publishers()
         if self._loop is not None and self._loop.is_alive():
             self._diagnostics_due = True
         else:
@@ -492,6 +509,9 @@ class PlantNode(RigNode):
         elif self.foreign_commands:
             level, message = 'WARN', (f'{self.foreign_commands} foreign command(s) refused '
                                       '(not sealed by the paired controller)')
+        elif self.foreign_clock_publishers:
+            level, message = 'WARN', (f'{self.foreign_clock_publishers} publisher(s) on '
+                                      f'{self.clock_pub.topic_name} besides this plant')
         elif self.fail_safe:
             level, message = 'WARN', 'fail-safe: holding the nominal tension'
         elif self._scheduled_events:

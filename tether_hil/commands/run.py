@@ -240,4 +240,20 @@ def main(args: argparse.Namespace) -> int:
     if extra:
         print(f'run: failed: {extra + 1} publishers on {COMMAND_TOPIC} at once (command_seal '
               'off: the plant obeyed them all)', file=sys.stderr)
-    return run.exit_status(outcome.ok, all(f.ok for f in report['checks']), foreign + extra)
+    return run.exit_status(outcome.ok, all(f.ok for f in report['checks']),
+                           foreign + extra + foreign_traffic_failures(report['loop']))
+
+
+def foreign_traffic_failures(loop: dict) -> int:
+    """Print one line per foreign publisher kind on the state topics and /clock (see
+    :func:`tether_hil.rig.run.foreign_traffic`); the number of failures."""
+    states, clocks = loop['foreign_states'], loop['foreign_clock_publishers']
+    if states:
+        where = ', '.join(f'{n} on {topic}' for topic, n in
+                          sorted(loop['recorded_foreign_states'].items())) or 'none recorded'
+        print(f'run: failed: {states} foreign state(s) ({where}): a publisher other than the '
+              'plant on the state topics; the controller ignored them', file=sys.stderr)
+    if clocks:
+        print(f'run: failed: {clocks} publisher(s) besides the plant on its clock topic '
+              f'(the plant\'s /diagnostics names them)', file=sys.stderr)
+    return states + clocks

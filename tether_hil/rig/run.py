@@ -455,6 +455,22 @@ def exit_status(finished: bool, checks_passed: bool, foreign_commands: int) -> i
     return 0 if checks_passed else 1
 
 
+def foreign_traffic(rec: Any) -> dict[str, Any]:
+    """What other nodes put on the rig's state topics and ``/clock`` (each fails the run with
+    ``EXIT_FOREIGN``): ``foreign_states``, the unsealed states the bag holds or the
+    controller's sealed count of those it ignored, whichever is more (``recorded_foreign_states``:
+    per topic), and ``foreign_clock_publishers``, the most the plant saw on its /clock at
+    once besides its own (its sealed status)."""
+    def count(node: str, key: str) -> int:
+        value = rec.statuses.get(node, {}).get(key)
+        return value if isinstance(value, int) and not isinstance(value, bool) \
+            and value > 0 else 0
+    return {'foreign_states': max(sum(rec.foreign_states.values()),
+                                  count(CONTROLLER_NODE, 'foreign_states')),
+            'recorded_foreign_states': dict(rec.foreign_states),
+            'foreign_clock_publishers': count(PLANT_NODE, 'foreign_clock_publishers')}
+
+
 def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     """Summary (as ``simulate``), loop statistics and replay checks of a finished run, and
     the bag read (``recorded``), for a plot."""
@@ -475,6 +491,7 @@ def report(bag_dir: Path, outcome: RunOutcome) -> dict:
     for prefix, node in (('plant', PLANT_NODE), ('controller', CONTROLLER_NODE)):
         loop |= {f'{prefix}.{k}': v for k, v in rec.statuses.get(node, {}).items()}
     loop['foreign_commands'] = max(rec.foreign_commands, rec.plant_refusals or 0)
+    loop |= foreign_traffic(rec)
     # the open bench has no seal to tell a second controller by: the graph does
     loop['extra_command_publishers'] = max(0, int(loop.get('plant.command_publishers', 0))
                                            - 1) if rec.seal_off else 0
