@@ -56,6 +56,7 @@ SLOW = frozenset({
     'ros/test_plant_rate.py::test_own_clock_realtime_run_passes_its_replay',
     'ros/test_inprocess.py::test_in_process_run_holds_every_state_and_command',
     'ros/test_external_controller.py',
+    'ros/test_foreign_traffic.py',
 })
 SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
 SESSION_TOKEN = uuid.uuid4().hex

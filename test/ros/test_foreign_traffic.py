@@ -46,7 +46,9 @@ ORBITS = 1.0  # 1,086 steps: seconds of a loop, after several of start-up
 RUN_TIMEOUT_S = 240.0  # the run, its checks and its bag, on a loaded machine
 ROGUE_PERIOD_S = 0.01  # the rogue publishes this often from before the run to its end
 AHEAD_NS = 100 * 5 * messages.NS_PER_S  # fake states are stamped 100 steps ahead
-CLOCKS = ((-1, 0), (2 ** 31 - 1, 999_999_999), (7, 2 ** 32 - 1))  # (sec, nanosec)
+HUGE = (2 ** 31 - 1, 999_999_999)  # (sec, nanosec): the largest /clock there is
+CLOCKS = {'not a time, huge, nanosec beyond 1 s': ((-1, 0), HUGE, (7, 2 ** 32 - 1)),
+          'huge': (HUGE,)}  # a valid time far ahead: it used to re-order the bag
 
 
 def fake_state(count: int, topic: str) -> JointState:
@@ -129,18 +131,21 @@ def test_fake_states_are_ignored_recorded_and_fail_the_run_with_4(tmp_path, caps
     assert 'FAIL state integrity: ' in capsys.readouterr().out
 
 
-@pytest.mark.parametrize('recording', ['node', 'in-process'])
-def test_a_second_clock_crashes_nothing_and_fails_the_run_with_4(tmp_path, capsys, recording):
-    """/clock at -1 s, at the int32 limit and with nanosec beyond a second, 100 times a
-    second: every node lives, the bag keeps the plant's order (all steps, continuity), and
-    the run exits 4 naming the second clock."""
+@pytest.mark.parametrize('recording, clocks', [
+    ('node', 'not a time, huge, nanosec beyond 1 s'),
+    ('in-process', 'not a time, huge, nanosec beyond 1 s'), ('node', 'huge')])
+def test_a_second_clock_crashes_nothing_and_fails_the_run_with_4(tmp_path, capsys, recording,
+                                                                 clocks):
+    """/clock at -1 s, at the int32 limit and with nanosec beyond a second (or only the
+    int32 limit), 100 times a second: every node lives, the bag keeps the plant's order
+    (all steps, log times the plant's), and the run exits 4 naming the second clock."""
     def publish(node: Node) -> Callable[[], None]:
         pub = node.create_publisher(Clock, messages.CLOCK_TOPIC, 10)
         count = [0]
 
         def tick() -> None:
             count[0] += 1
-            sec, nanosec = CLOCKS[count[0] % len(CLOCKS)]
+            sec, nanosec = CLOCKS[clocks][count[0] % len(CLOCKS[clocks])]
             msg = Clock()
             msg.clock.sec, msg.clock.nanosec = sec, nanosec
             pub.publish(msg)
