@@ -8,8 +8,10 @@ Rupp's length/length-rate baseline,
 
 with Omega = sqrt(mu / r0^3) [rad/s] and u [m/s^2] the nominal acceleration that holds the
 equilibrium, both computed here from the shared physics parameters (the ``/**`` section of
-the rig's params file). Each state on ``tether/state`` is answered on
-``tether/tension_command`` with the state's stamp and the seal of docs/contract.md.
+the rig's params file). Each state on ``tether/state`` that carries the plant's seal
+(docs/contract.md, "The state seal") is answered on ``tether/tension_command`` with the
+state's stamp and the command seal of docs/contract.md; any other state (a node publishing
+on the state topic) is ignored and counted (``foreign_states``, logged every 2 s).
 
 Run it beside ``tether-hil run --controller external`` (same ROS_DOMAIN_ID):
 
@@ -52,6 +54,21 @@ def seal(token: str, instance: str, stamp_ns: int, tension: float) -> str:
     return instance + ':' + hmac.new(token.encode(), payload, hashlib.sha256).hexdigest()[:16]
 
 
+def state_sealed(token: str, state: JointState) -> bool:
+    """Whether ``header.frame_id`` of a state is ``<body>:<first 16 hex digits of
+    HMAC-SHA256(token, 'state|' body '|' int64 LE stamp, 9 float64 LE position, velocity,
+    effort)>``: the plant's seal."""
+    body, _, mac = state.header.frame_id.rpartition(':')
+    values = [*state.position, *state.velocity, *state.effort]
+    if len(values) != 9 or len(mac) != 16:
+        return False
+    stamp_ns = state.header.stamp.sec * 1_000_000_000 + state.header.stamp.nanosec
+    payload = (b'state|' + body.encode() + b'|' + struct.pack('<q', stamp_ns)
+               + struct.pack('<9d', *values))
+    return hmac.compare_digest(
+        mac, hmac.new(token.encode(), payload, hashlib.sha256).hexdigest()[:16])
+
+
 class ExternalController(Node):
     def __init__(self) -> None:
         super().__init__('external_controller')
@@ -66,6 +83,7 @@ class ExternalController(Node):
         self.m, self.ls, self.a, self.b = p['subsatellite_mass'], ls, p['rupp_a'], p['rupp_b']
         self.band = (-p['tension_max'], -p['tension_min'])
         self.instance = secrets.token_hex(4)  # 8 hex digits, drawn once per process
+        self.foreign_states = 0  # states without the plant's seal: never answered
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(JointState, 'tether/tension_command', QoSProfile(
@@ -85,8 +103,11 @@ class ExternalController(Node):
         return min(max(t, self.band[0]), self.band[1])
 
     def on_state(self, state: JointState) -> None:
-        if list(state.name) != ['phi', 'theta', 'length'] or len(state.position) != 3 \
-                or len(state.velocity) != 3:
+        if not state_sealed(self.token, state) \
+                or list(state.name) != ['phi', 'theta', 'length']:
+            self.foreign_states += 1
+            self.get_logger().warning(f'{self.foreign_states} state(s) without the plant\'s '
+                                      'seal ignored', throttle_duration_sec=2.0)
             return
         t = self.tension(state.position[2], state.velocity[2])
         stamp_ns = state.header.stamp.sec * 1_000_000_000 + state.header.stamp.nanosec

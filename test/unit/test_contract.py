@@ -1,18 +1,20 @@
 """docs/contract.md held to the code: the seals' worked examples, the shared parameters, the
 QoS depth, the timing constants it states."""
+import importlib.util
 import re
 import struct
 from pathlib import Path
 from types import SimpleNamespace
 
 from tether_rig import messages, pairing
-from tether_rig.messages import RIG_QOS_DEPTH
+from tether_rig.messages import RIG_QOS_DEPTH, STATE_LIFESPAN_S
 from tether_rig.params import SHARED_PARAMS, coerce, scalar_value
 from tether_sim import command_policy
 from tether_sim.params import PLANT_PARAMS
 
 ROOT = Path(__file__).resolve().parents[2]
 CONTRACT = (ROOT / 'docs' / 'contract.md').read_text()
+EXAMPLE = ROOT / 'examples' / 'external_controller.py'
 
 
 def worked_example() -> dict[str, str]:
@@ -61,6 +63,8 @@ def test_the_shared_parameter_table_is_the_code_s():
 
 def test_the_stated_qos_and_timing_are_the_code_s():
     assert f'keep-last {RIG_QOS_DEPTH}' in CONTRACT
+    assert f'lifespan {STATE_LIFESPAN_S:g} s' in CONTRACT
+    assert f'the last {STATE_LIFESPAN_S:g} s of wall time' in CONTRACT
     assert f'{command_policy.REPAIR_AFTER_S:g} s of wall time' in CONTRACT
     defaults = {s.name: s.default for s in PLANT_PARAMS}
     assert f'default {defaults["lockstep_timeout"]:g}; 0 waits forever' in CONTRACT
@@ -108,3 +112,21 @@ def test_the_python_snippet_verifies_the_state_example():
         scope = {'token': ex['token'], 'msg': msg}
         exec(snippet.split('```', 1)[0], scope)  # noqa: S102 (the document's own code)
         assert scope['sealed'] is sealed, frame_id
+
+
+def test_the_example_controller_verifies_the_state_seal():
+    """examples/external_controller.py answers the plant's sealed states only."""
+    spec = importlib.util.spec_from_file_location('external_controller', EXAMPLE)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    ex = state_example()
+    values = example_values(ex)
+    msg = messages.state_to_msg([values[0], values[3], values[1], values[4], values[2],
+                                 values[5]], int(ex['stamp_ns']), values[8])
+    messages.seal_state(msg, ex['token'], messages.STATE_TOPIC)
+    assert example.state_sealed(ex['token'], msg)
+    assert not example.state_sealed('run-another', msg)
+    msg.position[2] += 1.0  # a copied seal on other values
+    assert not example.state_sealed(ex['token'], msg)
+    msg.header.frame_id = ''
+    assert not example.state_sealed(ex['token'], msg)
