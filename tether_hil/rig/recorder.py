@@ -4,7 +4,9 @@ It records ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
 ``/diagnostics`` and ``/clock`` as raw CDR (``raw=True`` subscriptions: exactly the bytes on
 the wire) with
 
-* log time = receive time on the node clock [ns] (simulation time under use_sim_time),
+* log time = receive time [ns]: under use_sim_time the simulation time of the plant's
+  latest sealed state (:func:`tether_rig.messages.state_sealed`, never ``/clock``, which
+  any node can publish: the bag's order is the plant's), else the node clock (wall time);
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
 * every rig topic subscribed at start (``tether/state`` once the parameters are in, see
   below; reliable, transient-local where the rig offers it; /clock best effort), so no
@@ -25,14 +27,16 @@ the wire) with
   transient-local history of the plant's publisher still delivers any state published
   before that subscription.
 
-Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
-reliable transient-local subscription, a reliable volatile one (what the plant subscribes
-with: every publisher that can reach the plant, delivered reliably once matched) and a
-best-effort volatile one (any other publisher) listen on it. The transient-local one is
+Every publisher on ``tether/tension_command``, ``tether/state`` and ``tether/state_true``
+is recorded, whatever its QoS: besides the reliable transient-local subscription, a
+reliable volatile one (what the plant and the controller subscribe with: every publisher
+that can reach them, delivered reliably once matched) and a best-effort volatile one (any
+other publisher) listen on each. The transient-local one is
 written as it arrives, in order; what only the others hear is written once its hold is over
 (:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the
-controller's commands keep their order whatever the discovery, and a rogue publisher's commands are
-in the bag for ``bag check`` to find.
+controller's commands (the plant's states) keep their order whatever the discovery, and a rogue
+publisher's commands or states are in the bag for ``bag check`` to find. No ``/clock`` value
+crashes the node (:func:`tether_rig.runtime.guard_time_source`).
 
 Life cycle (:mod:`tether_rig.runtime`): the bag path is checked and every schema (message
 definition) computed in the constructor, which opens the bag last, inside the runtime's
