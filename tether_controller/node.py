@@ -30,7 +30,6 @@ the graph cannot talk to the controller (``qos_conflicts``; :class:`tether_rig.r
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Optional
 
@@ -75,7 +74,6 @@ class ControllerNode(RigNode):
         self.mode = self.get_parameter('mode').value
         self.idle_ticks = 0  # realtime: ticks with no new state to answer
         self.foreign_states = 0  # states not sealed by the paired plant: never answered
-        self._foreign_logged_at = -math.inf
         self._latest: Optional[JointState] = None  # realtime: the state the next tick answers
         self.instance = pairing.new_instance()
         qos = messages.rig_qos()
@@ -101,16 +99,10 @@ class ControllerNode(RigNode):
         if messages.state_sealed(msg, self.token, self.state_sub.topic_name):
             return True
         self.foreign_states += 1
-        now = time.monotonic()
-        if now - self._foreign_logged_at >= WARN_THROTTLE_S:
-            self._foreign_logged_at = now
-            names = self.publisher_names(self.state_sub.topic_name)
-            self.get_logger().warning(
-                f'ignoring foreign state #{self.foreign_states} (t = '
-                f'{messages.stamp_to_ns(msg.header.stamp) / messages.NS_PER_S:g} s, frame_id '
-                f'{msg.header.frame_id[:40]!r}): not sealed by the paired plant '
-                f'(pairing_token); {len(names)} publisher(s) on {self.state_sub.topic_name}: '
-                f'{", ".join(names)}')
+        self.warn_foreign(messages.STATE_TOPIC, (
+            f'ignoring foreign state #{self.foreign_states} (t = '
+            f'{messages.stamp_to_ns(msg.header.stamp) / messages.NS_PER_S:g} s, frame_id '
+            f'{msg.header.frame_id[:40]!r}): not sealed by the paired plant (pairing_token)'))
         return False
 
     def keep_latest(self, msg: JointState) -> None:

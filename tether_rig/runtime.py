@@ -44,9 +44,11 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import math
 import os
 import signal
 import sys
+import time
 import traceback
 from typing import Any, Callable, Iterable, Optional, Sequence
 
@@ -75,6 +77,7 @@ DISK_FULL = (errno.EFBIG, errno.ENOSPC)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 CLOCK_WARN_S = 2.0  # [s] the longest a node is quiet about /clock messages it ignores
+FOREIGN_WARN_S = 2.0  # [s] ... and about foreign messages it refuses (warn_foreign)
 
 
 def guard_time_source(node: Node) -> None:
@@ -113,6 +116,7 @@ class RigNode(Node):
     """
 
     conflicts: tuple[str, ...] = ()
+    _foreign_logged_at = -math.inf  # when warn_foreign last logged (monotonic [s])
     _pending_change: Any = None  # what the accepted set in progress applies (post_set)
 
     def __init__(self, node_name: str, **kwargs: Any) -> None:
@@ -165,10 +169,21 @@ class RigNode(Node):
                 'qos_conflict': self.conflicts[0] if self.conflicts else 'none'}
 
     def publisher_names(self, topic: str) -> list[str]:
-        """The publishers on ``topic`` (resolved) from the graph, one ``/ns/node`` each."""
+        """The publishers on ``topic`` from the graph, one ``/ns/node`` each."""
         return sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                       if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
                       for i in self.get_publishers_info_by_topic(topic))
+
+    def warn_foreign(self, topic: str, refusal: str) -> None:
+        """Log ``refusal`` (of a message on ``topic`` its sender did not seal) with the
+        publishers on ``topic``, at most every ``FOREIGN_WARN_S``: a flood logs little."""
+        now = time.monotonic()
+        if now - self._foreign_logged_at < FOREIGN_WARN_S:
+            return
+        self._foreign_logged_at = now
+        names = self.publisher_names(topic)
+        self.get_logger().warning(f'{refusal}; {len(names)} publisher(s) on {topic}: '
+                                  f'{", ".join(names) or "none"}')
 
     def create_publisher(self, *args: Any, **kwargs: Any):
         kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))

@@ -8,7 +8,6 @@ and exit status: README "ROS users" and "Fail-safe".
 """
 from __future__ import annotations
 
-import math
 import sys
 import threading
 import time
@@ -78,7 +77,6 @@ class PlantNode(RigNode):
         self.command_publishers = 0  # the most publishers seen at once on the command topic
         self.foreign_clock_publishers = 0  # the most seen at once on /clock besides this one
         self._repairs_logged = 0
-        self._foreign_logged_at = -math.inf
         self.resends = 0
         self.late_commands = 0  # realtime: steps taken before the current state's answer came
         self.latency = LatencyHistogram()  # state published -> its command received [s]
@@ -293,20 +291,14 @@ class PlantNode(RigNode):
             self.hold.hold(command.stamp_ns, command.tension)
 
     def refuse_foreign(self, command: Command) -> None:
-        """Count and log (at most every ``WARN_THROTTLE_S``, naming the publishers on the
+        """Count and log (``warn_foreign``: throttled, naming the publishers on the
         command topic) a command the paired controller did not seal."""
-        now = time.monotonic()
         if self.foreign_commands == 1:
             self.publish_diagnostics()  # WARN at once, not at the next report
-        elif now - self._foreign_logged_at < WARN_THROTTLE_S:
-            return
-        self._foreign_logged_at = now
-        names = self.publisher_names(self.command_sub.topic_name)
-        self.get_logger().warning(
+        self.warn_foreign(messages.COMMAND_TOPIC, (
             f'refusing foreign command #{self.foreign_commands} (T = {command.tension!r} N '
             f'for t = {command.stamp_ns / messages.NS_PER_S:g} s): not sealed by the paired '
-            f'controller (pairing_token); {len(names)} publisher(s) on '
-            f'{messages.COMMAND_TOPIC}: {", ".join(names) or "none"}')
+            'controller (pairing_token)'))
 
     def resend_if_unanswered(self) -> None:
         """Lockstep: re-send the pending state, or step it fail-safe after the timeout."""
