@@ -77,7 +77,6 @@ COMMAND_JOINT = 'length'
 NS_PER_S = 1_000_000_000
 RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
 VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history; see view_qos()
-STATE_LIFESPAN_S = 0.5  # [s] wall time a published state stays in the history: state_qos()
 
 MESSAGE_TYPES = {
     STATE_TOPIC: JointState,
@@ -432,28 +431,12 @@ def rig_qos(publisher: bool = True):
                       else DurabilityPolicy.VOLATILE)
 
 
-def state_qos():
-    """QoS of the plant's publishers (``tether/state``, ``tether/state_true``, ``/clock``):
-    :func:`rig_qos` with a lifespan of ``STATE_LIFESPAN_S``. A subscriber that joins late
-    asking for transient-local (``ros2 topic echo``, a view) gets only the states of the
-    last ``STATE_LIFESPAN_S`` (or waits for the next), never the start of the run from the
-    deep history. The history still holds every unacknowledged state for a reader that
-    matched before the first step (the recorder: the plant waits for it) for that long;
-    the reader's own queue (its keep-last depth) keeps what it received, whatever its age."""
-    from rclpy.duration import Duration
-
-    qos = rig_qos()
-    qos.lifespan = Duration(nanoseconds=round(STATE_LIFESPAN_S * NS_PER_S))
-    return qos
-
-
 def view_qos(durable: bool = False):
     """QoS of the view node: reliable, keep-last ``VIEW_QOS_DEPTH``. Its publishers
     (``tether/markers``, ``tether/view_signals``) are volatile: the recorder records every
     view, a late viewer gets the next. Its subscriptions to the rig's topics
     (``durable``) ask for transient-local, so a view node that starts after the loop shows
-    the latest state at once (the plant's publishers keep the last ``STATE_LIFESPAN_S`` of
-    them: :func:`state_qos`)."""
+    the latest state at once (the plant's publishers keep a history)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=VIEW_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,

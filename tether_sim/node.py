@@ -98,7 +98,7 @@ class PlantNode(RigNode):
         self._loop: Optional[threading.Thread] = None
         self._loop_end: Optional[object] = None  # (code, reason) or the loop's exception
 
-        qos = messages.state_qos()
+        qos = messages.rig_qos()
         self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC, qos)
         self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
         self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
