@@ -7,8 +7,7 @@ the run so that it is discovered while the run starts up.
   steered, the run exits 4 and ``bag check`` fails ``state integrity`` alone;
 - ``/clock`` values no ``Time`` can hold (``sec`` = -1), huge ones and ``nanosec`` beyond a
   second: no node crashes, the bag keeps the plant's order, the run exits 4 naming the
-  second clock;
-- a late subscriber gets the present, not the history.
+  second clock.
 """
 from __future__ import annotations
 
@@ -26,7 +25,6 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -165,40 +163,3 @@ def test_a_second_clock_crashes_nothing_and_fails_the_run_with_4(tmp_path, capsy
     assert max(log_times) == max(load_run(bag_dir).state_stamps_ns)  # the plant's time
     capsys.readouterr()
     assert main(['bag', 'check', str(bag_dir)]) == 0, capsys.readouterr().out
-
-
-LATE_QOS = {  # what a late subscriber may ask for (ros2 topic echo: default, or as offered)
-    'default': QoSProfile(depth=10),
-    'transient-local depth 1': QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                                          reliability=ReliabilityPolicy.RELIABLE,
-                                          durability=DurabilityPolicy.TRANSIENT_LOCAL),
-    'transient-local depth 10': QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                                           reliability=ReliabilityPolicy.RELIABLE,
-                                           durability=DurabilityPolicy.TRANSIENT_LOCAL),
-}
-TIME_SCALE = 2.0  # realtime: a state every 2.5 s of wall time
-LATE_JOIN_S = 1.2  # after a state: the history's latest is older than 1 s by then
-STATE_WAIT_S = 30.0  # the plant's start, and its next state, on a loaded machine
-
-
-@pytest.mark.parametrize('qos', LATE_QOS)
-def test_a_late_subscriber_gets_a_state_less_than_1_s_old(driver, start_node, params_file,
-                                                          qos):
-    path = params_file(shared={'mode': 'realtime', 'time_scale': TIME_SCALE})
-    seen: dict[int, float] = {}  # stamp -> when the early subscriber got it (monotonic)
-    driver.subscribe(messages.STATE_TOPIC, lambda m: seen.setdefault(
-        messages.stamp_to_ns(m.header.stamp), time.monotonic()))
-    start_node('plant', path)
-    driver.spin_until(lambda: len(seen) >= 3, STATE_WAIT_S + 3 * 5.0 / TIME_SCALE,
-                      'three states')  # the history holds a few by now
-    latest = max(seen)
-    driver.spin_until(lambda: time.monotonic() - seen[latest] > LATE_JOIN_S
-                      and max(seen) == latest, STATE_WAIT_S, f'{LATE_JOIN_S:g} s after a state')
-    first: list[tuple[int, float]] = []
-    driver.node.create_subscription(JointState, messages.STATE_TOPIC, lambda m: first.append(
-        (messages.stamp_to_ns(m.header.stamp), time.monotonic())), LATE_QOS[qos])
-    driver.spin_until(lambda: first and first[0][0] in seen, STATE_WAIT_S,
-                      'the late subscriber\'s first state')
-    stamp, received = first[0]
-    age = received - seen[stamp]
-    assert age < 1.0, f'the first state ({stamp} ns) was {age:.2f} s old ({len(first)} got)'

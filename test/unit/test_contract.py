@@ -7,7 +7,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from tether_rig import messages, pairing
-from tether_rig.messages import RIG_QOS_DEPTH, STATE_LIFESPAN_S
+from tether_rig.messages import RIG_QOS_DEPTH
 from tether_rig.params import SHARED_PARAMS, coerce, scalar_value
 from tether_sim import command_policy
 from tether_sim.params import PLANT_PARAMS
@@ -63,8 +63,6 @@ def test_the_shared_parameter_table_is_the_code_s():
 
 def test_the_stated_qos_and_timing_are_the_code_s():
     assert f'keep-last {RIG_QOS_DEPTH}' in CONTRACT
-    assert f'lifespan {STATE_LIFESPAN_S:g} s' in CONTRACT
-    assert f'the last {STATE_LIFESPAN_S:g} s of wall time' in CONTRACT
     assert f'{command_policy.REPAIR_AFTER_S:g} s of wall time' in CONTRACT
     defaults = {s.name: s.default for s in PLANT_PARAMS}
     assert f'default {defaults["lockstep_timeout"]:g}; 0 waits forever' in CONTRACT

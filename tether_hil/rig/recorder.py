@@ -31,7 +31,8 @@ Every publisher on ``tether/tension_command``, ``tether/state`` and ``tether/sta
 is recorded, whatever its QoS: besides the reliable transient-local subscription, a
 reliable volatile one (what the plant and the controller subscribe with: every publisher
 that can reach them, delivered reliably once matched) and a best-effort volatile one (any
-other publisher) listen on each. The transient-local one is
+other publisher) listen on each; on a state topic, from the moment the graph shows a
+second publisher on it (looked at every 0.25 s). The transient-local one is
 written as it arrives, in order; what only the others hear is written once its hold is over
 (:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the
 controller's commands (the plant's states) keep their order whatever the discovery, and a rogue
@@ -184,6 +185,8 @@ class Recorder(Node):
                          else ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
         self._merged: list[Witnessed] = []  # the streams of the topics heard on every QoS
+        self._unwitnessed: dict[str, Witnessed] = {}  # state topics heard on their own QoS
+        # only, so far (see _witness_second_publishers)
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._plant_time_ns = 0  # the stamp of the latest state the plant sealed
         guard_time_source(self)
@@ -219,6 +222,7 @@ class Recorder(Node):
             raise ConfigError(f'bag_path = {str(self.target)!r}: {err}') from None
 
     def _flush_if_due(self) -> None:
+        self._witness_second_publishers()
         for merged in self._merged:
             merged.release()
         self.writer.flush_if_due()
@@ -254,13 +258,35 @@ class Recorder(Node):
         merged = Witnessed(write)
         self._merged.append(merged)
         self._recording[topic] = [self.create_subscription(
-            self._types[topic], topic, callback, qos, raw=True) for callback, qos in (
-                (merged.primary, request), *(
-                    (merged.witness, QoSProfile(
-                        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                        reliability=reliability, durability=DurabilityPolicy.VOLATILE))
-                    for reliability in (ReliabilityPolicy.RELIABLE,
-                                        ReliabilityPolicy.BEST_EFFORT)))]
+            self._types[topic], topic, merged.primary, request, raw=True)]
+        if topic == self.resolve_topic_name(messages.COMMAND_TOPIC):
+            self._add_witnesses(topic, merged)
+        else:
+            self._unwitnessed[topic] = merged
+
+    def _add_witnesses(self, topic: str, merged: Witnessed) -> None:
+        """The subscriptions that hear ``topic`` on every QoS: reliable and best-effort
+        volatile, feeding ``merged``."""
+        self._recording[topic] += [self.create_subscription(
+            self._types[topic], topic, merged.witness, QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                reliability=reliability, durability=DurabilityPolicy.VOLATILE), raw=True)
+            for reliability in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)]
+
+    def _witness_second_publishers(self) -> None:
+        """A state topic is heard on every QoS once the graph shows a publisher on it besides
+        the plant's one (and the plant's first state is in: the witnesses would count among
+        its ``wait_for_subscribers``). Not before: twice the deliveries of every state would
+        slow the recorder, and the loop with it."""
+        if self._deferred not in self._added:
+            return
+        for topic, merged in list(self._unwitnessed.items()):
+            if self.count_publishers(topic) > 1:
+                del self._unwitnessed[topic]
+                self._add_witnesses(topic, merged)
+                self.get_logger().warning(
+                    f'{self.count_publishers(topic)} publishers on {topic}: recording it on '
+                    'every QoS (the plant publishes it alone)')
 
     def _add_topic(self, topic: str) -> None:
         expected = self._type_names[topic]
