@@ -42,6 +42,7 @@ topic                       type                              content
 from __future__ import annotations
 
 import math
+import struct
 from pathlib import Path
 from typing import Iterable, Mapping, Optional
 
@@ -178,6 +179,42 @@ def state_sealed(msg: JointState, token: str, topic: str) -> bool:
     return pairing.state_sealed(token, _kind(topic), msg.header.frame_id,
                                 stamp_to_ns(msg.header.stamp),
                                 [*msg.position, *msg.velocity, *msg.effort])
+
+
+def state_cdr_fields(data: bytes) -> Optional[tuple[int, str, list[float]]]:
+    """(stamp_ns, frame_id, position + velocity + effort) of a JointState's CDR bytes
+    (little-endian, as rclpy writes them), read in place: several times cheaper than
+    :func:`deserialize` (the recorder reads every state's seal). None if the bytes are not
+    laid out so (big-endian, cut short, a frame_id that is not UTF-8)."""
+    try:
+        if data[:2] != b'\x00\x01':  # CDR little-endian
+            return None
+        sec, nanosec, size = struct.unpack_from('<iII', data, 4)
+        frame_id = data[16:16 + size - 1].decode()
+        at = 16 + size
+        align = (lambda at, n: at + (-(at - 4) % n))  # offsets count from the CDR body
+        at = align(at, 4)
+        (names,) = struct.unpack_from('<I', data, at)
+        at += 4
+        for _ in range(names):
+            at = align(at, 4)
+            at += 4 + struct.unpack_from('<I', data, at)[0]
+        values: list[float] = []
+        for _ in range(3):  # position, velocity, effort
+            at = align(at, 4)
+            (n,) = struct.unpack_from('<I', data, at)
+            at = align(at + 4, 8) if n else at + 4
+            values += struct.unpack_from(f'<{n}d', data, at)
+            at += 8 * n
+    except (struct.error, UnicodeDecodeError):
+        return None
+    return sec * NS_PER_S + nanosec, frame_id, values
+
+
+def fields_sealed(fields: tuple[int, str, list[float]], token: str, topic: str) -> bool:
+    """:func:`state_sealed` of a state read by :func:`state_cdr_fields`."""
+    stamp_ns, frame_id, values = fields
+    return pairing.state_sealed(token, _kind(topic), frame_id, stamp_ns, values)
 
 
 def command_stamp(msg: JointState) -> Optional[int]:

@@ -314,15 +314,13 @@ class Recorder(Node):
         else this node's) moves the log time forward to its stamp."""
         if not self._sim_time:
             return
+        fields = messages.state_cdr_fields(data)
+        if fields is None or fields[0] <= self._plant_time_ns:
+            return  # not laid out as a state, or not later: nothing to verify
         plant = next(f for f in self._fetches if f.remote == PLANT_NODE).values or {}
         token = plant.get('pairing_token', self.get_parameter('pairing_token').value)
-        try:
-            msg = messages.deserialize(data, self._deferred)
-            stamp = messages.stamp_to_ns(msg.header.stamp)
-        except Exception:  # noqa: BLE001 (not the plant's: it is recorded, and checked)
-            return
-        if messages.state_sealed(msg, str(token), self._deferred):
-            self._plant_time_ns = max(self._plant_time_ns, stamp)
+        if messages.fields_sealed(fields, str(token), self._deferred):
+            self._plant_time_ns = fields[0]
 
     def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
         def write(data: bytes, info: dict) -> None:
