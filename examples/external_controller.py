@@ -20,6 +20,8 @@ Run it beside ``tether-hil run --controller external`` (same ROS_DOMAIN_ID):
 
 The token comes from the ``pairing_token`` parameter, else from the environment variable
 ``TETHER_PAIRING_TOKEN``. Gains: parameters ``rupp_a`` (default 6), ``rupp_b`` (default 4).
+``verify_states`` (default true): false answers every state, for the open bench
+(``command_seal: off``) where the controller does not know the token.
 """
 import hashlib
 import hmac
@@ -74,6 +76,7 @@ class ExternalController(Node):
         super().__init__('external_controller')
         p = {name: self.declare_parameter(name, default).value
              for name, default in (PHYSICS | GAINS).items()}
+        self.verify_states = self.declare_parameter('verify_states', True).value
         self.token = self.declare_parameter('pairing_token', '').value \
             or os.environ.get('TETHER_PAIRING_TOKEN', '')
         r0, mu, ls = p['orbit_radius'], p['gravitational_parameter'], p['nominal_length']
@@ -103,7 +106,7 @@ class ExternalController(Node):
         return min(max(t, self.band[0]), self.band[1])
 
     def on_state(self, state: JointState) -> None:
-        if not state_sealed(self.token, state) \
+        if (self.verify_states and not state_sealed(self.token, state)) \
                 or list(state.name) != ['phi', 'theta', 'length']:
             self.foreign_states += 1
             self.get_logger().warning(f'{self.foreign_states} state(s) without the plant\'s '

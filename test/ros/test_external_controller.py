@@ -22,6 +22,7 @@ STEPS = steps_for_orbits(load_plant_config(CONFIG), float(ORBITS))  # 217 at the
 RUN_TIMEOUT_S = 150
 TOKEN = 'run-external-test'
 START_TIMEOUT_S = 60.0  # a controller process up (rclpy imported) on a loaded machine
+OPEN_BENCH = ('-p', 'verify_states:=false')  # the example without the token: any state
 
 
 @pytest.fixture
@@ -29,10 +30,10 @@ def controllers(tmp_path):
     """``start(token)``: the example controller as a process on this session's domain,
     stopped at teardown (only the processes started here)."""
     with Supervisor(tmp_path / 'controller_logs') as supervisor:
-        def start(token: str, name: str = 'example'):
+        def start(token: str, name: str = 'example', *ros_args: str):
             return supervisor.start(name, [sys.executable, str(EXAMPLE), '--ros-args',
                                            '--params-file', str(CONFIG),
-                                           '-p', f'pairing_token:={token}'])
+                                           '-p', f'pairing_token:={token}', *ros_args])
         yield start
 
 
@@ -99,7 +100,7 @@ def open_bench(tmp_path: Path) -> Path:
 
 def test_the_open_bench_obeys_an_unsealed_controller_and_says_so(tmp_path, run_program,
                                                                  controllers):
-    controllers('not-the-runs-token')  # its seals verify with no token: obeyed all the same
+    controllers('not-the-runs-token', 'example', *OPEN_BENCH)  # obeyed all the same
     done = external_run(run_program, tmp_path / 'run', '--json', params=open_bench(tmp_path))
     assert done.returncode == 0, done.stdout + done.stderr
     result = json.loads(done.stdout)
@@ -111,7 +112,8 @@ def test_the_open_bench_obeys_an_unsealed_controller_and_says_so(tmp_path, run_p
 
 def test_the_open_bench_fails_a_run_with_a_second_command_publisher(tmp_path, run_program,
                                                                     controllers):
-    both = [controllers('a'), controllers('b', 'second')]
+    both = [controllers('a', 'example', *OPEN_BENCH),
+            controllers('b', 'second', *OPEN_BENCH)]
     deadline = time.monotonic() + START_TIMEOUT_S  # both up before the run: the plant
     while not all('instance' in c.output() for c in both):  # counts them from the graph
         assert time.monotonic() < deadline, [c.output() for c in both]
