@@ -24,7 +24,7 @@ from mcap.reader import make_reader
 
 from tether_hil import bag
 from tether_hil.cli import main
-from tether_rig import messages
+from tether_rig import messages, pairing
 
 from bag_tools import (assert_one_line, fix_data_crc, make_short_bag, mcap_of, run_tool,
                        snapshot)
@@ -119,19 +119,35 @@ def test_parameters_record_that_is_a_json_list(rewrite, capsys, short_bag, tmp_p
                        'object', tmp_path=tmp_path)
 
 
-def infinite_phi(i: int, m):
-    if m.topic == '/' + messages.STATE_TRUE_TOPIC and m.log_time_ns == 50 * 5 * 10 ** 9:
-        msg = messages.deserialize(m.data, m.topic)
-        msg.position[0] = math.inf
-        return m._replace(data=messages.serialize(msg))
-    return m
+def infinite_phi(token: str | None):
+    """An edit of the true state at step 50: phi infinite, sealed again with ``token`` (the
+    plant's own state; None: left unsealed, as from before the state seal)."""
+    def edit(i: int, m):
+        if m.topic == '/' + messages.STATE_TRUE_TOPIC and m.log_time_ns == 50 * 5 * 10 ** 9:
+            msg = messages.deserialize(m.data, m.topic)
+            msg.position[0] = math.inf
+            msg.header.frame_id = pairing.state_body(msg.header.frame_id)
+            if token is not None:
+                messages.seal_state(msg, token, m.topic)
+            return m._replace(data=messages.serialize(msg))
+        return m
+    return edit
 
 
 def test_an_infinite_state_is_one_line_exit_1(rewrite, capsys, short_bag, tmp_path):
-    bad = rewrite(short_bag, tmp_path / 'inf', infinite_phi)
+    token = bag.read_bag(short_bag).parameters['tether_plant']['pairing_token']
+    bad = rewrite(short_bag, tmp_path / 'inf', infinite_phi(token))
     line = assert_one_line(*run_tool(capsys, 'bag', 'check', str(bad)), 1, str(bad),
                            f'on /{messages.STATE_TRUE_TOPIC} is malformed')
     assert 'phi=inf' in line
+
+
+def test_an_unsealed_infinite_state_is_a_foreign_one(rewrite, capsys, short_bag, tmp_path):
+    """Not the plant's (no seal, in a bag of sealed states): counted and left out."""
+    bad = rewrite(short_bag, tmp_path / 'inf', infinite_phi(None))
+    code, out, _ = run_tool(capsys, 'bag', 'check', str(bad))
+    assert code == 1
+    assert 'FAIL state integrity: 1 recorded state(s) not sealed by the plant' in out
 
 
 def test_decode_errors_name_the_file_and_the_message(rewrite, capsys, short_bag, tmp_path):

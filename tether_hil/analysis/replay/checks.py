@@ -247,6 +247,9 @@ def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Fi
     path = injector(plant)
     bad = []
     for k in range(run.states.shape[0] - 1):
+        if not np.isfinite(run.requested[k + 1]):  # a true state missing (plant replay)
+            return Finding('command-path replay', False, f'not checked: no finite requested '
+                           f'tension recorded for step {k} (its true state is missing)')
         applied, _, _ = path.command_path(float(run.requested[k + 1]),
                                           int(run.state_stamps_ns[k]))
         if applied != run.applied[k + 1]:
