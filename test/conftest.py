@@ -61,6 +61,7 @@ SLOW = frozenset({
     'test_a_live_tuning_of_the_controller_is_recorded_and_passes_bag_check',
     'ros/test_parameter_changes.py::'
     'test_a_tiny_command_timeout_set_in_a_realtime_run_is_recorded_and_replayed',
+    'ros/test_foreign_traffic.py',
 })
 SESSION_VAR = 'TETHER_HIL_TEST_SESSIONS'  # ':'-separated tokens of the enclosing sessions
 SESSION_TOKEN = uuid.uuid4().hex

@@ -11,7 +11,9 @@ topic                       type                              content
                                                               theta, l), velocity (omega_phi,
                                                               omega_theta, v), effort (0, 0,
                                                               applied T); header.stamp =
-                                                              simulation time
+                                                              simulation time; frame_id =
+                                                              ':' + the plant's seal
+                                                              (tether_rig.pairing)
 ``tether/state_true``       sensor_msgs/msg/JointState        the true state, laid out the
                                                               same; effort (0, requested T,
                                                               applied T): requested = what
@@ -20,7 +22,8 @@ topic                       type                              content
                                                               realtime: frame_id = the stamp
                                                               [ns, decimal] of the command
                                                               requested, 'none' for the
-                                                              nominal tension (no command)
+                                                              nominal tension (no command),
+                                                              then ':' + the seal
 ``tether/tension_command``  sensor_msgs/msg/JointState        name length, effort (T [N]);
                                                               stamp = the state it was
                                                               computed from;
@@ -42,6 +45,7 @@ topic                       type                              content
 from __future__ import annotations
 
 import math
+import struct
 from pathlib import Path
 from typing import Iterable, Mapping, Optional
 
@@ -54,6 +58,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from tether_rig import pairing
 from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import NO_COMMAND, STATE_NAMES
 from tether_rig.shapes import Shape
@@ -160,12 +165,69 @@ def requested_tension(msg: JointState) -> float:
     return float(msg.effort[1])
 
 
+def _kind(topic: str) -> str:
+    """The kind a state of ``topic`` is sealed as: ``state`` or ``state_true``."""
+    return topic.rstrip('/').rsplit('/', 1)[-1]
+
+
+def seal_state(msg: JointState, token: str, topic: str) -> None:
+    """Seal a state built by :func:`state_to_msg` for ``topic`` (``STATE_TOPIC``,
+    ``STATE_TRUE_TOPIC``, relative or resolved) with the run's ``token``, in place: its
+    ``header.frame_id`` becomes ``<frame_id>:<mac>`` (:func:`tether_rig.pairing.seal_state`)."""
+    msg.header.frame_id = pairing.seal_state(
+        token, _kind(topic), stamp_to_ns(msg.header.stamp),
+        [*msg.position, *msg.velocity, *msg.effort], msg.header.frame_id)
+
+
+def state_sealed(msg: JointState, token: str, topic: str) -> bool:
+    """Whether a state received on ``topic`` carries the seal of the plant with ``token``."""
+    return pairing.state_sealed(token, _kind(topic), msg.header.frame_id,
+                                stamp_to_ns(msg.header.stamp),
+                                [*msg.position, *msg.velocity, *msg.effort])
+
+
+def state_cdr_fields(data: bytes) -> Optional[tuple[int, str, list[float]]]:
+    """(stamp_ns, frame_id, position + velocity + effort) of a JointState's CDR bytes
+    (little-endian, as rclpy writes them), read in place: several times cheaper than
+    :func:`deserialize` (the recorder reads every state's seal). None if the bytes are not
+    laid out so (big-endian, cut short, a frame_id that is not UTF-8)."""
+    try:
+        if data[:2] != b'\x00\x01':  # CDR little-endian
+            return None
+        sec, nanosec, size = struct.unpack_from('<iII', data, 4)
+        frame_id = data[16:16 + size - 1].decode()
+        at = 16 + size
+        align = (lambda at, n: at + (-(at - 4) % n))  # offsets count from the CDR body
+        at = align(at, 4)
+        (names,) = struct.unpack_from('<I', data, at)
+        at += 4
+        for _ in range(names):
+            at = align(at, 4)
+            at += 4 + struct.unpack_from('<I', data, at)[0]
+        values: list[float] = []
+        for _ in range(3):  # position, velocity, effort
+            at = align(at, 4)
+            (n,) = struct.unpack_from('<I', data, at)
+            at = align(at + 4, 8) if n else at + 4
+            values += struct.unpack_from(f'<{n}d', data, at)
+            at += 8 * n
+    except (struct.error, UnicodeDecodeError):
+        return None
+    return sec * NS_PER_S + nanosec, frame_id, values
+
+
+def fields_sealed(fields: tuple[int, str, list[float]], token: str, topic: str) -> bool:
+    """:func:`state_sealed` of a state read by :func:`state_cdr_fields`."""
+    stamp_ns, frame_id, values = fields
+    return pairing.state_sealed(token, _kind(topic), frame_id, stamp_ns, values)
+
+
 def command_stamp(msg: JointState) -> Optional[int]:
-    """``header.frame_id`` of a realtime ``tether/state_true``: the stamp [ns] of the
-    command whose tension was requested over the step to this state, ``NO_COMMAND`` for
-    ``none`` (the nominal or fail-safe tension), None when empty (not recorded: lockstep).
-    ValueError if it is anything else."""
-    text = msg.header.frame_id
+    """``header.frame_id`` of a realtime ``tether/state_true`` (its seal aside): the stamp
+    [ns] of the command whose tension was requested over the step to this state,
+    ``NO_COMMAND`` for ``none`` (the nominal or fail-safe tension), None when empty (not
+    recorded: lockstep). ValueError if it is anything else."""
+    text = pairing.state_body(msg.header.frame_id)
     if not text:
         return None
     if text == 'none':
@@ -216,8 +278,6 @@ def diagnostics_msg(stamp_ns: int, name: str, level: str, message: str,
                     values: Mapping[str, object], token: str = '') -> DiagnosticArray:
     """One status; with the run's pairing ``token`` sealed in its ``hardware_id``
     (:func:`tether_rig.pairing.seal_status`), else ``hardware_id`` 'tether_hil'."""
-    from tether_rig import pairing
-
     texts = {k: str(v) for k, v in values.items()}
     status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
                               hardware_id=pairing.seal_status(token, name, message, texts)

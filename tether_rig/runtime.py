@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import math
 import os
 import signal
 import sys
@@ -80,6 +81,32 @@ _PARAMS_FILES: dict[str, list[str]] = {}
 STOP_CHECK_S = 0.1  # [s] the longest a requested stop or a lost parent waits to be noticed
 DISK_FULL = (errno.EFBIG, errno.ENOSPC)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
+CLOCK_WARN_S = 2.0  # [s] the longest a node is quiet about /clock messages it ignores
+FOREIGN_WARN_S = 2.0  # [s] ... and about foreign messages it refuses (warn_foreign)
+
+
+def guard_time_source(node: Node) -> None:
+    """No /clock value can crash ``node``: rclpy's time source turns each /clock message
+    into a ``Time``, which raises (ValueError: ``sec`` < 0) in the executor's callback and
+    so ended the node with a traceback. Such a message is ignored, with a warning every
+    ``CLOCK_WARN_S``; any other value sets the node's ROS time as before (a node of the
+    rig reads its timing from the plant's stamps, never from /clock). Covers the /clock
+    subscription of ``use_sim_time`` now and after a later switch."""
+    source = node._time_source  # rclpy keeps it private; its callback is the only way in
+    original = source.clock_callback
+
+    def on_clock(msg: Any) -> None:
+        try:
+            original(msg)
+        except (ValueError, OverflowError) as err:
+            node.get_logger().warning(
+                f'ignoring a /clock message of {msg.clock.sec} s {msg.clock.nanosec} ns '
+                f'({err}): not a time', throttle_duration_sec=CLOCK_WARN_S)
+
+    source.clock_callback = on_clock
+    if source._clock_sub is not None:
+        source._clock_sub.callback = on_clock
 
 
 class RigNode(Node):
@@ -95,7 +122,12 @@ class RigNode(Node):
     """
 
     conflicts: tuple[str, ...] = ()
+    _foreign_logged_at = -math.inf  # when warn_foreign last logged (monotonic [s])
     _pending_change: Any = None  # what the accepted set in progress applies (post_set)
+
+    def __init__(self, node_name: str, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        guard_time_source(self)
 
     def check_then_apply(self, check: Callable[[list[Parameter]], Any],
                          apply: Callable[[Any], None], kept: str,
@@ -192,6 +224,23 @@ class RigNode(Node):
         """Diagnostic values: ``qos_conflicts`` (a count) and the first one."""
         return {'qos_conflicts': len(self.conflicts),
                 'qos_conflict': self.conflicts[0] if self.conflicts else 'none'}
+
+    def publisher_names(self, topic: str) -> list[str]:
+        """The publishers on ``topic`` from the graph, one ``/ns/node`` each."""
+        return sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
+                      for i in self.get_publishers_info_by_topic(topic))
+
+    def warn_foreign(self, topic: str, refusal: str) -> None:
+        """Log ``refusal`` (of a message on ``topic`` its sender did not seal) with the
+        publishers on ``topic``, at most every ``FOREIGN_WARN_S``: a flood logs little."""
+        now = time.monotonic()
+        if now - self._foreign_logged_at < FOREIGN_WARN_S:
+            return
+        self._foreign_logged_at = now
+        names = self.publisher_names(topic)
+        self.get_logger().warning(f'{refusal}; {len(names)} publisher(s) on {topic}: '
+                                  f'{", ".join(names) or "none"}')
 
     def create_publisher(self, *args: Any, **kwargs: Any):
         kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))
@@ -469,4 +518,4 @@ def settle_streams() -> None:
 
 __all__ = ['EXIT_OK', 'EXIT_FAILURE', 'EXIT_CONFIG', 'EXIT_CRASH', 'EXIT_DISK_FULL',
            'STOP_SIGNALS', 'PARENT_PID_ENV', 'NodeStopped', 'declare_spec_parameters',
-           'spec_values', 'rejected', 'run_node', 'crash_line']
+           'spec_values', 'rejected', 'run_node', 'crash_line', 'guard_time_source']

@@ -8,7 +8,6 @@ and exit status: README "ROS users" and "Fail-safe".
 """
 from __future__ import annotations
 
-import math
 import sys
 import threading
 import time
@@ -44,7 +43,6 @@ START_CHECK_S = 0.025
 DIAGNOSTICS_PERIOD_S = 1.0  # wall time
 WARN_THROTTLE_S = 2.0
 PAIRED_MARK = 'first command accepted'  # in the log: a controller drives the plant
-UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'  # what the graph says before a node's name is discovered
 ACK_WAIT_S = 10.0  # how long a stopping node waits for its last messages to be delivered
 SPECS = SHARED_PARAMS + PLANT_PARAMS
 # (resolved topic, CDR bytes, publish time [ns, system clock]) of each message sent or received
@@ -76,8 +74,8 @@ class PlantNode(RigNode):
                                 self.config.mode == 'lockstep',
                                 sealed=self.config.command_seal == 'required')
         self.command_publishers = 0  # the most publishers seen at once on the command topic
+        self.foreign_clock_publishers = 0  # the most seen at once on /clock besides this one
         self._repairs_logged = 0
-        self._foreign_logged_at = -math.inf
         self.resends = 0
         self.late_commands = 0  # realtime: steps taken before the current state's answer came
         self.latency = LatencyHistogram()  # state published -> its command received [s]
@@ -153,7 +151,8 @@ class PlantNode(RigNode):
 
     def publish_state(self, command_stamp_ns: Optional[int] = None) -> None:
         """/clock, the measured state, then the true state (realtime: with the stamp of the
-        command requested over the step, ``NO_COMMAND`` for the nominal tension). All
+        command requested over the step, ``NO_COMMAND`` for the nominal tension), both
+        sealed with the run's token (:func:`tether_rig.messages.seal_state`). All
         three are built first and the state follows /clock at once: in realtime the
         state's send time is what a consumer sees of the step's timing."""
         stamp = self.plant.stamp_ns
@@ -161,6 +160,8 @@ class PlantNode(RigNode):
         self.state_msg = messages.state_to_msg(self.plant.measured, stamp, self.applied_tension)
         true = messages.state_to_msg(self.plant.state, stamp, self.applied_tension,
                                      self.requested_tension, command_stamp_ns)
+        messages.seal_state(self.state_msg, self.gate.token, messages.STATE_TOPIC)
+        messages.seal_state(true, self.gate.token, messages.STATE_TRUE_TOPIC)
         self.send(self.clock_pub, clock)
         self.send(self.state_pub, self.state_msg)
         self._published_at = self._pending_since = time.monotonic()
@@ -229,6 +230,7 @@ class PlantNode(RigNode):
         else:
             self.get_logger().info(reason)
         self.count_command_publishers()
+        self.count_clock_publishers()
         self.publish_diagnostics()
         for pub in (self.state_pub, self.true_pub, self.clock_pub, self.diag_pub):
             pub.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
@@ -288,23 +290,14 @@ class PlantNode(RigNode):
             self.hold.hold(command.stamp_ns, command.tension)
 
     def refuse_foreign(self, command: Command) -> None:
-        """Count and log (at most every ``WARN_THROTTLE_S``, naming the publishers on the
+        """Count and log (``warn_foreign``: throttled, naming the publishers on the
         command topic) a command the paired controller did not seal."""
-        now = time.monotonic()
         if self.foreign_commands == 1:
             self.publish_diagnostics()  # WARN at once, not at the next report
-        elif now - self._foreign_logged_at < WARN_THROTTLE_S:
-            return
-        self._foreign_logged_at = now
-        infos = self.get_publishers_info_by_topic(messages.COMMAND_TOPIC)
-        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                       if i.node_name != UNKNOWN_NODE else '(a node not named yet)'
-                       for i in infos)
-        self.get_logger().warning(
+        self.warn_foreign(messages.COMMAND_TOPIC, (
             f'refusing foreign command #{self.foreign_commands} (T = {command.tension!r} N '
             f'for t = {command.stamp_ns / messages.NS_PER_S:g} s): not sealed by the paired '
-            f'controller (pairing_token); {len(infos)} publisher(s) on '
-            f'{messages.COMMAND_TOPIC}: {", ".join(names) or "none"}')
+            'controller (pairing_token)'))
 
     def resend_if_unanswered(self) -> None:
         """Lockstep: re-send the pending state, or step it fail-safe after the timeout."""
@@ -466,6 +459,7 @@ class PlantNode(RigNode):
             'command_seal': self.config.command_seal,
             'controller': self.config.controller,
             'command_publishers': self.command_publishers,
+            'foreign_clock_publishers': self.foreign_clock_publishers,
             'resends': self.resends,
             'late_commands': self.late_commands,
             'scheduling': self.scheduling,
@@ -479,6 +473,19 @@ class PlantNode(RigNode):
         self.command_publishers = max(self.command_publishers,
                                       self.count_publishers(messages.COMMAND_TOPIC))
 
+    def count_clock_publishers(self) -> None:
+        """The most publishers seen at once on the clock topic this node publishes (its
+        resolved name, whatever the namespace or remapping) besides its own, from the
+        graph: a second clock would move every ``use_sim_time`` node's time (``tether-hil
+        run`` fails on it). A rise is logged with the publishers' names."""
+        topic = self.clock_pub.topic_name
+        others = max(0, self.count_publishers(topic) - 1)
+        if others > self.foreign_clock_publishers:
+            self.get_logger().warning(
+                f'{others} publisher(s) on {topic} besides this plant: '
+                f'{", ".join(self.publisher_names(topic))}')
+            self.foreign_clock_publishers = others
+
     def diagnostics_tick(self) -> None:
         """Report now, or (the realtime loop running) have the loop report right after its
         next step: the report holds the GIL for up to a millisecond, which would otherwise
@@ -486,6 +493,7 @@ class PlantNode(RigNode):
         check runs here, in the executor."""
         self.check_qos()
         self.count_command_publishers()
+        self.count_clock_publishers()
         if self._loop is not None and self._loop.is_alive():
             self._diagnostics_due = True
         else:
@@ -502,6 +510,9 @@ class PlantNode(RigNode):
         elif self.foreign_commands:
             level, message = 'WARN', (f'{self.foreign_commands} foreign command(s) refused '
                                       '(not sealed by the paired controller)')
+        elif self.foreign_clock_publishers:
+            level, message = 'WARN', (f'{self.foreign_clock_publishers} publisher(s) on '
+                                      f'{self.clock_pub.topic_name} besides this plant')
         elif self.fail_safe:
             level, message = 'WARN', 'fail-safe: holding the nominal tension'
         elif self._scheduled_events:

@@ -4,7 +4,9 @@ It records ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
 ``tether/parameter_changes``, ``/diagnostics`` and ``/clock`` as raw CDR (``raw=True``
 subscriptions: exactly the bytes on the wire) with
 
-* log time = receive time on the node clock [ns] (simulation time under use_sim_time),
+* log time = receive time [ns]: under use_sim_time the simulation time of the plant's
+  latest sealed state (:func:`tether_rig.messages.state_sealed`, never ``/clock``, which
+  any node can publish: the bag's order is the plant's), else the node clock (wall time);
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
 * every rig topic subscribed at start (``tether/state`` once the parameters are in, see
   below; reliable, transient-local where the rig offers it; /clock best effort), so no
@@ -28,14 +30,17 @@ subscriptions: exactly the bytes on the wire) with
   transient-local history of the plant's publisher still delivers any state published
   before that subscription.
 
-Every publisher on ``tether/tension_command`` is recorded, whatever its QoS: besides the
-reliable transient-local subscription, a reliable volatile one (what the plant subscribes
-with: every publisher that can reach the plant, delivered reliably once matched) and a
-best-effort volatile one (any other publisher) listen on it. The transient-local one is
+Every publisher on ``tether/tension_command``, ``tether/state`` and ``tether/state_true``
+is recorded, whatever its QoS: besides the reliable transient-local subscription, a
+reliable volatile one (what the plant and the controller subscribe with: every publisher
+that can reach them, delivered reliably once matched) and a best-effort volatile one (any
+other publisher) listen on each; on a state topic, from the moment the graph shows a
+second publisher on it (looked at every 0.25 s). The transient-local one is
 written as it arrives, in order; what only the others hear is written once its hold is over
 (:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the
-controller's commands keep their order whatever the discovery, and a rogue publisher's commands are
-in the bag for ``bag check`` to find.
+controller's commands (the plant's states) keep their order whatever the discovery, and a rogue
+publisher's commands or states are in the bag for ``bag check`` to find. No ``/clock`` value
+crashes the node (:func:`tether_rig.runtime.guard_time_source`).
 
 Life cycle (:mod:`tether_rig.runtime`): the bag path is checked and every schema (message
 definition) computed in the constructor, which opens the bag last, inside the runtime's
@@ -83,7 +88,7 @@ from tether_rig.errors import ConfigError, RunError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 from tether_rig.process import KEPT_MARK
 from tether_rig.params import SHARED_PARAMS, ParamSpec, recorded_values
-from tether_rig.runtime import declare_spec_parameters, run_node
+from tether_rig.runtime import declare_spec_parameters, guard_time_source, run_node
 
 REMOTE_NODES = (PLANT_NODE, CONTROLLER_NODE)
 PARAMETER_POLL_PERIOD_S = 0.05  # [s] wall clock
@@ -183,7 +188,12 @@ class Recorder(Node):
         self._fetches = [LocalParameters(here[remote]) if remote in here
                          else ParameterFetch(self, remote) for remote in REMOTE_NODES]
         self._parameters_written = False
-        self._commands: Optional[Witnessed] = None  # the command topic's streams, once heard
+        self._merged: list[Witnessed] = []  # the streams of the topics heard on every QoS
+        self._unwitnessed: dict[str, Witnessed] = {}  # state topics heard on their own QoS
+        # only, so far (see _witness_second_publishers)
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._plant_time_ns = 0  # the stamp of the latest state the plant sealed
+        guard_time_source(self)
         self.target = Path(self.config.bag_path)
         self._staged = writes_into(self.target, self.config.overwrite) != self.target
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # runs while sim time stands
@@ -229,8 +239,9 @@ class Recorder(Node):
             raise ConfigError(f'bag_path = {str(self.target)!r}: {err}') from None
 
     def _flush_if_due(self) -> None:
-        if self._commands is not None:
-            self._commands.release()
+        self._witness_second_publishers()
+        for merged in self._merged:
+            merged.release()
         self.writer.flush_if_due()
 
     def _subscribe_all(self) -> None:
@@ -258,19 +269,42 @@ class Recorder(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
                              else DurabilityPolicy.VOLATILE)
         write = self._writer_for(topic)
-        if topic != self.resolve_topic_name(messages.COMMAND_TOPIC):
+        if topic not in durable:
             self._recording[topic] = self.create_subscription(
                 self._types[topic], topic, write, request, raw=True)
             return
-        self._commands = Witnessed(write)
+        merged = Witnessed(write)
+        self._merged.append(merged)
         self._recording[topic] = [self.create_subscription(
-            self._types[topic], topic, callback, qos, raw=True) for callback, qos in (
-                (self._commands.primary, request), *(
-                    (self._commands.witness, QoSProfile(
-                        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                        reliability=reliability, durability=DurabilityPolicy.VOLATILE))
-                    for reliability in (ReliabilityPolicy.RELIABLE,
-                                        ReliabilityPolicy.BEST_EFFORT)))]
+            self._types[topic], topic, merged.primary, request, raw=True)]
+        if topic == self.resolve_topic_name(messages.COMMAND_TOPIC):
+            self._add_witnesses(topic, merged)
+        else:
+            self._unwitnessed[topic] = merged
+
+    def _add_witnesses(self, topic: str, merged: Witnessed) -> None:
+        """The subscriptions that hear ``topic`` on every QoS: reliable and best-effort
+        volatile, feeding ``merged``."""
+        self._recording[topic] += [self.create_subscription(
+            self._types[topic], topic, merged.witness, QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                reliability=reliability, durability=DurabilityPolicy.VOLATILE), raw=True)
+            for reliability in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)]
+
+    def _witness_second_publishers(self) -> None:
+        """A state topic is heard on every QoS once the graph shows a publisher on it besides
+        the plant's one (and the plant's first state is in: the witnesses would count among
+        its ``wait_for_subscribers``). Not before: twice the deliveries of every state would
+        slow the recorder, and the loop with it."""
+        if self._deferred not in self._added:
+            return
+        for topic, merged in list(self._unwitnessed.items()):
+            if self.count_publishers(topic) > 1:
+                del self._unwitnessed[topic]
+                self._add_witnesses(topic, merged)
+                self.get_logger().warning(
+                    f'{self.count_publishers(topic)} publishers on {topic}: recording it on '
+                    'every QoS (the plant publishes it alone)')
 
     def _add_topic(self, topic: str) -> None:
         expected = self._type_names[topic]
@@ -288,12 +322,28 @@ class Recorder(Node):
         self.get_logger().info(f'recording {topic} ({len(infos)} publisher(s))')
 
     def log_time_ns(self) -> int:
-        """Log time of a message received now: the node clock (simulation time under
-        use_sim_time)."""
-        return self.get_clock().now().nanoseconds
+        """Log time of a message received now: under use_sim_time the simulation time of
+        the plant's latest sealed state (never /clock, which any node can publish), else
+        the node clock (wall time)."""
+        return self._plant_time_ns if self._sim_time else self.get_clock().now().nanoseconds
+
+    def _follow_plant(self, data: bytes) -> None:
+        """Under use_sim_time: a state the plant sealed (with the plant's recorded token,
+        else this node's) moves the log time forward to its stamp."""
+        if not self._sim_time:
+            return
+        fields = messages.state_cdr_fields(data)
+        if fields is None or fields[0] <= self._plant_time_ns:
+            return  # not laid out as a state, or not later: nothing to verify
+        plant = next(f for f in self._fetches if f.remote == PLANT_NODE).values or {}
+        token = plant.get('pairing_token', self.get_parameter('pairing_token').value)
+        if messages.fields_sealed(fields, str(token), self._deferred):
+            self._plant_time_ns = fields[0]
 
     def _writer_for(self, topic: str) -> Callable[[bytes, dict], None]:
         def write(data: bytes, info: dict) -> None:
+            if topic == self._deferred:
+                self._follow_plant(data)
             self.record(topic, data, self.log_time_ns(), info['source_timestamp'])
         return write
 
@@ -372,8 +422,8 @@ class Recorder(Node):
         replaces one, swap it in (the old one is removed only then)."""
         if not self._parameters_written:
             self._write_parameters()
-        if self._commands is not None:
-            self._commands.release(everything=True)
+        for merged in self._merged:
+            merged.release(everything=True)
         self.writer.close()
         counts = ', '.join(f'{t} {n}' for t, n in sorted(self.writer.message_counts.items()))
         if self._staged and not self.writer.message_counts.get(self._deferred):

@@ -65,7 +65,7 @@ import numpy as np
 from tether_controller.law import TensionLaw
 from tether_controller.safe import safe_command
 from tether_hil.analysis.replay.finding import Finding, skip
-from tether_hil.analysis.replay.integrity import check_integrity
+from tether_hil.analysis.replay.integrity import check_integrity, check_state_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
 from tether_hil.analysis.replay.physics import DECAY_RTOL, check_physics  # noqa: F401
@@ -253,6 +253,9 @@ def check_command_path(run: RunRecord, plant: PlantConfig, period_ns: int) -> Fi
     path = injector(plant)
     bad = []
     for k in range(run.states.shape[0] - 1):
+        if not np.isfinite(run.requested[k + 1]):  # a true state missing (plant replay)
+            return Finding('command-path replay', False, f'not checked: no finite requested '
+                           f'tension recorded for step {k} (its true state is missing)')
         applied, _, _ = path.command_path(float(run.requested[k + 1]),
                                           int(run.state_stamps_ns[k]))
         if applied != run.applied[k + 1]:
@@ -394,6 +397,7 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
                  else skip('law record', EXTERNAL)), lambda: check_start(run, plant),
         lambda: check_changes(run, period_ns),
         lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns, laws),
+        lambda: check_state_integrity(run),
         lambda: (check_profile(run, plant, period_ns) if run.profile is not None
                  else skip('controller replay', EXTERNAL) if not replayable(run)
                  else check_controller(run, laws) if not unusable
