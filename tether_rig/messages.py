@@ -81,6 +81,8 @@ STATE_JOINTS = ('phi', 'theta', 'length')  # position/velocity pairs: (phi, omeg
 COMMAND_JOINT = 'length'
 NS_PER_S = 1_000_000_000
 RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
+# published volatile: a late subscriber gets the present (rig_qos)
+VOLATILE_TOPICS = frozenset({STATE_TOPIC})
 VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history; see view_qos()
 
 MESSAGE_TYPES = {
@@ -460,22 +462,27 @@ def _nested_types(text: str, package: str) -> list[str]:
     return out
 
 
-def rig_qos(publisher: bool = True):
-    """QoS of ``tether/state``, ``tether/tension_command``, ``tether/parameter_changes`` and
-    ``/clock``.
+def rig_qos(publisher: bool = True, topic: str = ''):
+    """QoS of ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
+    ``tether/parameter_changes`` and ``/clock`` (``topic``: the publisher's).
 
     Reliable, keep-last ``RIG_QOS_DEPTH``. Publishers are transient-local, so a recorder
     whose subscription matched a publisher a moment after the loop started still receives
-    the first messages (it asks for transient-local); the nodes subscribe volatile, so a
-    restarted controller answers only fresh states, and a lost or late state is re-sent by
-    the lockstep plant rather than replayed from history. The deep history is also what a
-    reliable writer keeps for a reader that pauses (a chunk compressed, the law derived):
-    with depth 10 a 30 ms pause of the recorder lost ~20 states of a 700 steps/s run.
+    the first messages (it asks for transient-local), except on ``tether/state``
+    (:data:`VOLATILE_TOPICS`): a subscriber that joins late (``ros2 topic echo --once``)
+    gets the next state, never the history, and the plant's first state waits for its
+    subscribers (the controller's and the recorder's) to match. The nodes subscribe
+    volatile, so a restarted controller answers only fresh states, and a lost or late state
+    is re-sent by the lockstep plant rather than replayed from history. The deep history is
+    also what a reliable writer keeps for a reader that pauses (a chunk compressed, the law
+    derived): with depth 10 a 30 ms pause of the recorder lost ~20 states of a 700 steps/s
+    run.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    durable = publisher and topic not in VOLATILE_TOPICS
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RIG_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if publisher
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if durable
                       else DurabilityPolicy.VOLATILE)
 
 
@@ -483,8 +490,9 @@ def view_qos(durable: bool = False):
     """QoS of the view node: reliable, keep-last ``VIEW_QOS_DEPTH``. Its publishers
     (``tether/markers``, ``tether/view_signals``) are volatile: the recorder records every
     view, a late viewer gets the next. Its subscriptions to the rig's topics
-    (``durable``) ask for transient-local, so a view node that starts after the loop shows
-    the latest state at once (the plant's publishers keep a history)."""
+    (``durable``) ask for transient-local where the rig offers it, so a view node that
+    starts after the loop shows the latest state at once (the plant's publishers keep a
+    history)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=VIEW_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,

@@ -98,7 +98,8 @@ class PlantNode(RigNode):
         self._loop_end: Optional[object] = None  # (code, reason) or the loop's exception
 
         qos = messages.rig_qos()
-        self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC, qos)
+        self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC,
+                                               messages.rig_qos(topic=messages.STATE_TOPIC))
         self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
         self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)

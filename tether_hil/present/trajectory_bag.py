@@ -55,8 +55,7 @@ def write_trajectory(directory: Path, traj: Trajectory, law: TensionLaw,
                      records: Optional[Mapping[str, Mapping[str, str]]] = None) -> Path:
     """The bag of ``traj`` in ``directory``; ``records``: further metadata records (bound
     like the others), e.g. the profile of an optimal run."""
-    qos = messages.rig_qos()
-    topics = [bag_topic(t, qos) for t in (
+    topics = [bag_topic(t, messages.rig_qos(topic=t)) for t in (
         messages.CLOCK_TOPIC, messages.STATE_TRUE_TOPIC, messages.STATE_TOPIC,
         messages.COMMAND_TOPIC)]
     view_topics = [bag_topic(t, messages.view_qos()) for t in (
