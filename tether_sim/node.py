@@ -101,7 +101,8 @@ class PlantNode(RigNode):
         self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC,
                                                messages.rig_qos(topic=messages.STATE_TOPIC))
         self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
-        self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC, qos)
+        self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC,
+                                               messages.rig_qos(topic=messages.CLOCK_TOPIC))
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
         self.command_sub = self.create_subscription(
             JointState, messages.COMMAND_TOPIC,

@@ -65,8 +65,8 @@ def test_a_late_subscriber_gets_a_state_less_than_1_s_old(driver, start_node, pa
     assert age < 1.0, f'the first state ({stamp} ns) was {age:.2f} s old ({len(first)} got)'
 
 
-def test_the_plant_offers_the_state_volatile_and_the_rest_with_its_history(driver, start_node,
-                                                                           params_file):
+def test_the_plant_offers_state_and_clock_volatile_the_true_state_with_history(
+        driver, start_node, params_file):
     start_node('plant', params_file(shared={'mode': 'realtime', 'time_scale': TIME_SCALE}))
     offered = {}
     for topic in (messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.CLOCK_TOPIC):
@@ -76,4 +76,4 @@ def test_the_plant_offers_the_state_volatile_and_the_rest_with_its_history(drive
         offered[topic] = {i.qos_profile.durability for i in infos}
     assert offered == {messages.STATE_TOPIC: {DurabilityPolicy.VOLATILE},
                        messages.STATE_TRUE_TOPIC: {DurabilityPolicy.TRANSIENT_LOCAL},
-                       messages.CLOCK_TOPIC: {DurabilityPolicy.TRANSIENT_LOCAL}}
+                       messages.CLOCK_TOPIC: {DurabilityPolicy.VOLATILE}}

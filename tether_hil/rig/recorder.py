@@ -279,7 +279,8 @@ class Recorder(Node):
         self._merged.append(merged)
         self._recording[topic] = [self.create_subscription(
             self._types[topic], topic, merged.primary, request, raw=True)]
-        if topic == self.resolve_topic_name(messages.COMMAND_TOPIC):
+        if topic in {self.resolve_topic_name(t) for t in (  # more than one publisher each
+                messages.COMMAND_TOPIC, messages.PARAMETER_CHANGES_TOPIC)}:
             self._add_witnesses(topic, merged)
         else:
             self._unwitnessed[topic] = merged
