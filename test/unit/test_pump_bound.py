@@ -46,7 +46,7 @@ def pump_config(plant: PlantConfig) -> ControllerConfig:
 def orbits_to_target(plant: PlantConfig, traj: Trajectory, a1: float) -> Optional[float]:
     """The first time [orbits] from which the state stays in issue 14's terminal box (the
     bound's terminal condition) to the end of the run; None: not reached."""
-    outside = np.flatnonzero(~terminal_mask(traj.states, plant, OptimalSettings(), a1))
+    outside = np.flatnonzero(~terminal_mask(traj.states, plant.system, OptimalSettings(), a1))
     if outside.size and outside[-1] == traj.states.shape[0] - 1:
         return None
     first = outside[-1] + 1 if outside.size else 0

@@ -10,17 +10,16 @@ from typing import Optional, Union
 import numpy as np
 
 from tether_controller.law import TensionLaw
+from tether_controller.law.transcription import OptimalSettings, amplitude, terminal_mask
 from tether_controller.params import ControllerConfig
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig.errors import ConfigError
-from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA
+from tether_sim.model import LENGTH, LENGTH_RATE, THETA
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
 
-def amplitude(states: np.ndarray, a1: float) -> np.ndarray:
-    """Out-of-plane amplitude A = sqrt(phi^2 + (omega_phi / a1)^2) [rad]."""
-    return np.hypot(states[:, PHI], states[:, OMEGA_PHI] / a1)
+__all__ = ['amplitude', 'orbits_to', 'orbits_to_terminal', 'summarize']
 
 
 def theta_offset_deg(states: np.ndarray,
@@ -43,6 +42,21 @@ def orbits_to(amp: np.ndarray, orbits: np.ndarray, target_rad: float) -> Optiona
     if above[-1] == amp.size - 1:
         return None
     return float(orbits[above[-1] + 1])
+
+
+def orbits_to_terminal(traj: Trajectory, config: Union[PlantConfig, ControllerConfig],
+                       a1: float, settings: OptimalSettings = OptimalSettings()
+                       ) -> Optional[float]:
+    """The first time [orbits] from which every state of ``traj`` to its end meets the
+    terminal condition of ``settings`` (None: its last state does not): any run measured
+    as the optimum is, so a law's figure and the bound compare like for like (``config``:
+    any config of the system)."""
+    inside = terminal_mask(traj.states, config.system, settings, a1)
+    if not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    first = int(outside[-1]) + 1 if outside.size else 0
+    return float(traj.stamps_ns[first] / NS_PER_S / config.system.orbit_period)
 
 
 def settled(orbits: np.ndarray, settle_orbits: float = 0.0) -> np.ndarray:
