@@ -117,3 +117,13 @@ def test_the_re_simulation_is_held_to_the_plant_tolerance(optimal_run):
     assert far.status == 'FAIL'
     assert 'state 7 lies 1e-08 (of the state scale) from the recorded one; tolerance 1e-09' \
         in far.detail
+
+
+def test_simulate_takes_the_optimum_of_a_bag_as_its_bound(optimal_run, capsys):
+    result, directory = optimal_run
+    params = directory.parent / 'short.yaml'
+    assert main(['simulate', '--params-file', str(params), '--orbits', '0.5', '--json',
+                 '--optimal', str(directory)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s['optimal_orbits'] == result['orbits_to_target']
+    assert 'ratio_to_optimal' in s and 'orbits_to_target' in s

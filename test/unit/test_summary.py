@@ -1,4 +1,4 @@
-"""The summary of a run (``tether_hil.offline.loop.summarize``, shared by simulate, run and bag
+"""The summary of a run (``tether_hil.offline.metrics.summarize``, shared by simulate, run and bag
 info): orbits to 1 deg and the in-plane maxima, on synthetic trajectories whose answers are
 known (no rclpy)."""
 import json
@@ -11,9 +11,11 @@ import pytest
 from tether_controller.law import derive
 from tether_controller.params import load_controller_config
 from tether_hil.cli import main
+from tether_hil.analysis.bound import bound_orbits, ratio_keys
 from tether_hil.offline.metrics import SCHEDULED_KEYS, orbits_to, summarize
 from tether_hil.offline.trajectory import Trajectory
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA
+from tether_rig.errors import ConfigError
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -114,3 +116,52 @@ def test_simulate_prints_the_new_keys_as_json_and_text(capsys):
     assert main(['simulate', '--params-file', str(CONFIG / 'linear.yaml'), '--orbits', '1',
                  '--json']) == 0
     assert json.loads(capsys.readouterr().out)['orbits_to_1deg'] is None
+
+
+# issue 26, item 3: orbits_to_target (the optimum's terminal box held to the end) and the
+# ratio to the bound given with --optimal
+BOUND = 0.932  # the default case's time-optimal orbits (README, Time-optimal bound)
+
+
+def test_orbits_to_target_waits_for_the_in_plane_box():
+    """A falls below 1 deg at sample 4, but l~ leaves the box (2 % of l*) until sample 6."""
+    traj, law, orbits = synthetic(CONFIG / 'default.yaml', [10, 6, 3, 1.5, 0.9, 0.6, 0.4, 0.3],
+                                  length_offset=np.array([0, 0, 0, 0, 900, 500, 100, 0.0]))
+    s = summarize(traj, law)
+    assert s['orbits_to_1deg'] == pytest.approx(orbits[4])
+    assert s['orbits_to_target'] == pytest.approx(orbits[6])
+
+
+def test_orbits_to_target_is_none_when_the_run_ends_outside_the_box():
+    traj, law, _ = synthetic(CONFIG / 'default.yaml', [10, 3, 0.5, 0.5],
+                             length_offset=np.array([0, 0, 0, 500.0]))
+    assert summarize(traj, law)['orbits_to_target'] is None
+    assert ratio_keys({'orbits_to_target': None}, BOUND) == {
+        'optimal_orbits': BOUND, 'ratio_to_optimal': None}
+
+
+def test_simulate_json_gives_orbits_to_target_and_the_ratio(capsys):
+    """Law pump on the default case: in the box from 1.394 orbits (README, law pump)."""
+    assert main(['simulate', '--params-file', str(CONFIG / 'pump.yaml'), '--orbits', '2',
+                 '--json', '--optimal', str(BOUND)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s['orbits_to_target'] == pytest.approx(1.394, abs=5e-4)
+    assert s['orbits_to_1deg'] < s['orbits_to_target']
+    assert s['ratio_to_optimal'] == pytest.approx(s['orbits_to_target'] / BOUND)
+    assert s['optimal_orbits'] == BOUND
+
+
+@pytest.mark.parametrize('text, message', [
+    ('0', 'must be a finite number of orbits > 0'),
+    ('-1', 'must be a finite number of orbits > 0'),
+    ('inf', 'must be a finite number of orbits > 0'),
+    ('/nonexistent/optimum', 'must be a number of orbits > 0 or the bag folder'),
+])
+def test_a_bad_bound_is_refused(text, message):
+    with pytest.raises(ConfigError, match=message):
+        bound_orbits(text)
+
+
+def test_a_bag_without_an_optimum_is_refused():
+    with pytest.raises(ConfigError, match='holds no optimum'):
+        bound_orbits(str(Path(__file__).resolve().parents[2] / 'bags' / 'linear'))

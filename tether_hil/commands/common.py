@@ -53,6 +53,13 @@ def add_params_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--json', action='store_true', help='machine-readable output (JSON)')
 
 
+def add_optimal_option(parser: argparse.ArgumentParser) -> None:
+    """--optimal BOUND: the run's ratio_to_optimal (simulate, run)."""
+    parser.add_argument('--optimal', default=None, metavar='BOUND',
+                        help='the time-optimal bound of the case: orbits, or the bag folder of '
+                             'tether-hil optimal --bag; the summary gives ratio_to_optimal')
+
+
 def add_tuned_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--tuned', type=Path, default=None,
                         help='params file of the tuned law (from tether-hil tune)')

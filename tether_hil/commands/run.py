@@ -5,9 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (RUN_ORBITS, add_params_options, bounded_int,
-                                        check_bag_target, check_output_file, finite_float,
-                                        print_result, warn)
+from tether_hil.commands.common import (RUN_ORBITS, add_optimal_option, add_params_options,
+                                        bounded_int, check_bag_target, check_output_file,
+                                        finite_float, print_result, warn)
 from tether_hil.rig.recorder_config import check_partial
 from tether_rig.errors import ConfigError, RunError
 from tether_sim.params import MODES
@@ -58,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--pair-timeout', type=finite_float, default=None, metavar='S',
                         help='--controller external: give up when no controller has paired '
                              'after S seconds (default 60)')
+    add_optimal_option(parser)
     parser.add_argument('--view', action='store_true',
                         help='also run the view node (tether/markers for Foxglove, recorded; '
                              'its tether_view section of the params file, e.g. foxglove_port)')
@@ -127,6 +128,7 @@ def kept(bag_dir: Path, outcome, json: bool) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from tether_hil.analysis.bound import bound_orbits, ratio_keys
     from tether_hil.offline.loop import domain_warnings, steps_for_orbits
     from tether_hil.rig import ros_env, run
     from tether_rig import pairing
@@ -139,6 +141,7 @@ def main(args: argparse.Namespace) -> int:
     if pair_timeout <= 0.0:
         raise ConfigError(f'--pair-timeout {pair_timeout:g}: must be > 0 s')
     token = args.pairing_token or pairing.new_token()
+    bound = None if args.optimal is None else bound_orbits(args.optimal)
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if args.bag is None:
@@ -220,7 +223,8 @@ def main(args: argparse.Namespace) -> int:
         raise RunError(f'{outcome.reason.splitlines()[0]}; the bag is not readable '
                        f'({err})') from None
     lines = [f.line() for f in report['checks']]
-    result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain}
+    result = report['summary'] | ratio_keys(report['summary'], bound) | report['loop'] | {
+        'bag': str(bag_dir), 'ros_domain_id': domain}
     result |= pairing_info
     print_result(result | {'checks': lines} if args.json else result, args.json,
                  f'HIL run, bag {bag_dir}')

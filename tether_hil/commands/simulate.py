@@ -4,8 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tether_hil.commands.common import (RUN_ORBITS, add_params_options, check_bag_target,
-                                        config_label, finite_float, print_result, warn)
+from tether_hil.commands.common import (RUN_ORBITS, add_optimal_option, add_params_options,
+                                        check_bag_target, config_label, finite_float,
+                                        print_result, warn)
 from tether_rig.errors import ConfigError
 
 HELP = 'run the closed loop offline and summarise it'
@@ -18,6 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bag', type=Path, default=None, help='also write the run as a bag here')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace an existing bag folder')
+    add_optimal_option(parser)
     parser.add_argument('--view', action='store_true',
                         help='with --bag: also write the view (tether/markers, '
                              'tether/view_signals) for Foxglove, as the view node would')
@@ -37,6 +39,7 @@ def view_config(params_file: Path):
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
     from tether_controller.params import load_controller_config
+    from tether_hil.analysis.bound import bound_orbits, ratio_keys
     from tether_hil.offline.loop import domain_warnings, simulate, steps_for_orbits
     from tether_hil.offline.metrics import summarize
     from tether_hil.present.progress import progress_line
@@ -45,6 +48,7 @@ def main(args: argparse.Namespace) -> int:
     if args.view and args.bag is None:
         raise ConfigError('--view: writes the view into the bag, so it needs --bag DIR')
     view = view_config(args.params_file) if args.view else None
+    bound = None if args.optimal is None else bound_orbits(args.optimal)
     plant_config = load_plant_config(args.params_file)
     law = derive(load_controller_config(args.params_file))
     steps = steps_for_orbits(plant_config, args.orbits)
@@ -53,6 +57,7 @@ def main(args: argparse.Namespace) -> int:
     warn(domain_warnings(plant_config, law))
     traj = simulate(plant_config, law, steps, progress_line('simulate'))
     summary = summarize(traj, law)
+    summary |= ratio_keys(summary, bound)
     if args.bag is not None:
         from tether_hil.present.trajectory_bag import recorded_parameters, write_trajectory
 

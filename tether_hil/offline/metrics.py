@@ -155,7 +155,8 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
 
     Besides the decay and the tension range: ``orbits_to_1deg``, the first time [orbits]
     from which A stays <= 1 deg to the end of the run (:func:`orbits_to`; None when the
-    run ends above 1 deg), and the in-plane maxima over the run's true states,
+    run ends above 1 deg), ``orbits_to_target``, the same for the optimum's terminal box
+    (:func:`orbits_to_terminal`), and the in-plane maxima over the run's true states,
     ``theta_max_deg`` (max |theta~|), ``length_offset_max`` (max |l - l*| [m]),
     ``length_offset_max_fraction`` (the same over l*) and ``length_rate_max`` (max |v|
     [m/s]).
@@ -194,6 +195,7 @@ def _summary(traj: Trajectory, law: TensionLaw) -> dict:
         'tension_max_N': float(np.max(-traj.applied)),
         'clamped_fraction': float(np.mean(traj.clamped)),
         'orbits_to_1deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
+        'orbits_to_target': orbits_to_terminal(traj, law.config, law.a1),
         'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, law.config)))),
         'length_offset_max': length_offset,
         'length_offset_max_fraction': length_offset / sys_.nominal_length,
