@@ -10,7 +10,9 @@ state it was computed from, which is how ``bag check`` recomputes it. A command 
 fail-safe nominal tension ``-m u`` when the message is malformed, the state non-finite or
 implausible (``check_state``: |phi| at the singular limit, l <= 0) or the law gives a
 non-finite tension (a throttled warning and a counter say so; a non-finite or out-of-band
-tension is never sent). Each command carries the seal of :mod:`tether_rig.pairing` in
+tension is never sent). Law mpc answers through its planner (:mod:`tether_controller.law.mpc`;
+lockstep: the solve, when due, before the answer; realtime: in a thread, the ticks answering
+from the plan in force). Each command carries the seal of :mod:`tether_rig.pairing` in
 ``header.frame_id``: this process's random instance id and a MAC keyed with
 ``pairing_token``, which the plant checks (:mod:`tether_sim.command_policy`).
 
@@ -23,8 +25,9 @@ refuse every later command) and ``mode`` cannot change at run time. ``use_sim_ti
 
 Diagnostics (``/diagnostics``, status ``tether_controller``) once a second of wall time:
 law, lambda, predicted decay, counts, the reason of the last fail-safe and the last compute
-time; WARN when a fail-safe command went out since the previous report, or while a peer on
-the graph cannot talk to the controller (``qos_conflicts``; :class:`tether_rig.runtime.RigNode`).
+time (law mpc: its plans, rejected solves, fallbacks and the last solve's time); WARN when
+a fail-safe command went out since the previous report, or while a peer on the graph
+cannot talk to the controller (``qos_conflicts``; :class:`tether_rig.runtime.RigNode`).
 """
 from __future__ import annotations
 
@@ -37,8 +40,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from tether_controller.law import TensionLaw, derive
+from tether_controller.law.mpc import controller_answer, mpc_values
 from tether_controller.params import CONTROLLER_PARAMS, ControllerConfig
-from tether_controller.safe import safe_command
 from tether_rig import messages, pairing
 from tether_rig.errors import ConfigError
 from tether_rig.names import CONTROLLER_NODE
@@ -62,6 +65,8 @@ class ControllerNode(RigNode):
             wall = check_clock(values['mode'], values['control_period'], values['time_scale'])
         except (ValueError, RuntimeError) as err:
             raise ConfigError(str(err)) from None
+        self.mode = self.get_parameter('mode').value
+        self.answer = controller_answer(self.law, self.mode)  # swapped with the law
         self.states = 0
         self.fail_safes = 0
         self.last_fail_safe = ''  # the reason of the latest one (the log is throttled)
@@ -69,7 +74,6 @@ class ControllerNode(RigNode):
         self.clamp_count = 0
         self.compute_us = 0.0
         self.token = self.get_parameter('pairing_token').value
-        self.mode = self.get_parameter('mode').value
         self.idle_ticks = 0  # realtime: ticks with no new state to answer
         self._latest: Optional[JointState] = None  # realtime: the state the next tick answers
         self.instance = pairing.new_instance()
@@ -103,12 +107,12 @@ class ControllerNode(RigNode):
             self.on_state(msg)
 
     def on_state(self, msg: JointState) -> None:
-        law = self.law  # one read: a concurrent swap cannot mix two laws in one answer
+        law, answer = self.law, self.answer  # a concurrent swap cannot mix two laws
         self.states += 1
         start = time.perf_counter()
         try:
             stamp, state, _ = messages.msg_to_state(msg)
-            tension, clamped, why = safe_command(law, state)
+            tension, clamped, why = answer(stamp, state)
             self.clamp_count += clamped
         except ValueError as err:
             stamp = messages.stamp_to_ns(msg.header.stamp)
@@ -143,7 +147,8 @@ class ControllerNode(RigNode):
 
     def apply_change(self, change: tuple[TensionLaw, float]) -> None:
         """post_set: swap the law (one assignment) and retime the realtime tick."""
-        self.law, wall = change
+        law, wall = change
+        self.law, self.answer = law, controller_answer(law, self.mode)  # a plan starts anew
         if self.tick_timer is not None:
             self.tick_timer.timer_period_ns = round(wall * messages.NS_PER_S)
             self.tick_timer.reset()
@@ -171,7 +176,7 @@ class ControllerNode(RigNode):
             'last_fail_safe': self.last_fail_safe,
             'last_compute_us': f'{self.compute_us:.1f}',
             'instance': self.instance,
-        } | self.qos_values()
+        } | mpc_values(self.answer) | self.qos_values()
         if self.fail_safes > self._fail_safes_reported:
             level, message = 'WARN', 'fail-safe nominal tension sent since the last report'
         elif self.conflicts:

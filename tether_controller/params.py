@@ -6,7 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, NamedTuple, Optional
 
 from tether_rig.checks import require_finite
 from tether_rig.errors import ConfigError
@@ -34,11 +34,28 @@ DEFAULT_PUMP = (2.91, math.radians(196.0) - 2.0 * math.pi, math.radians(1.05), m
 DEFAULT_SETTLE_POLES = (-3.61, -3.22, -2.81, -2.15)  # [Omega]
 DEFAULT_PUMP_POLES = (-2.09, -0.96, -0.91, -0.77)  # law pump's A^- poles while pumping [Omega]
 
+
+class MpcSettings(NamedTuple):
+    """Law mpc's parameters (tether_controller/law/mpc.py), defaults filled in."""
+
+    replan_periods: int  # re-solve every this many control periods
+    target_deg: float  # the amplitude the plan reaches [deg], inside the 1 deg box
+    max_orbits: float  # the first search gives up beyond this horizon [orbits]
+    max_iter: int  # IPOPT iterations per solve
+    hold_orbits: float  # the plan holds the terminal box this long after arriving [orbits]
+
+
+# law mpc: re-planned every 20 periods (100 s at the default's 5 s) to the 1 deg box, held
+# for 0.1 orbit beyond the arrival by each plan; its first search up to 3 orbits
+DEFAULT_MPC = MpcSettings(replan_periods=20, target_deg=1.0, max_orbits=3.0, max_iter=100,
+                          hold_orbits=0.1)
+
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'str', 'centre_manifold',
               'centre_manifold (Ji & Gao), linear (the linear part alone, u~ = 0), rupp '
               '(length/length-rate baseline), scheduled (n_bar scheduled on the amplitude) or '
-              'pump (the tether reeled at twice the libration frequency, phase-locked to phi)'),
+              'pump (the tether reeled at twice the libration frequency, phase-locked to phi) '
+              'or mpc (the time-optimal problem re-solved from the measured state)'),
     ParamSpec('k1', 'float', None, 'K1 [1/s^2] of eq. (7), on theta~; unset: use poles'),
     ParamSpec('k2', 'float', None, 'K2 [1/s] of eq. (7), on omega_theta'),
     ParamSpec('k3', 'float', None, 'K3 [1/s^2] of eq. (7), on l~ = l - l*'),
@@ -86,13 +103,34 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               'law pump: A_off [rad], amplitude below which it stops (the linear law with '
               f'pump_settle_poles), 0 < A_off < A_on; default {DEFAULT_PUMP[3]:.6g} '
               f'({math.degrees(DEFAULT_PUMP[3]):g} deg)'),
+    ParamSpec('mpc_replan_periods', 'int', None,
+              'law mpc: re-solve the time-optimal problem from the measured state every this '
+              f'many control periods, >= 1; default {DEFAULT_MPC.replan_periods}'),
+    ParamSpec('mpc_target_deg', 'float', None,
+              'law mpc: the out-of-plane amplitude its plan reaches [deg], in (0, 1] (inside '
+              f'the terminal box); default {DEFAULT_MPC.target_deg:g}'),
+    ParamSpec('mpc_max_orbits', 'float', None,
+              'law mpc: the longest horizon its first search tries [orbits], > 0; default '
+              f'{DEFAULT_MPC.max_orbits:g}'),
+    ParamSpec('mpc_max_iter', 'int', None,
+              'law mpc: IPOPT iterations per solve, >= 1; default '
+              f'{DEFAULT_MPC.max_iter}'),
+    ParamSpec('mpc_hold_orbits', 'float', None,
+              'law mpc: each plan holds the terminal box this long after it arrives there '
+              f'[orbits], > 0 (receding once arrived); default {DEFAULT_MPC.hold_orbits:g}'),
+    ParamSpec('pump_shape', 'str', None,
+              'law pump: the wave, sine (F cos(2s - delta), F = pump_gain T*) or pulse (the '
+              'band-aware one: pulses to the band\'s limits, a duty cycle that keeps the mean '
+              'at T*; pump_gain the share of the room each side of T*, in (0, 1], default 1); '
+              'default sine'),
     ParamSpec('pump_settle_poles', 'float_array', None,
               'law pump: four negative real poles of A^- [Omega] of the settling gains, used '
               'as the pumping fades; default '
               + ', '.join(f'{p:g}' for p in DEFAULT_SETTLE_POLES)),
 )
 
-LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump')
+LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump', 'mpc')
+PUMP_SHAPES = ('sine', 'pulse')  # law pump's waves (tether_controller/law/pump.py)
 MAX_MANIFOLD_SCALE = 1e6  # m_bar Omega, n_bar Omega^2, p_bar Omega^2 / l*: the bound
 # of ControllerConfig._check_manifold_scale
 MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m_bar, p_bar
@@ -102,8 +140,8 @@ MANIFOLD_LAWS = ('centre_manifold', 'scheduled')  # laws with u~ != 0 and free m
 # beside closed_loop_poles); linear keeps accepting (and ignoring) n_bar, decay_per_orbit,
 # m_bar and p_bar, as it always has.
 USED_BY = {  # ControllerConfig field -> laws
-    'gains': ('centre_manifold', 'linear', 'scheduled', 'pump'),
-    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled', 'pump'),
+    'gains': ('centre_manifold', 'linear', 'scheduled', 'pump', 'mpc'),
+    'closed_loop_poles': ('centre_manifold', 'linear', 'scheduled', 'pump', 'mpc'),
     'n_bar': ('centre_manifold', 'linear'),
     'decay_per_orbit': ('centre_manifold', 'linear'),
     'rupp_a': ('rupp',),
@@ -115,6 +153,12 @@ USED_BY = {  # ControllerConfig field -> laws
     'pump_on_amplitude': ('pump',),
     'pump_off_amplitude': ('pump',),
     'pump_settle_poles': ('pump',),
+    'pump_shape': ('pump',),
+    'mpc_replan_periods': ('mpc',),
+    'mpc_target_deg': ('mpc',),
+    'mpc_max_orbits': ('mpc',),
+    'mpc_max_iter': ('mpc',),
+    'mpc_hold_orbits': ('mpc',),
     'm_bar': ('centre_manifold', 'linear', 'scheduled'),
     'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
@@ -122,6 +166,7 @@ WHY_UNUSED = {
     'rupp': 'its K is (0, 0, rupp_a Omega^2, rupp_b Omega) and u~ = 0',
     'scheduled': 'n_bar follows the amplitude, up to n_bar_max',
     'pump': 'the linear law of eq. (7) plus the pump forcing, u~ = 0',
+    'mpc': 'the time-optimal plan, then the linear law of eq. (7), u~ = 0',
 }
 
 
@@ -157,6 +202,13 @@ class ControllerConfig:
     pump_on_amplitude: Optional[float] = None  # A_on [rad], law pump
     pump_off_amplitude: Optional[float] = None  # A_off [rad], 0 < A_off < A_on, law pump
     pump_settle_poles: Optional[tuple[float, ...]] = None  # [Omega], law pump
+    pump_shape: Optional[str] = None  # PUMP_SHAPES, law pump; None: sine
+    mpc_replan_periods: Optional[int] = None  # law mpc (MpcSettings)
+    mpc_target_deg: Optional[float] = None
+    mpc_max_orbits: Optional[float] = None
+    mpc_max_iter: Optional[int] = None
+    mpc_hold_orbits: Optional[float] = None
+    control_period: float = 5.0  # [s] (shared): law mpc's hold
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -196,7 +248,26 @@ class ControllerConfig:
                 raise ConfigError(f'n_bar_max = {self.n_bar_max!r}: must be > 0 (a bound on '
                                   '|n_bar|; the sign is the one that makes lambda < 0)')
         self._check_pump()
+        self._check_mpc()
         require_holds_nominal(self.system, self.limits)
+
+    def _check_mpc(self) -> None:
+        for name, low in (('mpc_replan_periods', 1), ('mpc_max_iter', 1)):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                      or value < low):
+                raise ConfigError(f'{name} = {value!r}: must be an integer >= {low}')
+        if self.mpc_target_deg is not None:
+            require_finite('mpc_target_deg', self.mpc_target_deg)
+            if not 0.0 < self.mpc_target_deg <= 1.0:
+                raise ConfigError(f'mpc_target_deg = {self.mpc_target_deg!r}: must be in (0, 1] '
+                                  'deg (inside the terminal box)')
+        for name in ('mpc_max_orbits', 'mpc_hold_orbits'):
+            value = getattr(self, name)
+            if value is not None:
+                require_finite(name, value)
+                if not 0.0 < value <= 100.0:
+                    raise ConfigError(f'{name} = {value!r}: must be in (0, 100] orbits')
 
     def _check_manifold_scale(self) -> None:
         """The free manifold parameters in the units of the orbit (theta~ and l~ / l* per
@@ -235,6 +306,13 @@ class ControllerConfig:
                               f'{on!r} [rad] (the pumping fades from A_on down to A_off)')
         if self.pump_settle_poles is not None:
             check_poles('pump_settle_poles', self.pump_settle_poles)
+        if self.pump_shape is not None and self.pump_shape not in PUMP_SHAPES:
+            raise ConfigError(f'pump_shape = {self.pump_shape!r}: must be one of '
+                              f'{", ".join(PUMP_SHAPES)}')
+        if self.pump_shape == 'pulse' and self.pump_gain is not None \
+                and not self.pump_gain <= 1.0:
+            raise ConfigError(f'pump_gain = {self.pump_gain!r}: must be in (0, 1] with '
+                              'pump_shape pulse (the share of the band each side of T*)')
 
     def _refuse_unused(self) -> None:
         """A parameter the law does not use must stay unset (see ``USED_BY``)."""
@@ -255,6 +333,8 @@ class ControllerConfig:
         pumping poles were chosen with its wave)."""
         if self.closed_loop_poles is not None:
             return self.closed_loop_poles
+        if self.law == 'mpc':
+            return DEFAULT_SETTLE_POLES  # its station keeping settles as pump's does
         return DEFAULT_PUMP_POLES if self.law == 'pump' else DEFAULT_POLES
 
     @property
@@ -294,6 +374,13 @@ class ControllerConfig:
              self.pump_off_amplitude), DEFAULT_PUMP))
 
     @property
+    def mpc(self) -> MpcSettings:
+        """Law mpc's settings, defaults filled in."""
+        return MpcSettings(*(d if v is None else v for v, d in zip(
+            (self.mpc_replan_periods, self.mpc_target_deg, self.mpc_max_orbits,
+             self.mpc_max_iter, self.mpc_hold_orbits), DEFAULT_MPC)))
+
+    @property
     def settle_poles(self) -> tuple[float, ...]:
         """The settling poles of law pump [Omega], default filled in."""
         return (DEFAULT_SETTLE_POLES if self.pump_settle_poles is None
@@ -319,7 +406,14 @@ class ControllerConfig:
                    pump_on_amplitude=values['pump_on_amplitude'],
                    pump_off_amplitude=values['pump_off_amplitude'],
                    pump_settle_poles=None if values['pump_settle_poles'] is None
-                   else tuple(values['pump_settle_poles']))
+                   else tuple(values['pump_settle_poles']),
+                   pump_shape=values['pump_shape'],
+                   mpc_replan_periods=values['mpc_replan_periods'],
+                   mpc_target_deg=values['mpc_target_deg'],
+                   mpc_max_orbits=values['mpc_max_orbits'],
+                   mpc_max_iter=values['mpc_max_iter'],
+                   mpc_hold_orbits=values['mpc_hold_orbits'],
+                   control_period=values['control_period'])
 
 
 # each field's unset value: its default (None, or 0.0 for m_bar and p_bar); see USED_BY

@@ -47,6 +47,10 @@ class LawBank:
         if not self.laws:
             raise ConfigError('LawBank needs at least one law')
         first = self.laws[0]
+        if any(law.config.law == 'mpc' for law in self.laws):
+            raise ConfigError('law mpc re-plans from the states it has seen (it has memory): '
+                              'it runs one trajectory at a time (simulate, run), not in a '
+                              'batch (roa, robustness, tune, campaign)')
         for law in self.laws[1:]:
             if law.limits != first.limits:
                 raise ConfigError('LawBank: the laws must share the tension limits')

@@ -192,12 +192,16 @@ class TensionLaw:
 
 
 def pump_summary(config: ControllerConfig, pump: Pump) -> dict:
-    """The keys law pump adds to :meth:`TensionLaw.summary`."""
+    """The keys law pump adds to :meth:`TensionLaw.summary` (shape pulse: no gain and no
+    wave amplitude, its threshold on cos(2s - delta) instead)."""
     gain, phase, on, off = config.pump
+    out = {'pump_shape': config.pump_shape or 'sine', 'pump_phase': phase,
+           'pump_on_amplitude': on, 'pump_off_amplitude': off,
+           'pump_settle_poles': list(config.settle_poles), 'pump_settle_k': list(pump.settle)}
+    if pump.pulse is not None:
+        return out | {'pump_pulse_threshold': pump.pulse[0]}
     wave = config.system.subsatellite_mass * math.hypot(pump.f_c, pump.f_s)
-    return {'pump_gain': gain, 'pump_phase': phase, 'pump_on_amplitude': on,
-            'pump_off_amplitude': off, 'pump_settle_poles': list(config.settle_poles),
-            'pump_settle_k': list(pump.settle), 'pump_wave_amplitude_N': wave}
+    return out | {'pump_gain': gain, 'pump_wave_amplitude_N': wave}
 
 
 def derive(config: ControllerConfig) -> TensionLaw:

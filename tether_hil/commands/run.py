@@ -16,6 +16,7 @@ HELP = 'the HIL run: plant, controller and recorder as processes'
 MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
 WAIT_LINE_S = 10.0  # off a terminal: one line per this much waiting for a controller
+MPC_STALL_S = 900.0  # lockstep law mpc: its first answer waits for the time-optimal search
 NAMESPACE = '/'  # the rig's topics are relative: under the nodes' namespace, the root
 
 
@@ -175,6 +176,8 @@ def main(args: argparse.Namespace) -> int:
         warn(domain_warnings(plant_config, law))  # a law that cannot work is refused above
     domain = ros_env.session_domain_id() if args.domain_id is None else args.domain_id
     stall_s = run.STALL_S
+    if law.config.law == 'mpc' and not external:  # its first plan: optimal's search
+        stall_s = max(stall_s, MPC_STALL_S)
     if plant_config.mode == 'realtime':
         stall_s = max(stall_s, STALL_PERIODS * plant_config.control_period
                       / plant_config.time_scale)

@@ -38,6 +38,7 @@ def view_config(params_file: Path):
 
 def main(args: argparse.Namespace) -> int:
     from tether_controller.law import derive
+    from tether_controller.law.mpc import MpcPlanner
     from tether_controller.params import load_controller_config
     from tether_hil.analysis.bound import bound_orbits, ratio_keys
     from tether_hil.offline.loop import domain_warnings, simulate, steps_for_orbits
@@ -55,8 +56,10 @@ def main(args: argparse.Namespace) -> int:
     if args.bag is not None:
         check_bag_target(args.bag, args.overwrite)  # before the simulation, not after it
     warn(domain_warnings(plant_config, law))
-    traj = simulate(plant_config, law, steps, progress_line('simulate'))
-    summary = summarize(traj, law)
+    planner = MpcPlanner(law) if law.config.law == 'mpc' else None
+    traj = simulate(plant_config, law, steps, progress_line('simulate'),
+                    None if planner is None else planner.command)
+    summary = summarize(traj, law) | ({} if planner is None else planner.summary())
     summary |= ratio_keys(summary, bound)
     if args.bag is not None:
         from tether_hil.present.trajectory_bag import recorded_parameters, write_trajectory

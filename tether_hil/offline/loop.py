@@ -1,7 +1,8 @@
 """Offline closed loop: the plant core and the law, stepped exactly as the nodes step them.
 
 The controller sees the measured state (:attr:`Plant.measured`: the sensor faults applied)
-and answers with :func:`tether_controller.safe.safe_command`; the plant's command path
+and answers with :func:`tether_controller.safe.safe_command` (law mpc: its planner,
+:mod:`tether_controller.law.mpc`); the plant's command path
 applies the command faults. The HIL run sends the same float64 values over DDS, so a
 lockstep run reproduces this trajectory bit for bit, faults included (tested in
 ``test/ros``).
@@ -10,12 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from tether_controller.law import TensionLaw
-from tether_controller.safe import safe_command
+from tether_controller.law.mpc import answerer
+from tether_controller.safe import Command
 from tether_hil.offline.metrics import amplitude
 from tether_hil.offline.trajectory import Progress, Trajectory
 from tether_rig.errors import ConfigError, SolverError
@@ -48,8 +50,13 @@ def steps_for_orbits(config: PlantConfig, orbits: float) -> int:
 
 
 def simulate(config: PlantConfig, law: TensionLaw, steps: int,
-             progress: Optional[Progress] = None) -> Trajectory:
-    """Run ``steps`` control periods of plant + law; RuntimeError if the plant fails."""
+             progress: Optional[Progress] = None,
+             answer: Optional[Callable[[int, Sequence[float]], Command]] = None) -> Trajectory:
+    """Run ``steps`` control periods of plant + law; RuntimeError if the plant fails.
+
+    ``answer(stamp_ns, measured state)``: the controller (default
+    :func:`tether_controller.law.mpc.answerer` of ``law``; law mpc's planner has memory, so
+    pass one to read its figures afterwards)."""
     if law.system != config.system:
         raise ConfigError('the law was derived for another system than the plant simulates')
     if config.plant_rate:
@@ -63,8 +70,9 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
     clamped = np.zeros(steps, dtype=bool)
     states[0], measured[0] = plant.state, plant.measured
     report_every = max(1, steps // 200)
+    answer = answerer(law) if answer is None else answer
     for k in range(steps):
-        tension, clamped[k], _ = safe_command(law, plant.measured)
+        tension, clamped[k], _ = answer(k * plant.period_ns, plant.measured)
         report = plant.step(tension)
         commanded[k], applied[k] = tension, report.applied_tension
         states[k + 1], measured[k + 1] = plant.state, plant.measured
@@ -88,7 +96,11 @@ def domain_warnings(config: PlantConfig, law: TensionLaw) -> list[str]:
     loop is run: the in-plane feedback answers the quadratic term m u~, so an open-loop
     bound on the swing of u~ alone overstates the tension by far). Law pump saturates the
     band by design (bang-bang) and predicts no decay rate: only a failing loop is said.
+    Law mpc is not probed (its first plan is the search of ``tether-hil optimal``; where no
+    horizon reaches the target, the linear law holds the station).
     """
+    if law.config.law == 'mpc':
+        return []
     config = dataclasses.replace(config, plant_rate=0.0)  # the probe runs lockstep
     x0 = Plant(config).state
     out = []

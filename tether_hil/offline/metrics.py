@@ -145,8 +145,9 @@ PREDICTION_KEYS = ('lambda', 'predicted_decay_per_orbit', 'fitted_over_predicted
 
 
 def predicts_decay(law: TensionLaw) -> bool:
-    """Whether the law's lambda and predicted decay describe its runs (all but pump)."""
-    return law.pump is None
+    """Whether the law's lambda and predicted decay describe its runs (all but pump and
+    mpc, whose bang-bang is outside the centre-manifold analysis)."""
+    return law.pump is None and law.config.law != 'mpc'
 
 
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:

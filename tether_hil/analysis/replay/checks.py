@@ -3,7 +3,8 @@
 A run (:class:`~tether_hil.analysis.replay.record.RunRecord`) is checked with the pure
 core:
 
-* controller replay: each recorded command equals
+* controller replay (law mpc: :mod:`~tether_hil.analysis.replay.mpc_replay`): each recorded
+  command equals
   :func:`tether_controller.safe.safe_command` of the measured state (``tether/state``) it
   answers, bit for bit (the same code on the same float64 values), under the law built from
   the bag's own law record (:func:`~tether_hil.analysis.replay.record.recorded_law`), so
@@ -63,6 +64,7 @@ from tether_hil.analysis.replay.finding import Finding, skip
 from tether_hil.analysis.replay.integrity import check_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
+from tether_hil.analysis.replay.mpc_replay import check_mpc
 from tether_hil.analysis.replay.record import (PhaseProgress, Progress, RunRecord, configs,
                                                load_run)
 from tether_hil.bag.format import EDITED_KEY, shorten
@@ -281,8 +283,9 @@ def check_band(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
     if outside.size:
         return Finding('tension limits', False, f'{outside.size} command(s) outside {band}; '
                        f'first {run.commands[outside[0]]!r} N')
-    if run.profile is not None or not replayable(run):
-        what = 'a stored profile' if run.profile is not None else 'an external controller\'s'
+    if run.profile is not None or not replayable(run) or law.config.law == 'mpc':
+        what = ('a stored profile' if run.profile is not None else 'law mpc\'s plans' if
+                replayable(run) else 'an external controller\'s')
         return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
                        f'within {band}; the commands are {what} (no law clamps)')
     index = {int(t): k for k, t in enumerate(run.state_stamps_ns)}
@@ -474,6 +477,8 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
         lambda: check_mode(run, plant), lambda: check_integrity(run, plant, period_ns),
         lambda: (check_profile(run, plant, period_ns) if run.profile is not None
                  else skip('controller replay', EXTERNAL) if not replayable(run)
+                 else check_mpc(run, replayed, plant.mode) if law.config.law == 'mpc'
+                 and not unusable
                  else check_controller(run, replayed) if not unusable
                  else Finding('controller replay', False, f'not checked: {unusable}')),
         lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),

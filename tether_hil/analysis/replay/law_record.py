@@ -23,7 +23,7 @@ LAW_RTOL = 1e-9  # law record vs a fresh derivation: float rounding of another m
 # law record keys that echo parameters (not derived): held equal even across machines
 PARAMETER_KEYS = frozenset({'law', 'm_bar', 'p_bar', 'tension_band_N', 'schedule_fraction',
                             'n_bar_max', 'pump_gain', 'pump_phase', 'pump_on_amplitude',
-                            'pump_off_amplitude', 'pump_settle_poles'})
+                            'pump_off_amplitude', 'pump_settle_poles', 'pump_shape'})
 
 
 def recorded_law(record: Optional[Mapping[str, Any]], law: TensionLaw) -> TensionLaw:

@@ -276,7 +276,8 @@ def trajectory(run: RunRecord, law: TensionLaw) -> Trajectory:
         limits = law.config.limits  # taken as clamped
         clamped = np.isin(-commanded, (limits.tension_min, limits.tension_max))
     else:
-        clamped = np.array([run.profile is None and safe_command(law, tuple(x)).clamped
+        clamped = np.array([run.profile is None and law.config.law != 'mpc'  # a plan
+                            and safe_command(law, tuple(x)).clamped  # in the band
                             for x in run.states[:-1]], dtype=bool)
     return Trajectory(run.state_stamps_ns - run.state_stamps_ns[0], run.truth, commanded,
                       run.applied[1:], clamped, run.states)
