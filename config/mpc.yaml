@@ -25,8 +25,7 @@ tether_controller:
   ros__parameters:
     law: mpc
     mpc_replan_periods: 20             # re-solve every 20 control periods (100 s)
-    mpc_target_deg: 1.0                # the plan's out-of-plane amplitude [deg]: the 1 deg box
-    mpc_hold_orbits: 0.1               # each plan holds the box this long after arriving [orbits]
+    mpc_target_deg: 0.97               # the plan's out-of-plane amplitude [deg], inside the 1 deg box
     mpc_max_orbits: 3.0                # the first search's longest horizon [orbits]
-    mpc_max_iter: 100                  # IPOPT iterations per solve
+    mpc_max_iter: 100                  # IPOPT iterations per re-solve
     closed_loop_poles: [-3.61, -3.22, -2.81, -2.15]   # station keeping after the plan [Omega]

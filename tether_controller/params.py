@@ -41,14 +41,12 @@ class MpcSettings(NamedTuple):
     replan_periods: int  # re-solve every this many control periods
     target_deg: float  # the amplitude the plan reaches [deg], inside the 1 deg box
     max_orbits: float  # the first search gives up beyond this horizon [orbits]
-    max_iter: int  # IPOPT iterations per solve
-    hold_orbits: float  # the plan holds the terminal box this long after arriving [orbits]
+    max_iter: int  # IPOPT iterations per re-solve
 
 
-# law mpc: re-planned every 20 periods (100 s at the default's 5 s) to the 1 deg box, held
-# for 0.1 orbit beyond the arrival by each plan; its first search up to 3 orbits
-DEFAULT_MPC = MpcSettings(replan_periods=20, target_deg=1.0, max_orbits=3.0, max_iter=100,
-                          hold_orbits=0.1)
+# law mpc: re-planned every 20 periods (100 s at the default's 5 s), to 0.97 deg (a margin
+# inside the 1 deg box for the linear law that follows), its first search up to 3 orbits
+DEFAULT_MPC = MpcSettings(replan_periods=20, target_deg=0.97, max_orbits=3.0, max_iter=100)
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'str', 'centre_manifold',
@@ -113,11 +111,9 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               'law mpc: the longest horizon its first search tries [orbits], > 0; default '
               f'{DEFAULT_MPC.max_orbits:g}'),
     ParamSpec('mpc_max_iter', 'int', None,
-              'law mpc: IPOPT iterations per solve, >= 1; default '
+              'law mpc: IPOPT iterations per re-solve (the first search: optimal\'s 500), '
+              '>= 1; default '
               f'{DEFAULT_MPC.max_iter}'),
-    ParamSpec('mpc_hold_orbits', 'float', None,
-              'law mpc: each plan holds the terminal box this long after it arrives there '
-              f'[orbits], > 0 (receding once arrived); default {DEFAULT_MPC.hold_orbits:g}'),
     ParamSpec('pump_shape', 'str', None,
               'law pump: the wave, sine (F cos(2s - delta), F = pump_gain T*) or pulse (the '
               'band-aware one: pulses to the band\'s limits, a duty cycle that keeps the mean '
@@ -158,7 +154,6 @@ USED_BY = {  # ControllerConfig field -> laws
     'mpc_target_deg': ('mpc',),
     'mpc_max_orbits': ('mpc',),
     'mpc_max_iter': ('mpc',),
-    'mpc_hold_orbits': ('mpc',),
     'm_bar': ('centre_manifold', 'linear', 'scheduled'),
     'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
@@ -207,7 +202,6 @@ class ControllerConfig:
     mpc_target_deg: Optional[float] = None
     mpc_max_orbits: Optional[float] = None
     mpc_max_iter: Optional[int] = None
-    mpc_hold_orbits: Optional[float] = None
     control_period: float = 5.0  # [s] (shared): law mpc's hold
 
     def __post_init__(self) -> None:
@@ -262,12 +256,11 @@ class ControllerConfig:
             if not 0.0 < self.mpc_target_deg <= 1.0:
                 raise ConfigError(f'mpc_target_deg = {self.mpc_target_deg!r}: must be in (0, 1] '
                                   'deg (inside the terminal box)')
-        for name in ('mpc_max_orbits', 'mpc_hold_orbits'):
-            value = getattr(self, name)
-            if value is not None:
-                require_finite(name, value)
-                if not 0.0 < value <= 100.0:
-                    raise ConfigError(f'{name} = {value!r}: must be in (0, 100] orbits')
+        if self.mpc_max_orbits is not None:
+            require_finite('mpc_max_orbits', self.mpc_max_orbits)
+            if not 0.0 < self.mpc_max_orbits <= 100.0:
+                raise ConfigError(f'mpc_max_orbits = {self.mpc_max_orbits!r}: must be in '
+                                  '(0, 100] orbits')
 
     def _check_manifold_scale(self) -> None:
         """The free manifold parameters in the units of the orbit (theta~ and l~ / l* per
@@ -378,7 +371,7 @@ class ControllerConfig:
         """Law mpc's settings, defaults filled in."""
         return MpcSettings(*(d if v is None else v for v, d in zip(
             (self.mpc_replan_periods, self.mpc_target_deg, self.mpc_max_orbits,
-             self.mpc_max_iter, self.mpc_hold_orbits), DEFAULT_MPC)))
+             self.mpc_max_iter), DEFAULT_MPC)))
 
     @property
     def settle_poles(self) -> tuple[float, ...]:
@@ -412,7 +405,6 @@ class ControllerConfig:
                    mpc_target_deg=values['mpc_target_deg'],
                    mpc_max_orbits=values['mpc_max_orbits'],
                    mpc_max_iter=values['mpc_max_iter'],
-                   mpc_hold_orbits=values['mpc_hold_orbits'],
                    control_period=values['control_period'])
 
 

@@ -50,7 +50,6 @@ def test_config_mpc_is_the_default_case_under_law_mpc():
     ({'mpc_max_iter': 0}, 'mpc_max_iter = 0: must be an integer >= 1'),
     ({'mpc_target_deg': 1.5}, 'mpc_target_deg = 1.5: must be in (0, 1]'),
     ({'mpc_target_deg': math.nan}, 'mpc_target_deg = nan: must be a finite number'),
-    ({'mpc_hold_orbits': 0.0}, 'mpc_hold_orbits = 0.0: must be in (0, 100] orbits'),
     ({'mpc_max_orbits': -1.0}, 'mpc_max_orbits = -1.0: must be in (0, 100] orbits'),
     ({'pump_gain': 2.0}, "pump_gain = 2.0: not used by law 'mpc'"),
 ])
@@ -87,7 +86,7 @@ def test_a_bad_state_gets_the_fail_safe_and_starts_no_solve():
 
 def test_the_plan_shifted_keeps_the_nlp_layout():
     """States node by node then tensions (lam_x), defects node by node (lam_g): a shift by
-    s drops the first s of each; an extension repeats the last node and pads zeros."""
+    s drops the first s of each."""
     n = 5
     nodes = np.arange(6 * (n + 1), dtype=float).reshape((6, n + 1), order='F')
     tensions = -np.arange(1.0, n + 1.0)
@@ -95,16 +94,12 @@ def test_the_plan_shifted_keeps_the_nlp_layout():
     lam_g = np.arange(6 * n, dtype=float) + 1000.0
     plan = Solve('x', n, 'Solve_Succeeded', 0.9, 0.0, True, 1, 0.0, tensions, nodes,
                  (lam_x, lam_g))
-    t, z, (lx, lg) = shifted(plan, 2, 3, -40.0)
+    t, z, (lx, lg) = shifted(plan, 2)
     assert list(t) == [-3.0, -4.0, -5.0]
     assert np.array_equal(z, nodes[:, 2:])
     assert np.array_equal(lx, np.concatenate([nodes[:, 2:].ravel(order='F'),
                                               100.0 + tensions[2:]]))
     assert np.array_equal(lg, lam_g[12:])
-    t, z, (lx, lg) = shifted(plan, 4, 3, -40.0)
-    assert list(t) == [-5.0, -40.0, -40.0]
-    assert np.array_equal(z[:, 1:], np.repeat(nodes[:, -1:], 3, axis=1))
-    assert lx.size == 6 * 4 + 3 and lg.size == 6 * 3 and not lg[6:].any()
 
 
 @pytest.fixture(scope='module')

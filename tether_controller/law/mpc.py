@@ -3,20 +3,22 @@ the measured state.
 
 At the first state the planner searches the time-optimal horizon N* (the search of
 ``tether-hil optimal``, :func:`tether_controller.law.transcription.search_time`, one guess)
-to the amplitude ``mpc_target_deg`` with the in-plane motion in the terminal box. Every
-``mpc_replan_periods`` control periods it solves the same NLP again from the measured
-state, at the horizon left (the arrival time kept: a shrinking horizon), warm-started from
-the previous plan shifted to the present (its states, tensions and IPOPT's multipliers), and
-applies the plan in between. A re-solve that does not converge keeps the previous plan. Past
-the plan's end (and when no plan could be made) the law is the linear law of eq. (7) at
-``closed_loop_poles`` (default: pump's settling poles), which holds the station-keeping
-box. Every command is clipped to the band; a non-finite or implausible state gets the
-fail-safe nominal tension (:func:`tether_controller.safe.safe_command`), and starts no
-solve.
+to the amplitude ``mpc_target_deg`` (a margin inside the 1 deg box: the linear law that
+takes over at the arrival then keeps the state in the box) with the in-plane motion in the
+terminal box. Every ``mpc_replan_periods`` control periods until the arrival it solves that
+NLP again from the measured state over the horizon left (the arrival step kept: a
+shrinking horizon), warm-started from the plan in force shifted to the present (its
+states, tensions and IPOPT's multipliers, ``WARM_OPTIONS``), and applies the plan in
+between; a re-solve that does not converge keeps the plan in force. Past the plan's end
+(and when no plan could be made) the law is the linear law of eq. (7) at
+``closed_loop_poles`` (default: pump's settling poles). Every command is clipped to the
+band; a non-finite or implausible state gets the fail-safe nominal tension
+(:func:`tether_controller.safe.safe_command`) and starts no solve.
 
 The planner has memory (the plan), unlike every other law: the node, ``simulate`` and
 ``bag check`` all run one :class:`MpcPlanner` over the states in order, so the same states
-give the same commands bit for bit (IPOPT single-threaded, MUMPS, same inputs).
+give the same commands bit for bit (IPOPT single-threaded, MUMPS, same inputs, one
+machine).
 """
 from __future__ import annotations
 
@@ -36,6 +38,7 @@ from tether_sim.model import check_state
 from tether_sim.params import PlantConfig
 
 NS_PER_S = 1_000_000_000
+MIN_LEFT = 2  # a re-solve needs this many periods left to the arrival
 
 
 @dataclass
@@ -66,7 +69,6 @@ class MpcPlanner:
         self.transcription = Transcription(plant, replace(self.problem,
                                                           max_iter=self.settings.max_iter))
         self.band = self.transcription.band
-        self.hold = self.transcription.steps_for(self.settings.hold_orbits)  # [periods]
         # (the plan, the step of its first tension, counted from the first state): one
         # assignment, so a realtime tick never reads a plan with another plan's start
         self.in_force: tuple[Optional[Solve], int] = (None, 0)
@@ -82,10 +84,12 @@ class MpcPlanner:
 
     def due(self, step: int) -> bool:
         """Whether a solve is due at ``step``: the first state, then every
-        ``replan_periods`` (if the first search found a horizon)."""
+        ``replan_periods`` while at least ``MIN_LEFT`` periods are left to the arrival (if
+        the first search found a horizon)."""
         if step == 0:
             return self.arrival is None and not self.stats.rejected
-        return self.arrival is not None and step % self.settings.replan_periods == 0
+        return self.arrival is not None and step % self.settings.replan_periods == 0 \
+            and self.arrival - step >= MIN_LEFT
 
     def command(self, stamp_ns: int, state: Sequence[float]) -> Command:
         """The answer to a state (lockstep: the solve, if due, first)."""
@@ -110,33 +114,30 @@ class MpcPlanner:
 
     def replan(self, step: int, state: Sequence[float]) -> None:
         """Solve from ``state`` at ``step`` and put the plan in force if it converged: the
-        first search (then its plan with the hold), else the re-solve to the arrival (or,
-        once there, ``hold`` periods on), warm-started from the plan in force."""
+        first search, else the re-solve over the horizon left to the arrival, warm-started
+        from the plan in force shifted to ``step``."""
         x0 = np.asarray(state, dtype=float)
-        tr = self.transcription.from_state(x0)
-        start = time.perf_counter()
         plan, plan_step = self.in_force
+        start = time.perf_counter()
         if plan is None:
-            first = self.search.from_state(x0)
+            tr = self.search.from_state(x0)
             try:
-                found = search_time(first, lambda label, tensions, nodes=None, left=None:
-                                    first.solve(label, tensions, nodes))
+                sol = search_time(tr, lambda label, tensions, nodes=None, left=None:
+                                  tr.solve(label, tensions, nodes))
             except (ValueError, ArithmeticError, RuntimeError, SolverError):
-                found = None  # no horizon reaches the target: the linear law holds
+                sol = None  # no horizon reaches the target: the linear law holds
             self.stats.search_seconds = time.perf_counter() - start
-            if found is None or not found.feasible:
+            if sol is None or not sol.feasible:
                 self.stats.rejected += 1
                 return
-            self.arrival, self.stats.horizon_steps = step + found.steps, found.steps
-            self.take(step, found)
-            plan, plan_step = found, step
-            start = time.perf_counter()
-        arrive = max(self.arrival, step + 1)
-        n = arrive + self.hold - step
-        tensions, nodes, duals = shifted(plan, step - plan_step, n, tr.nominal)
+            self.arrival, self.stats.horizon_steps = step + sol.steps, sol.steps
+            self.take(step, sol)
+            return
+        tr = self.transcription.from_state(x0)
+        tensions, nodes, duals = shifted(plan, step - plan_step)
         nodes[:, 0] = tr.x0 / tr.scale
         try:
-            sol = tr.solve('mpc', tensions, nodes, duals=duals, hold=self.hold)
+            sol = tr.solve('mpc', tensions, nodes, duals=duals)
         except (ValueError, ArithmeticError, RuntimeError):
             sol = None
         self.stats.solve_seconds.append(time.perf_counter() - start)
@@ -161,28 +162,17 @@ class MpcPlanner:
                                           else None)}
 
 
-def shifted(plan: Solve, shift: int, steps: int, nominal: float
+def shifted(plan: Solve, shift: int
             ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """The plan from its period ``shift`` on, cut or extended (nominal tension, last node,
-    zero multipliers) to ``steps`` periods: tensions, scaled nodes and IPOPT's multipliers
-    in the NLP's layout (states node by node, then tensions; the defects)."""
+    """The plan from its period ``shift`` on: tensions, scaled nodes and IPOPT's
+    multipliers in the NLP's layout (states node by node, then tensions; the defects)."""
     n = plan.steps
-    shift = min(shift, n)  # past its end: from its last node
     lam_x, lam_g = plan.duals
     lam_z = lam_x[:6 * (n + 1)].reshape((6, n + 1), order='F')[:, shift:]
     lam_u = lam_x[6 * (n + 1):][shift:]
     lam_d = lam_g[:6 * n].reshape((6, n), order='F')[:, shift:]
-    tensions, nodes = plan.tensions[shift:], plan.nodes[:, shift:]
-    extra = steps - tensions.size
-    if extra > 0:
-        tensions = np.concatenate([tensions, np.full(extra, nominal)])
-        nodes = np.concatenate([nodes, np.repeat(nodes[:, -1:], extra, axis=1)], axis=1)
-        lam_z = np.concatenate([lam_z, np.zeros((6, extra))], axis=1)
-        lam_u = np.concatenate([lam_u, np.zeros(extra)])
-        lam_d = np.concatenate([lam_d, np.zeros((6, extra))], axis=1)
-    return (tensions[:steps].copy(), nodes[:, :steps + 1].copy(),
-            (np.concatenate([lam_z[:, :steps + 1].ravel(order='F'), lam_u[:steps]]),
-             lam_d[:, :steps].ravel(order='F')))
+    return (plan.tensions[shift:].copy(), plan.nodes[:, shift:].copy(),
+            (np.concatenate([lam_z.ravel(order='F'), lam_u]), lam_d.ravel(order='F')))
 
 
 class RealtimePlanner:

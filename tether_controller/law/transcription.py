@@ -194,29 +194,22 @@ class Transcription:
         return nodes
 
     def solve(self, label: str, tensions: np.ndarray, nodes: Optional[np.ndarray] = None,
-              energy: bool = False, duals: Optional[tuple[np.ndarray, np.ndarray]] = None,
-              hold: int = 0) -> Solve:
+              energy: bool = False,
+              duals: Optional[tuple[np.ndarray, np.ndarray]] = None) -> Solve:
         """The NLP at ``tensions.size`` periods from a guess (nodes: its rollout if None).
 
         ``energy`` False: minimise A_N^2; True: minimise the energy with A_N <= target.
         ``duals``: IPOPT's multipliers of a neighbouring solution, for a warm start
-        (``WARM_OPTIONS``). ``hold`` (law mpc): the last ``hold`` periods are held in the
-        terminal box, every node from N - hold on bounded by it, and the objective is the
-        mean A^2 over those nodes (``terminal_amplitude_deg``: their largest A).
+        (``WARM_OPTIONS``).
         """
         n = tensions.size
-        arrive = n - hold
-        if not 0 < arrive <= n or (energy and hold):
-            raise ConfigError(f'hold = {hold!r}: must leave at least one period to arrive in '
-                              f'(N = {n}), and only with the time objective')
         nodes = self.rollout(tensions) if nodes is None else nodes
         lbg, ubg = self._constraint_bounds(n, energy)
         lbz = np.repeat(self.path[0][:, None], n + 1, axis=1)
         ubz = np.repeat(self.path[1][:, None], n + 1, axis=1)
-        lbz[:, arrive:] = self._terminal[0][:, None]
-        ubz[:, arrive:] = self._terminal[1][:, None]
         lbz[:, 0] = ubz[:, 0] = self.x0 / self.scale
-        solver = self._solver(n, energy, duals is not None, hold)
+        lbz[:, n], ubz[:, n] = self._terminal
+        solver = self._solver(n, energy, duals is not None)
         extra = {} if duals is None else {'lam_x0': duals[0], 'lam_g0': duals[1]}
         start = time.perf_counter()
         sol = solver(x0=np.concatenate([nodes.ravel(order='F'), tensions]),
@@ -228,7 +221,7 @@ class Transcription:
         flat = np.asarray(sol['x']).ravel()
         out_nodes = flat[:6 * (n + 1)].reshape((6, n + 1), order='F')
         out_t = np.clip(flat[6 * (n + 1):], *self.band)
-        amp = max(self.amplitude_deg(out_nodes[:, :k + 1]) for k in range(arrive, n + 1))
+        amp = self.amplitude_deg(out_nodes)
         status = str(stats['return_status'])
         feasible = status in SOLVED and amp <= (1.0 - MARGIN) * self.settings.target_deg
         return Solve(label, n, status, amp,
@@ -244,29 +237,23 @@ class Transcription:
         return (np.concatenate([np.zeros(6 * n), [-np.inf]]),
                 np.concatenate([np.zeros(6 * n), [limit]]))
 
-    def _solver(self, n: int, energy: bool, warm_start: bool, hold: int = 0):
+    def _solver(self, n: int, energy: bool, warm_start: bool):
         """The NLP at N = ``n`` periods as an IPOPT solver, built once per (N, objective,
-        warm start, hold)."""
-        key = (n, energy, warm_start, hold)
+        warm start)."""
+        key = (n, energy, warm_start)
         if key not in self._solvers:
-            self._solvers[key] = self._build(n, energy, warm_start, hold)
+            self._solvers[key] = self._build(n, energy, warm_start)
         return self._solvers[key]
 
-    def _build(self, n: int, energy: bool, warm_start: bool, hold: int):
+    def _build(self, n: int, energy: bool, warm_start: bool):
         import casadi
 
         z, u = casadi.MX.sym('z', 6, n + 1), casadi.MX.sym('u', 1, n)
         scale = casadi.DM(self.scale)
         reached = self.step.map(n)(z[:, :n] * casadi.repmat(scale, 1, n), u)
         defects = casadi.vec(reached / casadi.repmat(scale, 1, n) - z[:, 1:])
-        if hold:  # the mean A^2 over the node of arrival and those held after it
-            tail = slice(n - hold, n + 1)
-            a2 = (casadi.sumsqr(z[PHI, tail]) + casadi.sumsqr(z[OMEGA_PHI, tail])
-                  * (self.scale[OMEGA_PHI] / self.a1) ** 2) \
-                / (math.radians(self.settings.target_deg) ** 2 * (hold + 1))
-        else:
-            a2 = (z[PHI, n] ** 2 + (z[OMEGA_PHI, n] * self.scale[OMEGA_PHI] / self.a1) ** 2) \
-                / math.radians(self.settings.target_deg) ** 2
+        a2 = (z[PHI, n] ** 2 + (z[OMEGA_PHI, n] * self.scale[OMEGA_PHI] / self.a1) ** 2) \
+            / math.radians(self.settings.target_deg) ** 2
         span = self.band[1] - self.band[0]
         work = casadi.sumsqr((u - self.nominal) / span)
         objective, g = (work, casadi.vertcat(defects, a2)) if energy else (a2, defects)
