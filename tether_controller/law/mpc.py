@@ -74,6 +74,7 @@ class MpcPlanner:
         self.in_force: tuple[Optional[Solve], int] = (None, 0)
         self.first_ns: Optional[int] = None  # stamp of the first state
         self.arrival: Optional[int] = None  # step at which the first plan reaches the box
+        self.solved_step: Optional[int] = None  # the step of the latest solve
         self.stats = MpcStats()
 
     def step_of(self, stamp_ns: int) -> int:
@@ -85,9 +86,12 @@ class MpcPlanner:
     def due(self, step: int) -> bool:
         """Whether a solve is due at ``step``: the first state, then every
         ``replan_periods`` while at least ``MIN_LEFT`` periods are left to the arrival (if
-        the first search found a horizon)."""
+        the first search found a horizon); never twice for one step (a state re-sent while
+        its solve ran gets the plan that solve made)."""
+        if step == self.solved_step:
+            return False
         if step == 0:
-            return self.arrival is None and not self.stats.rejected
+            return self.arrival is None
         return self.arrival is not None and step % self.settings.replan_periods == 0 \
             and self.arrival - step >= MIN_LEFT
 
@@ -118,6 +122,7 @@ class MpcPlanner:
         from the plan in force shifted to ``step``."""
         x0 = np.asarray(state, dtype=float)
         plan, plan_step = self.in_force
+        self.solved_step = step
         start = time.perf_counter()
         if plan is None:
             tr = self.search.from_state(x0)

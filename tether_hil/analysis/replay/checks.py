@@ -306,9 +306,9 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
         out.append(skip('decay', 'the commands are a stored profile, not the law'))
     elif not replayable(run):
         out.append(skip('decay', EXTERNAL))
-    elif law.pump is not None:
-        out.append(skip('decay', 'law pump: no averaged decay rate to hold it to (its '
-                        'bang-bang pumping saturates the band); its commands are replayed'))
+    elif law.pump is not None or law.config.law == 'mpc':
+        out.append(skip('decay', f'law {law.config.law}: no averaged decay rate to hold it '
+                        'to (its bang-bang saturates the band); its commands are replayed'))
     elif law.config.law not in MANIFOLD_LAWS:
         out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
                            'baseline, whose slow decay (predicted '
