@@ -111,6 +111,27 @@ def test_pump_bank_equals_the_scalar_law_bit_for_bit_in_every_regime():
                                           [others.tension(tuple(s)) for s in x]))
 
 
+@pytest.mark.parametrize('case', ['default.yaml', 'cases/high_orbit.yaml'])
+def test_pulse_shape_reaches_the_band_limits_with_the_mean_at_the_nominal_tension(case):
+    """pump_shape pulse (issue 26): with full pumping and no in-plane offset, the tension
+    is at one band limit or the other, the share of phases at the slack end is arccos(c0)
+    / pi, and the mean over the libration's phase is T*; the bank follows the scalar law."""
+    path = CONFIG / case
+    law = derive(load_controller_config(path).with_law('pump', pump_shape='pulse'))
+    lim, system = law.limits, law.system
+    eq = system.equilibrium_state()
+    amp, a1 = math.radians(5.0), law.a1
+    phases = (np.arange(20_000) + 0.5) * (2.0 * math.pi / 20_000)  # of psi = A cos s
+    x = np.tile(eq, (phases.size, 1))
+    x[:, PHI], x[:, OMEGA_PHI] = amp * np.cos(phases), -amp * a1 * np.sin(phases)
+    pulls = -np.array([law.tension(tuple(s)) for s in x])
+    assert set(np.round(pulls, 9)) == {lim.tension_min, lim.tension_max}
+    assert np.mean(pulls) == pytest.approx(system.nominal_tension_magnitude(), rel=1e-3)
+    assert np.array_equal(law.tension_array(tuple(x.T)), -pulls)
+    assert law.summary()['pump_shape'] == 'pulse' and 'pump_wave_amplitude_N' not in \
+        law.summary()
+
+
 def test_pump_fades_with_the_in_plane_swing():
     law = derive(load_controller_config(PUMP))
     ls = law.system.nominal_length
