@@ -101,6 +101,15 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               'law pump: A_off [rad], amplitude below which it stops (the linear law with '
               f'pump_settle_poles), 0 < A_off < A_on; default {DEFAULT_PUMP[3]:.6g} '
               f'({math.degrees(DEFAULT_PUMP[3]):g} deg)'),
+    ParamSpec('pump_shape', 'str', None,
+              'law pump: the wave, sine (F cos(2s - delta), F = pump_gain T*) or pulse (the '
+              'band-aware one: pulses to the band\'s limits, a duty cycle that keeps the mean '
+              'at T*; pump_gain the share of the room each side of T*, in (0, 1], default 1); '
+              'default sine'),
+    ParamSpec('pump_settle_poles', 'float_array', None,
+              'law pump: four negative real poles of A^- [Omega] of the settling gains, used '
+              'as the pumping fades; default '
+              + ', '.join(f'{p:g}' for p in DEFAULT_SETTLE_POLES)),
     ParamSpec('mpc_replan_periods', 'int', None,
               'law mpc: re-solve the time-optimal problem from the measured state every this '
               f'many control periods, >= 1; default {DEFAULT_MPC.replan_periods}'),
@@ -114,15 +123,6 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               'law mpc: IPOPT iterations per re-solve (the first search: optimal\'s 500), '
               '>= 1; default '
               f'{DEFAULT_MPC.max_iter}'),
-    ParamSpec('pump_shape', 'str', None,
-              'law pump: the wave, sine (F cos(2s - delta), F = pump_gain T*) or pulse (the '
-              'band-aware one: pulses to the band\'s limits, a duty cycle that keeps the mean '
-              'at T*; pump_gain the share of the room each side of T*, in (0, 1], default 1); '
-              'default sine'),
-    ParamSpec('pump_settle_poles', 'float_array', None,
-              'law pump: four negative real poles of A^- [Omega] of the settling gains, used '
-              'as the pumping fades; default '
-              + ', '.join(f'{p:g}' for p in DEFAULT_SETTLE_POLES)),
 )
 
 LAWS = ('centre_manifold', 'linear', 'rupp', 'scheduled', 'pump', 'mpc')
