@@ -308,7 +308,7 @@ def check_physics(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> list[F
         out.append(skip('decay', EXTERNAL))
     elif law.pump is not None or law.config.law == 'mpc':
         out.append(skip('decay', f'law {law.config.law}: no averaged decay rate to hold it '
-                        'to (its bang-bang saturates the band); its commands are replayed'))
+                        'to (its bang-bang saturates the band)'))
     elif law.config.law not in MANIFOLD_LAWS:
         out.append(Finding('decay', True, f'not checked for the {law.config.law} law: a '
                            'baseline, whose slow decay (predicted '
