@@ -26,6 +26,7 @@ tether_controller:
     law: mpc
     mpc_replan_periods: 20             # re-solve every 20 control periods (100 s)
     mpc_target_deg: 0.97               # the plan's out-of-plane amplitude [deg], inside the 1 deg box
+    mpc_box_fraction: 0.5              # the plan ends in half the in-plane terminal box
     mpc_max_orbits: 3.0                # the first search's longest horizon [orbits]
     mpc_max_iter: 100                  # IPOPT iterations per re-solve
     closed_loop_poles: [-3.61, -3.22, -2.81, -2.15]   # station keeping after the plan [Omega]

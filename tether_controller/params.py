@@ -42,11 +42,14 @@ class MpcSettings(NamedTuple):
     target_deg: float  # the amplitude the plan reaches [deg], inside the 1 deg box
     max_orbits: float  # the first search gives up beyond this horizon [orbits]
     max_iter: int  # IPOPT iterations per re-solve
+    box_fraction: float  # share of the in-plane terminal box the plan ends in
 
 
-# law mpc: re-planned every 20 periods (100 s at the default's 5 s), to 0.97 deg (a margin
-# inside the 1 deg box for the linear law that follows), its first search up to 3 orbits
-DEFAULT_MPC = MpcSettings(replan_periods=20, target_deg=0.97, max_orbits=3.0, max_iter=100)
+# law mpc: re-planned every 20 periods (100 s at the default's 5 s), to 0.97 deg and half the
+# in-plane box (margins inside the terminal box for the linear law that follows), its first
+# search up to 3 orbits
+DEFAULT_MPC = MpcSettings(replan_periods=20, target_deg=0.97, max_orbits=3.0, max_iter=100,
+                          box_fraction=0.5)
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('law', 'str', 'centre_manifold',
@@ -119,6 +122,10 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('mpc_max_orbits', 'float', None,
               'law mpc: the longest horizon its first search tries [orbits], > 0; default '
               f'{DEFAULT_MPC.max_orbits:g}'),
+    ParamSpec('mpc_box_fraction', 'float', None,
+              'law mpc: the share of the in-plane terminal box (theta~, omega_theta, l~, v) '
+              'its plan ends in, in (0, 1]; default '
+              f'{DEFAULT_MPC.box_fraction:g}'),
     ParamSpec('mpc_max_iter', 'int', None,
               'law mpc: IPOPT iterations per re-solve (the first search: optimal\'s 500), '
               '>= 1; default '
@@ -154,6 +161,7 @@ USED_BY = {  # ControllerConfig field -> laws
     'mpc_target_deg': ('mpc',),
     'mpc_max_orbits': ('mpc',),
     'mpc_max_iter': ('mpc',),
+    'mpc_box_fraction': ('mpc',),
     'm_bar': ('centre_manifold', 'linear', 'scheduled'),
     'p_bar': ('centre_manifold', 'linear', 'scheduled'),
 }
@@ -202,6 +210,7 @@ class ControllerConfig:
     mpc_target_deg: Optional[float] = None
     mpc_max_orbits: Optional[float] = None
     mpc_max_iter: Optional[int] = None
+    mpc_box_fraction: Optional[float] = None
     control_period: float = 5.0  # [s] (shared): law mpc's hold
 
     def __post_init__(self) -> None:
@@ -251,6 +260,11 @@ class ControllerConfig:
             if value is not None and (isinstance(value, bool) or not isinstance(value, int)
                                       or value < low):
                 raise ConfigError(f'{name} = {value!r}: must be an integer >= {low}')
+        if self.mpc_box_fraction is not None:
+            require_finite('mpc_box_fraction', self.mpc_box_fraction)
+            if not 0.0 < self.mpc_box_fraction <= 1.0:
+                raise ConfigError(f'mpc_box_fraction = {self.mpc_box_fraction!r}: must be in '
+                                  '(0, 1] (a share of the terminal box)')
         if self.mpc_target_deg is not None:
             require_finite('mpc_target_deg', self.mpc_target_deg)
             if not 0.0 < self.mpc_target_deg <= 1.0:
@@ -371,7 +385,7 @@ class ControllerConfig:
         """Law mpc's settings, defaults filled in."""
         return MpcSettings(*(d if v is None else v for v, d in zip(
             (self.mpc_replan_periods, self.mpc_target_deg, self.mpc_max_orbits,
-             self.mpc_max_iter), DEFAULT_MPC)))
+             self.mpc_max_iter, self.mpc_box_fraction), DEFAULT_MPC)))
 
     @property
     def settle_poles(self) -> tuple[float, ...]:
@@ -405,6 +419,7 @@ class ControllerConfig:
                    mpc_target_deg=values['mpc_target_deg'],
                    mpc_max_orbits=values['mpc_max_orbits'],
                    mpc_max_iter=values['mpc_max_iter'],
+                   mpc_box_fraction=values['mpc_box_fraction'],
                    control_period=values['control_period'])
 
 

@@ -51,12 +51,25 @@ def test_config_mpc_is_the_default_case_under_law_mpc():
     ({'mpc_target_deg': 1.5}, 'mpc_target_deg = 1.5: must be in (0, 1]'),
     ({'mpc_target_deg': math.nan}, 'mpc_target_deg = nan: must be a finite number'),
     ({'mpc_max_orbits': -1.0}, 'mpc_max_orbits = -1.0: must be in (0, 100] orbits'),
+    ({'mpc_box_fraction': 0.0}, 'mpc_box_fraction = 0.0: must be in (0, 1]'),
     ({'pump_gain': 2.0}, "pump_gain = 2.0: not used by law 'mpc'"),
 ])
 def test_bad_mpc_configs_are_refused(changes, message):
     with pytest.raises(ConfigError) as err:
         dataclasses.replace(load_controller_config(MPC), **changes)
     assert message in str(err.value)
+
+
+def test_the_plan_ends_in_its_share_of_the_in_plane_box():
+    planner = MpcPlanner(derive(load_controller_config(MPC)))
+    full = MpcPlanner(derive(dataclasses.replace(load_controller_config(MPC),
+                                                 mpc_box_fraction=1.0)))
+    for tr in (planner.search, planner.transcription):
+        low, high = tr._terminal
+        wide_low, wide_high = full.search._terminal
+        assert np.allclose((high - low)[2:], DEFAULT_MPC.box_fraction
+                           * (wide_high - wide_low)[2:])
+        assert np.array_equal(low[:2], wide_low[:2])  # phi's bound unchanged
 
 
 def test_mpc_parameters_are_refused_for_other_laws():

@@ -3,13 +3,13 @@ the measured state.
 
 At the first state the planner searches the time-optimal horizon N* (the search of
 ``tether-hil optimal``, :func:`tether_controller.law.transcription.search_time`, one guess)
-to the amplitude ``mpc_target_deg`` (a margin inside the 1 deg box: the linear law that
-takes over at the arrival then keeps the state in the box) with the in-plane motion in the
-terminal box. Every ``mpc_replan_periods`` control periods until the arrival it solves that
-NLP again from the measured state over the horizon left (the arrival step kept: a
-shrinking horizon), warm-started from the plan in force shifted to the present (its
-states, tensions and IPOPT's multipliers, ``WARM_OPTIONS``), and applies the plan in
-between; a re-solve that does not converge keeps the plan in force. Past the plan's end
+to the amplitude ``mpc_target_deg`` with the in-plane motion in ``mpc_box_fraction`` of the
+terminal box (margins inside the box: the linear law that takes over at the arrival then
+settles the state in it sooner). Every ``mpc_replan_periods`` control periods until the
+arrival it solves that NLP again from the measured state over the horizon left (the
+arrival step kept: a shrinking horizon), warm-started from the plan in force shifted to
+the present (its states, tensions and IPOPT's multipliers, ``WARM_OPTIONS``), and applies
+the plan in between; a re-solve that does not converge keeps the plan in force. Past the plan's end
 (and when no plan could be made) the law is the linear law of eq. (7) at
 ``closed_loop_poles`` (default: pump's settling poles). Every command is clipped to the
 band; a non-finite or implausible state gets the fail-safe nominal tension
@@ -64,7 +64,8 @@ class MpcPlanner:
         plant = PlantConfig(system=cfg.system, limits=cfg.limits,
                             control_period=cfg.control_period)
         self.problem = OptimalSettings(target_deg=self.settings.target_deg, guesses=1,
-                                       max_orbits=self.settings.max_orbits)
+                                       max_orbits=self.settings.max_orbits,
+                                       terminal_box=self.settings.box_fraction)
         self.search = Transcription(plant, self.problem)  # IPOPT's iterations as optimal's
         self.transcription = Transcription(plant, replace(self.problem,
                                                           max_iter=self.settings.max_iter))

@@ -62,6 +62,7 @@ class OptimalSettings:
     horizon_orbits: Optional[float] = None  # energy: the horizon; None: ENERGY_HORIZON x N*
     max_orbits: float = 5.0  # the search gives up beyond this horizon
     max_iter: int = 500  # IPOPT iterations per solve (the default case converges in < 250)
+    terminal_box: float = 1.0  # share of the in-plane terminal box the NLP ends in (law mpc)
 
     def __post_init__(self) -> None:
         require_in('target_deg', self.target_deg, 0.0, 90.0)
@@ -78,6 +79,9 @@ class OptimalSettings:
         _integer('seed', self.seed, 0, 2 ** 63 - 1)
         _integer('max_iter', self.max_iter, 1, 100_000)
         require_in('max_orbits', self.max_orbits, 0.0, 100.0)
+        if not 0.0 < self.terminal_box <= 1.0:
+            raise ConfigError(f'terminal_box = {self.terminal_box!r}: must be in (0, 1] (a '
+                              'share of the terminal box)')
         if self.horizon_orbits is not None:
             require_in('horizon_orbits', self.horizon_orbits, 0.0, self.max_orbits)
             if self.objective != 'energy':
@@ -154,7 +158,7 @@ class Transcription:
         s = self.settings
         phi = math.radians(PHI_BOUND_DEG)
         if terminal:
-            shrink = 1.0 - MARGIN
+            shrink = (1.0 - MARGIN) * s.terminal_box
             th = math.radians(TERMINAL_THETA_DEG) * shrink
             wth, dl, dv = (shrink * TERMINAL_OMEGA_THETA, shrink * TERMINAL_LENGTH,
                            shrink * TERMINAL_LENGTH_RATE)
