@@ -13,7 +13,7 @@ from tether_sim.params import PLANT_PARAMS
 
 LAW_COLOURS = {OPTIMAL: 'black', 'linear': 'tab:gray', 'rupp': 'tab:brown',
                'centre_manifold': 'tab:blue', 'tuned': 'tab:green', 'scheduled': 'tab:red',
-               'pump': 'tab:purple', 'mpc': 'tab:pink'}
+               'pump': 'tab:purple', 'mpc': 'goldenrod'}
 OTHER_LAW = 'tab:olive'  # a law this table does not name
 OUTCOME_COLOURS = {'converged': 'tab:cyan', 'not converged': 'tab:orange',
                    'failed': 'tab:pink'}
