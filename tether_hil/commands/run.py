@@ -5,9 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tether_hil.commands.common import (RUN_ORBITS, add_params_options, bounded_int,
-                                        check_bag_target, check_output_file, finite_float,
-                                        print_result, warn)
+from tether_hil.commands.common import (RUN_ORBITS, add_optimal_option, add_params_options,
+                                        bounded_int, check_bag_target, check_output_file,
+                                        finite_float, print_result, warn)
 from tether_hil.rig.recorder_config import check_partial
 from tether_rig.errors import ConfigError, RunError
 from tether_sim.params import MODES
@@ -16,6 +16,7 @@ HELP = 'the HIL run: plant, controller and recorder as processes'
 MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts
 STALL_PERIODS = 3.0  # realtime: this many wall-clock control periods without a new state
 WAIT_LINE_S = 10.0  # off a terminal: one line per this much waiting for a controller
+MPC_STALL_S = 900.0  # lockstep law mpc: its first answer waits for the time-optimal search
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,6 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--pair-timeout', type=finite_float, default=None, metavar='S',
                         help='--controller external: give up when no controller has paired '
                              'after S seconds (default 60)')
+    add_optimal_option(parser)
     parser.add_argument('--view', action='store_true',
                         help='also run the view node (tether/markers for Foxglove, recorded; '
                              'its tether_view section of the params file, e.g. foxglove_port)')
@@ -157,6 +159,7 @@ def kept(bag_dir: Path, outcome, json: bool) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from tether_hil.analysis.bound import bound_orbits, ratio_keys
     from tether_hil.offline.loop import domain_warnings, steps_for_orbits
     from tether_hil.rig import domain_lock, ros_env, run
     from tether_rig import pairing
@@ -169,6 +172,7 @@ def main(args: argparse.Namespace) -> int:
     if pair_timeout <= 0.0:
         raise ConfigError(f'--pair-timeout {pair_timeout:g}: must be > 0 s')
     token = args.pairing_token or pairing.new_token()
+    bound = None if args.optimal is None else bound_orbits(args.optimal)
 
     bag_dir = args.bag if args.bag is not None else run.default_bag_dir()
     if args.bag is None:
@@ -203,6 +207,8 @@ def main(args: argparse.Namespace) -> int:
     domain = ros_env.session_domain_id() if args.domain_id is None else args.domain_id
     domain_lock.hold(domain, args.namespace)  # one run per domain and namespace here
     stall_s = run.STALL_S
+    if law.config.law == 'mpc' and not external:  # its first plan: optimal's search
+        stall_s = max(stall_s, MPC_STALL_S)
     if plant_config.mode == 'realtime':
         stall_s = max(stall_s, STALL_PERIODS * plant_config.control_period
                       / plant_config.time_scale)
@@ -257,8 +263,8 @@ def main(args: argparse.Namespace) -> int:
         raise RunError(f'{outcome.reason.splitlines()[0]}; the bag is not readable '
                        f'({err})') from None
     lines = [f.line() for f in report['checks']]
-    result = report['summary'] | report['loop'] | {'bag': str(bag_dir), 'ros_domain_id': domain,
-                                                   'namespace': args.namespace}
+    result = report['summary'] | ratio_keys(report['summary'], bound) | report['loop'] | {
+        'bag': str(bag_dir), 'ros_domain_id': domain, 'namespace': args.namespace}
     result |= pairing_info
     print_result(result | {'checks': lines} if args.json else result, args.json,
                  f'HIL run, bag {bag_dir}')

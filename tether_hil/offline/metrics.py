@@ -10,17 +10,16 @@ from typing import Optional, Union
 import numpy as np
 
 from tether_controller.law import TensionLaw
+from tether_controller.law.transcription import OptimalSettings, amplitude, terminal_mask
 from tether_controller.params import ControllerConfig
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig.errors import ConfigError
-from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA
+from tether_sim.model import LENGTH, LENGTH_RATE, THETA
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
 
-def amplitude(states: np.ndarray, a1: float) -> np.ndarray:
-    """Out-of-plane amplitude A = sqrt(phi^2 + (omega_phi / a1)^2) [rad]."""
-    return np.hypot(states[:, PHI], states[:, OMEGA_PHI] / a1)
+__all__ = ['amplitude', 'orbits_to', 'orbits_to_terminal', 'summarize']
 
 
 def theta_offset_deg(states: np.ndarray,
@@ -43,6 +42,21 @@ def orbits_to(amp: np.ndarray, orbits: np.ndarray, target_rad: float) -> Optiona
     if above[-1] == amp.size - 1:
         return None
     return float(orbits[above[-1] + 1])
+
+
+def orbits_to_terminal(traj: Trajectory, config: Union[PlantConfig, ControllerConfig],
+                       a1: float, settings: OptimalSettings = OptimalSettings()
+                       ) -> Optional[float]:
+    """The first time [orbits] from which every state of ``traj`` to its end meets the
+    terminal condition of ``settings`` (None: its last state does not): any run measured
+    as the optimum is, so a law's figure and the bound compare like for like (``config``:
+    any config of the system)."""
+    inside = terminal_mask(traj.states, config.system, settings, a1)
+    if not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    first = int(outside[-1]) + 1 if outside.size else 0
+    return float(traj.stamps_ns[first] / NS_PER_S / config.system.orbit_period)
 
 
 def settled(orbits: np.ndarray, settle_orbits: float = 0.0) -> np.ndarray:
@@ -131,8 +145,9 @@ PREDICTION_KEYS = ('lambda', 'predicted_decay_per_orbit', 'fitted_over_predicted
 
 
 def predicts_decay(law: TensionLaw) -> bool:
-    """Whether the law's lambda and predicted decay describe its runs (all but pump)."""
-    return law.pump is None
+    """Whether the law's lambda and predicted decay describe its runs (all but pump and
+    mpc, whose bang-bang is outside the centre-manifold analysis)."""
+    return law.pump is None and law.config.law != 'mpc'
 
 
 def summarize(traj: Trajectory, law: TensionLaw) -> dict:
@@ -141,7 +156,8 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
 
     Besides the decay and the tension range: ``orbits_to_1deg``, the first time [orbits]
     from which A stays <= 1 deg to the end of the run (:func:`orbits_to`; None when the
-    run ends above 1 deg), and the in-plane maxima over the run's true states,
+    run ends above 1 deg), ``orbits_to_target``, the same for the optimum's terminal box
+    (:func:`orbits_to_terminal`), and the in-plane maxima over the run's true states,
     ``theta_max_deg`` (max |theta~|), ``length_offset_max`` (max |l - l*| [m]),
     ``length_offset_max_fraction`` (the same over l*) and ``length_rate_max`` (max |v|
     [m/s]).
@@ -180,6 +196,7 @@ def _summary(traj: Trajectory, law: TensionLaw) -> dict:
         'tension_max_N': float(np.max(-traj.applied)),
         'clamped_fraction': float(np.mean(traj.clamped)),
         'orbits_to_1deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
+        'orbits_to_target': orbits_to_terminal(traj, law.config, law.a1),
         'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, law.config)))),
         'length_offset_max': length_offset,
         'length_offset_max_fraction': length_offset / sys_.nominal_length,

@@ -3,7 +3,8 @@
 A run (:class:`~tether_hil.analysis.replay.record.RunRecord`) is checked with the pure
 core:
 
-* controller replay: each recorded command equals
+* controller replay (law mpc: :mod:`~tether_hil.analysis.replay.mpc_replay`): each recorded
+  command equals
   :func:`tether_controller.safe.safe_command` of the measured state (``tether/state``) it
   answers, bit for bit (the same code on the same float64 values), under the law built from
   the bag's own law record (:func:`~tether_hil.analysis.replay.record.recorded_law`), so
@@ -68,6 +69,7 @@ from tether_hil.analysis.replay.finding import Finding, skip
 from tether_hil.analysis.replay.integrity import check_integrity, check_state_integrity
 from tether_hil.analysis.replay.law_record import (LAW_RTOL, PARAMETER_KEYS, recorded_law,
                                                    rounding_apart)
+from tether_hil.analysis.replay.mpc_replay import check_mpc
 from tether_hil.analysis.replay.physics import DECAY_RTOL, check_physics  # noqa: F401
 from tether_hil.analysis.replay.record import (EXTERNAL, PhaseProgress, Progress, RunRecord,
                                                configs, load_run, replayable)
@@ -400,6 +402,8 @@ def check_run(run: RunRecord, progress: Optional[Progress] = None) -> list[Findi
         lambda: check_state_integrity(run),
         lambda: (check_profile(run, plant, period_ns) if run.profile is not None
                  else skip('controller replay', EXTERNAL) if not replayable(run)
+                 else check_mpc(run, replayed, plant.mode) if law.config.law == 'mpc'
+                 and not unusable
                  else check_controller(run, laws) if not unusable
                  else Finding('controller replay', False, f'not checked: {unusable}')),
         lambda: check_plant(run, plant, period_ns), lambda: check_sensor(run, plant),

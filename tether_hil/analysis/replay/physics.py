@@ -42,8 +42,10 @@ def check_band(run: RunRecord, plant: PlantConfig, laws: Schedule) -> Finding:
     if outside.size:
         return Finding('tension limits', False, f'{outside.size} command(s) outside {band}; '
                        f'first {run.commands[outside[0]]!r} N')
-    if run.profile is not None or not replayable(run):
-        what = 'a stored profile' if run.profile is not None else 'an external controller\'s'
+    mpc = any(law.config.law == 'mpc' for _, _, law in laws.law_segments())
+    if run.profile is not None or not replayable(run) or mpc:
+        what = ('a stored profile' if run.profile is not None else 'law mpc\'s plans' if
+                replayable(run) else 'an external controller\'s')
         return Finding('tension limits', True, f'{applied.min():.4g}..{applied.max():.4g} N '
                        f'within {band}; the commands are {what} (no law clamps)')
     index = {int(t): k for k, t in enumerate(run.state_stamps_ns)}
@@ -93,9 +95,9 @@ def decay(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
         return skip('decay', 'the commands are a stored profile, not the law')
     elif not replayable(run):
         return skip('decay', EXTERNAL)
-    elif law.pump is not None:
-        return skip('decay', 'law pump: no averaged decay rate to hold it to (its '
-                    'bang-bang pumping saturates the band); its commands are replayed')
+    elif law.pump is not None or law.config.law == 'mpc':
+        return skip('decay', f'law {law.config.law}: no averaged decay rate to hold it '
+                    'to (its bang-bang saturates the band)')
     elif law.config.law not in MANIFOLD_LAWS:
         return Finding('decay', True, f'not checked for the {law.config.law} law: a '
                        'baseline, whose slow decay (predicted '
