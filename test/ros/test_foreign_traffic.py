@@ -41,6 +41,9 @@ from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 ORBITS = 1.0  # 1,086 steps: seconds of a loop, after several of start-up
+# the second clock's runs: the plant sees a publisher from its graph, which a new
+# participant learns within about a second, or after the 2 s of a 1-orbit loop (idle)
+CLOCK_ORBITS = 4.0
 RUN_TIMEOUT_S = 240.0  # the run, its checks and its bag, on a loaded machine
 ROGUE_PERIOD_S = 0.01  # the rogue publishes this often from before the run to its end
 AHEAD_NS = 100 * 5 * messages.NS_PER_S  # fake states are stamped 100 steps ahead
@@ -59,8 +62,9 @@ def fake_state(count: int, topic: str) -> JointState:
 
 
 def run_with_rogue(tmp_path: Path, publish: Callable[[Node], Callable[[], None]],
-                   *extra: str) -> tuple[subprocess.CompletedProcess, Path]:
-    """``tether-hil run`` of ``ORBITS`` on this session's domain, with ``publish(node)``'s
+                   *extra: str, orbits: float = ORBITS
+                   ) -> tuple[subprocess.CompletedProcess, Path]:
+    """``tether-hil run`` of ``orbits`` on this session's domain, with ``publish(node)``'s
     callable called every ``ROGUE_PERIOD_S`` from before the run until it ends."""
     bag_dir = tmp_path / 'run'
     context = Context()
@@ -73,7 +77,7 @@ def run_with_rogue(tmp_path: Path, publish: Callable[[Node], Callable[[], None]]
         executor.add_node(node)
         run = subprocess.Popen(
             [sys.executable, '-m', 'tether_hil.cli', 'run', '--params-file', str(CONFIG),
-             '--orbits', str(ORBITS), '--bag', str(bag_dir), '--domain-id',
+             '--orbits', str(orbits), '--bag', str(bag_dir), '--domain-id',
              os.environ['ROS_DOMAIN_ID'], '--json', '--no-plot', *extra],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + RUN_TIMEOUT_S
@@ -87,13 +91,13 @@ def run_with_rogue(tmp_path: Path, publish: Callable[[Node], Callable[[], None]]
     return subprocess.CompletedProcess(run.args, run.returncode, out, err), bag_dir
 
 
-def assert_plant_unsteered(bag_dir: Path) -> None:
+def assert_plant_unsteered(bag_dir: Path, orbits: float = ORBITS) -> None:
     """Every step recorded, and the trajectory is the offline simulation bit for bit."""
     recorded = load_run(bag_dir)
     plant = load_plant_config(CONFIG)
     steps = recorded.states.shape[0] - 1
     offline = simulate(plant, derive(load_controller_config(CONFIG)), steps)
-    assert steps == steps_for_orbits(plant, ORBITS)
+    assert steps == steps_for_orbits(plant, orbits)
     assert np.array_equal(recorded.true_states, offline.states)
     assert np.array_equal(recorded.requested[1:], offline.commanded)
 
@@ -149,14 +153,15 @@ def test_a_second_clock_crashes_nothing_and_fails_the_run_with_4(tmp_path, capsy
             pub.publish(msg)
         return tick
 
-    done, bag_dir = run_with_rogue(tmp_path, publish, '--recording', recording)
+    done, bag_dir = run_with_rogue(tmp_path, publish, '--recording', recording,
+                                   orbits=CLOCK_ORBITS)
     assert done.returncode == 4, done.stderr
     assert 'Traceback' not in done.stderr and 'crashed' not in done.stderr
     assert 'publisher(s) besides the plant on its clock topic' in done.stderr
     result = json.loads(done.stdout)
     assert result['plant.foreign_clock_publishers'] >= 1
     assert 'plant finished' in done.stderr
-    assert_plant_unsteered(bag_dir)
+    assert_plant_unsteered(bag_dir, CLOCK_ORBITS)
     recorded = read_bag(bag_dir)
     log_times = [m.log_time_ns for m in recorded.messages]
     assert log_times == sorted(log_times)
