@@ -49,3 +49,33 @@ def test_the_runs_progress_follows_the_namespaced_state_topic(capsys, tmp_path):
     namespaced(root, tmp_path / 'sat1')
     assert progress['/sat1'].poll() == 326  # 0.3 orbits of 5 s steps
     assert progress['/'].poll() is None
+
+
+def test_bag_info_lists_the_run_time_changes_of_a_namespaced_bag(capsys, tmp_path):
+    """``bag info --json`` reads ``/sat1/tether/parameter_changes``, as ``bag check`` does
+    (it read ``/tether/parameter_changes`` alone: an empty list under a namespace)."""
+    from tether_hil.bag.topics import bag_topic
+    from tether_rig import changes, messages
+    from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
+
+    root = make_short_bag(tmp_path / 'root')
+    capsys.readouterr()
+    original = bag.read_bag(root)
+    token = original.parameters[PLANT_NODE]['pairing_token']
+    text = changes.record(CONTROLLER_NODE, 'decay_per_orbit', 40.0, 80.0, 100 * 5 * 10 ** 9,
+                          None, 1, token, None)
+    spec = bag_topic(messages.PARAMETER_CHANGES_TOPIC, messages.rig_qos())
+    with_change = tmp_path / 'with_change'
+    metadata = {k: v for k, v in original.metadata.items() if k not in bag.WRITER_RECORDS}
+    with bag.BagWriter(with_change, list(original.topics.values()) + [spec],
+                       metadata=metadata) as writer:
+        for m in original.messages:
+            writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+        writer.write(spec.name, messages.serialize(messages.change_msg(text)), 0, 0)
+    sat1 = namespaced(with_change, tmp_path / 'sat1')
+    for path, namespace in ((with_change, '/'), (sat1, '/sat1')):
+        code, out, _ = run_tool(capsys, 'bag', 'info', '--json', str(path))
+        result = json.loads(out)
+        assert result['namespace'] == namespace
+        assert [(c['node'], c['name'], c['value'], c['step']) for c in
+                result['parameter_changes']] == [(CONTROLLER_NODE, 'decay_per_orbit', 80.0, 100)]

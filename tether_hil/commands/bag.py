@@ -20,7 +20,8 @@ def info(args: argparse.Namespace) -> int:
     from tether_hil.rig.node_params import NODE_SPECS
 
     result = bag_info(args.directory)
-    result['parameter_changes'] = bag_changes(args.directory, result['parameters'])
+    result['parameter_changes'] = bag_changes(args.directory, result['parameters'],
+                                              result['namespace'])
     if args.json:
         print_json(result)
     else:

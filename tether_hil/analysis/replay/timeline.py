@@ -166,11 +166,11 @@ def listed(recorded: Sequence[Mapping[str, Any]], period_ns: Optional[int]
     return out
 
 
-def bag_changes(directory: str | Path, parameters: Mapping[str, Mapping[str, Any]]
-                ) -> list[dict[str, Any]]:
+def bag_changes(directory: str | Path, parameters: Mapping[str, Mapping[str, Any]],
+                namespace: str = '/') -> list[dict[str, Any]]:
     """:func:`listed` of the rig's change records in the bag at ``directory`` (its recorded
-    ``parameters`` give the token and the plant's step); a stray node's are left out
-    (``bag check`` names them)."""
+    ``parameters`` give the token and the plant's step; ``namespace``: the rig's, as
+    recorded); a stray node's are left out (``bag check`` names them)."""
     from tether_hil.analysis.replay.record import parameter_change
     from tether_hil.bag.reader import topic_messages
     from tether_rig.messages import PARAMETER_CHANGES_TOPIC
@@ -182,6 +182,7 @@ def bag_changes(directory: str | Path, parameters: Mapping[str, Mapping[str, Any
             recorded_values(plant, SHARED_PARAMS + PLANT_PARAMS)).step_ns
     except (ValueError, RuntimeError):
         period_ns = None
-    found = [parameter_change(m.data, m.topic, token)[0]
-             for m in topic_messages(directory, '/' + PARAMETER_CHANGES_TOPIC)]
+    recorded = ('' if namespace == '/' else namespace) + '/' + PARAMETER_CHANGES_TOPIC
+    found = [parameter_change(m.data, PARAMETER_CHANGES_TOPIC, token)[0]
+             for m in topic_messages(directory, recorded)]
     return listed([c for c in found if c is not None], period_ns)
