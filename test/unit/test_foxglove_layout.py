@@ -51,3 +51,11 @@ def test_layout_shows_the_markers_and_plots_the_view_signals():
             else:
                 assert topic == messages.STATE_TRUE_TOPIC and index < 3
     assert plotted == set(messages.VIEW_SIGNALS)  # phi, theta~, l - l*, -T and the band
+
+
+def test_a_namespaced_layout_names_the_topics_under_the_namespace():
+    """``python -m tether_hil.present.foxglove_layout sat1``: a rig run with ``--namespace
+    sat1`` publishes ``/sat1/tether/markers`` and the rest."""
+    root, sat1 = layout_json(), layout_json('sat1')
+    assert layout_json('/sat1') == sat1 != root
+    assert sat1 == root.replace('"/tether/', '"/sat1/tether/')

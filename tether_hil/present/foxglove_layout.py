@@ -12,8 +12,9 @@ the phi of every true state (``tether/state_true``, whose ``position`` is (phi, 
 and ``effort`` (0, requested T, applied T), see :mod:`tether_rig.messages`) beside the
 view's samples.
 
-``python -m tether_hil.present.foxglove_layout`` prints it; ``test/unit/test_foxglove_layout.py``
-holds the committed file to this output.
+``python -m tether_hil.present.foxglove_layout [NAMESPACE]`` prints it (the rig's topics
+under ``NAMESPACE``, as ``run --namespace NAME`` names them; default the root);
+``test/unit/test_foxglove_layout.py`` holds the committed file to the root's.
 """
 from __future__ import annotations
 
@@ -28,12 +29,19 @@ LAYOUT_FILE = 'docs/foxglove/tether_hil_layout.json'  # relative to the reposito
 
 
 def signal_path(name: str) -> str:
-    """The message path of one of ``VIEW_SIGNALS``."""
-    return f'/{messages.VIEW_SIGNALS_TOPIC}.position[{messages.VIEW_SIGNALS.index(name)}]'
+    """The message path of one of ``VIEW_SIGNALS`` (relative: see :func:`in_namespace`)."""
+    return f'{messages.VIEW_SIGNALS_TOPIC}.position[{messages.VIEW_SIGNALS.index(name)}]'
 
 
 def state_path(field: str, index: int) -> str:
-    return f'/{messages.STATE_TRUE_TOPIC}.{field}[{index}]'
+    return f'{messages.STATE_TRUE_TOPIC}.{field}[{index}]'
+
+
+def in_namespace(path: str, namespace: str) -> str:
+    """A rig topic's (or message path's) absolute name under ``namespace`` ('/' the root,
+    '/sat1' or 'sat1')."""
+    ns = '/' + namespace.strip('/')
+    return ('' if ns == '/' else ns) + '/' + path
 
 
 APP_PANEL_TYPES = {'ThreeDee': '3D', 'Plot': 'Plot'}  # SDK panel type -> the app's
@@ -52,25 +60,27 @@ PLOTS = (
 )
 
 
-def plot(title: str, series) -> fl.PlotPanel:
+def plot(title: str, series, namespace: str) -> fl.PlotPanel:
     """A plot against the states' simulation time (their header stamps)."""
     return fl.PlotPanel(title=title, config=fl.PlotConfig(
-        paths=[fl.PlotSeries(value=path, label=label, color=colour, enabled=True,
+        paths=[fl.PlotSeries(value=in_namespace(path, namespace), label=label, color=colour,
+                             enabled=True,
                              timestamp_method='headerStamp',
                              line_style='dashed' if dashed else 'solid')
                for path, label, colour, dashed in series],
         show_legend=True, legend_display='top', x_axis_val='timestamp'))
 
 
-def layout() -> fl.Layout:
+def layout(namespace: str = '/') -> fl.Layout:
     scene = fl.ThreeDeePanel(title='tether_hil: orbital frame [km]', config=fl.ThreeDeeConfig(
         follow_tf=FRAME_ID, fixed_frame=FRAME_ID,
-        topics={f'/{messages.MARKERS_TOPIC}': fl.BaseRendererRosMarkerTopicSettings(
+        topics={in_namespace(messages.MARKERS_TOPIC, namespace):
+                fl.BaseRendererRosMarkerTopicSettings(
             visible=True)},
         camera_state=fl.ThreeDeeCameraState(distance=60.0, perspective=True, phi=60.0,
                                             theta_offset=45.0, target=(10.0, 0.0, 0.0))))
     plots = fl.SplitContainer(direction='column', items=[
-        fl.SplitItem(content=plot(title, series)) for _, title, series in PLOTS])
+        fl.SplitItem(content=plot(title, series, namespace)) for _, title, series in PLOTS])
     return fl.Layout(content=fl.SplitContainer(direction='row', items=[
         fl.SplitItem(proportion=1.2, content=scene), fl.SplitItem(content=plots)]))
 
@@ -104,12 +114,13 @@ def app_layout(content: dict, ids: list[str]) -> dict:
             'playbackConfig': {'speed': 1.0}, 'layout': tree_root}
 
 
-def layout_json() -> str:
+def layout_json(namespace: str = '/') -> str:
     """The layout as the committed file holds it (indented, sorted keys, final newline)."""
-    sdk = json.loads(layout().to_json())
+    sdk = json.loads(layout(namespace).to_json())
     ids = ['tether'] + [plot_id for plot_id, _, _ in PLOTS]
     return json.dumps(app_layout(sdk['content'], ids), indent=2, sort_keys=True) + '\n'
 
 
 if __name__ == '__main__':
-    print(layout_json(), end='')
+    import sys
+    print(layout_json(sys.argv[1] if len(sys.argv) > 1 else '/'), end='')
