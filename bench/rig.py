@@ -95,7 +95,7 @@ class Monitor:
             tap.stamps.append(messages.stamp_to_ns(msg.header.stamp))
             tap.source_ns.append(info['source_timestamp'])
         self._taps[topic] = self.node.create_subscription(JointState, topic, record,
-                                                          messages.rig_qos())
+                                                          messages.rig_qos(topic=topic))
         return tap
 
     def untap(self, topic: str) -> None:

@@ -82,7 +82,7 @@ COMMAND_JOINT = 'length'
 NS_PER_S = 1_000_000_000
 RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
 # published volatile: a late subscriber gets the present (rig_qos)
-VOLATILE_TOPICS = frozenset({STATE_TOPIC, CLOCK_TOPIC})
+VOLATILE_TOPICS = frozenset({CLOCK_TOPIC})
 VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history; see view_qos()
 
 MESSAGE_TYPES = {
@@ -468,11 +468,12 @@ def rig_qos(publisher: bool = True, topic: str = ''):
 
     Reliable, keep-last ``RIG_QOS_DEPTH``. Publishers are transient-local, so a recorder
     whose subscription matched a publisher a moment after the loop started still receives
-    the first messages (it asks for transient-local), except on ``tether/state`` and
-    ``/clock`` (:data:`VOLATILE_TOPICS`): a subscriber that joins late (``ros2 topic echo
-    --once``, a node with ``use_sim_time``) gets the next state or time, never the history,
-    and the plant's first state waits for its subscribers (the controller's and the
-    recorder's) to match. The nodes subscribe
+    the first messages (it asks for transient-local), except on ``/clock``
+    (:data:`VOLATILE_TOPICS`): a node with ``use_sim_time`` that joins late gets the next
+    time, not the history. ``tether/state`` keeps its history: the plant's first state
+    waits for a count of subscribers, not for the recorder's, which may match later (a
+    second external controller, a ``ros2 topic echo`` started before the run) and gets
+    the states it missed from the history. The nodes subscribe
     volatile, so a restarted controller answers only fresh states, and a lost or late state
     is re-sent by the lockstep plant rather than replayed from history. The deep history is
     also what a reliable writer keeps for a reader that pauses (a chunk compressed, the law
@@ -480,7 +481,7 @@ def rig_qos(publisher: bool = True, topic: str = ''):
     run.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    durable = publisher and topic not in VOLATILE_TOPICS
+    durable = publisher and topic.lstrip('/') not in {t.lstrip('/') for t in VOLATILE_TOPICS}
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RIG_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if durable

@@ -132,7 +132,8 @@ def test_launch_file_names_installed_executables(workspace):
     declared = {node.args[0].value for node in ast.walk(tree) if isinstance(node, ast.Call)
                 and getattr(node.func, 'id', '') == 'DeclareLaunchArgument'}
     assert declared == {'params_file', 'bag_path', 'overwrite', 'stop_after_steps', 'view',
-                        'controller', 'pairing_token', 'namespace'}
+                        'controller', 'pairing_token', 'namespace',
+                        'freeze_parameters'}
 
 
 def ros2_run(line: str, env: dict[str, str]) -> list[str]:

@@ -84,20 +84,26 @@ def test_the_plant_records_a_change_from_its_current_step(node):
     assert changes.parse(json.dumps(record), 'run-t')[0] == record  # sealed by the run
 
 
+def plant_state(stamp_ns: int, token: str):
+    """A state as the plant paired by ``token`` publishes it (sealed: the controller
+    answers no other)."""
+    msg = messages.state_to_msg((0.1, 0.0, 0.0, 0.0, 20_000.0, 0.0), stamp_ns, 0.0)
+    messages.seal_state(msg, token, messages.STATE_TOPIC)
+    return msg
+
+
 def test_the_controller_records_a_change_with_the_first_state_it_answers(node):
     controller = node(ControllerNode, '--params-file', str(RIG_PARAMS),
                       '-p', 'pairing_token:=run-t')
     assert not set_one(controller, 'time_scale', 2.0).successful
     assert set_one(controller, 'decay_per_orbit', 80.0).successful
     assert controller.records == []  # no state answered under it yet
-    controller.on_state(messages.state_to_msg((0.1, 0.0, 0.0, 0.0, 20_000.0, 0.0),
-                                              3 * PERIOD_NS, 0.0))
+    controller.on_state(plant_state(3 * PERIOD_NS, 'run-t'))
     (record,) = controller.records
     assert (record['name'], record['old'], record['value']) == ('decay_per_orbit', 40.0, 80.0)
     assert record['stamp_ns'] == 3 * PERIOD_NS and record['step'] is None
     assert record['law']['predicted_decay_per_orbit'] == pytest.approx(80.0)
-    controller.on_state(messages.state_to_msg((0.1, 0.0, 0.0, 0.0, 20_000.0, 0.0),
-                                              4 * PERIOD_NS, 0.0))
+    controller.on_state(plant_state(4 * PERIOD_NS, 'run-t'))
     assert len(controller.records) == 1  # recorded once
 
 

@@ -253,17 +253,15 @@ class Recorder(Node):
 
     def _subscribe(self, topic: str) -> None:
         """The states and the command are requested as the rig offers them (reliable,
-        transient-local but ``tether/state``: see :func:`tether_rig.messages.rig_qos`), so
-        the first messages survive a match that completes after the loop started (the
-        plant's first state waits for the recorder's subscription to ``tether/state``).
+        transient-local: see :func:`tether_rig.messages.rig_qos`), so the first messages
+        survive a match that completes after the loop started.
         /clock is requested best effort and volatile, which matches any clock publisher
         (simulators often publish it best effort; the states carry the same times),
         /diagnostics reliable and volatile. A topic joins the bag with its first message,
         when its publishers' offered QoS and type hash are known."""
         durable = {self.resolve_topic_name(t) for t in (
-            messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC,
+            messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC,
             messages.PARAMETER_CHANGES_TOPIC)}
-        heard = durable | {self.resolve_topic_name(messages.STATE_TOPIC)}  # on every QoS
         clock = topic == self.resolve_topic_name(messages.CLOCK_TOPIC)
         request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                              reliability=ReliabilityPolicy.BEST_EFFORT if clock
@@ -271,7 +269,7 @@ class Recorder(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
                              else DurabilityPolicy.VOLATILE)
         write = self._writer_for(topic)
-        if topic not in heard:
+        if topic not in durable:
             self._recording[topic] = self.create_subscription(
                 self._types[topic], topic, write, request, raw=True)
             return
