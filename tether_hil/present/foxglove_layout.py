@@ -24,24 +24,19 @@ import foxglove.layouts as fl
 
 from tether_hil.present.scene import FRAME_ID
 from tether_rig import messages
+from tether_rig.sections import fully_qualified
 
 LAYOUT_FILE = 'docs/foxglove/tether_hil_layout.json'  # relative to the repository
 
 
 def signal_path(name: str) -> str:
-    """The message path of one of ``VIEW_SIGNALS`` (relative: see :func:`in_namespace`)."""
+    """The message path of one of ``VIEW_SIGNALS``, relative (:func:`layout` puts it under
+    the namespace)."""
     return f'{messages.VIEW_SIGNALS_TOPIC}.position[{messages.VIEW_SIGNALS.index(name)}]'
 
 
 def state_path(field: str, index: int) -> str:
     return f'{messages.STATE_TRUE_TOPIC}.{field}[{index}]'
-
-
-def in_namespace(path: str, namespace: str) -> str:
-    """A rig topic's (or message path's) absolute name under ``namespace`` ('/' the root,
-    '/sat1' or 'sat1')."""
-    ns = '/' + namespace.strip('/')
-    return ('' if ns == '/' else ns) + '/' + path
 
 
 APP_PANEL_TYPES = {'ThreeDee': '3D', 'Plot': 'Plot'}  # SDK panel type -> the app's
@@ -63,7 +58,7 @@ PLOTS = (
 def plot(title: str, series, namespace: str) -> fl.PlotPanel:
     """A plot against the states' simulation time (their header stamps)."""
     return fl.PlotPanel(title=title, config=fl.PlotConfig(
-        paths=[fl.PlotSeries(value=in_namespace(path, namespace), label=label, color=colour,
+        paths=[fl.PlotSeries(value=fully_qualified(path, namespace), label=label, color=colour,
                              enabled=True,
                              timestamp_method='headerStamp',
                              line_style='dashed' if dashed else 'solid')
@@ -74,7 +69,7 @@ def plot(title: str, series, namespace: str) -> fl.PlotPanel:
 def layout(namespace: str = '/') -> fl.Layout:
     scene = fl.ThreeDeePanel(title='tether_hil: orbital frame [km]', config=fl.ThreeDeeConfig(
         follow_tf=FRAME_ID, fixed_frame=FRAME_ID,
-        topics={in_namespace(messages.MARKERS_TOPIC, namespace):
+        topics={fully_qualified(messages.MARKERS_TOPIC, namespace):
                 fl.BaseRendererRosMarkerTopicSettings(
             visible=True)},
         camera_state=fl.ThreeDeeCameraState(distance=60.0, perspective=True, phi=60.0,

@@ -174,6 +174,7 @@ def bag_changes(directory: str | Path, parameters: Mapping[str, Mapping[str, Any
     from tether_hil.analysis.replay.record import parameter_change
     from tether_hil.bag.reader import topic_messages
     from tether_rig.messages import PARAMETER_CHANGES_TOPIC
+    from tether_rig.sections import fully_qualified
 
     plant = parameters.get(PLANT_NODE, {})
     token = None if plant.get('command_seal') == 'off' else plant.get('pairing_token')
@@ -182,7 +183,7 @@ def bag_changes(directory: str | Path, parameters: Mapping[str, Mapping[str, Any
             recorded_values(plant, SHARED_PARAMS + PLANT_PARAMS)).step_ns
     except (ValueError, RuntimeError):
         period_ns = None
-    recorded = ('' if namespace == '/' else namespace) + '/' + PARAMETER_CHANGES_TOPIC
+    recorded = fully_qualified(PARAMETER_CHANGES_TOPIC, namespace)
     found = [parameter_change(m.data, PARAMETER_CHANGES_TOPIC, token)[0]
              for m in topic_messages(directory, recorded)]
     return listed([c for c in found if c is not None], period_ns)
