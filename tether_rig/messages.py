@@ -81,8 +81,9 @@ STATE_JOINTS = ('phi', 'theta', 'length')  # position/velocity pairs: (phi, omeg
 COMMAND_JOINT = 'length'
 NS_PER_S = 1_000_000_000
 RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
-# published volatile: a late subscriber gets the present (rig_qos)
-VOLATILE_TOPICS = frozenset({CLOCK_TOPIC})
+# published volatile: a late subscriber gets the present (rig_qos); names without the
+# leading '/'
+VOLATILE_TOPICS = frozenset({CLOCK_TOPIC.lstrip('/')})
 VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history; see view_qos()
 
 MESSAGE_TYPES = {
@@ -481,7 +482,7 @@ def rig_qos(publisher: bool = True, topic: str = ''):
     run.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    durable = publisher and topic.lstrip('/') not in {t.lstrip('/') for t in VOLATILE_TOPICS}
+    durable = publisher and topic.lstrip('/') not in VOLATILE_TOPICS
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RIG_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if durable

@@ -62,7 +62,7 @@ class ViewNode(Node):
             self.create_subscription(
                 messages.message_type(topic), name,
                 self._on_state_true if name == state_true else self._forwarder(name),
-                messages.view_qos(durable=topic not in messages.VOLATILE_TOPICS),
+                messages.view_qos(durable=topic.lstrip('/') not in messages.VOLATILE_TOPICS),
                 raw=True)
         self.create_timer(self.config.period_s, self.publish_view,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
