@@ -118,7 +118,11 @@ def test_the_open_bench_fails_a_run_with_a_second_command_publisher(tmp_path, ru
     while not all('instance' in c.output() for c in both):  # counts them from the graph
         assert time.monotonic() < deadline, [c.output() for c in both]
         time.sleep(0.1)
-    done = external_run(run_program, tmp_path / 'run', params=open_bench(tmp_path))
+    # realtime, about 11 s: the plant's graph must learn of both before the run ends (a
+    # lockstep run of 217 steps lasts under a second, and on a loaded machine the plant
+    # sometimes discovered only one of them by then)
+    done = external_run(run_program, tmp_path / 'run', '--mode', 'realtime', '--time-scale',
+                        '100', params=open_bench(tmp_path))
     assert done.returncode == 4, done.stdout + done.stderr
     assert 'publishers on tether/tension_command at once' in done.stderr
 
