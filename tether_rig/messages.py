@@ -83,7 +83,7 @@ NS_PER_S = 1_000_000_000
 RIG_QOS_DEPTH = 2000  # messages; ~1 s of a lockstep run, see rig_qos()
 # published volatile: a late subscriber gets the present (rig_qos); names without the
 # leading '/'
-VOLATILE_TOPICS = frozenset({CLOCK_TOPIC.lstrip('/')})
+VOLATILE_TOPICS = frozenset(t.lstrip('/') for t in (STATE_TOPIC, STATE_TRUE_TOPIC, CLOCK_TOPIC))
 VIEW_QOS_DEPTH = 10  # a viewer wants the latest, not a history; see view_qos()
 
 MESSAGE_TYPES = {
@@ -467,19 +467,19 @@ def rig_qos(publisher: bool = True, topic: str = ''):
     """QoS of ``tether/state``, ``tether/state_true``, ``tether/tension_command``,
     ``tether/parameter_changes`` and ``/clock`` (``topic``: the publisher's).
 
-    Reliable, keep-last ``RIG_QOS_DEPTH``. Publishers are transient-local, so a recorder
-    whose subscription matched a publisher a moment after the loop started still receives
-    the first messages (it asks for transient-local), except on ``/clock``
-    (:data:`VOLATILE_TOPICS`): a node with ``use_sim_time`` that joins late gets the next
-    time, not the history. ``tether/state`` keeps its history: the plant's first state
-    waits for a count of subscribers, not for the recorder's, which may match later (a
-    second external controller, a ``ros2 topic echo`` started before the run) and gets
-    the states it missed from the history. The nodes subscribe
-    volatile, so a restarted controller answers only fresh states, and a lost or late state
-    is re-sent by the lockstep plant rather than replayed from history. The deep history is
-    also what a reliable writer keeps for a reader that pauses (a chunk compressed, the law
-    derived): with depth 10 a 30 ms pause of the recorder lost ~20 states of a 700 steps/s
-    run.
+    Reliable, keep-last ``RIG_QOS_DEPTH``. The states and ``/clock``
+    (:data:`VOLATILE_TOPICS`) are published volatile: a subscriber that joins late (``ros2
+    topic echo --once``, a node with ``use_sim_time``) gets the present, not the history.
+    None that counts misses the start: the plant holds its first state until its
+    ``wait_for_subscribers`` match and each of its ``wait_for_nodes`` (the recorder, set by
+    ``tether-hil run`` and the launch file) subscribes to both state topics. The command and
+    ``tether/parameter_changes`` are transient-local, so a recorder whose subscription
+    matched a moment late still receives the first (it asks for transient-local there). The
+    nodes subscribe volatile, so a restarted controller answers only fresh states, and a
+    lost or late state is re-sent by the lockstep plant rather than replayed from history.
+    The deep history is what a reliable writer keeps for a reader that pauses (a chunk
+    compressed, the law derived): with depth 10 a 30 ms pause of the recorder lost ~20
+    states of a 700 steps/s run.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     durable = publisher and topic.lstrip('/') not in VOLATILE_TOPICS
@@ -493,9 +493,9 @@ def view_qos(durable: bool = False):
     """QoS of the view node: reliable, keep-last ``VIEW_QOS_DEPTH``. Its publishers
     (``tether/markers``, ``tether/view_signals``) are volatile: the recorder records every
     view, a late viewer gets the next. Its subscriptions to the rig's topics
-    (``durable``) ask for transient-local where the rig offers it, so a view node that
-    starts after the loop shows the latest state at once (the plant's publishers keep a
-    history)."""
+    (``durable``) ask for transient-local where the rig offers it (the command; the states
+    and ``/clock`` are volatile, so a view node that starts after the loop shows the next
+    state)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=VIEW_QOS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,

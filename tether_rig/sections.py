@@ -24,6 +24,7 @@ ANY_NAMESPACE = '/**'
 GLOBAL_TOPICS = ('/clock', '/diagnostics')
 _COMPONENT = re.compile(r'\*\*|\*|[A-Za-z0-9_]+')
 _NAMESPACE = re.compile(r'(/[A-Za-z0-9_]+)*')  # a namespace without the trailing /: /sat1
+_NODE = re.compile(r'(/?([A-Za-z_][A-Za-z0-9_]*/)*)?[A-Za-z_][A-Za-z0-9_]*')
 
 
 def node_section(node: str) -> str:
@@ -60,6 +61,16 @@ def matches(section: str, fqn: str) -> bool:
 def fully_qualified(node: str, namespace: str = '/') -> str:
     """``/sat1/tether_plant`` of node ``tether_plant`` in namespace ``/sat1`` (or ``sat1``)."""
     return f'{normalised(namespace).rstrip("/")}/{node}'
+
+
+def node_name(name: str, namespace: str = '/') -> str:
+    """The fully qualified name a node in ``namespace`` reads ``name`` as: ``/a/b`` as it
+    is, ``tether_recorder`` in ``namespace``; ConfigError if no node could have it."""
+    if not _NODE.fullmatch(name):
+        raise ConfigError(f'node name {quote(name)}: a ROS node name is a name of letters, '
+                          'digits and _ not starting with a digit, optionally after a '
+                          'namespace (tether_recorder, /sat1/tether_recorder)')
+    return name if name.startswith('/') else fully_qualified(name, namespace)
 
 
 def check_namespace(namespace: str, what: str = '--namespace') -> str:
@@ -126,5 +137,5 @@ def rig_topic(topic: str, namespace: str) -> str:
 
 
 __all__ = ['ANY_NAMESPACE', 'GLOBAL_TOPICS', 'node_section', 'normalised', 'components',
-           'matches', 'fully_qualified', 'check_namespace', 'stray_sections', 'stray_line',
-           'beaten_by', 'rig_namespace', 'rig_topic']
+           'matches', 'fully_qualified', 'node_name', 'check_namespace', 'stray_sections',
+           'stray_line', 'beaten_by', 'rig_namespace', 'rig_topic']

@@ -17,10 +17,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from tether_rig import changes, messages
+from tether_rig import changes, messages, sections
 from tether_rig.errors import ConfigError
 from tether_rig.names import PLANT_NODE
 from tether_rig.params import SHARED_PARAMS
@@ -97,10 +98,10 @@ class PlantNode(RigNode):
         self._loop: Optional[threading.Thread] = None
         self._loop_end: Optional[object] = None  # (code, reason) or the loop's exception
 
-        qos = messages.rig_qos()
         self.state_pub = self.create_publisher(JointState, messages.STATE_TOPIC,
                                                messages.rig_qos(topic=messages.STATE_TOPIC))
-        self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC, qos)
+        self.true_pub = self.create_publisher(JointState, messages.STATE_TRUE_TOPIC,
+                                              messages.rig_qos(topic=messages.STATE_TRUE_TOPIC))
         self.clock_pub = self.create_publisher(ClockMsg, messages.CLOCK_TOPIC,
                                                messages.rig_qos(topic=messages.CLOCK_TOPIC))
         self.diag_pub = self.create_publisher(DiagnosticArray, messages.DIAGNOSTICS_TOPIC, 10)
@@ -118,14 +119,50 @@ class PlantNode(RigNode):
         self.get_logger().info(
             f'{self.config.mode} mode, control period {self.config.control_period:g} s, '
             f'physics step {self.config.physics_period:g} s, '
-            f'nominal tension {self.nominal_tension:.6g} N; waiting for '
-            f'{self.config.wait_for_subscribers} subscriber(s) on {messages.STATE_TOPIC}')
+            f'nominal tension {self.nominal_tension:.6g} N; waiting for {self.start_wait()}')
         faults = self.config.faults.active()
         if faults:
             self.get_logger().warning(f'injecting faults: {"; ".join(faults)}')
 
-    def start_when_subscribed(self) -> None:
+    def start_wait(self) -> str:
+        """What the first state waits for, in words."""
+        nodes = ', '.join(self.wanted_nodes())
+        return (f'{self.config.wait_for_subscribers} subscriber(s) on {messages.STATE_TOPIC}'
+                + (f' and {nodes} on both state topics' if nodes else ''))
+
+    def wanted_nodes(self) -> list[str]:
+        return [sections.node_name(n, self.get_namespace()) for n in self.config.wait_for_nodes]
+
+    def subscribed(self) -> bool:
+        """True once ``wait_for_subscribers`` match tether/state, each of ``wait_for_nodes``
+        has a subscription on both state topics, and every subscription the graph shows
+        there that can match (type, QoS) has. The states are volatile
+        (:func:`tether_rig.messages.rig_qos`): a subscriber matched after the first state
+        never gets it, and a count alone may be made by others (a second controller, an
+        echo) before the recorder's subscription matched."""
         if self.state_pub.get_subscription_count() < self.config.wait_for_subscribers:
+            return False
+        wanted = set(self.wanted_nodes())
+        for pub in (self.state_pub, self.true_pub):
+            readers = self.matchable_subscriptions(pub.topic_name)
+            if pub.get_subscription_count() < len(readers) or not wanted.issubset(
+                    sections.fully_qualified(i.node_name, i.node_namespace) for i in readers):
+                return False
+        return True
+
+    def matchable_subscriptions(self, topic: str) -> list:
+        """The graph's subscriptions on ``topic`` that can match this node's publisher."""
+        me = (self.get_namespace(), self.get_name())
+        mine = [i for i in self.get_publishers_info_by_topic(topic)
+                if (i.node_namespace, i.node_name) == me]
+        if not mine:  # not yet in this node's own graph
+            return []
+        return [i for i in self.get_subscriptions_info_by_topic(topic)
+                if i.topic_type == mine[0].topic_type and qos_check_compatible(
+                    mine[0].qos_profile, i.qos_profile)[0] != QoSCompatibility.ERROR]
+
+    def start_when_subscribed(self) -> None:
+        if not self.subscribed():
             return
         self.destroy_timer(self.start_timer)
         self.started = True
@@ -507,8 +544,7 @@ class PlantNode(RigNode):
         elif self.conflicts:  # (before the start too: it may be why a subscriber is missing)
             level, message = 'WARN', f'QoS or type conflict: {self.conflicts[0]}'
         elif not self.started:
-            level, message = 'OK', (f'waiting for {self.config.wait_for_subscribers} '
-                                    f'subscriber(s) on {messages.STATE_TOPIC}')
+            level, message = 'OK', f'waiting for {self.start_wait()}'
         elif self.foreign_commands:
             level, message = 'WARN', (f'{self.foreign_commands} foreign command(s) refused '
                                       '(not sealed by the paired controller)')

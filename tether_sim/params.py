@@ -13,6 +13,7 @@ from tether_rig.checks import require_finite, require_positive
 from tether_rig.errors import ConfigError
 from tether_rig.names import MAX_SIM_TIME, MODES, PLANT_NODE, STATE_NAMES
 from tether_rig.params import SHARED_PARAMS, ParamSpec, node_values, read_params_file
+from tether_rig.sections import node_name
 from tether_sim.faults import FAULT_PARAMS, FaultConfig
 from tether_sim.model import TetherSystem, check_state
 
@@ -47,6 +48,11 @@ PLANT_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('wait_for_subscribers', 'int', 1,
               'hold the first state until this many subscribers match tether/state '
               '(controller, recorder), so no node misses the start'),
+    ParamSpec('wait_for_nodes', 'str_array', None,
+              'and until each of these nodes (a name without a leading / is in the plant\'s '
+              'namespace) subscribes to tether/state and tether/state_true: the states are '
+              'volatile, and others may make the count first (tether-hil run and the launch '
+              'file name the recorder); unset: none'),
     ParamSpec('lockstep_timeout', 'float', 10.0,
               'lockstep mode: once commands have come, a state unanswered for this long '
               '[s of wall time] is stepped under the fail-safe nominal tension, so a dead '
@@ -106,6 +112,7 @@ class PlantConfig:
     command_timeout: float = 30.0  # [s] of simulation time
     stop_after_steps: int = 0  # 0: run until shut down
     wait_for_subscribers: int = 1
+    wait_for_nodes: tuple[str, ...] = ()  # node names, relative to the plant's namespace
     lockstep_timeout: float = 10.0  # [s] of wall time; 0: wait forever
     faults: Optional[FaultConfig] = None  # None: no fault
     plant_rate: float = 0.0  # [Hz] of simulation time (realtime); 0: 1 / control_period
@@ -154,6 +161,11 @@ class PlantConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ConfigError(f'{name} = {value!r}: must be an integer >= 0')
+        for name in self.wait_for_nodes:
+            try:
+                node_name(name)
+            except ConfigError as err:
+                raise ConfigError(f'wait_for_nodes: {err}') from None
         require_finite('lockstep_timeout', self.lockstep_timeout)
         if self.lockstep_timeout < 0.0:
             raise ConfigError(f'lockstep_timeout = {self.lockstep_timeout!r}: must be >= 0 '
@@ -213,6 +225,7 @@ class PlantConfig:
                    command_timeout=values['command_timeout'],
                    stop_after_steps=values['stop_after_steps'],
                    wait_for_subscribers=values['wait_for_subscribers'],
+                   wait_for_nodes=tuple(values['wait_for_nodes'] or ()),
                    lockstep_timeout=values['lockstep_timeout'],
                    faults=FaultConfig.from_values(values),
                    plant_rate=values['plant_rate'],

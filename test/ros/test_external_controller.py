@@ -125,6 +125,10 @@ def test_the_open_bench_fails_a_run_with_a_second_command_publisher(tmp_path, ru
                         '100', params=open_bench(tmp_path))
     assert done.returncode == 4, done.stdout + done.stderr
     assert 'publishers on tether/tension_command at once' in done.stderr
+    # the plant waited for the recorder by name, not for a count the two controllers made:
+    # the bag holds the run from its first state
+    for check in ('continuity', 'initial offset'):
+        assert f'PASS {check}:' in done.stdout, done.stdout
 
 
 def test_an_external_controller_declaring_a_rig_law_is_replayed_against_it(

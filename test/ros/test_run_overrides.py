@@ -46,7 +46,7 @@ def test_run_options_beat_the_files_node_sections(tmp_path, run_program):
     plant = recorded['tether_plant']
     assert (plant['mode'], plant['time_scale'], plant['stop_after_steps']) == (
         'realtime', 500.0, steps)
-    assert plant['wait_for_subscribers'] == 2
+    assert plant['wait_for_subscribers'] == 2 and plant['wait_for_nodes'] == ['tether_recorder']
     recorder = recorded['tether_recorder']
     assert (recorder['bag_path'], recorder['overwrite']) == (str(bag_dir), False)
     assert recorded['tether_controller']['use_sim_time'] is True

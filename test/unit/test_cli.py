@@ -92,8 +92,8 @@ def test_run_overrides_are_a_node_scoped_params_file_after_the_users(tmp_path):
     path = run_module.write_overrides(tmp_path / 'overrides.yaml', overrides)
     doc = yaml.safe_load(path.read_text())
     assert doc['/tether_plant']['ros__parameters'] == {
-        'stop_after_steps': 2172, 'wait_for_subscribers': 2, 'mode': 'realtime',
-        'time_scale': 500.0}
+        'stop_after_steps': 2172, 'wait_for_subscribers': 2,
+        'wait_for_nodes': ['tether_recorder'], 'mode': 'realtime', 'time_scale': 500.0}
     assert doc['/tether_recorder']['ros__parameters'] == {  # the bag records the run's mode
         'use_sim_time': True, 'mode': 'realtime', 'time_scale': 500.0,
         'bag_path': str(tmp_path / 'bag'), 'overwrite': True, 'discard_partial': False}

@@ -13,7 +13,8 @@ from tether_rig.names import CONTROLLER_NODE, PLANT_NODE, SHARED_SECTION
 from tether_rig.params import (MAX_FILE_BYTES, SHARED_PARAMS, check_params_file, node_values,
                                params_file_arguments, params_file_text, read_params_file,
                                scalar_value)
-from tether_rig.sections import fully_qualified, matches, stray_line, stray_sections
+from tether_rig.sections import (fully_qualified, matches, node_name, stray_line,
+                                 stray_sections)
 from tether_sim.params import load_plant_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -266,3 +267,21 @@ def test_the_open_bench_and_an_external_controller_load(tmp_path):
     config = load_plant_config(path)
     assert (config.command_seal, config.controller) == ('off', 'external')
     assert load_plant_config(CONFIG / 'default.yaml').command_seal == 'required'
+
+
+@pytest.mark.parametrize('names, message', [(['tether recorder'], 'a ROS node name'),
+                                            (['/sat1/'], 'a ROS node name'),
+                                            (['1recorder'], 'a ROS node name')])
+def test_wait_for_nodes_takes_node_names_only(tmp_path, names, message):
+    params = yaml.safe_load((CONFIG / 'default.yaml').read_text())
+    params['/**/tether_plant']['ros__parameters']['wait_for_nodes'] = names
+    path = tmp_path / 'p.yaml'
+    path.write_text(yaml.safe_dump(params))
+    with pytest.raises(ConfigError, match=f'wait_for_nodes: .*{message}'):
+        load_plant_config(path)
+
+
+def test_wait_for_nodes_resolve_in_the_plants_namespace():
+    assert node_name('tether_recorder', '/sat1') == '/sat1/tether_recorder'
+    assert node_name('tether_recorder') == '/tether_recorder'
+    assert node_name('/fleet/tether_recorder', '/sat1') == '/fleet/tether_recorder'

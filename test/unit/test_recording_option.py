@@ -16,6 +16,7 @@ def test_the_recorder_node_is_the_default_three_processes():
     assert [name for name, _ in run.RECORDINGS['node']] == ['recorder', 'controller', 'plant']
     overrides = run.node_overrides(Path('b'), 10)
     assert overrides[PLANT_NODE]['wait_for_subscribers'] == 2  # controller and recorder
+    assert overrides[PLANT_NODE]['wait_for_nodes'] == [RECORDER_NODE]  # by name: volatile states
     assert overrides[RECORDER_NODE]['use_sim_time'] is True
 
 
@@ -24,6 +25,7 @@ def test_in_process_recording_is_two_processes_the_plant_hosting_the_recorder():
                                               ('plant', 'tether_hil.rig.inprocess'))
     overrides = run.node_overrides(Path('b'), 10, recording=run.IN_PROCESS)
     assert overrides[PLANT_NODE]['wait_for_subscribers'] == 1  # the controller alone
+    assert 'wait_for_nodes' not in overrides[PLANT_NODE]  # the recorder taps the plant
     assert overrides[RECORDER_NODE] == {'use_sim_time': False, 'bag_path': 'b',
                                         'overwrite': False,
                                         'discard_partial': False}

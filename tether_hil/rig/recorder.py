@@ -9,7 +9,8 @@ subscriptions: exactly the bytes on the wire) with
   any node can publish: the bag's order is the plant's), else the node clock (wall time);
   publish time = the DDS source timestamp [ns] (system time), as rosbag2 Jazzy does;
 * every rig topic subscribed at start (``tether/state`` once the parameters are in, see
-  below; reliable, transient-local where the rig offers it; /clock best effort), so no
+  below; reliable, transient-local where the rig offers it, the states and /clock
+  volatile as the rig publishes them, /clock best effort), so no
   message published after the recorder is up is missed, where
   subscribing on discovery lost the first commands of a lockstep run; a topic enters the bag with
   its first message, with the publishers' offered QoS and type hash from discovery;
@@ -21,22 +22,23 @@ subscriptions: exactly the bytes on the wire) with
   have answered, or at shutdown with what was fetched (a warning names the missing nodes).
   They are a snapshot at start-up; each later change is a message of
   ``tether/parameter_changes`` (:mod:`tether_rig.changes`), reliable and transient-local
-  like the states, so none published before the recorder matched is lost. The recorder's
+  like the command, so none published before the recorder matched is lost. The recorder's
   own parameters refuse every run-time change. ``tether/state`` alone is
   subscribed only once both nodes have answered (or once the plant says ``controller:
   external``, or after ``PARAMETER_WAIT_S``, with a warning): the plant holds its first
-  state until its ``wait_for_subscribers`` have subscribed, so a run that counts the
-  recorder there (``tether-hil run``) cannot end before the records are in the bag; the
-  transient-local history of the plant's publisher still delivers any state published
-  before that subscription.
+  state until each of its ``wait_for_nodes`` subscribes to both state topics, so a run
+  that names the recorder there (``tether-hil run``, the launch file) cannot end before the
+  records are in the bag, nor publish a state before the recorder subscribed (the states
+  are volatile: a late subscriber gets the present, not the history).
 
 Every publisher on ``tether/tension_command``, ``tether/state`` and ``tether/state_true``
-is recorded, whatever its QoS: besides the reliable transient-local subscription, a
-reliable volatile one (what the plant and the controller subscribe with: every publisher
-that can reach them, delivered reliably once matched) and a best-effort volatile one (any
-other publisher) listen on each; on a state topic, from the moment the graph shows a
-second publisher on it (looked at every 0.25 s). The transient-local one is
-written as it arrives, in order; what only the others hear is written once its hold is over
+is recorded, whatever its QoS: besides the primary subscription (reliable, transient-local
+on the command, volatile on the states), a reliable volatile one (what the plant and the
+controller subscribe with: every publisher that can reach them, delivered reliably once
+matched; on the states the primary is that) and a best-effort volatile one (any other
+publisher) listen on each; on a state topic, from the moment the graph shows a second
+publisher on it (looked at every 0.25 s). The primary one is written as it arrives, in
+order; what only the others hear is written once its hold is over
 (:mod:`tether_hil.rig.merged_subscriptions`), so a message several deliver is written once, the
 controller's commands (the plant's states) keep their order whatever the discovery, and a rogue
 publisher's commands or states are in the bag for ``bag check`` to find. No ``/clock`` value
@@ -252,24 +254,27 @@ class Recorder(Node):
                 self._subscribe(topic)
 
     def _subscribe(self, topic: str) -> None:
-        """The states and the command are requested as the rig offers them (reliable,
-        transient-local: see :func:`tether_rig.messages.rig_qos`), so the first messages
-        survive a match that completes after the loop started.
+        """The states and the command are requested as the rig offers them (reliable; the
+        command transient-local, so its first messages survive a match that completes after
+        the loop started; the states volatile, :func:`tether_rig.messages.rig_qos`: the
+        plant holds its first state until this node subscribes to both).
         /clock is requested best effort and volatile, which matches any clock publisher
         (simulators often publish it best effort; the states carry the same times),
         /diagnostics reliable and volatile. A topic joins the bag with its first message,
         when its publishers' offered QoS and type hash are known."""
-        durable = {self.resolve_topic_name(t) for t in (
+        witnessed = {self.resolve_topic_name(t) for t in (
             messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC,
             messages.PARAMETER_CHANGES_TOPIC)}
+        volatile = {self.resolve_topic_name(t) for t in messages.VOLATILE_TOPICS}
         clock = topic == self.resolve_topic_name(messages.CLOCK_TOPIC)
         request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                              reliability=ReliabilityPolicy.BEST_EFFORT if clock
                              else ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if topic in durable
-                             else DurabilityPolicy.VOLATILE)
+                             durability=DurabilityPolicy.VOLATILE
+                             if topic in volatile or topic not in witnessed
+                             else DurabilityPolicy.TRANSIENT_LOCAL)
         write = self._writer_for(topic)
-        if topic not in durable:
+        if topic not in witnessed:
             self._recording[topic] = self.create_subscription(
                 self._types[topic], topic, write, request, raw=True)
             return
@@ -284,13 +289,16 @@ class Recorder(Node):
             self._unwitnessed[topic] = merged
 
     def _add_witnesses(self, topic: str, merged: Witnessed) -> None:
-        """The subscriptions that hear ``topic`` on every QoS: reliable and best-effort
+        """The subscriptions that hear ``topic`` on every QoS besides the primary one:
+        reliable volatile (not on a volatile topic: the primary is that) and best-effort
         volatile, feeding ``merged``."""
+        volatile = topic in {self.resolve_topic_name(t) for t in messages.VOLATILE_TOPICS}
         self._recording[topic] += [self.create_subscription(
             self._types[topic], topic, merged.witness, QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                 reliability=reliability, durability=DurabilityPolicy.VOLATILE), raw=True)
-            for reliability in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)]
+            for reliability in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)
+            if not (volatile and reliability == ReliabilityPolicy.RELIABLE)]
 
     def _witness_second_publishers(self) -> None:
         """A state topic is heard on every QoS once the graph shows a publisher on it besides

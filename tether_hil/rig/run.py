@@ -110,13 +110,16 @@ def node_parameters(name: str, bag_dir: Any, steps: Any, mode: Optional[Any] = N
     """The parameters a run gives node ``name`` (``NODES``) on top of the params file: used
     by :func:`node_overrides` and by ``launch/tether_hil.launch.py`` (there the values are
     launch substitutions). ``in_process``: the recorder runs in the plant's process
-    (:mod:`tether_hil.rig.inprocess`): the plant waits for the controller alone, and the
-    recorder logs at the plant's simulation time, without ``/clock``. ``controller``
-    (``CONTROLLERS``): the plant records what drives it. ``freeze_parameters`` (None: the
-    params file's): every node refuses run-time changes."""
+    (:mod:`tether_hil.rig.inprocess`): the plant waits for the controller alone (else for the
+    recorder by name too), and the recorder logs at the plant's simulation time, without
+    ``/clock``. ``controller`` (``CONTROLLERS``): the plant records what drives it.
+    ``freeze_parameters`` (None: the params file's): every node refuses run-time changes."""
     values: dict[str, Any] = {}
-    if name == 'plant':  # the first state waits for the controller and the recorder
+    if name == 'plant':  # the first state waits for the controller and the recorder, named:
+        # others may make the count first, and the states are volatile
         values = {'stop_after_steps': steps, 'wait_for_subscribers': 1 if in_process else 2}
+        if not in_process:
+            values['wait_for_nodes'] = [RECORDER_NODE]
         if controller is not None:
             values['controller'] = controller
     else:
