@@ -119,6 +119,26 @@ class TetherSystem:
         return self.subsatellite_mass * self.nominal_acceleration()
 
 
+PHYSICS = ('subsatellite_mass', 'nominal_length', 'gravitational_parameter', 'orbit_radius')
+
+
+def model_error(truth: TetherSystem, model: TetherSystem) -> dict[str, float]:
+    """The relative error truth / model - 1 of each ``PHYSICS`` constant that differs
+    between the plant's truth and the controller's model (empty: none). A split equilibrium
+    is no model error (each would hold another station): ConfigError."""
+    if truth.equilibrium != model.equilibrium:
+        raise ConfigError(f'equilibrium = {truth.equilibrium!r} for the plant but '
+                          f'{model.equilibrium!r} for the controller: they must share it '
+                          '(only the physics constants may differ, as a model error)')
+    return {name: getattr(truth, name) / getattr(model, name) - 1.0 for name in PHYSICS
+            if getattr(truth, name) != getattr(model, name)}
+
+
+def model_error_text(errors: dict[str, float]) -> str:
+    """``subsatellite_mass +10%, orbit_radius -5%``: a :func:`model_error` in words."""
+    return ', '.join(f'{name} {100.0 * error:+.4g}%' for name, error in errors.items())
+
+
 def rhs(x, tension_accel, r0: float, omega: float, fn: ModuleType = math) -> tuple:
     """dx/dt of the full nonlinear model, eq. (5) corrected (see the module docstring).
 

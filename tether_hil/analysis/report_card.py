@@ -31,7 +31,7 @@ import numpy as np
 
 from tether_hil.analysis.optimal import orbits_to_terminal
 from tether_hil.analysis.replay.record import configs, run_from_bag, trajectory
-from tether_hil.offline.metrics import amplitude, orbits_to
+from tether_hil.offline.metrics import amplitude, measured_in, orbits_to
 from tether_rig.errors import ConfigError
 from tether_rig.names import NO_COMMAND, PLANT_NODE
 
@@ -147,9 +147,10 @@ def report_card(directory: str | Path, optimal_orbits: Optional[float] = None) -
                                      | np.isclose(pulls, lim.tension_max, rtol=0, atol=1e-9)))
     outside = int(np.count_nonzero((-run.commands < lim.tension_min)
                                    | (-run.commands > lim.tension_max)))
-    amp = amplitude(traj.states, law.a1)
-    orbits = traj.stamps_ns / 1e9 / plant.system.orbit_period
-    to_box = orbits_to_terminal(traj, plant, law.a1)
+    system, a1 = measured_in(traj, law)  # the plant's truth about the law's station
+    amp = amplitude(traj.states, a1)
+    orbits = traj.stamps_ns / 1e9 / system.orbit_period
+    to_box = orbits_to_terminal(traj, system, a1)
     return ReportCard(
         bag=str(directory), controller='external' if run.external else 'rig',
         law=law.config.law if run.law_declared else None, mode=plant.mode,

@@ -44,6 +44,7 @@ def main(args: argparse.Namespace) -> int:
     from tether_hil.offline.loop import domain_warnings, simulate, steps_for_orbits
     from tether_hil.offline.metrics import summarize
     from tether_hil.present.progress import progress_line
+    from tether_sim.model import model_error_text
     from tether_sim.params import load_plant_config
 
     if args.view and args.bag is None:
@@ -66,5 +67,9 @@ def main(args: argparse.Namespace) -> int:
 
         summary['bag'] = str(write_trajectory(args.bag, traj, law, recorded_parameters(
             args.params_file), overwrite=args.overwrite, view=view).parent)
-    print_result(summary, args.json, f'closed loop from {config_label(args.params_file)}')
+    title = f'closed loop from {config_label(args.params_file)}'
+    if summary['model_error']:
+        title += (' (model error: the plant\'s truth has '
+                  f'{model_error_text(summary["model_error"])} of the controller\'s model)')
+    print_result(summary, args.json, title)
     return 0

@@ -21,7 +21,7 @@ from tether_controller.safe import Command
 from tether_hil.offline.metrics import amplitude
 from tether_hil.offline.trajectory import Progress, Trajectory
 from tether_rig.errors import ConfigError, SolverError
-from tether_sim.model import STATE_NAMES
+from tether_sim.model import STATE_NAMES, model_error
 from tether_sim.params import PlantConfig
 from tether_sim.plant import Plant
 
@@ -56,9 +56,10 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
 
     ``answer(stamp_ns, measured state)``: the controller (default
     :func:`tether_controller.law.mpc.answerer` of ``law``; law mpc's planner has memory, so
-    pass one to read its figures afterwards)."""
-    if law.system != config.system:
-        raise ConfigError('the law was derived for another system than the plant simulates')
+    pass one to read its figures afterwards). The plant integrates its own physics
+    (``config.system``, the truth) and the law commands on its model (``law.system``):
+    where they differ, a model error, the trajectory's ``truth`` names the plant's."""
+    model_error(config.system, law.system)  # refuses only a split equilibrium
     if config.plant_rate:
         raise ConfigError(f'plant_rate = {config.plant_rate!r} Hz: the offline simulation '
                           'steps once per control period (lockstep); plant_rate is for the '
@@ -81,7 +82,8 @@ def simulate(config: PlantConfig, law: TensionLaw, steps: int,
     if progress is not None:
         progress(steps, steps)
     stamps = np.arange(steps + 1, dtype=np.int64) * plant.period_ns
-    return Trajectory(stamps, states, commanded, applied, clamped, measured)
+    return Trajectory(stamps, states, commanded, applied, clamped, measured,
+                      None if config.system == law.system else config.system)
 
 
 PROBE_ORBITS = 1.0  # of closed loop run by domain_warnings: a libration and more

@@ -4,6 +4,7 @@ decay of 1/A^2 against the law's prediction, and the run summary of ``simulate``
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Optional, Union
 
@@ -14,18 +15,35 @@ from tether_controller.law.transcription import OptimalSettings, amplitude, term
 from tether_controller.params import ControllerConfig
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig.errors import ConfigError
-from tether_sim.model import LENGTH, LENGTH_RATE, THETA
+from tether_sim.model import (LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA, TetherSystem,
+                              model_error, taylor2)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
 
-__all__ = ['amplitude', 'orbits_to', 'orbits_to_terminal', 'summarize']
+__all__ = ['amplitude', 'orbits_to', 'orbits_to_terminal', 'summarize', 'measured_in']
+
+AnySystem = Union[PlantConfig, ControllerConfig, TetherSystem]
 
 
-def theta_offset_deg(states: np.ndarray,
-                     config: Union[PlantConfig, ControllerConfig]) -> np.ndarray:
-    """theta - theta_eq wrapped to [-180, 180) deg (``config``: any config of the system)."""
-    theta_eq = config.system.equilibrium_state()[THETA]
+def _system(config: AnySystem) -> TetherSystem:
+    return config if isinstance(config, TetherSystem) else config.system
+
+
+def measured_in(traj: Trajectory, law: TensionLaw) -> tuple[TetherSystem, float]:
+    """The system a run's true states are measured in, and its a1 [rad/s]: the law's own
+    without a model error; with one (``traj.truth``), the plant's physics about the station
+    the law holds (its l*: the plant's own l* is only where its tether starts)."""
+    if traj.truth is None or traj.truth == law.system:
+        return law.system, law.a1
+    system = dataclasses.replace(traj.truth, nominal_length=law.system.nominal_length)
+    return system, math.sqrt(-taylor2(system)[1][OMEGA_PHI, PHI])
+
+
+def theta_offset_deg(states: np.ndarray, config: AnySystem) -> np.ndarray:
+    """theta - theta_eq wrapped to [-180, 180) deg (``config``: the system, or any config
+    of it)."""
+    theta_eq = _system(config).equilibrium_state()[THETA]
     return np.degrees(np.remainder(states[:, THETA] - theta_eq + math.pi, 2.0 * math.pi)
                       - math.pi)
 
@@ -44,19 +62,19 @@ def orbits_to(amp: np.ndarray, orbits: np.ndarray, target_rad: float) -> Optiona
     return float(orbits[above[-1] + 1])
 
 
-def orbits_to_terminal(traj: Trajectory, config: Union[PlantConfig, ControllerConfig],
-                       a1: float, settings: OptimalSettings = OptimalSettings()
-                       ) -> Optional[float]:
+def orbits_to_terminal(traj: Trajectory, config: AnySystem, a1: float,
+                       settings: OptimalSettings = OptimalSettings()) -> Optional[float]:
     """The first time [orbits] from which every state of ``traj`` to its end meets the
     terminal condition of ``settings`` (None: its last state does not): any run measured
     as the optimum is, so a law's figure and the bound compare like for like (``config``:
-    any config of the system)."""
-    inside = terminal_mask(traj.states, config.system, settings, a1)
+    the system, or any config of it)."""
+    system = _system(config)
+    inside = terminal_mask(traj.states, system, settings, a1)
     if not inside[-1]:
         return None
     outside = np.flatnonzero(~inside)
     first = int(outside[-1]) + 1 if outside.size else 0
-    return float(traj.stamps_ns[first] / NS_PER_S / config.system.orbit_period)
+    return float(traj.stamps_ns[first] / NS_PER_S / system.orbit_period)
 
 
 def settled(orbits: np.ndarray, settle_orbits: float = 0.0) -> np.ndarray:
@@ -160,7 +178,9 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
     (:func:`orbits_to_terminal`), and the in-plane maxima over the run's true states,
     ``theta_max_deg`` (max |theta~|), ``length_offset_max`` (max |l - l*| [m]),
     ``length_offset_max_fraction`` (the same over l*) and ``length_rate_max`` (max |v|
-    [m/s]).
+    [m/s]), and ``model_error`` (None, or the plant's truth / the law's model - 1 of each
+    constant that differs: the figures are then the truth's, :func:`measured_in`; the
+    prediction stays the model's).
 
     Law pump's summary has no ``PREDICTION_KEYS`` (:func:`predicts_decay`).
     For law scheduled three keys are renamed (``SCHEDULED_KEYS``): its predicted decay of
@@ -177,8 +197,8 @@ def summarize(traj: Trajectory, law: TensionLaw) -> dict:
 
 
 def _summary(traj: Trajectory, law: TensionLaw) -> dict:
-    sys_ = law.system
-    amp = amplitude(traj.states, law.a1)
+    sys_, a1 = measured_in(traj, law)
+    amp = amplitude(traj.states, a1)
     orbits = traj.stamps_ns / NS_PER_S / sys_.orbit_period
     length_offset = float(np.max(np.abs(traj.states[:, LENGTH] - sys_.nominal_length)))
     return {
@@ -190,16 +210,18 @@ def _summary(traj: Trajectory, law: TensionLaw) -> dict:
         'initial_amplitude_deg': math.degrees(amp[0]),
         'final_amplitude_deg': math.degrees(amp[-1]),
         'predicted_decay_per_orbit': law.predicted_decay_per_orbit,
-        'fitted_decay_per_orbit': fitted_decay_per_orbit(traj.stamps_ns, traj.states, law.a1,
+        'fitted_decay_per_orbit': fitted_decay_per_orbit(traj.stamps_ns, traj.states, a1,
                                                          sys_.orbit_period),
         'tension_min_N': float(np.min(-traj.applied)),  # physical tension -T
         'tension_max_N': float(np.max(-traj.applied)),
         'clamped_fraction': float(np.mean(traj.clamped)),
         'orbits_to_1deg': orbits_to(amp, orbits, math.radians(TARGET_DEG)),
-        'orbits_to_target': orbits_to_terminal(traj, law.config, law.a1),
-        'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, law.config)))),
+        'orbits_to_target': orbits_to_terminal(traj, sys_, a1),
+        'theta_max_deg': float(np.max(np.abs(theta_offset_deg(traj.states, sys_)))),
         'length_offset_max': length_offset,
         'length_offset_max_fraction': length_offset / sys_.nominal_length,
         'length_rate_max': float(np.max(np.abs(traj.states[:, LENGTH_RATE]))),
         'fitted_over_predicted': fitted_over_predicted(traj.stamps_ns, traj.states, law),
+        'model_error': None if traj.truth is None
+        else model_error(traj.truth, law.system) or None,
     }

@@ -8,6 +8,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from tether_sim.model import TetherSystem
+
 Progress = Callable[[int, int], None]  # (done, total)
 
 
@@ -26,3 +28,5 @@ class Trajectory:
     applied: np.ndarray  # (N,) T the plant held over step k [N]
     clamped: np.ndarray  # (N,) the law asked for more than the band
     measured: Optional[np.ndarray] = None  # (N + 1, 6) what the controller saw; None: states
+    # the plant's physics (its truth) where it differs from the law's model; None: the law's
+    truth: Optional[TetherSystem] = None

@@ -40,8 +40,9 @@ core:
   one held, stamped at most ``command_timeout`` earlier; a bag that records the applied
   command's stamp per step, ``header.frame_id`` of ``tether/state_true``, is held to exactly
   that command) or is the fail-safe nominal tension;
-* physics: the applied tension stays in its band; without injected faults (with faults
-  the decay is what is being measured, not a rig check), for the centre-manifold law the
+* physics: the applied tension stays in its band; without injected faults or a model
+  error (with faults the decay is what is being measured, not a rig check; with a model
+  error the prediction is for another system than the plant's), for the centre-manifold law the
   fitted decay of 1/A^2 agrees with the prediction within ``DECAY_RTOL``, and for the
   scheduled law the amplitude runs down at the pace its averaged reduced dynamics predicts
   (:func:`tether_hil.offline.loop.amplitude_clock`: fitted slope of the clock within

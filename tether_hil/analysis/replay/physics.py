@@ -16,6 +16,7 @@ from tether_hil.analysis.replay.record import EXTERNAL, RunRecord, replayable
 from tether_hil.analysis.replay.timeline import Schedule
 from tether_hil.offline.loop import steps_for_orbits
 from tether_hil.offline.metrics import amplitude, fitted_decay_per_orbit, fitted_over_predicted
+from tether_sim.model import model_error, model_error_text
 from tether_sim.params import PlantConfig
 
 DECAY_RTOL = 0.10  # fitted vs predicted slope of 1/A^2
@@ -103,6 +104,10 @@ def decay(run: RunRecord, plant: PlantConfig, law: TensionLaw) -> Finding:
                        'baseline, whose slow decay (predicted '
                        f'{law.predicted_decay_per_orbit:.3g} rad^-2/orbit) the check does '
                        'not hold it to', skipped=True)
+    elif model_error(plant.system, law.system):
+        return skip('decay', 'model error: the plant\'s truth has '
+                    f'{model_error_text(model_error(plant.system, law.system))} of the '
+                    'controller\'s model, the system its prediction is for')
     elif plant.faults.active():
         return skip('decay', 'faults injected (' + '; '.join(plant.faults.active()) + ')')
     elif steps_recorded(run, plant) < steps_for_orbits(plant, MIN_DECAY_ORBITS):

@@ -22,6 +22,7 @@ from tether_rig.errors import ConfigError, DamagedBagError
 from tether_rig.names import CONTROLLER_NODE, PLANT_NODE
 from tether_rig.params import SHARED_PARAMS, recorded_values
 from tether_rig.sections import rig_namespace, rig_topic
+from tether_sim.model import model_error
 from tether_sim.params import PLANT_PARAMS, PlantConfig
 
 Progress = Callable[[int, int], None]  # (done, total)
@@ -115,21 +116,26 @@ def replayable(run: RunRecord) -> bool:
     return not run.external or run.law_declared
 
 
+def plant_config(run: RunRecord) -> PlantConfig:
+    """The recorded plant (ConfigError if the bag records none)."""
+    if PLANT_NODE not in run.parameters:
+        raise ConfigError(f'the bag records no parameters of {PLANT_NODE}')
+    return PlantConfig.from_values(
+        recorded_values(run.parameters[PLANT_NODE], SHARED_PARAMS + PLANT_PARAMS))
+
+
 def configs(run: RunRecord) -> tuple[PlantConfig, TensionLaw]:
     """The recorded plant and law. An external controller that declares no law gets the
     rig's default law on the plant's physics: a reference for the metrics (its a1, its
-    nominal tension), never replayed."""
-    needed = (PLANT_NODE,) if run.external else (PLANT_NODE, CONTROLLER_NODE)
-    for node in needed:
-        if node not in run.parameters:
-            raise ConfigError(f'the bag records no parameters of {node}')
-    plant = PlantConfig.from_values(
-        recorded_values(run.parameters[PLANT_NODE], SHARED_PARAMS + PLANT_PARAMS))
+    nominal tension), never replayed. The plant's physics may differ from the controller's
+    (a model error, :func:`tether_sim.model.model_error`), but not its equilibrium."""
+    plant = plant_config(run)
+    if not run.external and CONTROLLER_NODE not in run.parameters:
+        raise ConfigError(f'the bag records no parameters of {CONTROLLER_NODE}')
     source = run.parameters[CONTROLLER_NODE if run.law_declared else PLANT_NODE]
     controller = ControllerConfig.from_values(
         recorded_values(source, SHARED_PARAMS + CONTROLLER_PARAMS))
-    if controller.system != plant.system:
-        raise ConfigError('the plant and the controller recorded different physics')
+    model_error(plant.system, controller.system)
     return plant, derive(controller)
 
 
@@ -321,5 +327,7 @@ def trajectory(run: RunRecord, law: TensionLaw) -> Trajectory:
         clamped = np.array([run.profile is None and law.config.law != 'mpc'  # a plan
                             and safe_command(law, tuple(x)).clamped  # in the band
                             for x in run.states[:-1]], dtype=bool)
+    truth = plant_config(run).system
     return Trajectory(run.state_stamps_ns - run.state_stamps_ns[0], run.truth, commanded,
-                      run.applied[1:], clamped, run.states)
+                      run.applied[1:], clamped, run.states,
+                      None if truth == law.system else truth)
