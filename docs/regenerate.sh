@@ -15,7 +15,8 @@ if [ "${1:-all}" != view ]; then
 ./dev tether-hil roa --params-file config/default.yaml --tuned config/tuned.yaml \
     --samples 2000 --orbits 10 --jobs 2 -o docs/roa.png | tee docs/roa.txt
 ./dev tether-hil robustness --params-file config/pump.yaml --orbits 10 --target-deg 1 \
-    --source config/pump.yaml -o docs/robustness_pump.md --overwrite
+    --model-error --optimal 0.932 --source config/pump.yaml -o docs/robustness_pump.md \
+    --overwrite
 # the Monte Carlo campaign of README "Campaigns" (its table in docs/campaign.txt)
 campaign_out=$(mktemp -d)
 ./dev tether-hil campaign config/campaigns/default.yaml -o "$campaign_out" --jobs 1 \

@@ -54,7 +54,7 @@ def add_params_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_optimal_option(parser: argparse.ArgumentParser) -> None:
-    """--optimal BOUND: the run's ratio_to_optimal (simulate, run)."""
+    """--optimal BOUND: the run's ratio_to_optimal (simulate, run, robustness)."""
     parser.add_argument('--optimal', default=None, metavar='BOUND',
                         help='the time-optimal bound of the case: orbits, or the bag folder of '
                              'tether-hil optimal --bag; the summary gives ratio_to_optimal')
