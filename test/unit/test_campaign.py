@@ -20,7 +20,7 @@ from tether_hil.cli import main
 from tether_hil.offline.batch import run_batch
 from tether_hil.offline.engine import EngineSettings
 from tether_hil.offline.loop import simulate
-from tether_hil.offline.metrics import amplitude
+from tether_hil.offline.metrics import amplitude, measured_in
 from tether_rig.errors import ConfigError
 from tether_sim.faults import FaultBank, FaultConfig, FaultInjector, ScheduledFault
 from tether_sim.params import load_plant_config
@@ -212,8 +212,25 @@ def test_batch_rows_with_their_own_system_and_faults_follow_the_scalar_simulator
         assert batch.clamped_steps[i] == traj.clamped.sum()
         assert batch.tension_min[i] == pytest.approx(-traj.applied.max(), rel=1e-10)
         assert batch.tension_max[i] == pytest.approx(-traj.applied.min(), rel=1e-10)
-    with pytest.raises(ConfigError, match='another system'):
-        run_batch(BASE, LawBank(laws, np.arange(3)), offsets, 2, systems=systems[::-1])
+
+    # a model error: row i's law designed for another system than its plant's truth
+    wrong = run_batch(BASE, LawBank(laws, np.arange(3)), offsets, steps, tail_steps=steps,
+                      systems=systems[::-1], faults=faults)
+    for i in range(3):
+        plant = dataclasses.replace(BASE, system=systems[::-1][i],
+                                    initial_offset=tuple(offsets[i]), faults=faults[i])
+        traj = simulate(plant, laws[i], steps)
+        assert (traj.truth is None) == (i == 1)
+        _, a1 = measured_in(traj, laws[i])
+        assert np.max(np.abs(wrong.final[i] - traj.states[-1]) / scale) < 1e-10
+        assert np.allclose(wrong.amplitude[i], amplitude(traj.states, a1), rtol=1e-10)
+        station = laws[i].system.nominal_length
+        assert wrong.tail_length_max[i] == pytest.approx(
+            np.max(np.abs(traj.states[1:, 4] - station)), rel=1e-9)
+    inward = dataclasses.replace(systems[0], equilibrium='inward')
+    with pytest.raises(ConfigError, match='equilibrium'):
+        run_batch(BASE, LawBank(laws, np.arange(3)), offsets, 2,
+                  systems=[inward] + systems[1:])
 
 
 @pytest.mark.parametrize('k, n, interval', [
@@ -266,6 +283,37 @@ def test_outcomes_are_judged_and_replayed_by_simulate(result, tmp_path):
         assert plant.system.subsatellite_mass == t['subsatellite_mass'][row]
         assert plant.faults.seed == t['fault_seed'][row]
         assert load_controller_config(path).law == t['law'][row]
+
+
+def test_a_model_error_campaign_designs_the_laws_on_the_base_and_replays_as_a_split(
+        tmp_path):
+    """model_error: true: every law derived for the base physics, the sampled physics the
+    plant's truth alone; a row's params file puts it in the plant's section, and simulate
+    on it judges the row as the campaign did."""
+    c = small(tmp_path, samples=3, horizon_orbits=1.0, laws=['centre_manifold'],
+              model_error=True)
+    assert c.model_error and not small(tmp_path).model_error
+    result = run_campaign(c, EngineSettings())
+    t = result.table
+    for row in range(3):
+        path = write_row_params(result, row, tmp_path / f'row_{row}.yaml')
+        plant, controller = load_plant_config(path), load_controller_config(path)
+        assert plant.system.subsatellite_mass == t['subsatellite_mass'][row]
+        assert plant.system.nominal_length == t['nominal_length'][row]
+        assert controller.system == BASE.system  # the law's model: the base case's
+        replayed, reason, reached = replay_outcome(path, c.horizon_orbits, c.target)
+        assert (replayed, reason) == (t['outcome'][row], t['reason'][row])
+        length = np.array(t['length_max_m'][row]) / BASE.system.nominal_length
+        assert t['length_max_fraction'][row] == pytest.approx(length)
+    from tether_hil.analysis.campaign.report import summarize, summary_text
+
+    summary = summarize(result)
+    assert summary['model_error'] is True
+    assert 'dispersed: subsatellite_mass, nominal_length' in summary_text(summary, {})
+    assert "(model error: the laws designed on the base case's physics" in \
+        summary_text(summary, {})
+    with pytest.raises(ConfigError, match="model_error = 'yes': must be true or false"):
+        small(tmp_path, model_error='yes')
 
 
 def cli(capsys, *argv):

@@ -9,8 +9,9 @@ but numpy's sin and cos may differ from libm's in the last bit, so a batch traje
 follows the scalar one to ~1e-12 rather than bit for bit (``test/unit/test_beyond.py``).
 
 Rows may simulate different systems (a dispersed campaign: each row's law derived for its
-own), and carry injected faults through :class:`tether_sim.faults.FaultBank`, the plant's
-own fault code on arrays (``test/unit/test_campaign.py``).
+own, or for the nominal one: a model error), and carry injected faults through
+:class:`tether_sim.faults.FaultBank`, the plant's own fault code on arrays
+(``test/unit/test_campaign.py``).
 
 A trajectory that reaches a singular state (|phi| >= 85 deg), l <= 0, a non-finite state
 or a non-finite tension stops there on its own: it leaves the active set (a mask, never a
@@ -25,12 +26,13 @@ from typing import Optional, Sequence
 import numpy as np
 
 from tether_controller.law import LawBank, remainder_array
+from tether_hil.offline.metrics import measured_system
 from tether_hil.offline.trajectory import Progress
 from tether_rig.errors import ConfigError
 from tether_sim.faults import FaultBank, FaultConfig
 from tether_sim.integrator import rk4_hold, substeps_for
 from tether_sim.model import (LENGTH, OMEGA_PHI, PHI, PHI_LIMIT, STATE_NAMES, THETA, TetherSystem,
-                              check_state)
+                              check_state, model_error)
 from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
@@ -76,7 +78,9 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
     """Run trajectory i from its equilibrium + ``offsets[i]`` under ``bank`` row i.
 
     ``systems``: the system row i simulates (default: ``config.system`` for every row),
-    which must be the one its law was derived for; the rows must need the same RK4
+    its truth: where it is not the one its law was derived for (a model error), the row
+    is measured as :func:`tether_hil.offline.metrics.measured_system` says; the rows must
+    need the same RK4
     substeps (:func:`tether_sim.integrator.substeps_for`). ``faults``: row i's injected
     faults (:class:`tether_sim.faults.FaultBank`, the plant's own code: the law then sees
     the measured state, answered as :func:`tether_controller.safe.safe_command` answers
@@ -96,8 +100,11 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
     if len(systems) != n or (faults is not None and len(faults) != n):
         raise ConfigError(f'systems ({len(systems)}) and faults must have one entry per '
                           f'trajectory ({n})')
-    if any(bank.laws[w].system != sys_ for w, sys_ in zip(bank.which, systems)):
-        raise ConfigError('the laws were derived for another system than the plant simulates')
+    # row i is measured in its truth about its law's station (a model error: another system)
+    keys = list(zip(bank.which.tolist(), systems))
+    measure = {(w, sys_): measured_system(sys_, bank.laws[w]) for w, sys_ in set(keys)}
+    for w, sys_ in measure:
+        model_error(sys_, bank.laws[w].system)  # refuses only a split equilibrium
     if steps < 1 or sample_every < 1 or not 0 <= tail_steps <= steps:
         raise ConfigError(f'steps = {steps}, sample_every = {sample_every}, tail_steps = '
                           f'{tail_steps}: need steps >= 1, sample_every >= 1, '
@@ -118,11 +125,13 @@ def run_batch(config: PlantConfig, bank: LawBank, offsets: np.ndarray, steps: in
     # per row: a number when every row simulates one system (as the scalar plant)
     rows = {'r0': [s_.orbit_radius for s_ in systems], 'om': [s_.orbit_rate for s_ in systems],
             'inv_mass': [1.0 / s_.subsatellite_mass for s_ in systems],
-            'theta_eq': eq[:, THETA], 'ls': eq[:, LENGTH],
-            'a1': [bank.laws[w].a1 for w in bank.which],
+            'theta_eq': eq[:, THETA],
+            'ls': [measure[key][0].nominal_length for key in keys],
+            'a1': [measure[key][1] for key in keys],
             'nominal': [-s_.nominal_tension_magnitude() for s_ in systems]}
     per_row = {name: np.asarray(v, dtype=float) for name, v in rows.items()}
-    one = {name: float(v[0]) for name, v in per_row.items()} if len(distinct) == 1 else None
+    one = {name: float(v[0]) for name, v in per_row.items()} \
+        if len(distinct) == 1 and len(set(measure.values())) == 1 else None
     path = None if faults is None \
         else FaultBank(faults, period_ns, per_row['nominal'], config.limits)
 

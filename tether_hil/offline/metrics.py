@@ -21,7 +21,8 @@ from tether_sim.params import PlantConfig
 from tether_sim.plant import NS_PER_S
 
 
-__all__ = ['amplitude', 'orbits_to', 'orbits_to_terminal', 'summarize', 'measured_in']
+__all__ = ['amplitude', 'orbits_to', 'orbits_to_terminal', 'summarize', 'measured_in',
+           'measured_system']
 
 AnySystem = Union[PlantConfig, ControllerConfig, TetherSystem]
 
@@ -30,14 +31,21 @@ def _system(config: AnySystem) -> TetherSystem:
     return config if isinstance(config, TetherSystem) else config.system
 
 
-def measured_in(traj: Trajectory, law: TensionLaw) -> tuple[TetherSystem, float]:
+def measured_system(truth: Optional[TetherSystem], law: TensionLaw
+                    ) -> tuple[TetherSystem, float]:
     """The system a run's true states are measured in, and its a1 [rad/s]: the law's own
-    without a model error; with one (``traj.truth``), the plant's physics about the station
-    the law holds (its l*: the plant's own l* is only where its tether starts)."""
-    if traj.truth is None or traj.truth == law.system:
+    without a model error (``truth`` None or the law's); with one, the plant's physics
+    ``truth`` about the station the law holds (its l*: the plant's own l* is only where its
+    tether starts)."""
+    if truth is None or truth == law.system:
         return law.system, law.a1
-    system = dataclasses.replace(traj.truth, nominal_length=law.system.nominal_length)
+    system = dataclasses.replace(truth, nominal_length=law.system.nominal_length)
     return system, math.sqrt(-taylor2(system)[1][OMEGA_PHI, PHI])
+
+
+def measured_in(traj: Trajectory, law: TensionLaw) -> tuple[TetherSystem, float]:
+    """:func:`measured_system` of a run (its plant's ``truth``)."""
+    return measured_system(traj.truth, law)
 
 
 def theta_offset_deg(states: np.ndarray, config: AnySystem) -> np.ndarray:

@@ -99,7 +99,8 @@ def summarize(result: CampaignResult, confidence: float = 0.95) -> dict:
     return {'campaign': str(c.source), 'params_file': str(c.params_file), 'seed': c.seed,
             'samples': c.samples, 'horizon_orbits': c.horizon_orbits, 'steps': result.steps,
             'target': dataclasses.asdict(c.target), 'confidence': confidence,
-            'dispersed': [d.parameter for d in c.dispersions], 'tasks': result.tasks,
+            'dispersed': [d.parameter for d in c.dispersions], 'model_error': c.model_error,
+            'tasks': result.tasks,
             'laws': laws}
 
 
@@ -108,7 +109,9 @@ def summary_text(summary: Mapping[str, Any], paths: Mapping[str, Any]) -> str:
     lines = [f'campaign {summary["campaign"]}: {summary["samples"]} samples, seed '
              f'{summary["seed"]}, {summary["horizon_orbits"]:g} orbits ({summary["steps"]} '
              f'steps), target A <= {summary["target"]["amplitude_deg"]:g} deg',
-             f'dispersed: {", ".join(summary["dispersed"]) or "nothing"}', '']
+             f'dispersed: {", ".join(summary["dispersed"]) or "nothing"}'
+             + (' (model error: the laws designed on the base case\'s physics, the sampled '
+                'physics the plant\'s alone)' if summary['model_error'] else ''), '']
     conf = f'{100 * summary["confidence"]:g} %'
     lines.append(f'{"law":<16} {"converged":>10} {conf + " interval":>20} {"failed":>7} '
                  f'{"orbits to target p5/p50/p95":>28} {"-T range [N]":>16}')

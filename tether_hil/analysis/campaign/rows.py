@@ -23,7 +23,8 @@ from tether_sim.params import PlantConfig
 
 def row_params(result: CampaignResult, row: int) -> dict[str, dict[str, Any]]:
     """The params file (sections) that runs ``row`` alone: the base case with the row's
-    sampled values, its fault seed and its law, every value written out."""
+    sampled values, its fault seed and its law, every value written out (a model-error
+    campaign: the sampled physics in the plant's section only)."""
     from tether_controller.params import controller_values
     from tether_sim.params import plant_values
 
@@ -36,8 +37,13 @@ def row_params(result: CampaignResult, row: int) -> dict[str, dict[str, Any]]:
     plant_all = plant_values(c.params_file)
     controller_all = controller_values(c.params_file)
     shared = {k: plant_all[k] for k in shared_names if plant_all[k] is not None}
-    shared |= {k: float(getattr(plant.system, k)) for k in PHYSICS}
+    truth = {k: float(getattr(plant.system, k)) for k in PHYSICS}
     node = {k: v for k, v in plant_all.items() if k not in shared_names and v is not None}
+    if c.model_error:  # the controller keeps the base physics, the plant's section the truth
+        shared |= {k: float(controller_all[k]) for k in PHYSICS}
+        node |= {k: v for k, v in truth.items() if v != shared[k]}
+    else:
+        shared |= truth
     node['initial_offset'] = [float(v) for v in plant.initial_offset]
     for name, field in SENSOR_FIELDS.items():
         node[name] = [float(v) for v in getattr(plant.faults, field)]
@@ -79,7 +85,7 @@ def replay_outcome(params_file: Path, horizon_orbits: float, target: Target
     judges its rows (the amplitude at every step)."""
     from tether_controller.params import load_controller_config
     from tether_hil.offline.loop import simulate, steps_for_orbits
-    from tether_hil.offline.metrics import amplitude, theta_offset_deg
+    from tether_hil.offline.metrics import amplitude, measured_in, theta_offset_deg
     from tether_sim.model import LENGTH
     from tether_sim.params import load_plant_config
 
@@ -87,16 +93,16 @@ def replay_outcome(params_file: Path, horizon_orbits: float, target: Target
     law = derive(load_controller_config(params_file))
     steps = steps_for_orbits(plant, horizon_orbits)
     traj = simulate(plant, law, steps)
-    orbits = np.arange(steps + 1) * plant.control_period / plant.system.orbit_period
-    reached = orbits_to(amplitude(traj.states, law.a1), orbits,
-                        math.radians(target.amplitude_deg))
-    ls = plant.system.nominal_length
+    system, a1 = measured_in(traj, law)
+    orbits = np.arange(steps + 1) * plant.control_period / system.orbit_period
+    reached = orbits_to(amplitude(traj.states, a1), orbits, math.radians(target.amplitude_deg))
+    ls = system.nominal_length
     outcome, reason = judge(
         np.array([-1]), np.array([-1]), [''],
         np.array([math.nan if reached is None else reached]),
-        np.array([np.max(np.abs(theta_offset_deg(traj.states[1:], plant)))]),
+        np.array([np.max(np.abs(theta_offset_deg(traj.states[1:], system)))]),
         np.array([np.max(np.abs(traj.states[1:, LENGTH] - ls)) / ls]),
-        np.array([plant.control_period / plant.system.orbit_period]), target)
+        np.array([plant.control_period / system.orbit_period]), target)
     return outcome[0], reason[0], reached
 
 

@@ -1,8 +1,8 @@
 """Running a campaign: tasks of :data:`CHUNK_SAMPLES` samples through
 :func:`tether_hil.offline.engine.run_tasks` (:func:`run_chunk`, on
 :func:`tether_hil.offline.batch.run_batch`: each row's own system and law, derived for it as the
-rig's one params file configures both nodes, and its faults through the plant's own
-:class:`tether_sim.faults.FaultBank`).
+rig's one params file configures both nodes, or with ``model_error`` for the base case's
+physics, and its faults through the plant's own :class:`tether_sim.faults.FaultBank`).
 
 Outcome per row (:func:`judge`): ``failed`` (the run stopped: singular phi, l <= 0, a
 non-finite state, or a law that cannot be derived for the sampled system), ``converged``
@@ -26,7 +26,7 @@ from tether_hil.analysis.campaign.sample import sample, sample_plants
 from tether_hil.analysis.campaign.spec import Campaign, Target
 from tether_hil.offline.batch import FAILURES, run_batch
 from tether_hil.offline.engine import EngineSettings, Report, run_tasks
-from tether_hil.offline.metrics import orbits_to
+from tether_hil.offline.metrics import measured_system, orbits_to
 from tether_rig.errors import TetherHilError
 from tether_sim.integrator import substeps_for
 from tether_sim.model import OMEGA_PHI, PHI
@@ -66,18 +66,20 @@ def _law_for(config: ControllerConfig, system) -> tuple[Optional[Any], str]:
 
 
 def run_chunk(plants: Sequence[PlantConfig], controllers: Sequence[ControllerConfig],
-              steps: int, target_deg: float) -> ChunkResult:
+              steps: int, target_deg: float, model_error: bool = False) -> ChunkResult:
     """Every plant under every law (a task of the campaign): one :func:`run_batch` per
-    RK4 substep count, each row with its own system, law and faults."""
+    RK4 substep count, each row with its own system, law and faults (``model_error``: the
+    laws designed on their configs' own physics, the base case's, not the plant's)."""
     n_laws = len(controllers)
     n = len(plants) * n_laws
     laws, refusal = [], []
     cache: dict = {}
     for plant in plants:
         for config in controllers:
-            key = (plant.system, config)
+            system = config.system if model_error else plant.system
+            key = (system, config)
             if key not in cache:
-                cache[key] = _law_for(config, plant.system)
+                cache[key] = _law_for(config, system)
             laws.append(cache[key][0])
             refusal.append(cache[key][1])
     res = {name: np.full(n, np.nan) for name in (
@@ -91,7 +93,8 @@ def run_chunk(plants: Sequence[PlantConfig], controllers: Sequence[ControllerCon
     groups: dict[int, list[int]] = {}
     for r, law in enumerate(laws):
         if law is not None:
-            groups.setdefault(substeps_for(law.system, base.control_period), []).append(r)
+            groups.setdefault(substeps_for(plants[r // n_laws].system, base.control_period),
+                              []).append(r)
     for rows in groups.values():
         rows = np.array(rows)
         row_plants = [plants[r // n_laws] for r in rows]
@@ -102,7 +105,8 @@ def run_chunk(plants: Sequence[PlantConfig], controllers: Sequence[ControllerCon
                           faults=[p.faults for p in row_plants])
         failed_at[rows], failure[rows] = batch.failed_at, batch.failure
         # the samples and the final state (the last sample may come a few steps earlier)
-        a1 = np.array([laws[r].a1 for r in rows])
+        a1 = np.array([measured_system(plants[r // n_laws].system, laws[r])[1]
+                       for r in rows])
         last = np.where(batch.completed, np.hypot(batch.final[:, PHI],
                                                   batch.final[:, OMEGA_PHI] / a1), np.nan)
         amp = np.column_stack([batch.amplitude, last])
@@ -182,15 +186,17 @@ def run_campaign(campaign: Campaign, settings: EngineSettings,
     chunks = [plants[i:i + chunk_samples] for i in range(0, len(plants), chunk_samples)]
     say(f'{campaign.samples} samples x {len(laws)} law(s) = {campaign.samples * len(laws)} '
         f'runs of {steps} steps in {len(chunks)} task(s)')
-    parts = run_tasks(run_chunk, [(c, controllers, steps, campaign.target.amplitude_deg)
-                                  for c in chunks], settings, report, say=say)
+    parts = run_tasks(run_chunk, [(c, controllers, steps, campaign.target.amplitude_deg,
+                                   campaign.model_error) for c in chunks],
+                      settings, report, say=say)
     merged = {f.name: (sum((list(getattr(p, f.name)) for p in parts), [])
                        if f.name == 'refusal' else
                        np.concatenate([getattr(p, f.name) for p in parts]))
               for f in dataclasses.fields(ChunkResult)}
     n_laws = len(laws)
     sample_index = np.repeat(np.arange(campaign.samples), n_laws)
-    ls = np.array([p.system.nominal_length for p in plants])[sample_index]
+    ls = np.array([base.system.nominal_length if campaign.model_error  # the law's station
+                   else p.system.nominal_length for p in plants])[sample_index]
     orbits_per_step = plant.control_period / merged['orbit_period_s']
     outcome, reason = judge(merged['failed_at'], merged['failure'], merged['refusal'],
                             merged['orbits_to_target'], merged['theta_max_deg'],

@@ -9,6 +9,7 @@ a seed, a sample count, a horizon [orbits], a target and the dispersions::
     samples: 200
     horizon_orbits: 20
     target: {amplitude_deg: 2.0, theta_max_deg: 30.0, length_max: 0.2}
+    model_error: false                  # true: laws designed on the base physics
     dispersions:
       subsatellite_mass: {distribution: normal, relative: 0.05}
       initial_offset.phi: {distribution: uniform, low: 0.10, high: 0.26}
@@ -21,6 +22,10 @@ default the base value; ``std``, or ``relative``: std = relative x |base|), ``un
 :data:`PARAMETERS`, the physics (``orbit_radius``, ...), each component of the initial
 offset and of the sensor bias, noise and quantum (``sensor_bias.length``), and the command
 faults of :mod:`tether_sim.faults` (``command_delay_periods`` is rounded to an integer).
+Each sample's laws are derived for its own physics (the controller knows the truth), or
+with ``model_error: true`` for the base case's: the dispersed physics is then the plant's
+alone, a model error (README "Model error"), and each run is measured in its truth about
+the station the law holds (:func:`tether_hil.offline.metrics.measured_system`).
 The file is bounded as a params file is (:func:`tether_rig.params.bounded_text`: a regular
 file, at most ``MAX_FILE_BYTES``, nested at most ``MAX_DEPTH``).
 """
@@ -56,7 +61,7 @@ DISTRIBUTIONS = {  # name: (required keys, optional keys); one of std / relative
     'truncated_normal': (('low', 'high'), ('mean', 'std', 'relative')),
 }
 TOP_KEYS = ('params_file', 'law', 'laws', 'seed', 'samples', 'horizon_orbits', 'target',
-            'dispersions')
+            'dispersions', 'model_error')
 TARGET_KEYS = ('amplitude_deg', 'theta_max_deg', 'length_max')
 OUTCOMES = ('converged', 'not converged', 'failed')
 WHAT = 'campaign file'  # bounded as a params file (tether_rig.params.bounded_text)
@@ -148,6 +153,7 @@ class Campaign:
     horizon_orbits: float
     target: Target
     dispersions: tuple[Dispersion, ...]
+    model_error: bool = False  # the laws designed on the base case's physics, not the sample's
 
 
 def load_campaign(path: Path) -> Campaign:
@@ -219,6 +225,9 @@ def _campaign(path: Path, text: str) -> Campaign:
                               + (f'; {", ".join(missing)} missing' if missing else
                                  f'; not {", ".join(extra)}'))
         out.append(Dispersion(str(name), kind, **{k: spec[k] for k in keys}))
+    model_error = doc.get('model_error', False)
+    if not isinstance(model_error, bool):
+        raise ConfigError(f'model_error = {quote(model_error)}: must be true or false')
     return Campaign(source=path, params_file=params_file, laws=tuple(laws), seed=seed,
                     samples=samples, horizon_orbits=float(horizon), target=Target(**target),
-                    dispersions=tuple(out))
+                    dispersions=tuple(out), model_error=model_error)
