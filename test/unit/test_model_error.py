@@ -76,9 +76,10 @@ def test_model_error_text_names_each_constant_in_percent():
 def test_bag_check_replays_each_node_with_its_own_values_and_skips_the_decay(
         capsys, tmp_path):
     """The bag records the plant's truth and the controller's model: the plant replay
-    re-integrates the heavier plant, the controller replay the nominal law, both bit for
-    bit, and the decay check, whose prediction is the model's, is skipped naming why."""
-    params = split_file(tmp_path, subsatellite_mass=550.0)
+    re-integrates the heavier plant started at its own l*, the controller replay the
+    nominal law, both bit for bit, and the decay check, whose prediction is the model's, is
+    skipped naming why."""
+    params = split_file(tmp_path, subsatellite_mass=550.0, nominal_length=21000.0)
     bag = tmp_path / 'bag'
     assert main(['simulate', '--params-file', str(params), '--orbits', '2.2', '--bag',
                  str(bag)]) == 0
@@ -89,6 +90,7 @@ def test_bag_check_replays_each_node_with_its_own_values_and_skips_the_decay(
     assert lines['PASS plant replay'].endswith('worst deviation 0 of scale')
     assert 'bit for bit' in lines['PASS controller replay']
     assert lines['SKIP decay'].endswith(
-        "model error: the plant's truth has subsatellite_mass +10% of the controller's "
-        'model, the system its prediction is for')
+        "model error: the plant's truth has subsatellite_mass +10%, nominal_length +5% of the "
+        "controller's model, the system its prediction is for")
+    assert 'PASS initial offset' in out  # the plant's own equilibrium, at its l*
     assert ' 0 failed' in out
