@@ -384,7 +384,7 @@ def test_robustness_rows_drop_the_numbers_of_a_lost_in_plane_loop():
     law = derive(load_controller_config(CONFIG / 'default.yaml'))
     off = dataclasses.replace(plant, initial_offset=(0.01, 0.0, 0.5, 0.0, 0.0, 0.0))
     traj = simulate(off, law, steps_for_orbits(off, 1.5))  # theta~ 29 deg: not yet held
-    r = row('far in-plane', traj, law, off, None, 2.0)
+    r = row('far in-plane', traj, law, None, 2.0)
     assert not r.station_kept
     assert (r.fitted_decay_per_orbit, r.slowdown, r.orbits_to_target) == (None, None, None)
 
