@@ -22,7 +22,8 @@ from tether_sim.params import load_plant_config
 
 BASE = load_plant_config(Path(__file__).resolve().parents[2] / 'config' / 'default.yaml')
 CHEAP = OptimalSettings(objective='energy', horizon_orbits=0.03, target_deg=9.95,
-                        terminal_in_plane=False, guesses=2)  # nominal, bang-bang 0 deg
+                        terminal_in_plane=False, hold_orbits=0.0,  # the reach alone
+                        guesses=2)  # nominal, bang-bang 0 deg
 CASES = {  # altitude [m], l* [m], m [kg], band top [N] (the band starts at 0 N)
     '300 km, 5 km, 100 kg, 0-40 N': (300e3, 5e3, 100.0, 40.0),
     '1000 km, 50 km, 1000 kg, 0-400 N': (1000e3, 50e3, 1000.0, 400.0),

@@ -34,6 +34,7 @@ PHI_BOUND_DEG = 80.0  # keeps the NLP away from the singular |phi| = 90 deg
 MARGIN = 1e-3  # relative tightening of the terminal bounds and target in the NLP
 CLAIM_RTOL = 1e-6  # relative slack of the path bounds when the re-simulation is checked
 START_ORBITS = 1.0  # first horizon of the search
+HOLD_ORBITS = 0.5  # the hold of the A-only problem (no in-plane terminal condition) [orbits]
 SOLVED = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
 # IPOPT from a neighbouring solution's primal and dual values (law mpc's re-solves): a small
 # initial barrier, the start kept close to the bounds it sits on
@@ -63,6 +64,8 @@ class OptimalSettings:
     max_orbits: float = 5.0  # the search gives up beyond this horizon
     max_iter: int = 500  # IPOPT iterations per solve (the default case converges in < 250)
     terminal_box: float = 1.0  # share of the in-plane terminal box the NLP ends in (law mpc)
+    hold_orbits: Optional[float] = None  # the terminal condition held after the reach
+    # [orbits]; None: HOLD_ORBITS without the in-plane terminal condition, 0 with it
 
     def __post_init__(self) -> None:
         require_in('target_deg', self.target_deg, 0.0, 90.0)
@@ -82,11 +85,26 @@ class OptimalSettings:
         if not 0.0 < self.terminal_box <= 1.0:
             raise ConfigError(f'terminal_box = {self.terminal_box!r}: must be in (0, 1] (a '
                               'share of the terminal box)')
+        if self.hold_orbits is not None and not (
+                isinstance(self.hold_orbits, (int, float)) and not isinstance(
+                    self.hold_orbits, bool) and 0.0 <= self.hold_orbits <= self.max_orbits):
+            raise ConfigError(f'hold_orbits = {self.hold_orbits!r}: must be a finite number '
+                              f'in [0, {self.max_orbits:g}] (max_orbits)')
         if self.horizon_orbits is not None:
             require_in('horizon_orbits', self.horizon_orbits, 0.0, self.max_orbits)
             if self.objective != 'energy':
                 raise ConfigError(f'horizon_orbits = {self.horizon_orbits!r}: only the energy '
                                   'objective has a fixed horizon (time finds its own)')
+
+    @property
+    def hold(self) -> float:
+        """Orbits the terminal condition is held after its first reach: ``hold_orbits``, by
+        default ``HOLD_ORBITS`` for the A-only problem (whose reach alone is ill-posed: its
+        optimum ends at a path bound, still reeling out) and 0 with the in-plane terminal
+        condition (whose box the linear law holds)."""
+        if self.hold_orbits is not None:
+            return float(self.hold_orbits)
+        return 0.0 if self.terminal_in_plane else HOLD_ORBITS
 
 
 def _integer(name: str, value: int, low: int, high: int) -> None:
@@ -96,26 +114,28 @@ def _integer(name: str, value: int, low: int, high: int) -> None:
 
 @dataclass(frozen=True)
 class Solve:
-    """One NLP solve at a horizon of ``steps`` periods."""
+    """One NLP solve reaching the target at ``steps`` periods (and holding it ``tail`` more)."""
 
     label: str  # the guess or the search step it started from
-    steps: int
+    steps: int  # N: the node at which the terminal condition is first asked
     status: str  # IPOPT's return status
-    terminal_amplitude_deg: float  # of the NLP's own terminal state
+    terminal_amplitude_deg: float  # of the NLP's own terminal state (the largest A over the
+    # nodes N..N + tail with a hold)
     energy: float  # sum (T - T_nom)^2 dt [N^2 s]
     feasible: bool  # solved, and the target (and constraints) met
     iterations: int  # -1: the solve failed (status ``failed: ...``), the guess skipped
     seconds: float
-    tensions: np.ndarray = field(repr=False)  # (steps,) T [N], clipped to the band
-    nodes: np.ndarray = field(repr=False)  # (6, steps + 1) scaled states
+    tensions: np.ndarray = field(repr=False)  # (steps + tail,) T [N], clipped to the band
+    nodes: np.ndarray = field(repr=False)  # (6, steps + tail + 1) scaled states
     duals: Optional[tuple[np.ndarray, np.ndarray]] = field(default=None, repr=False)
     # IPOPT's (lam_x, lam_g) at the solution, which warm-start the next solve (law mpc)
+    tail: int = 0  # periods of the hold after node N
 
     def as_dict(self) -> dict:
         return {'guess': self.label, 'steps': self.steps, 'status': self.status,
                 'terminal_amplitude_deg': self.terminal_amplitude_deg, 'energy_N2s': self.energy,
-                'feasible': self.feasible, 'iterations': self.iterations,
-                'seconds': self.seconds}
+                'hold_steps': self.tail, 'feasible': self.feasible,
+                'iterations': self.iterations, 'seconds': self.seconds}
 
 
 class Transcription:
@@ -145,6 +165,8 @@ class Transcription:
         self.band = (-plant.limits.tension_max, -plant.limits.tension_min)  # T bounds [N]
         self.path = self._bounds(terminal=False)
         self._terminal = self._bounds(terminal=settings.terminal_in_plane)
+        # periods of the hold: the terminal condition at every node N..N + tail
+        self.tail = math.ceil(settings.hold * system.orbit_period / self.period)
         self._solvers: dict = {}  # (N, energy, warm) -> the NLP built once (shared by copies)
 
     def from_state(self, x0: np.ndarray) -> 'Transcription':
@@ -176,10 +198,11 @@ class Transcription:
     def orbits(self, steps: int) -> float:
         return steps * self.period / self.plant.system.orbit_period
 
-    def amplitude_deg(self, nodes: np.ndarray) -> float:
-        """A of the last (scaled) node [deg]."""
-        return math.degrees(math.hypot(nodes[PHI, -1], nodes[OMEGA_PHI, -1]
-                                       * self.scale[OMEGA_PHI] / self.a1))
+    def amplitude_deg(self, nodes: np.ndarray, first: int = -1) -> float:
+        """The largest A of the (scaled) nodes from ``first`` on (default: the last) [deg]."""
+        return max(math.degrees(math.hypot(nodes[PHI, k], nodes[OMEGA_PHI, k]
+                                           * self.scale[OMEGA_PHI] / self.a1))
+                   for k in range(first % nodes.shape[1], nodes.shape[1]))
 
     def rollout(self, tensions: np.ndarray) -> np.ndarray:
         """Scaled nodes of ``tensions`` simulated and projected into the path bounds after
@@ -200,46 +223,63 @@ class Transcription:
     def solve(self, label: str, tensions: np.ndarray, nodes: Optional[np.ndarray] = None,
               energy: bool = False,
               duals: Optional[tuple[np.ndarray, np.ndarray]] = None) -> Solve:
-        """The NLP at ``tensions.size`` periods from a guess (nodes: its rollout if None).
+        """The NLP at ``tensions.size`` periods from a guess (nodes: its rollout if None):
+        the target reached at node N = ``tensions.size - tail`` and the terminal condition
+        held at every node after it.
 
-        ``energy`` False: minimise A_N^2; True: minimise the energy with A_N <= target.
+        ``energy`` False: minimise A_N^2 (with a hold: max A_k^2 over the nodes N..N + tail,
+        by an epigraph variable); True: minimise the energy with A_k <= target there.
         ``duals``: IPOPT's multipliers of a neighbouring solution, for a warm start
         (``WARM_OPTIONS``).
         """
         n = tensions.size
+        reach = n - self.tail
         nodes = self.rollout(tensions) if nodes is None else nodes
         lbg, ubg = self._constraint_bounds(n, energy)
         lbz = np.repeat(self.path[0][:, None], n + 1, axis=1)
         ubz = np.repeat(self.path[1][:, None], n + 1, axis=1)
         lbz[:, 0] = ubz[:, 0] = self.x0 / self.scale
-        lbz[:, n], ubz[:, n] = self._terminal
+        lbz[:, reach:] = self._terminal[0][:, None]
+        ubz[:, reach:] = self._terminal[1][:, None]
+        epigraph = self._epigraph(energy)  # bound, guess of max A_k^2 / target^2 over the tail
+        low, high, guess = ([0.0], [np.inf], [(self.amplitude_deg(nodes, reach)
+                                               / self.settings.target_deg) ** 2]) \
+            if epigraph else ([], [], [])
         solver = self._solver(n, energy, duals is not None)
         extra = {} if duals is None else {'lam_x0': duals[0], 'lam_g0': duals[1]}
         start = time.perf_counter()
-        sol = solver(x0=np.concatenate([nodes.ravel(order='F'), tensions]),
-                     lbx=np.concatenate([lbz.ravel(order='F'), np.full(n, self.band[0])]),
-                     ubx=np.concatenate([ubz.ravel(order='F'), np.full(n, self.band[1])]),
+        sol = solver(x0=np.concatenate([nodes.ravel(order='F'), tensions, guess]),
+                     lbx=np.concatenate([lbz.ravel(order='F'), np.full(n, self.band[0]), low]),
+                     ubx=np.concatenate([ubz.ravel(order='F'), np.full(n, self.band[1]), high]),
                      lbg=lbg, ubg=ubg, **extra)
         seconds = time.perf_counter() - start
         stats = solver.stats()
         flat = np.asarray(sol['x']).ravel()
         out_nodes = flat[:6 * (n + 1)].reshape((6, n + 1), order='F')
-        out_t = np.clip(flat[6 * (n + 1):], *self.band)
-        amp = self.amplitude_deg(out_nodes)
+        out_t = np.clip(flat[6 * (n + 1):7 * n + 6], *self.band)
+        amp = self.amplitude_deg(out_nodes, reach)
         status = str(stats['return_status'])
         feasible = status in SOLVED and amp <= (1.0 - MARGIN) * self.settings.target_deg
-        return Solve(label, n, status, amp,
+        return Solve(label, reach, status, amp,
                      float(np.sum((out_t - self.nominal) ** 2) * self.period), feasible,
                      int(stats['iter_count']), seconds, out_t, out_nodes,
-                     (np.asarray(sol['lam_x']).ravel(), np.asarray(sol['lam_g']).ravel()))
+                     (np.asarray(sol['lam_x']).ravel(), np.asarray(sol['lam_g']).ravel()),
+                     self.tail)
+
+    def _epigraph(self, energy: bool) -> bool:
+        """Whether the NLP has the variable s >= A_k^2 / target^2 over a hold (time objective)."""
+        return self.tail > 0 and not energy
 
     def _constraint_bounds(self, n: int, energy: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(lbg, ubg): the defects, and the energy objective's bound on A_N^2."""
-        if not energy:
+        """(lbg, ubg): the defects, then the bounds on A_k^2 over the hold's nodes (energy:
+        A_k^2 <= target^2; time with a hold: A_k^2 - s <= 0)."""
+        if not energy and not self.tail:
             return np.zeros(6 * n), np.zeros(6 * n)
-        limit = (1.0 - 2.0 * MARGIN) ** 2  # inside the feasibility test's (1 - MARGIN)
-        return (np.concatenate([np.zeros(6 * n), [-np.inf]]),
-                np.concatenate([np.zeros(6 * n), [limit]]))
+        held = self.tail + 1
+        limit = (1.0 - 2.0 * MARGIN) ** 2 if energy else 0.0  # inside the feasibility
+        # test's (1 - MARGIN)
+        return (np.concatenate([np.zeros(6 * n), np.full(held, -np.inf)]),
+                np.concatenate([np.zeros(6 * n), np.full(held, limit)]))
 
     def _solver(self, n: int, energy: bool, warm_start: bool):
         """The NLP at N = ``n`` periods as an IPOPT solver, built once per (N, objective,
@@ -256,28 +296,39 @@ class Transcription:
         scale = casadi.DM(self.scale)
         reached = self.step.map(n)(z[:, :n] * casadi.repmat(scale, 1, n), u)
         defects = casadi.vec(reached / casadi.repmat(scale, 1, n) - z[:, 1:])
-        a2 = (z[PHI, n] ** 2 + (z[OMEGA_PHI, n] * self.scale[OMEGA_PHI] / self.a1) ** 2) \
+        held = n if not self.tail else slice(n - self.tail, n + 1)  # the nodes A <= target
+        a2 = (z[PHI, held] ** 2 + (z[OMEGA_PHI, held] * self.scale[OMEGA_PHI] / self.a1) ** 2) \
             / math.radians(self.settings.target_deg) ** 2
+        if self.tail:
+            a2 = a2.T
         span = self.band[1] - self.band[0]
         work = casadi.sumsqr((u - self.nominal) / span)
-        objective, g = (work, casadi.vertcat(defects, a2)) if energy else (a2, defects)
+        x = casadi.vertcat(casadi.vec(z), casadi.vec(u))
+        if energy:
+            objective, g = work, casadi.vertcat(defects, a2)
+        elif self._epigraph(energy):
+            s = casadi.MX.sym('s')  # max A_k^2 / target^2 over the hold
+            objective, g, x = s, casadi.vertcat(defects, a2 - s), casadi.vertcat(x, s)
+        else:
+            objective, g = a2, defects
         options = {'print_time': False, 'ipopt.print_level': 0, 'ipopt.sb': 'yes',
                    'ipopt.max_iter': self.settings.max_iter, 'ipopt.tol': 1e-9}
-        return casadi.nlpsol('optimal', 'ipopt', {
-            'x': casadi.vertcat(casadi.vec(z), casadi.vec(u)), 'f': objective, 'g': g},
-            options | (WARM_OPTIONS if warm_start else {}))
+        return casadi.nlpsol('optimal', 'ipopt', {'x': x, 'f': objective, 'g': g},
+                             options | (WARM_OPTIONS if warm_start else {}))
 
     def failed(self, label: str, tensions: np.ndarray, err: Exception) -> Solve:
         """The infeasible Solve of a guess whose rollout or NLP raised ``err`` (a rollout
         that leaves the model's domain): ``iterations`` -1, every node the start."""
         nodes = np.repeat((self.x0 / self.scale)[:, None], tensions.size + 1, axis=1)
-        return Solve(label, tensions.size, f'failed: {type(err).__name__}: {err}'[:200],
-                     math.inf, math.inf, False, -1, 0.0, tensions, nodes)
+        return Solve(label, tensions.size - self.tail,
+                     f'failed: {type(err).__name__}: {err}'[:200], math.inf, math.inf, False,
+                     -1, 0.0, tensions, nodes, tail=self.tail)
 
 
 def warm(solution: Solve, steps: int, nominal: float) -> tuple[np.ndarray, np.ndarray]:
-    """A solution truncated or extended (nominal tension, last node) to ``steps`` periods."""
-    n = solution.steps
+    """A solution truncated or extended (nominal tension, last node) to ``steps`` periods
+    (its hold's included)."""
+    n = solution.tensions.size
     if steps <= n:
         return solution.tensions[:steps].copy(), solution.nodes[:, :steps + 1].copy()
     extra = steps - n
@@ -302,11 +353,12 @@ def terminal_mask(states: np.ndarray, system: TetherSystem, settings: OptimalSet
 
 def search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
     """Steps 1 and 2 of the search (:mod:`tether_hil.analysis.optimal`): the smallest
-    feasible N found; ``attempt(label, tensions, nodes=None, left=None)`` solves one."""
+    feasible N found; ``attempt(label, tensions, nodes=None, left=None)`` solves one (over N
+    periods and the hold's ``tr.tail``)."""
     settings = tr.settings
     limit = tr.steps_for(settings.max_orbits)
     steps = min(limit, tr.steps_for(START_ORBITS))
-    sol = attempt('search', np.full(steps, tr.nominal))
+    sol = attempt('search', np.full(steps + tr.tail, tr.nominal))
     lo = 0
     while not sol.feasible:
         if steps >= limit:
@@ -315,7 +367,7 @@ def search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
                               f'{sol.status}, terminal A {sol.terminal_amplitude_deg:.4g} '
                               'deg)')
         lo, steps = steps, min(limit, 2 * steps)
-        sol = attempt('search', *warm(sol, steps, tr.nominal))
+        sol = attempt('search', *warm(sol, steps + tr.tail, tr.nominal))
     best, low_amp = sol, tr.amplitude_deg(tr.x0[:, None] / tr.scale[:, None])
     halve = False  # regula falsi on log A(N), bisection after a step that did not halve
     target = (1.0 - MARGIN) * settings.target_deg
@@ -328,7 +380,7 @@ def search_time(tr: Transcription, attempt: Callable[..., Solve]) -> Solve:
             frac = math.log(low_amp / target) / math.log(low_amp / high_amp)
             mid = min(best.steps - 1, max(lo + 1, round(lo + frac * width)))
         left = math.ceil(math.log2(max(2, width))) - 1 + settings.guesses
-        sol = attempt('search', *warm(best, mid, tr.nominal), left=left)
+        sol = attempt('search', *warm(best, mid + tr.tail, tr.nominal), left=left)
         if sol.feasible:
             best = sol
         else:

@@ -16,9 +16,18 @@ The terminal condition (``terminal_in_plane``): |theta~| <= 1 deg, |omega_theta|
 Omega, |l - l*| <= 0.02 l*, |v| <= 0.02 l* Omega, each tightened by ``MARGIN`` in the NLP so
 that the re-simulation, which is not bound by IPOPT's tolerances, meets the untightened one.
 
+The hold (``hold_orbits``, :attr:`OptimalSettings.hold`; by default 0.5 orbit for the A-only
+problem, ``terminal_in_plane`` False, and none with the in-plane terminal condition): the
+profile runs ``tail`` = ceil(hold / period) periods past N, optimised too, with the terminal
+condition (A <= target, and the in-plane box if asked) at every node N..N + tail and the
+path constraints at every node. Without it the A-only optimum is not viable: it reaches
+the target at a path bound still reeling out, and no tension in the band keeps it inside.
+The bound is still N (the first reach); the tail only makes the end continuable.
+
 Time-optimal with a held tension: the horizon is an integer number N of control periods.
 At a fixed N the NLP minimises the terminal out-of-plane amplitude A_N^2 = phi_N^2 +
-(omega_phi_N / a1)^2 under the constraints above; N is feasible when that minimum is <=
+(omega_phi_N / a1)^2 (with a hold: the largest A_k^2 over the nodes N..N + tail, by an
+epigraph variable) under the constraints above; N is feasible when that minimum is <=
 the target (tightened by ``MARGIN``). The search:
 
 1. bracket: from ``START_ORBITS`` the horizon doubles until feasible (up to
@@ -105,6 +114,7 @@ class OptimalResult:
     spread: tuple  # Solve of every guess at the kept horizon
     solve_seconds: float  # wall time of all solves
     reached_step: Optional[int]  # first re-simulated state meeting the terminal condition
+    # (with a hold, the claim asks it held from there to the end of the profile)
     claim_met: bool
     claim_detail: str
 
@@ -115,7 +125,12 @@ class OptimalResult:
 
     @property
     def steps(self) -> int:
+        """N: the periods to the target claimed (the profile holds it ``hold_steps`` more)."""
         return self.best.steps
+
+    @property
+    def hold_steps(self) -> int:
+        return self.best.tail
 
     @property
     def orbits_to_target(self) -> Optional[float]:
@@ -130,7 +145,10 @@ class OptimalResult:
         theta = np.degrees(np.abs(traj.states[:, THETA] - theta_eq))
         length = traj.states[:, LENGTH] / self.plant.system.nominal_length
         pulls = -self.profile
-        orbits = traj.stamps_ns[-1] / NS_PER_S / self.plant.system.orbit_period
+        period = self.plant.system.orbit_period
+        orbits = traj.stamps_ns[-1] / NS_PER_S / period
+        held = (None if self.reached_step is None or not self.hold_steps else
+                math.degrees(float(np.max(amplitude(traj.states[self.reached_step:], self.a1)))))
         feasible = [g for g in self.spread if g.feasible]
         key = 'energy' if s.objective == 'energy' else 'terminal_amplitude_deg'
         values = [getattr(g, key) for g in feasible]
@@ -138,7 +156,9 @@ class OptimalResult:
             'objective': s.objective, 'target_deg': s.target_deg,
             'terminal_in_plane': s.terminal_in_plane,
             'orbits_to_target': self.orbits_to_target,
-            'claimed_orbits': orbits, 'steps': self.steps,
+            'claimed_orbits': traj.stamps_ns[self.steps] / NS_PER_S / period,
+            'steps': self.steps, 'hold_orbits': s.hold, 'hold_steps': self.hold_steps,
+            'hold_amplitude_max_deg': held,
             'claim_met': self.claim_met, 'claim': self.claim_detail,
             'final_amplitude_deg': math.degrees(float(amplitude(traj.states[-1:], self.a1)[0])),
             'theta_max_deg': float(np.max(theta)),
@@ -188,12 +208,16 @@ def resimulate(plant: PlantConfig, profile: np.ndarray) -> Trajectory:
     return Trajectory(stamps, states, profile.copy(), applied, clamped, states)
 
 
-def check_claim(traj: Trajectory, plant: PlantConfig, settings: OptimalSettings, a1: float
-                ) -> tuple[Optional[int], bool, str]:
-    """(first state meeting the terminal condition, claim met, why) of a re-simulation."""
-    hits = np.flatnonzero(terminal_mask(traj.states, plant.system, settings, a1))
+def check_claim(traj: Trajectory, plant: PlantConfig, settings: OptimalSettings, a1: float,
+                hold_steps: int = 0) -> tuple[Optional[int], bool, str]:
+    """(first state meeting the terminal condition, claim met, why) of a re-simulation of
+    a profile claiming the target at N = its periods - ``hold_steps`` and, with a hold, the
+    terminal condition from that first state to the end (at least ``hold_steps`` periods)."""
+    inside = terminal_mask(traj.states, plant.system, settings, a1)
+    hits = np.flatnonzero(inside)
     first = int(hits[0]) if hits.size else None
     steps = traj.commanded.size
+    reach = steps - hold_steps
     theta_eq = plant.system.equilibrium_state()[THETA]
     theta = float(np.max(np.abs(traj.states[:, THETA] - theta_eq)))
     length = traj.states[:, LENGTH] / plant.system.nominal_length
@@ -203,6 +227,15 @@ def check_claim(traj: Trajectory, plant: PlantConfig, settings: OptimalSettings,
         problems.append(f'the re-simulation never meets the terminal condition within the '
                         f'{steps} periods claimed (final A = '
                         f'{math.degrees(amplitude(traj.states[-1:], a1)[0]):.4g} deg)')
+    elif first > reach:
+        problems.append(f'the re-simulation first meets the terminal condition at step '
+                        f'{first}, after the N = {reach} claimed')
+    elif hold_steps and not inside[first:].all():
+        left = first + int(np.flatnonzero(~inside[first:])[0])
+        amp = math.degrees(amplitude(traj.states[left:left + 1], a1)[0])
+        problems.append(f'the hold is lost: the re-simulation meets the terminal condition at '
+                        f'step {first} and leaves it at step {left} (A {amp:.4g} deg), before '
+                        f'the end of the hold at step {steps}')
     if theta > math.radians(settings.theta_max_deg) * slack:
         problems.append(f'|theta~| reaches {math.degrees(theta):.4g} deg > '
                         f'{settings.theta_max_deg:g} deg')
@@ -213,8 +246,10 @@ def check_claim(traj: Trajectory, plant: PlantConfig, settings: OptimalSettings,
         problems.append(f'{int(traj.clamped.sum())} tension(s) outside the band')
     if problems:
         return first, False, '; '.join(problems)
+    held = (f' and held to step {steps} ({steps - first} periods, {hold_steps} asked)'
+            if hold_steps else '')
     return first, True, (f're-simulated by the plant: terminal condition met at step {first} '
-                         f'of {steps}, path constraints held')
+                         f'of {reach}{held}, path constraints held')
 
 
 def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings(),
@@ -254,7 +289,9 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
         done = search + spread
         eta = ('' if left is None or not done else
                f'; ETA ~{solve_eta(done, left + 1)} for ~{left + 1} more solve(s)')
-        say(f'{label}: solving at N = {len(tensions)} ({tr.orbits(len(tensions)):.3f} orbits), '
+        n = len(tensions) - tr.tail
+        hold = f' + a hold of {tr.tail}' if tr.tail else ''
+        say(f'{label}: solving at N = {n} ({tr.orbits(n):.3f} orbits){hold}, '
             f'solve {len(done) + 1}{eta}')
         try:
             sol = tr.solve(label, tensions, nodes, energy)
@@ -277,7 +314,7 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
     best = search_time(tr, attempt) if (settings.objective == 'time'
                                         or settings.horizon_orbits is None) else None
     if settings.objective == 'time':
-        profiles = guesses(tr, best.steps)
+        profiles = guesses(tr, best.steps + tr.tail)
         for k, (label, tensions) in enumerate(profiles):
             attempt(f'guess {label}', tensions, into=spread, left=len(profiles) - k - 1)
         better = [g for g in spread if g.feasible and g.terminal_amplitude_deg
@@ -285,14 +322,14 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
         if better:
             best = min(better, key=lambda g: g.terminal_amplitude_deg)
             while best.steps > 2:
-                lower = attempt('descend', *warm(best, best.steps - 1, tr.nominal))
+                lower = attempt('descend', *warm(best, best.steps - 1 + tr.tail, tr.nominal))
                 if not lower.feasible:
                     break
                 best = lower
     else:
         steps = (tr.steps_for(settings.horizon_orbits) if settings.horizon_orbits is not None
                  else math.ceil(ENERGY_HORIZON * best.steps))
-        profiles = guesses(tr, steps)
+        profiles = guesses(tr, steps + tr.tail)
         for k, (label, tensions) in enumerate(profiles):
             attempt(f'guess {label}', tensions, energy=True, into=spread,
                     left=len(profiles) - k - 1)
@@ -302,7 +339,7 @@ def time_optimal(plant: PlantConfig, settings: OptimalSettings = OptimalSettings
                               f'{tr.orbits(steps):.3f} orbits under the constraints')
         best = min(feasible, key=lambda g: g.energy)
     traj = resimulate(plant, best.tensions)
-    first, met, detail = check_claim(traj, plant, settings, tr.a1)
+    first, met, detail = check_claim(traj, plant, settings, tr.a1, best.tail)
     return OptimalResult(settings, plant, best, traj, tr.a1, tuple(search), tuple(spread),
                          time.perf_counter() - started, first, met, detail)
 
@@ -321,6 +358,7 @@ def profile_record(result: OptimalResult) -> dict:
     return {'source': PROFILE_SOURCE, 'objective': s.objective,
             'tensions_N': [float(t) for t in result.profile],
             'orbits_to_target': result.orbits_to_target, 'claim_met': result.claim_met,
+            'steps': result.steps, 'hold_steps': result.hold_steps,
             'settings': {'target_deg': s.target_deg, 'terminal_in_plane': s.terminal_in_plane,
                          'theta_max_deg': s.theta_max_deg, 'length_min': s.length_min,
-                         'length_max': s.length_max}}
+                         'length_max': s.length_max, 'hold_orbits': s.hold}}

@@ -21,6 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='drop the in-plane terminal condition (|theta~| <= 1 deg, '
                              '|omega_theta| <= 0.02 Omega, |l - l*| <= 0.02 l*, '
                              '|v| <= 0.02 l* Omega)')
+    parser.add_argument('--hold-orbits', type=finite_float, default=None, metavar='ORBITS',
+                        help='after the first reach, hold the terminal condition this long '
+                             '(the tail optimised too, inside the path constraints; the bound '
+                             'stays the first reach) [orbits] (default 0.5 with '
+                             '--no-terminal-in-plane, else 0)')
     parser.add_argument('--theta-max-deg', type=finite_float, default=30.0,
                         help='path constraint |theta~| [deg] (default 30)')
     parser.add_argument('--length-range', type=finite_float, nargs=2, default=(0.5, 1.5),
@@ -72,7 +77,8 @@ def main(args: argparse.Namespace) -> int:
         target_deg=args.target_deg, terminal_in_plane=not args.no_terminal_in_plane,
         theta_max_deg=args.theta_max_deg, length_min=args.length_range[0],
         length_max=args.length_range[1], objective=args.objective, guesses=args.guesses,
-        seed=args.seed, horizon_orbits=args.horizon, max_orbits=args.max_orbits)
+        seed=args.seed, horizon_orbits=args.horizon, max_orbits=args.max_orbits,
+        hold_orbits=args.hold_orbits)
     law = None
     if args.bag is not None:
         law = derive(ControllerConfig.from_values(parameters[CONTROLLER_NODE]))
