@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tether_hil.analysis.optimal import (OptimalSettings, Transcription, check_claim,
-                                         profile_record, resimulate, time_optimal)
+from tether_hil.analysis.optimal import (OptimalSettings, Transcription, at_limit_fraction,
+                                         check_claim, profile_record, resimulate,
+                                         time_optimal)
 from tether_hil.offline.trajectory import Trajectory
 from tether_rig.errors import ConfigError
 from tether_sim.model import LENGTH, LENGTH_RATE, OMEGA_PHI, PHI, THETA
@@ -139,6 +140,9 @@ def test_the_viable_optimum_holds_the_target_inside_the_path_bounds(viable):
     assert s['claimed_orbits'] == pytest.approx(viable.steps * 20.0 / system.orbit_period)
     assert s['hold_amplitude_max_deg'] == pytest.approx(amp[first:].max())
     assert 'held to step' in s['claim']
+    # the structure figures are the reach's: a tail is one of many that keep the target
+    assert s['at_band_limit_fraction'] == at_limit_fraction(viable.profile[:viable.steps],
+                                                            viable.plant)
     record = profile_record(viable)
     assert record['settings']['hold_orbits'] == 0.1 and record['hold_steps'] == HOLD_STEPS
     assert len(record['tensions_N']) == viable.steps + HOLD_STEPS

@@ -146,7 +146,9 @@ class OptimalResult:
         length = traj.states[:, LENGTH] / self.plant.system.nominal_length
         pulls = -self.profile
         period = self.plant.system.orbit_period
-        orbits = traj.stamps_ns[-1] / NS_PER_S / period
+        claimed = traj.stamps_ns[self.steps] / NS_PER_S / period
+        reach = self.profile[:self.steps]  # the structure is the reach's (a hold's tail is
+        # one of many that keep the target)
         held = (None if self.reached_step is None or not self.hold_steps else
                 math.degrees(float(np.max(amplitude(traj.states[self.reached_step:], self.a1)))))
         feasible = [g for g in self.spread if g.feasible]
@@ -156,7 +158,7 @@ class OptimalResult:
             'objective': s.objective, 'target_deg': s.target_deg,
             'terminal_in_plane': s.terminal_in_plane,
             'orbits_to_target': self.orbits_to_target,
-            'claimed_orbits': traj.stamps_ns[self.steps] / NS_PER_S / period,
+            'claimed_orbits': claimed,
             'steps': self.steps, 'hold_orbits': s.hold, 'hold_steps': self.hold_steps,
             'hold_amplitude_max_deg': held,
             'claim_met': self.claim_met, 'claim': self.claim_detail,
@@ -165,8 +167,8 @@ class OptimalResult:
             'length_min_fraction': float(np.min(length)),
             'length_max_fraction': float(np.max(length)),
             'tension_min_N': float(np.min(pulls)), 'tension_max_N': float(np.max(pulls)),
-            'switches_per_orbit': switches(self.profile, self.plant) / orbits,
-            'at_band_limit_fraction': at_limit_fraction(self.profile, self.plant),
+            'switches_per_orbit': switches(reach, self.plant) / claimed,
+            'at_band_limit_fraction': at_limit_fraction(reach, self.plant),
             'energy_N2s': self.best.energy, 'solver_status': self.best.status,
             'solve_seconds': self.solve_seconds,
             'guesses': len(self.spread), 'guesses_converged': len(feasible),
