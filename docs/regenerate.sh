@@ -32,11 +32,14 @@ optimal inward --params-file config/cases/inward.yaml --guesses 3
 optimal long_tether --params-file config/cases/long_tether.yaml --guesses 3
 optimal scaled_500km --params-file config/cases/scaled_500km.yaml --guesses 3
 optimal scaled_800km --params-file config/cases/scaled_800km.yaml --guesses 3
-optimal no_terminal --params-file config/default.yaml --no-terminal-in-plane --guesses 2
+# A only, A <= 1 deg held 0.5 orbit (the default hold without the in-plane terminal condition)
+optimal no_terminal --params-file config/default.yaml --no-terminal-in-plane --guesses 2 \
+    --bag /tmp/optimal_a_only --overwrite
 optimal band_0_200 --params-file config/default.yaml --tension-min 0 --tension-max 200 \
     --guesses 2
 optimal target_01 --params-file config/default.yaml --target-deg 0.1 --guesses 2
 ./dev tether-hil bag check /tmp/optimal_default
+./dev tether-hil bag check /tmp/optimal_a_only
 fi
 
 # The view: `tether-hil view` serves the reference bag's page on a free port, headless
