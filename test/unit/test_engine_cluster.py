@@ -51,10 +51,28 @@ def start(args: list[str], log: Path) -> subprocess.Popen:
 
 def start_worker(address: str, name: str, folder: Path) -> subprocess.Popen:
     """A single-threaded worker without a nanny (its PID is the worker: killed, it stays
-    dead), that ends itself if the scheduler is gone for 60 s."""
+    dead), that ends itself if the scheduler is gone for 60 s. No memory limit: without
+    one no memory monitor runs, which would resume a worker paused by :func:`set_status`."""
     return start(['worker', address, '--nthreads', '1', '--no-nanny', '--no-dashboard',
-                  '--host', '127.0.0.1', '--name', name, '--death-timeout', '60'],
-                 folder / f'{name}.log')
+                  '--host', '127.0.0.1', '--name', name, '--death-timeout', '60',
+                  '--memory-limit', '0'], folder / f'{name}.log')
+
+
+def set_status(client, workers: list[str], status: str) -> None:
+    """Pause or resume (``status`` 'paused' or 'running') ``workers``, and wait until the
+    scheduler has it: it gives a paused worker no task."""
+    from distributed.core import Status
+
+    value = Status[status]
+
+    def apply(dask_worker) -> None:
+        dask_worker.status = value
+    client.run(apply, workers=workers)
+    deadline = time.monotonic() + START_S
+    while any(client.scheduler_info(n_workers=-1)['workers'][w]['status'] != status
+              for w in workers):
+        assert time.monotonic() < deadline, f'workers {workers} not {status}'
+        time.sleep(0.05)
 
 
 def logs(folder: Path) -> str:
@@ -213,7 +231,9 @@ def test_campaign_on_a_scheduler_writes_the_local_runs_table(
 def test_a_worker_killed_mid_run_costs_time_not_results(
         cluster, params, reference, campaign_file, campaign_reference, tmp_path, verb):
     """A third worker joins, is killed (SIGKILL) while it runs a task of the roa run or the
-    campaign, and the scheduler runs that task again on the others: same results."""
+    campaign, and the scheduler runs that task again on the others: same results. The
+    others are paused until the victim has a task: else the scheduler may give it none (on
+    an idle machine the others finished a campaign first)."""
     from distributed import Client
 
     address, folder = cluster
@@ -224,15 +244,21 @@ def test_a_worker_killed_mid_run_costs_time_not_results(
     try:
         with Client(address, timeout=START_S) as client:
             client.wait_for_workers(3, timeout=START_S)
-            where = next(w for w, info in client.scheduler_info(n_workers=-1)['workers']
-                         .items() if info['name'] == 'victim')
-            run = subprocess.Popen([str(BIN / 'tether-hil'), *args, '--scheduler', address],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            deadline = time.monotonic() + RUN_S
-            while not (lost := client.processing(workers=[where]).get(where)):
-                assert run.poll() is None, 'the run ended before the victim had a task'
-                assert time.monotonic() < deadline, logs(folder)
-                time.sleep(0.05)
+            workers = client.scheduler_info(n_workers=-1)['workers']
+            where = next(w for w, info in workers.items() if info['name'] == 'victim')
+            others = [w for w in workers if w != where]
+            set_status(client, others, 'paused')
+            try:
+                run = subprocess.Popen([str(BIN / 'tether-hil'), *args, '--scheduler',
+                                        address], stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True)
+                deadline = time.monotonic() + RUN_S
+                while not (lost := client.processing(workers=[where]).get(where)):
+                    assert run.poll() is None, 'the run ended before the victim had a task'
+                    assert time.monotonic() < deadline, logs(folder)
+                    time.sleep(0.05)
+            finally:
+                set_status(client, others, 'running')
             victim.send_signal(signal.SIGKILL)
             victim.wait(timeout=START_S)
         out, err = run.communicate(timeout=RUN_S)
