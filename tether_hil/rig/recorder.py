@@ -186,6 +186,8 @@ class Recorder(Node):
         self._added: set[str] = set()  # topics in the bag so far
         self._recording: dict[str, Any] = {}
         self._tapped = frozenset(self.resolve_topic_name(t) for t in tapped)
+        # published volatile by the rig (rig_qos): the states and /clock
+        self._volatile = frozenset(self.resolve_topic_name(t) for t in messages.VOLATILE_TOPICS)
         here = {node.get_name(): node for node in local}
         self._fetches = [LocalParameters(here[remote]) if remote in here
                          else ParameterFetch(self, remote) for remote in REMOTE_NODES]
@@ -265,13 +267,12 @@ class Recorder(Node):
         witnessed = {self.resolve_topic_name(t) for t in (
             messages.STATE_TOPIC, messages.STATE_TRUE_TOPIC, messages.COMMAND_TOPIC,
             messages.PARAMETER_CHANGES_TOPIC)}
-        volatile = {self.resolve_topic_name(t) for t in messages.VOLATILE_TOPICS}
         clock = topic == self.resolve_topic_name(messages.CLOCK_TOPIC)
         request = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                              reliability=ReliabilityPolicy.BEST_EFFORT if clock
                              else ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE
-                             if topic in volatile or topic not in witnessed
+                             if topic in self._volatile or topic not in witnessed
                              else DurabilityPolicy.TRANSIENT_LOCAL)
         write = self._writer_for(topic)
         if topic not in witnessed:
@@ -292,13 +293,12 @@ class Recorder(Node):
         """The subscriptions that hear ``topic`` on every QoS besides the primary one:
         reliable volatile (not on a volatile topic: the primary is that) and best-effort
         volatile, feeding ``merged``."""
-        volatile = topic in {self.resolve_topic_name(t) for t in messages.VOLATILE_TOPICS}
         self._recording[topic] += [self.create_subscription(
             self._types[topic], topic, merged.witness, QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
                 reliability=reliability, durability=DurabilityPolicy.VOLATILE), raw=True)
             for reliability in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)
-            if not (volatile and reliability == ReliabilityPolicy.RELIABLE)]
+            if not (topic in self._volatile and reliability == ReliabilityPolicy.RELIABLE)]
 
     def _witness_second_publishers(self) -> None:
         """A state topic is heard on every QoS once the graph shows a publisher on it besides
